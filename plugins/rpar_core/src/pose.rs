@@ -1,0 +1,63 @@
+//! Rigid transforms: the one pose type of the core, its conversions and text forms.
+
+use nalgebra::{Isometry3, Matrix4, Translation3, UnitQuaternion, Vector3};
+
+/// A rigid transform `a_T_b`: maps coordinates in frame `b` into frame `a`.
+pub type Pose = Isometry3<f64>;
+
+/// Builds a pose from a translation (m) and roll-pitch-yaw angles (rad, `R = Rz(yaw)·Ry(pitch)·Rx(roll)`,
+/// the URDF convention).
+pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Pose {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+/// Builds a pose from a translation and a quaternion given as `w, x, y, z` (normalised here).
+///
+/// Returns `None` for a zero quaternion.
+pub fn from_xyz_wxyz(xyz: [f64; 3], wxyz: [f64; 4]) -> Option<Pose> {
+    let q = nalgebra::Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
+    if q.norm() < 1e-12 || !q.norm().is_finite() {
+        return None;
+    }
+    Some(Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_quaternion(q),
+    ))
+}
+
+/// The pose as `[x, y, z, qw, qx, qy, qz]`, with `qw ≥ 0`.
+pub fn to_xyz_wxyz(pose: &Pose) -> [f64; 7] {
+    let t = pose.translation.vector;
+    let mut q = *pose.rotation.quaternion();
+    if q.w < 0.0 {
+        q = -q;
+    }
+    [t.x, t.y, t.z, q.w, q.i, q.j, q.k]
+}
+
+/// The homogeneous 4×4 matrix, row-major, as nested arrays (the JSON shape of the CLI).
+pub fn to_rows(pose: &Pose) -> [[f64; 4]; 4] {
+    let m: Matrix4<f64> = pose.to_homogeneous();
+    let mut rows = [[0.0; 4]; 4];
+    for (r, row) in rows.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = m[(r, c)];
+        }
+    }
+    rows
+}
+
+/// Translation and rotation distance between two poses: `(|Δp| in m, angle in rad)`.
+pub fn distance(a: &Pose, b: &Pose) -> (f64, f64) {
+    let dp = (a.translation.vector - b.translation.vector).norm();
+    let da = a.rotation.angle_to(&b.rotation);
+    (dp, da)
+}
+
+/// The z axis of a pose's rotation (the approach direction of a tool frame).
+pub fn z_axis(pose: &Pose) -> Vector3<f64> {
+    pose.rotation * Vector3::z()
+}

@@ -1,0 +1,28 @@
+//! Helpers shared by the core's integration tests.
+#![allow(dead_code)]
+
+use rpar_core::rng::SplitMix64;
+use rpar_core::{Joints, RobotModel};
+
+/// A uniform random configuration inside the joint limits.
+pub fn random_q(robot: &RobotModel, rng: &mut SplitMix64) -> Joints {
+    Joints::from_fn(|i, _| {
+        let (lo, hi) = robot.links[i].limits;
+        rng.range(lo, hi)
+    })
+}
+
+/// Angle difference wrapped to (−π, π].
+pub fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let mut v = a.rem_euclid(t);
+    if v > std::f64::consts::PI {
+        v -= t;
+    }
+    v
+}
+
+/// Every built-in robot.
+pub fn robots() -> Vec<RobotModel> {
+    rpar_core::robot::builtins().expect("built-ins load")
+}

@@ -1,0 +1,134 @@
+//! Robot files: the built-ins load, round-trip through the file format, and bad files give
+//! errors that name the file, the position or field, and what was expected.
+
+use std::path::Path;
+
+use rpar_core::{RobotError, RobotModel};
+
+fn parse(text: &str) -> Result<RobotModel, RobotError> {
+    RobotModel::from_ron_str(text, Path::new("bad.ron"))
+}
+
+fn puma_text() -> &'static str {
+    rpar_core::robot::builtin_source("puma560").expect("built-in")
+}
+
+#[test]
+fn builtins_load_and_round_trip() {
+    for r in rpar_core::robot::builtins().expect("load") {
+        let text = r.to_ron_string().expect("serialise");
+        let back = RobotModel::from_ron_str(&text, Path::new("roundtrip.ron")).expect("parse back");
+        assert_eq!(back.name, r.name);
+        for (a, b) in r.links.iter().zip(back.links.iter()) {
+            assert!((a.dh.d - b.dh.d).abs() < 1e-12 && (a.dh.alpha - b.dh.alpha).abs() < 1e-12);
+            assert!((a.limits.0 - b.limits.0).abs() < 1e-12 && (a.mass - b.mass).abs() < 1e-12);
+            assert!((a.inertia - b.inertia).abs().max() < 1e-15);
+        }
+        assert!((r.home - back.home).norm() < 1e-12);
+    }
+}
+
+#[test]
+fn files_on_disk_match_the_built_ins() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots");
+    for (name, _) in rpar_core::robot::BUILTINS {
+        let from_disk = RobotModel::load(dir.join(format!("{name}.ron")).to_str().expect("utf8"))
+            .expect("load file");
+        assert_eq!(&from_disk, &RobotModel::load(name).expect("built-in"));
+    }
+}
+
+#[test]
+fn unknown_robot_names_the_built_ins() {
+    let e = RobotModel::load("no_such_robot").expect_err("unknown");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("no_such_robot") && msg.contains("puma560") && msg.contains("irb120"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn syntax_errors_give_line_and_column() {
+    let text = puma_text().replacen("a: 0.4318,", "a: 0.4318 oops,", 1);
+    let line = text
+        .lines()
+        .position(|l| l.contains("oops"))
+        .expect("marker")
+        + 1;
+    match parse(&text) {
+        Err(RobotError::Syntax {
+            line: l, column, ..
+        }) => {
+            assert_eq!(l, line);
+            assert!(column > 1);
+        }
+        other => panic!("expected a syntax error, got {other:?}"),
+    }
+    let msg = parse(&text).expect_err("bad").to_string();
+    assert!(msg.starts_with(&format!("bad.ron:{line}:")), "{msg}");
+}
+
+#[test]
+fn missing_and_unknown_fields_are_named() {
+    let text = puma_text().replacen("vmax_deg_s: 100.0, ", "", 1);
+    let msg = parse(&text).expect_err("missing").to_string();
+    assert!(msg.contains("vmax_deg_s"), "{msg}");
+    let text = puma_text().replacen("mass: 17.4,", "mass: 17.4, colour: 3,", 1);
+    let msg = parse(&text).expect_err("unknown").to_string();
+    assert!(msg.contains("colour"), "{msg}");
+}
+
+#[test]
+fn impossible_robots_are_rejected_with_the_field() {
+    let cases = [
+        (
+            "limits_deg: (-110.0, 110.0)",
+            "limits_deg: (110.0, -110.0)",
+            "joints[1].limits_deg",
+        ),
+        ("mass: 17.4", "mass: -17.4", "joints[1].mass"),
+        (
+            "inertia: (0.13, 0.524, 0.539",
+            "inertia: (-0.13, 0.524, 0.539",
+            "joints[1].inertia",
+        ),
+        ("radius: 0.04", "radius: 0.0", "end_effector"),
+        (
+            "home_deg: [0.0, 45.0, -135.0, 0.0, -45.0, 0.0]",
+            "home_deg: [0.0, 45.0]",
+            "home_deg",
+        ),
+        (
+            "home_deg: [0.0, 45.0, -135.0, 0.0, -45.0, 0.0]",
+            "home_deg: [0.0, 45.0, -175.0, 0.0, -45.0, 0.0]",
+            "home_deg",
+        ),
+        // A non-spherical wrist: a4 ≠ 0.
+        ("(d: 0.4318,  a: 0.0,", "(d: 0.4318,  a: 0.05,", "joints"),
+    ];
+    for (from, to, field) in cases {
+        let text = puma_text().replacen(from, to, 1);
+        assert_ne!(text, puma_text(), "{from} must occur in the file");
+        match parse(&text) {
+            Err(e @ RobotError::Invalid { .. }) => {
+                assert!(e.to_string().contains(field), "{e} should name {field}");
+            }
+            other => panic!("{to}: expected Invalid naming {field}, got {other:?}"),
+        }
+    }
+    // Five joints.
+    let lines: Vec<&str> = puma_text().lines().collect();
+    let j6 = lines
+        .iter()
+        .position(|l| l.contains("(d: 0.0,     a: 0.0,    alpha_deg: 0.0,"))
+        .expect("joint 6");
+    let five: String = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != j6 && *i != j6 + 1)
+        .map(|(_, l)| format!("{l}\n"))
+        .collect();
+    let msg = parse(&five).expect_err("five joints").to_string();
+    assert!(msg.contains("expected 6 revolute joints"), "{msg}");
+}

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# The main job: builds rpar (release) and runs it. Without arguments it runs the headless demo;
+# any arguments are passed to rpar (for example `scripts/run.sh kin fk --q 0,0,0,0,0,0`).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+. scripts/deps.sh
+rpar_ensure_all
+cargo build --release --locked --bin rpar
+exec target/release/rpar "$@"

@@ -1,0 +1,64 @@
+//! Command-line grammar (clap) and dispatch to the verbs.
+
+use clap::{Parser, Subcommand};
+use serde::Serialize;
+
+use crate::CliError;
+
+/// rpar — robot programming in augmented reality (Ong, Chong and Nee 2006).
+#[derive(Parser, Debug)]
+#[command(name = "rpar", version, about, long_about = None)]
+pub struct Cli {
+    /// The verb to run; without one, the headless demo runs.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The verbs.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Kinematics and torque of a robot: fk, ik, gravity, jacobian.
+    Kin(crate::kin::KinArgs),
+    /// List the built-in robots.
+    Robots,
+    /// Headless tour of what is built: every robot's kinematics and torque, checked.
+    Demo,
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Some(Command::Kin(args)) => crate::kin::run(args),
+        Some(Command::Robots) => crate::kin::robots(),
+        Some(Command::Demo) | None => crate::demo::run(),
+    }
+}
+
+/// Prints one JSON object on stdout.
+pub fn print_json<T: Serialize>(value: &T) -> Result<(), CliError> {
+    let text = serde_json::to_string(value)?;
+    println!("{text}");
+    Ok(())
+}
+
+/// Parses a comma-separated list of numbers, naming the option in errors.
+pub fn parse_list(option: &str, text: &str, expected: usize) -> Result<Vec<f64>, CliError> {
+    let values: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
+    let values = values.map_err(|e| {
+        CliError::bad_input(format!(
+            "{option} \"{text}\": {e}; expected {expected} comma-separated numbers"
+        ))
+    })?;
+    if values.len() != expected {
+        return Err(CliError::bad_input(format!(
+            "{option} \"{text}\": expected {expected} comma-separated numbers, found {}",
+            values.len()
+        )));
+    }
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(CliError::bad_input(format!(
+            "{option} \"{text}\": every number must be finite"
+        )));
+    }
+    Ok(values)
+}

@@ -1,0 +1,187 @@
+//! `rpar kin …` and `rpar robots`: forward and inverse kinematics, gravity torque and the
+//! Jacobian of a built-in or file robot, as JSON.
+
+use clap::{Args, Subcommand};
+use rpar_core::pose;
+use rpar_core::{IkError, Joints, RobotModel};
+use serde::Serialize;
+
+use crate::cli::{parse_list, print_json};
+use crate::{CliError, EXIT_NO_SOLUTION};
+
+/// Arguments of `rpar kin`.
+#[derive(Args, Debug)]
+pub struct KinArgs {
+    /// What to compute.
+    #[command(subcommand)]
+    pub op: KinOp,
+}
+
+/// Options every `kin` operation shares.
+#[derive(Args, Debug, Clone)]
+pub struct RobotArg {
+    /// A built-in robot name (see `rpar robots`) or a robot RON file.
+    #[arg(long, default_value = "puma560")]
+    pub robot: String,
+}
+
+/// The `kin` operations.
+#[derive(Subcommand, Debug)]
+pub enum KinOp {
+    /// Forward kinematics: the tool pose and every link frame.
+    Fk {
+        #[command(flatten)]
+        robot: RobotArg,
+        /// Joint angles "q1,…,q6" in radians.
+        #[arg(long, allow_hyphen_values = true)]
+        q: String,
+    },
+    /// Inverse kinematics: every solution inside the joint limits, nearest to the seed first.
+    Ik {
+        #[command(flatten)]
+        robot: RobotArg,
+        /// Tool pose "x,y,z,qw,qx,qy,qz" in the world frame (m, unit quaternion).
+        #[arg(long, allow_hyphen_values = true)]
+        pose: String,
+        /// Seed configuration "q1,…,q6" (rad); the robot's home when omitted.
+        #[arg(long, allow_hyphen_values = true)]
+        seed: Option<String>,
+    },
+    /// Gravity torque `τ_g(q)` in N·m.
+    Gravity {
+        #[command(flatten)]
+        robot: RobotArg,
+        /// Joint angles "q1,…,q6" in radians.
+        #[arg(long, allow_hyphen_values = true)]
+        q: String,
+    },
+    /// Geometric Jacobian at the tool point, world frame, rows vx vy vz wx wy wz.
+    Jacobian {
+        #[command(flatten)]
+        robot: RobotArg,
+        /// Joint angles "q1,…,q6" in radians.
+        #[arg(long, allow_hyphen_values = true)]
+        q: String,
+    },
+}
+
+/// Parses `--q`-style joint lists.
+pub fn parse_joints(option: &str, text: &str) -> Result<Joints, CliError> {
+    let v = parse_list(option, text, 6)?;
+    Ok(Joints::from_column_slice(&v))
+}
+
+fn load(robot: &RobotArg) -> Result<RobotModel, CliError> {
+    Ok(RobotModel::load(&robot.robot)?)
+}
+
+#[derive(Serialize)]
+struct FkOut {
+    pose: [[f64; 4]; 4],
+    frames: Vec<[[f64; 4]; 4]>,
+    xyz_wxyz: [f64; 7],
+    within_limits: bool,
+}
+
+#[derive(Serialize)]
+struct IkOut<'a> {
+    status: &'static str,
+    solutions: Vec<[f64; 6]>,
+    details: &'a [rpar_core::IkSolution],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
+
+/// Runs one `kin` operation.
+pub fn run(args: KinArgs) -> Result<(), CliError> {
+    match args.op {
+        KinOp::Fk { robot, q } => {
+            let r = load(&robot)?;
+            let q = parse_joints("--q", &q)?;
+            let f = r.fk_frames(&q);
+            print_json(&FkOut {
+                pose: pose::to_rows(&f.tool),
+                frames: f.links.iter().map(pose::to_rows).collect(),
+                xyz_wxyz: pose::to_xyz_wxyz(&f.tool),
+                within_limits: r.within_limits(&q, 0.0),
+            })
+        }
+        KinOp::Ik {
+            robot,
+            pose: p,
+            seed,
+        } => {
+            let r = load(&robot)?;
+            let v = parse_list("--pose", &p, 7)?;
+            let target = pose::from_xyz_wxyz([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]])
+                .ok_or_else(|| {
+                    CliError::bad_input("--pose: the quaternion (qw,qx,qy,qz) must not be zero")
+                })?;
+            let seed = match seed {
+                Some(s) => parse_joints("--seed", &s)?,
+                None => r.home,
+            };
+            match r.ik(&target, &seed) {
+                Ok(sols) => print_json(&IkOut {
+                    status: "ok",
+                    solutions: sols.iter().map(|s| s.q.into()).collect(),
+                    details: &sols,
+                    error: None,
+                }),
+                Err(e) => {
+                    let status = match e {
+                        IkError::OutOfReach { .. } => "out_of_reach",
+                        IkError::JointLimits { .. } => "joint_limits",
+                        _ => "error",
+                    };
+                    print_json(&IkOut {
+                        status,
+                        solutions: vec![],
+                        details: &[],
+                        error: Some(e.to_string()),
+                    })?;
+                    Err(CliError {
+                        message: e.to_string(),
+                        code: EXIT_NO_SOLUTION,
+                    })
+                }
+            }
+        }
+        KinOp::Gravity { robot, q } => {
+            let r = load(&robot)?;
+            let q = parse_joints("--q", &q)?;
+            let tau: [f64; 6] = r.gravity_torque(&q).into();
+            print_json(&serde_json::json!({ "tau": tau }))
+        }
+        KinOp::Jacobian { robot, q } => {
+            let r = load(&robot)?;
+            let q = parse_joints("--q", &q)?;
+            let j = r.jacobian(&q);
+            let rows: Vec<[f64; 6]> = (0..6).map(|i| std::array::from_fn(|c| j[(i, c)])).collect();
+            print_json(&serde_json::json!({
+                "jacobian": rows,
+                "manipulability": r.manipulability(&q),
+            }))
+        }
+    }
+}
+
+/// `rpar robots`: the built-in robots with their key numbers.
+pub fn robots() -> Result<(), CliError> {
+    let list = rpar_core::robot::builtins()?;
+    let items: Vec<_> = list
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "name": r.name,
+                "title": r.title,
+                "manufacturer": r.manufacturer,
+                "source": r.source,
+                "limits_deg": r.links.iter().map(|l| [l.limits.0.to_degrees(), l.limits.1.to_degrees()]).collect::<Vec<_>>(),
+                "mass_kg": r.links.iter().map(|l| l.mass).sum::<f64>(),
+                "home": <[f64; 6]>::from(r.home),
+            })
+        })
+        .collect();
+    print_json(&serde_json::json!({ "robots": items }))
+}

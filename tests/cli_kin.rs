@@ -1,0 +1,140 @@
+//! The `rpar kin` and `rpar robots` contract, run through the real binary: one JSON object on
+//! stdout, exit 2 with a message on stderr for bad input, exit 3 for an unreachable pose.
+
+use std::process::Command;
+
+use serde_json::Value;
+
+fn rpar(args: &[&str]) -> (i32, Value, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_rpar"))
+        .args(args)
+        .output()
+        .expect("run rpar");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let json = if stdout.trim().is_empty() {
+        Value::Null
+    } else {
+        assert_eq!(stdout.trim().lines().count(), 1, "one JSON line: {stdout}");
+        serde_json::from_str(stdout.trim()).expect("stdout is JSON")
+    };
+    (out.status.code().unwrap_or(-1), json, stderr)
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+#[test]
+fn kin_contract_holds_for_every_builtin() {
+    let (code, list, _) = rpar(&["robots"]);
+    assert_eq!(code, 0);
+    let names: Vec<String> = list["robots"]
+        .as_array()
+        .expect("robots")
+        .iter()
+        .map(|r| r["name"].as_str().expect("name").to_string())
+        .collect();
+    assert!(names.len() >= 3, "{names:?}");
+    for name in &names {
+        let q = "0.1,0.3,-0.4,0.2,0.5,-0.3";
+        let (code, fk, err) = rpar(&["kin", "fk", "--robot", name, "--q", q]);
+        assert_eq!(code, 0, "{err}");
+        let rows = fk["pose"].as_array().expect("pose");
+        assert_eq!(rows.len(), 4);
+        assert_eq!(floats(&rows[3]), vec![0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(fk["frames"].as_array().expect("frames").len(), 7);
+        let p = floats(&fk["xyz_wxyz"]);
+        let pose = p
+            .iter()
+            .map(|v| format!("{v:.17}"))
+            .collect::<Vec<_>>()
+            .join(",");
+        let (code, ik, err) = rpar(&["kin", "ik", "--robot", name, "--pose", &pose, "--seed", q]);
+        assert_eq!(code, 0, "{err}");
+        let first = floats(&ik["solutions"][0]);
+        let want: Vec<f64> = q.split(',').map(|s| s.parse().expect("f64")).collect();
+        for (a, b) in first.iter().zip(&want) {
+            assert!(
+                (a - b).abs() < 1e-7,
+                "{name}: nearest solution {first:?} vs {want:?}"
+            );
+        }
+        let (code, g, _) = rpar(&["kin", "gravity", "--robot", name, "--q", q]);
+        assert_eq!(code, 0);
+        assert_eq!(floats(&g["tau"]).len(), 6);
+        let (code, j, _) = rpar(&["kin", "jacobian", "--robot", name, "--q", q]);
+        assert_eq!(code, 0);
+        let rows = j["jacobian"].as_array().expect("rows");
+        assert_eq!(rows.len(), 6);
+        assert!(rows.iter().all(|r| floats(r).len() == 6));
+    }
+}
+
+#[test]
+fn puma_gravity_through_the_cli_matches_the_toolbox() {
+    let qn = format!(
+        "0,{},{},0,{},0",
+        std::f64::consts::FRAC_PI_4,
+        std::f64::consts::PI,
+        std::f64::consts::FRAC_PI_4
+    );
+    let (code, g, _) = rpar(&["kin", "gravity", "--q", &qn]);
+    assert_eq!(code, 0);
+    let tau = floats(&g["tau"]);
+    for (a, b) in tau.iter().zip([0.0, 31.6399, 6.0351, 0.0, 0.0283, 0.0]) {
+        assert!((a - b).abs() < 5e-5);
+    }
+}
+
+#[test]
+fn bad_input_exits_2_with_a_message() {
+    for args in [
+        vec!["kin", "fk", "--q", "1,2,3"],
+        vec!["kin", "fk", "--q", "1,2,x,4,5,6"],
+        vec!["kin", "fk", "--robot", "nosuch", "--q", "0,0,0,0,0,0"],
+        vec!["kin", "ik", "--pose", "0.5,0,0.5,0,0,0,0"],
+        vec!["kin", "gravity", "--q", "0,0,0,0,0,inf"],
+    ] {
+        let (code, out, err) = rpar(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(out.is_null(), "nothing on stdout for bad input");
+        assert!(err.starts_with("rpar: ") && err.len() > 12, "{err}");
+    }
+    let dir = std::env::temp_dir().join(format!("rpar-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let bad = dir.join("broken.ron");
+    std::fs::write(&bad, "(name: \"x\",\n joints: [ (d: 0.1 ] )").expect("write");
+    let (code, _, err) = rpar(&[
+        "kin",
+        "fk",
+        "--robot",
+        bad.to_str().expect("utf8"),
+        "--q",
+        "0,0,0,0,0,0",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("broken.ron:2:"), "{err}");
+}
+
+#[test]
+fn unreachable_pose_exits_3_and_says_so() {
+    let (code, out, err) = rpar(&["kin", "ik", "--pose", "3,0,0.5,1,0,0,0"]);
+    assert_eq!(code, 3);
+    assert_eq!(out["status"], "out_of_reach");
+    assert_eq!(out["solutions"].as_array().map(Vec::len), Some(0));
+    assert!(err.contains("out of reach"), "{err}");
+}
+
+#[test]
+fn demo_runs_and_passes_its_checks() {
+    let out = Command::new(env!("CARGO_BIN_EXE_rpar"))
+        .output()
+        .expect("run");
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("all checks passed"));
+}
