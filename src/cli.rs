@@ -19,6 +19,8 @@ pub struct Cli {
 pub enum Command {
     /// Kinematics and torque of a robot: fk, ik, gravity, jacobian.
     Kin(crate::kin::KinArgs),
+    /// Collision-Free Volume: paint, check, stats.
+    Cfv(crate::cfv_cmd::CfvArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -29,6 +31,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Some(Command::Kin(args)) => crate::kin::run(args),
+        Some(Command::Cfv(args)) => crate::cfv_cmd::run(args),
         Some(Command::Robots) => crate::kin::robots(),
         Some(Command::Demo) | None => crate::demo::run(),
     }

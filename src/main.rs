@@ -1,6 +1,7 @@
 //! `rpar`: the command-line entry point. Each verb runs one stage of the RPAR method and prints
 //! one JSON object on stdout; errors go to stderr with a non-zero exit code.
 
+mod cfv_cmd;
 mod cli;
 mod demo;
 mod kin;

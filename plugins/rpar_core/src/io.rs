@@ -38,3 +38,112 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, col)
 }
+
+/// An error in a CSV file, with its place.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}:{line}: {message}")]
+pub struct CsvError {
+    /// The file.
+    pub path: String,
+    /// 1-based line (0 for the whole file).
+    pub line: usize,
+    /// What was expected.
+    pub message: String,
+}
+
+/// Parses numeric CSV text with the given column names. A first line that names the columns is
+/// allowed (and then must name exactly these); blank lines and lines starting with `#` are
+/// skipped. Returns each row with its 1-based line number.
+pub fn parse_csv(
+    text: &str,
+    path: &str,
+    columns: &[&str],
+) -> Result<Vec<(usize, Vec<f64>)>, CsvError> {
+    let err = |line: usize, message: String| CsvError {
+        path: path.to_string(),
+        line,
+        message,
+    };
+    let expected = columns.join(",");
+    let mut rows = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let l = raw.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = l.split(',').map(str::trim).collect();
+        if rows.is_empty()
+            && fields.iter().any(|f| f.parse::<f64>().is_err())
+            && line == first_content_line(text)
+        {
+            let names: Vec<String> = fields.iter().map(|f| f.to_ascii_lowercase()).collect();
+            if names != columns {
+                return Err(err(
+                    line,
+                    format!("header \"{l}\": expected the columns {expected}"),
+                ));
+            }
+            continue;
+        }
+        if fields.len() != columns.len() {
+            return Err(err(
+                line,
+                format!(
+                    "expected {} columns ({expected}), found {}",
+                    columns.len(),
+                    fields.len()
+                ),
+            ));
+        }
+        let mut values = Vec::with_capacity(fields.len());
+        for (f, name) in fields.iter().zip(columns) {
+            match f.parse::<f64>() {
+                Ok(v) if v.is_finite() => values.push(v),
+                _ => {
+                    return Err(err(
+                        line,
+                        format!("column {name}: \"{f}\" is not a finite number"),
+                    ));
+                }
+            }
+        }
+        rows.push((line, values));
+    }
+    if rows.is_empty() {
+        return Err(err(0, format!("no data rows; expected columns {expected}")));
+    }
+    Ok(rows)
+}
+
+fn first_content_line(text: &str) -> usize {
+    text.lines()
+        .position(|l| {
+            let l = l.trim();
+            !l.is_empty() && !l.starts_with('#')
+        })
+        .map_or(0, |i| i + 1)
+}
+
+/// Reads and parses a numeric CSV file (see [`parse_csv`]).
+pub fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<f64>)>, CsvError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| CsvError {
+        path: name.clone(),
+        line: 0,
+        message: e.to_string(),
+    })?;
+    parse_csv(&text, &name, columns)
+}
+
+/// Formats rows as CSV with a header.
+pub fn format_csv(columns: &[&str], rows: impl IntoIterator<Item = Vec<f64>>) -> String {
+    let mut out = columns.join(",");
+    out.push('\n');
+    for r in rows {
+        let line: Vec<String> = r.iter().map(|v| format!("{v}")).collect();
+        out.push_str(&line.join(","));
+        out.push('\n');
+    }
+    out
+}

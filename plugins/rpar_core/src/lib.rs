@@ -4,6 +4,7 @@
 //! Units are SI (metres, radians, kilograms, N·m); frames are right-handed, and a pose names its
 //! frames (`base_T_tool` maps tool coordinates into base coordinates).
 
+pub mod cfv;
 pub mod dynamics;
 pub mod ik;
 pub mod io;
@@ -11,6 +12,7 @@ pub mod kinematics;
 pub mod pose;
 pub mod rng;
 pub mod robot;
+pub mod validity;
 
 pub use ik::{IkBranch, IkError, IkSolution, Singularity};
 pub use kinematics::{ChainFrames, LinkFrame};

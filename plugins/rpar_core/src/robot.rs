@@ -128,6 +128,48 @@ pub struct RobotModel {
     pub end_effector: BoundingCylinder,
     /// A comfortable start configuration (rad).
     pub home: Joints,
+    /// Parts besides the end-effector cylinder that must stay inside the CFV (the paper: the
+    /// choice of critical parts depends on the application).
+    pub critical_parts: Vec<CriticalPart>,
+}
+
+/// Which frame a critical part is attached to.
+pub const TOOL_FRAME: usize = DOF + 1;
+
+/// A solid attached to a frame of the robot that the validity check keeps inside the CFV.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CriticalPart {
+    /// Name shown in failure reasons, such as `wrist`.
+    pub name: String,
+    /// Frame index: `0..=6` for the DH frames (`i` moves with joint `i`), [`TOOL_FRAME`] for the
+    /// tool frame.
+    pub frame: usize,
+    /// The solid, in its own frame.
+    pub shape: crate::cfv::Shape,
+    /// `frame_T_shape`.
+    pub offset: Pose,
+}
+
+impl RobotModel {
+    /// The end-effector bounding cylinder as a critical part on the tool frame.
+    pub fn end_effector_part(&self) -> CriticalPart {
+        CriticalPart {
+            name: "end_effector".into(),
+            frame: TOOL_FRAME,
+            shape: crate::cfv::Shape::Cylinder {
+                radius: self.end_effector.radius,
+                length: self.end_effector.length,
+            },
+            offset: self.end_effector.tool_t_cylinder,
+        }
+    }
+
+    /// The end-effector cylinder followed by the declared critical parts.
+    pub fn all_critical_parts(&self) -> Vec<CriticalPart> {
+        let mut v = vec![self.end_effector_part()];
+        v.extend(self.critical_parts.iter().cloned());
+        v
+    }
 }
 
 impl RobotModel {
@@ -280,6 +322,21 @@ struct RobotFile {
     end_effector: CylinderFile,
     #[serde(default)]
     home_deg: Vec<f64>,
+    #[serde(default)]
+    critical: Vec<CriticalFile>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CriticalFile {
+    name: String,
+    /// 0..=6 for DH frames, 7 for the tool frame.
+    frame: usize,
+    shape: crate::cfv::Shape,
+    #[serde(default)]
+    xyz: [f64; 3],
+    #[serde(default)]
+    rpy_deg: [f64; 3],
 }
 
 #[derive(Serialize, Deserialize)]
@@ -455,6 +512,30 @@ impl RobotFile {
                 ));
             }
         };
+        let mut critical_parts = Vec::with_capacity(self.critical.len());
+        for (i, c) in self.critical.iter().enumerate() {
+            if c.frame > TOOL_FRAME {
+                return Err(invalid(
+                    format!("critical[{i}].frame"),
+                    format!(
+                        "expected 0..=6 for a DH frame or {TOOL_FRAME} for the tool, found {}",
+                        c.frame
+                    ),
+                ));
+            }
+            if !c.shape.is_valid() || !finite(&c.xyz) || !finite(&c.rpy_deg) {
+                return Err(invalid(
+                    format!("critical[{i}].shape"),
+                    "expected positive, finite dimensions".into(),
+                ));
+            }
+            critical_parts.push(CriticalPart {
+                name: c.name.clone(),
+                frame: c.frame,
+                shape: c.shape,
+                offset: pose::from_xyz_rpy(c.xyz, c.rpy_deg.map(f64::to_radians)),
+            });
+        }
         let links: [Link; DOF] = links
             .try_into()
             .map_err(|_| invalid("joints".into(), format!("expected {DOF} joints")))?;
@@ -473,6 +554,7 @@ impl RobotFile {
                 tool_t_cylinder: pose::from_xyz_rpy(ee.xyz, ee.rpy_deg.map(f64::to_radians)),
             },
             home,
+            critical_parts,
         };
         crate::ik::check_ik_structure(&model).map_err(|m| invalid("joints".into(), m))?;
         if !model.within_limits(&model.home, 1e-9) {
@@ -524,6 +606,20 @@ impl RobotFile {
                 rpy_deg: cyl.rpy_deg,
             },
             home_deg: m.home.iter().map(|v| v.to_degrees()).collect(),
+            critical: m
+                .critical_parts
+                .iter()
+                .map(|c| {
+                    let p = PoseFile::from_pose(&c.offset);
+                    CriticalFile {
+                        name: c.name.clone(),
+                        frame: c.frame,
+                        shape: c.shape,
+                        xyz: p.xyz,
+                        rpy_deg: p.rpy_deg,
+                    }
+                })
+                .collect(),
         }
     }
 }

@@ -132,3 +132,18 @@ fn impossible_robots_are_rejected_with_the_field() {
     let msg = parse(&five).expect_err("five joints").to_string();
     assert!(msg.contains("expected 6 revolute joints"), "{msg}");
 }
+
+#[test]
+fn critical_parts_load_and_bad_frames_are_named() {
+    let extra = "    critical: [(name: \"wrist\", frame: 5, shape: Capsule(radius: 0.06, length: 0.1), xyz: (0.0, 0.0, -0.05))],\n)";
+    let text = puma_text().trim_end().trim_end_matches(')').to_string() + extra;
+    let r = parse(&text).expect("with a critical part");
+    assert_eq!(r.critical_parts.len(), 1);
+    assert_eq!(r.all_critical_parts()[0].name, "end_effector");
+    assert_eq!(r.all_critical_parts()[1].name, "wrist");
+    let bad = text.replace("frame: 5", "frame: 9");
+    let msg = parse(&bad).expect_err("frame 9").to_string();
+    assert!(msg.contains("critical[0].frame"), "{msg}");
+    let bad = text.replace("Capsule(radius: 0.06", "Capsule(radius: -0.06");
+    assert!(parse(&bad).expect_err("negative").to_string().contains("critical[0].shape"));
+}

@@ -1,0 +1,512 @@
+//! The Collision-Free Volume (§3.2 of the paper): a union of virtual spheres painted by the user
+//! with a physical sphere on the probe, its editing history, and the conservative check that a
+//! solid (the end-effector's bounding cylinder, or any critical part) lies inside it.
+//!
+//! **Eq. (3).** A physical sphere of radius `r` gives a virtual sphere of radius
+//! `r0 = r − (Δr_robot + Δr_tracking + Δr_modelling)`: the volume is shrunk by every error that
+//! could make the real robot leave the space the user showed free.
+//!
+//! **Containment is conservative.** A solid is reported inside only when every point of it is
+//! inside some sphere. The check covers the solid with boxes; a box with centre `p` and
+//! half-diagonal `h` is accepted when one sphere `(c, r)` has `|p − c| + h ≤ r`, which puts the
+//! whole box inside that sphere; otherwise the box is split along its longest side, down to the
+//! resolution, and a box still unresolved there makes the answer "outside". Boxes that miss the
+//! solid are skipped by an exact box–solid test, so the interior is checked as well as the
+//! surface (a union of spheres can have voids).
+
+mod file;
+mod index;
+mod quality;
+mod shape;
+
+use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::pose::Pose;
+
+pub use file::CfvFileError;
+pub use index::SphereGrid;
+pub use quality::{CfvQuality, VolumeEstimate};
+pub use shape::Shape;
+
+/// One virtual sphere of the CFV, in the base frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sphere {
+    /// Centre (m, base frame).
+    pub center: Vector3<f64>,
+    /// Radius `r0` (m).
+    pub radius: f64,
+    /// The paint stroke that made it (0 for spheres loaded from files without strokes).
+    #[serde(default)]
+    pub stroke: u32,
+}
+
+/// The error margins of eq. (3), subtracted from the physical sphere's radius.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Margins {
+    /// Δr for the robot's positioning error (m). Default 2 mm: a small industrial arm's absolute
+    /// accuracy with a calibrated base.
+    pub robot: f64,
+    /// Δr for the tracking error of the probe (m). Default 5 mm: `ArUco` at about 0.5–1 m.
+    pub tracking: f64,
+    /// Δr for the modelling error of the robot's links and tool (m). Default 5 mm.
+    pub modelling: f64,
+}
+
+impl Default for Margins {
+    fn default() -> Self {
+        Self {
+            robot: 0.002,
+            tracking: 0.005,
+            modelling: 0.005,
+        }
+    }
+}
+
+impl Margins {
+    /// `Δr_robot + Δr_tracking + Δr_modelling`.
+    pub fn total(&self) -> f64 {
+        self.robot + self.tracking + self.modelling
+    }
+
+    /// Eq. (3): the virtual radius `r0` for a physical radius `r`, or `None` when the margins
+    /// leave nothing.
+    pub fn virtual_radius(&self, r: f64) -> Option<f64> {
+        let r0 = r - self.total();
+        (r0 > 0.0 && r0.is_finite()).then_some(r0)
+    }
+}
+
+/// How finely the containment check resolves the boundary.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContainSettings {
+    /// The smallest box half-diagonal (m) before an unresolved box counts as outside. Smaller
+    /// rejects fewer valid configurations and costs more. Default 2 mm.
+    pub resolution: f64,
+    /// Keep going after the first box that fails, to report the worst clearance over the whole
+    /// solid (slower; the planners stop at the first failure).
+    pub exhaustive: bool,
+}
+
+impl Default for ContainSettings {
+    fn default() -> Self {
+        Self {
+            resolution: 0.002,
+            exhaustive: false,
+        }
+    }
+}
+
+/// The answer of a containment check.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Containment {
+    /// Every point of the solid is inside the union of spheres (never true otherwise).
+    pub inside: bool,
+    /// When inside: a lower bound (m) on how deep the least-covered point of the solid is.
+    /// When outside: negative; at a point of the solid found outside every sphere it is minus
+    /// that point's distance past the nearest candidate sphere's surface, and for a box left
+    /// unresolved at the resolution it is the box's lower bound.
+    pub clearance: f64,
+    /// The worst point found (base frame).
+    pub worst_point: Vector3<f64>,
+    /// Boxes examined.
+    pub boxes: usize,
+}
+
+/// One undoable edit.
+#[derive(Clone, Debug)]
+enum Edit {
+    Paint { stroke: u32 },
+    Remove { removed: Vec<Sphere> },
+}
+
+/// What a paint stroke did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StrokeReport {
+    /// The stroke's id.
+    pub stroke: u32,
+    /// Probe samples received.
+    pub samples: usize,
+    /// Spheres added.
+    pub added: usize,
+    /// Samples skipped because their sphere was already covered.
+    pub skipped: usize,
+}
+
+/// The Collision-Free Volume.
+#[derive(Clone, Debug)]
+pub struct Cfv {
+    spheres: Vec<Sphere>,
+    grid: SphereGrid,
+    history: Vec<Edit>,
+    next_stroke: u32,
+    open_stroke: Option<StrokeReport>,
+    /// A sample is skipped when its sphere shrunk by this fraction of its radius is already
+    /// inside the volume (default 0.25): repeated passes then condense instead of piling up, and
+    /// what a skipped sample would have added is at most this fraction of `r0` deep at the
+    /// volume's edge — free space given up, never occupied space claimed.
+    pub condense: f64,
+}
+
+impl Default for Cfv {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Cfv {
+    /// An empty CFV.
+    pub fn new() -> Self {
+        Self {
+            spheres: Vec::new(),
+            grid: SphereGrid::new(0.05),
+            history: Vec::new(),
+            next_stroke: 1,
+            open_stroke: None,
+            condense: 0.25,
+        }
+    }
+
+    /// A CFV holding `spheres` (as loaded from a file); radii must be positive.
+    pub fn from_spheres(spheres: Vec<Sphere>) -> Self {
+        let next_stroke = spheres.iter().map(|s| s.stroke).max().unwrap_or(0) + 1;
+        let grid = SphereGrid::build(&spheres);
+        Self {
+            spheres,
+            grid,
+            history: Vec::new(),
+            next_stroke,
+            open_stroke: None,
+            condense: 0.25,
+        }
+    }
+
+    /// The spheres.
+    pub fn spheres(&self) -> &[Sphere] {
+        &self.spheres
+    }
+
+    /// Number of spheres.
+    pub fn len(&self) -> usize {
+        self.spheres.len()
+    }
+
+    /// Whether there are no spheres.
+    pub fn is_empty(&self) -> bool {
+        self.spheres.is_empty()
+    }
+
+    /// The spatial index.
+    pub fn grid(&self) -> &SphereGrid {
+        &self.grid
+    }
+
+    fn rebuild(&mut self) {
+        self.grid = SphereGrid::build(&self.spheres);
+    }
+
+    fn push(&mut self, s: Sphere) {
+        if self.spheres.is_empty() {
+            self.grid = SphereGrid::new(s.radius);
+        }
+        self.spheres.push(s);
+        self.grid
+            .insert((self.spheres.len() - 1) as u32, &self.spheres);
+    }
+
+    /// Starts a paint stroke; samples go in with [`Cfv::paint_sample`].
+    pub fn begin_stroke(&mut self) -> u32 {
+        self.end_stroke();
+        let id = self.next_stroke;
+        self.next_stroke += 1;
+        self.open_stroke = Some(StrokeReport {
+            stroke: id,
+            ..Default::default()
+        });
+        id
+    }
+
+    /// Adds one probe sample (sphere centre, base frame) of virtual radius `r0` to the open
+    /// stroke (opening one if needed). Samples are never interpolated (Fig. 9: interpolation
+    /// could sweep over occupied space). Returns whether a sphere was added.
+    pub fn paint_sample(&mut self, center: Vector3<f64>, r0: f64) -> bool {
+        if self.open_stroke.is_none() {
+            self.begin_stroke();
+        }
+        let Some(mut report) = self.open_stroke else {
+            return false;
+        };
+        report.samples += 1;
+        let added = if !(r0 > 0.0 && r0.is_finite() && center.iter().all(|v| v.is_finite())) {
+            false
+        } else {
+            let probe = Shape::Ball {
+                radius: r0 * (1.0 - self.condense.clamp(0.0, 0.9)),
+            };
+            let pose = Pose::translation(center.x, center.y, center.z);
+            let settings = ContainSettings {
+                resolution: (r0 * 0.05).max(1e-4),
+                exhaustive: false,
+            };
+            if !self.is_empty() && self.contains_shape(&pose, &probe, &settings).inside {
+                false
+            } else {
+                self.push(Sphere {
+                    center,
+                    radius: r0,
+                    stroke: report.stroke,
+                });
+                true
+            }
+        };
+        if added {
+            report.added += 1;
+        } else {
+            report.skipped += 1;
+        }
+        self.open_stroke = Some(report);
+        added
+    }
+
+    /// Closes the open stroke, recording it for undo; returns its report.
+    pub fn end_stroke(&mut self) -> Option<StrokeReport> {
+        let report = self.open_stroke.take()?;
+        if report.added > 0 {
+            self.history.push(Edit::Paint {
+                stroke: report.stroke,
+            });
+        }
+        Some(report)
+    }
+
+    /// Paints a whole stroke of samples with physical radius `r` and the given margins.
+    pub fn paint_stroke(
+        &mut self,
+        samples: &[Vector3<f64>],
+        r: f64,
+        margins: &Margins,
+    ) -> Option<StrokeReport> {
+        let r0 = margins.virtual_radius(r)?;
+        self.begin_stroke();
+        for s in samples {
+            self.paint_sample(*s, r0);
+        }
+        self.end_stroke()
+    }
+
+    /// Erases with a brush ball: every sphere that meets it is removed. Returns how many.
+    pub fn erase(&mut self, center: Vector3<f64>, radius: f64) -> usize {
+        self.end_stroke();
+        let (keep, removed): (Vec<Sphere>, Vec<Sphere>) = self
+            .spheres
+            .iter()
+            .partition(|s| (s.center - center).norm() >= s.radius + radius);
+        if removed.is_empty() {
+            return 0;
+        }
+        let n = removed.len();
+        self.spheres = keep;
+        self.history.push(Edit::Remove { removed });
+        self.rebuild();
+        n
+    }
+
+    /// Removes every sphere (undoable).
+    pub fn clear(&mut self) {
+        self.end_stroke();
+        if self.spheres.is_empty() {
+            return;
+        }
+        let removed = std::mem::take(&mut self.spheres);
+        self.history.push(Edit::Remove { removed });
+        self.rebuild();
+    }
+
+    /// Undoes the last stroke, erase or clear. Returns whether anything was undone.
+    pub fn undo(&mut self) -> bool {
+        self.end_stroke();
+        match self.history.pop() {
+            None => false,
+            Some(Edit::Paint { stroke }) => {
+                self.spheres.retain(|s| s.stroke != stroke);
+                self.rebuild();
+                true
+            }
+            Some(Edit::Remove { removed }) => {
+                self.spheres.extend(removed);
+                self.rebuild();
+                true
+            }
+        }
+    }
+
+    /// How deep `p` is inside the union: the largest `r − |p − c|` over the spheres (positive
+    /// inside, minus the distance to the nearest sphere outside; `-∞` for an empty CFV). Inside,
+    /// the candidates of `p`'s grid cell decide; outside, every sphere is scanned.
+    pub fn depth(&self, p: &Vector3<f64>) -> f64 {
+        let near = self.depth_near(p);
+        if near >= 0.0 {
+            near
+        } else {
+            self.spheres
+                .iter()
+                .map(|s| s.radius - (s.center - p).norm())
+                .fold(f64::NEG_INFINITY, f64::max)
+        }
+    }
+
+    /// [`Cfv::depth`] judged by the candidates of `p`'s grid cell only: exact inside, and
+    /// outside a bound that may be `-∞` when no sphere reaches the cell.
+    fn depth_near(&self, p: &Vector3<f64>) -> f64 {
+        self.grid
+            .candidates(p)
+            .iter()
+            .map(|&i| {
+                let s = &self.spheres[i as usize];
+                s.radius - (s.center - p).norm()
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Whether the ball of radius `h` about `p` lies inside one sphere, returning that sphere's
+    /// depth at `p` (`r − |p − c| ≥ h`), or else the best depth found.
+    fn covers(&self, p: &Vector3<f64>, h: f64, exhaustive: bool) -> (bool, f64) {
+        let mut best = f64::NEG_INFINITY;
+        for &i in self.grid.candidates(p) {
+            let s = &self.spheres[i as usize];
+            let d = s.radius - (s.center - p).norm();
+            if d > best {
+                best = d;
+                if best >= h && !exhaustive {
+                    return (true, best);
+                }
+            }
+        }
+        (best >= h, best)
+    }
+
+    /// Conservative check that `shape`, placed at `base_T_shape`, lies inside the CFV.
+    pub fn contains_shape(
+        &self,
+        base_t_shape: &Pose,
+        shape: &Shape,
+        settings: &ContainSettings,
+    ) -> Containment {
+        let (c0, h0) = shape.local_aabb();
+        let resolution = settings.resolution.max(1e-5);
+        let mut out = Containment {
+            inside: true,
+            clearance: f64::INFINITY,
+            worst_point: base_t_shape * c0,
+            boxes: 0,
+        };
+        if self.spheres.is_empty() || !shape.is_valid() {
+            out.inside = false;
+            out.clearance = f64::NEG_INFINITY;
+            return out;
+        }
+        let rot = base_t_shape.rotation.to_rotation_matrix();
+        let (r, t) = (*rot.matrix(), base_t_shape.translation.vector);
+        // The whole shape inside one sphere: decided at once, exactly for a ball.
+        let (bc, br) = shape.bounding_ball();
+        let pc = r * bc + t;
+        out.boxes = 1;
+        if let (true, d) = self.covers(&pc, br, settings.exhaustive) {
+            out.clearance = d - br;
+            out.worst_point = pc;
+            return out;
+        }
+        let mut stack: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::with_capacity(64);
+        stack.push((c0, h0));
+        while let Some((c, h)) = stack.pop() {
+            if !shape.meets_box(&c, &h) {
+                continue;
+            }
+            out.boxes += 1;
+            let p = r * c + t;
+            let hd = h.norm();
+            let (ok, d) = self.covers(&p, hd, settings.exhaustive);
+            if ok {
+                if d - hd < out.clearance {
+                    out.clearance = d - hd;
+                    if out.inside {
+                        out.worst_point = p;
+                    }
+                }
+                continue;
+            }
+            if hd > resolution {
+                let k = if h.x >= h.y && h.x >= h.z {
+                    0
+                } else if h.y >= h.z {
+                    1
+                } else {
+                    2
+                };
+                let mut hh = h;
+                hh[k] *= 0.5;
+                let mut off = Vector3::zeros();
+                off[k] = hh[k];
+                stack.push((c - off, hh));
+                stack.push((c + off, hh));
+                continue;
+            }
+            // Unresolved at the resolution: outside. Report the solid's point nearest the box
+            // centre if it is truly outside every sphere, else the box's bound.
+            let q_local = shape.closest_point(&c);
+            let q = r * q_local + t;
+            let dq = if settings.exhaustive {
+                self.depth(&q)
+            } else {
+                self.depth_near(&q)
+            };
+            let (value, at) = if dq < 0.0 {
+                (dq, q)
+            } else if d.is_finite() {
+                (d - hd, p)
+            } else {
+                (dq - 2.0 * hd, p)
+            };
+            if out.inside || value < out.clearance {
+                out.clearance = value;
+                out.worst_point = at;
+            }
+            out.inside = false;
+            if !settings.exhaustive {
+                break;
+            }
+        }
+        out
+    }
+
+    /// Conservative check of a solid cylinder from `base_T_cylinder`'s origin along its z axis.
+    pub fn contains_cylinder(
+        &self,
+        base_t_cylinder: &Pose,
+        radius: f64,
+        length: f64,
+        settings: &ContainSettings,
+    ) -> Containment {
+        self.contains_shape(
+            base_t_cylinder,
+            &Shape::Cylinder { radius, length },
+            settings,
+        )
+    }
+
+    /// Conservative check of a capsule around the segment from `base_T_capsule`'s origin along z.
+    pub fn contains_capsule(
+        &self,
+        base_t_capsule: &Pose,
+        radius: f64,
+        length: f64,
+        settings: &ContainSettings,
+    ) -> Containment {
+        self.contains_shape(base_t_capsule, &Shape::Capsule { radius, length }, settings)
+    }
+
+    /// Whether a point is inside (conservatively: inside one sphere).
+    pub fn contains_point(&self, p: &Point3<f64>) -> bool {
+        self.depth(&p.coords) >= 0.0
+    }
+}

@@ -1,0 +1,175 @@
+//! Solid shapes that can be checked against a CFV (the end-effector's bounding cylinder and any
+//! other critical part), with the box queries the conservative containment check needs.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// A solid in its own frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Shape {
+    /// Solid cylinder with its axis along z from `z = 0` to `z = length`.
+    Cylinder {
+        /// Radius (m).
+        radius: f64,
+        /// Length (m).
+        length: f64,
+    },
+    /// Capsule: the points within `radius` of the segment from the origin to `(0, 0, length)`.
+    Capsule {
+        /// Radius (m).
+        radius: f64,
+        /// Segment length (m).
+        length: f64,
+    },
+    /// Solid ball about the origin.
+    Ball {
+        /// Radius (m).
+        radius: f64,
+    },
+    /// Solid box centred on the origin.
+    Cuboid {
+        /// Half extents along x, y, z (m).
+        half: [f64; 3],
+    },
+}
+
+/// Distance from the origin to the interval `[c − h, c + h]` along one axis.
+fn gap(c: f64, h: f64) -> f64 {
+    (c.abs() - h).max(0.0)
+}
+
+/// Distance from the interval `[c − h, c + h]` to the interval `[0, len]`.
+fn gap_to(c: f64, h: f64, len: f64) -> f64 {
+    ((c - h) - len).max(0.0).max(-(c + h)).max(0.0)
+}
+
+impl Shape {
+    /// The axis-aligned bounding box in the shape's frame: `(centre, half extents)`.
+    pub fn local_aabb(&self) -> (Vector3<f64>, Vector3<f64>) {
+        match *self {
+            Shape::Cylinder { radius, length } => (
+                Vector3::new(0.0, 0.0, length * 0.5),
+                Vector3::new(radius, radius, length * 0.5),
+            ),
+            Shape::Capsule { radius, length } => (
+                Vector3::new(0.0, 0.0, length * 0.5),
+                Vector3::new(radius, radius, length * 0.5 + radius),
+            ),
+            Shape::Ball { radius } => (Vector3::zeros(), Vector3::repeat(radius)),
+            Shape::Cuboid { half } => (Vector3::zeros(), Vector3::from(half)),
+        }
+    }
+
+    /// Whether the box `centre ± half` (in the shape's frame) meets the shape. Exact for every
+    /// variant, so no cell that holds part of the shape is ever skipped.
+    pub fn meets_box(&self, c: &Vector3<f64>, h: &Vector3<f64>) -> bool {
+        match *self {
+            Shape::Cylinder { radius, length } => {
+                gap_to(c.z, h.z, length) <= 0.0 && gap(c.x, h.x).hypot(gap(c.y, h.y)) <= radius
+            }
+            Shape::Capsule { radius, length } => {
+                let dxy2 = gap(c.x, h.x).powi(2) + gap(c.y, h.y).powi(2);
+                dxy2 + gap_to(c.z, h.z, length).powi(2) <= radius * radius
+            }
+            Shape::Ball { radius } => {
+                (gap(c.x, h.x).powi(2) + gap(c.y, h.y).powi(2) + gap(c.z, h.z).powi(2))
+                    <= radius * radius
+            }
+            Shape::Cuboid { half } => (0..3).all(|i| (c[i].abs() - h[i]) <= half[i]),
+        }
+    }
+
+    /// The point of the shape nearest to `p` (in the shape's frame).
+    pub fn closest_point(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        match *self {
+            Shape::Cylinder { radius, length } => {
+                let rxy = p.x.hypot(p.y);
+                let s = if rxy > radius { radius / rxy } else { 1.0 };
+                Vector3::new(p.x * s, p.y * s, p.z.clamp(0.0, length))
+            }
+            Shape::Capsule { radius, length } => {
+                let a = Vector3::new(0.0, 0.0, p.z.clamp(0.0, length));
+                let d = p - a;
+                let n = d.norm();
+                if n > radius { a + d * (radius / n) } else { *p }
+            }
+            Shape::Ball { radius } => {
+                let n = p.norm();
+                if n > radius { p * (radius / n) } else { *p }
+            }
+            Shape::Cuboid { half } => Vector3::from_fn(|i, _| p[i].clamp(-half[i], half[i])),
+        }
+    }
+
+    /// The shape grown by `delta` in every direction, with the offset of its new frame origin
+    /// along its own z axis (a cylinder also grows by `delta` at both ends).
+    pub fn dilated(&self, delta: f64) -> (Shape, f64) {
+        match *self {
+            Shape::Cylinder { radius, length } => (
+                Shape::Cylinder {
+                    radius: radius + delta,
+                    length: length + 2.0 * delta,
+                },
+                -delta,
+            ),
+            Shape::Capsule { radius, length } => (
+                Shape::Capsule {
+                    radius: radius + delta,
+                    length,
+                },
+                0.0,
+            ),
+            Shape::Ball { radius } => (
+                Shape::Ball {
+                    radius: radius + delta,
+                },
+                0.0,
+            ),
+            Shape::Cuboid { half } => (
+                Shape::Cuboid {
+                    half: half.map(|h| h + delta),
+                },
+                0.0,
+            ),
+        }
+    }
+
+    /// A ball that holds the shape: `(centre in the shape's frame, radius)`.
+    pub fn bounding_ball(&self) -> (Vector3<f64>, f64) {
+        match *self {
+            Shape::Cylinder { radius, length } => (
+                Vector3::new(0.0, 0.0, length * 0.5),
+                radius.hypot(length * 0.5),
+            ),
+            Shape::Capsule { radius, length } => {
+                (Vector3::new(0.0, 0.0, length * 0.5), length * 0.5 + radius)
+            }
+            Shape::Ball { radius } => (Vector3::zeros(), radius),
+            Shape::Cuboid { half } => (Vector3::zeros(), Vector3::from(half).norm()),
+        }
+    }
+
+    /// The largest distance from the frame origin to a point of the shape (m).
+    pub fn extent(&self) -> f64 {
+        match *self {
+            Shape::Cylinder { radius, length } => radius.hypot(length),
+            Shape::Capsule { radius, length } => length + radius,
+            Shape::Ball { radius } => radius,
+            Shape::Cuboid { half } => Vector3::from(half).norm(),
+        }
+    }
+
+    /// Whether every dimension is positive and finite.
+    pub fn is_valid(&self) -> bool {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        match *self {
+            Shape::Cylinder { radius, length } | Shape::Capsule { radius, length } => {
+                ok(radius)
+                    && (ok(length) || (matches!(self, Shape::Capsule { .. }) && length == 0.0))
+            }
+            Shape::Ball { radius } => ok(radius),
+            Shape::Cuboid { half } => half.iter().all(|&h| ok(h)),
+        }
+    }
+}

@@ -1,0 +1,306 @@
+//! Configuration and segment validity for the planners and the curve follower: joint limits,
+//! an optional workspace box, and every critical part (the end-effector cylinder first) inside
+//! the CFV — checked conservatively, at nodes and along straight joint-space segments.
+//!
+//! **Swept check.** Along `q(s) = q_a + s·(q_b − q_a)`, a point `x` of a part attached to frame
+//! `f` moves at most `Σ_j |Δq_j|·ρ_j` for `s` from 0 to 1, where `ρ_j` bounds the distance from
+//! joint `j`'s axis to any point of the part over all configurations (the lengths of the DH
+//! translations from joint `j` to frame `f`, plus the tool and part offsets and the part's
+//! extent). Splitting `[0, 1]` into `n` pieces with `Σ_j |Δq_j|·ρ_j / n ≤ 2·tol` and checking the
+//! part grown by `tol` at each piece's midpoint covers every intermediate placement, so the
+//! segment check is as conservative as the node check.
+
+use serde::Serialize;
+
+use crate::cfv::{Cfv, ContainSettings, Containment};
+use crate::pose::Pose;
+use crate::robot::{CriticalPart, DOF, Joints, RobotModel, TOOL_FRAME};
+
+/// Settings of the validity check.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct CheckSettings {
+    /// Containment resolution and mode.
+    pub contain: ContainSettings,
+    /// The growth of each part used between segment samples (m); see the module docs.
+    pub sweep_tolerance: f64,
+    /// An optional workspace box `(min, max)` in the base frame that every part must stay in.
+    pub workspace: Option<([f64; 3], [f64; 3])>,
+}
+
+impl Default for CheckSettings {
+    fn default() -> Self {
+        Self {
+            contain: ContainSettings::default(),
+            sweep_tolerance: 0.005,
+            workspace: None,
+        }
+    }
+}
+
+/// Why a configuration is invalid.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Invalid {
+    /// A joint is past its limit.
+    JointLimit {
+        /// 1-based joint.
+        joint: usize,
+        /// Its value (rad).
+        value: f64,
+        /// The limit it passed (rad).
+        limit: f64,
+    },
+    /// A part leaves the workspace box.
+    OutsideWorkspace {
+        /// The part.
+        part: String,
+    },
+    /// A part is not inside the CFV.
+    OutsideCfv {
+        /// The part.
+        part: String,
+        /// The containment result.
+        containment: Containment,
+    },
+}
+
+impl std::fmt::Display for Invalid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Invalid::JointLimit {
+                joint,
+                value,
+                limit,
+            } => write!(
+                f,
+                "joint {joint} at {:.2}° is past its limit {:.2}°",
+                value.to_degrees(),
+                limit.to_degrees()
+            ),
+            Invalid::OutsideWorkspace { part } => write!(f, "the {part} leaves the workspace box"),
+            Invalid::OutsideCfv { part, containment } => {
+                let p = containment.worst_point;
+                write!(
+                    f,
+                    "the {part} is not inside the CFV (clearance {:.1} mm near [{:.3}, {:.3}, {:.3}] m)",
+                    containment.clearance * 1e3,
+                    p.x,
+                    p.y,
+                    p.z
+                )
+            }
+        }
+    }
+}
+
+/// A failed segment: where along it and why (boxed in results: it carries a whole report).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SegmentFailure {
+    /// The segment parameter `s ∈ [0, 1]` of the failing sample.
+    pub s: f64,
+    /// The configuration there.
+    pub q: Joints,
+    /// Why it fails.
+    pub reason: Invalid,
+}
+
+/// A robot, a CFV and the parts to keep inside it.
+#[derive(Clone, Debug)]
+pub struct Validator<'a> {
+    robot: &'a RobotModel,
+    cfv: &'a Cfv,
+    parts: Vec<CriticalPart>,
+    rho: Vec<[f64; DOF]>,
+    /// The settings.
+    pub settings: CheckSettings,
+}
+
+impl<'a> Validator<'a> {
+    /// A validator for the robot's end-effector and declared critical parts plus `extra_parts`
+    /// (task-specific ones).
+    pub fn new(
+        robot: &'a RobotModel,
+        cfv: &'a Cfv,
+        extra_parts: &[CriticalPart],
+        settings: CheckSettings,
+    ) -> Self {
+        let mut parts = robot.all_critical_parts();
+        parts.extend(extra_parts.iter().cloned());
+        let rho = parts.iter().map(|p| sweep_radii(robot, p)).collect();
+        Self {
+            robot,
+            cfv,
+            parts,
+            rho,
+            settings,
+        }
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &RobotModel {
+        self.robot
+    }
+
+    /// The CFV.
+    pub fn cfv(&self) -> &Cfv {
+        self.cfv
+    }
+
+    /// The parts checked, end-effector first.
+    pub fn parts(&self) -> &[CriticalPart] {
+        &self.parts
+    }
+
+    /// `base_T_shape` of every part at `q`.
+    pub fn part_poses(&self, q: &Joints) -> Vec<Pose> {
+        let frames = self.robot.fk_frames(q);
+        self.parts.iter().map(|p| part_pose(&frames, p)).collect()
+    }
+
+    fn check_limits(&self, q: &Joints) -> Result<(), Invalid> {
+        for (i, l) in self.robot.links.iter().enumerate() {
+            if q[i] < l.limits.0 {
+                return Err(Invalid::JointLimit {
+                    joint: i + 1,
+                    value: q[i],
+                    limit: l.limits.0,
+                });
+            }
+            if q[i] > l.limits.1 {
+                return Err(Invalid::JointLimit {
+                    joint: i + 1,
+                    value: q[i],
+                    limit: l.limits.1,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn in_workspace(&self, pose: &Pose, part: &CriticalPart, grow: f64) -> bool {
+        let Some((lo, hi)) = self.settings.workspace else {
+            return true;
+        };
+        let (c, h) = part.shape.local_aabb();
+        let h = h.add_scalar(grow);
+        let rot = pose.rotation.to_rotation_matrix();
+        let centre = pose * nalgebra::Point3::from(c);
+        // World half extents of the rotated box.
+        let ext = rot.matrix().abs() * h;
+        (0..3).all(|i| centre[i] - ext[i] >= lo[i] && centre[i] + ext[i] <= hi[i])
+    }
+
+    fn check_parts(&self, q: &Joints, grow: f64) -> Result<(), Invalid> {
+        let frames = self.robot.fk_frames(q);
+        for part in &self.parts {
+            let (shape, dz) = if grow > 0.0 {
+                part.shape.dilated(grow)
+            } else {
+                (part.shape, 0.0)
+            };
+            let pose = part_pose(&frames, part) * Pose::translation(0.0, 0.0, dz);
+            if !self.in_workspace(&pose, part, grow) {
+                return Err(Invalid::OutsideWorkspace {
+                    part: part.name.clone(),
+                });
+            }
+            let c = self
+                .cfv
+                .contains_shape(&pose, &shape, &self.settings.contain);
+            if !c.inside {
+                return Err(Invalid::OutsideCfv {
+                    part: part.name.clone(),
+                    containment: c,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether `q` is valid: inside the limits, and every part inside the workspace and the CFV.
+    pub fn check(&self, q: &Joints) -> Result<(), Invalid> {
+        self.check_limits(q)?;
+        self.check_parts(q, 0.0)
+    }
+
+    /// Every part's containment at `q`, exhaustively (for reports and the CLI).
+    pub fn report(&self, q: &Joints) -> Vec<(String, Pose, Containment)> {
+        let frames = self.robot.fk_frames(q);
+        let settings = ContainSettings {
+            exhaustive: true,
+            ..self.settings.contain
+        };
+        self.parts
+            .iter()
+            .map(|p| {
+                let pose = part_pose(&frames, p);
+                (
+                    p.name.clone(),
+                    pose,
+                    self.cfv.contains_shape(&pose, &p.shape, &settings),
+                )
+            })
+            .collect()
+    }
+
+    /// The number of samples the swept check uses for `a → b`.
+    pub fn segment_samples(&self, a: &Joints, b: &Joints) -> usize {
+        let d = (b - a).abs();
+        let motion = self
+            .rho
+            .iter()
+            .map(|rho| (0..DOF).map(|j| d[j] * rho[j]).sum::<f64>())
+            .fold(0.0, f64::max);
+        let tol = self.settings.sweep_tolerance.max(1e-5);
+        ((motion / (2.0 * tol)).ceil() as usize).max(1)
+    }
+
+    /// Whether every configuration on the straight joint-space segment `a → b` is valid
+    /// (conservatively). The end points themselves are checked with [`Validator::check`]; the
+    /// interior with the grown parts. Returns the number of samples checked.
+    pub fn check_segment(&self, a: &Joints, b: &Joints) -> Result<usize, Box<SegmentFailure>> {
+        let fail = |s: f64, q: Joints, reason: Invalid| Box::new(SegmentFailure { s, q, reason });
+        self.check(a).map_err(|r| fail(0.0, *a, r))?;
+        self.check(b).map_err(|r| fail(1.0, *b, r))?;
+        let n = self.segment_samples(a, b);
+        for i in 0..n {
+            let s = (i as f64 + 0.5) / n as f64;
+            let q = a + (b - a) * s;
+            self.check_parts(&q, self.settings.sweep_tolerance)
+                .map_err(|r| fail(s, q, r))?;
+        }
+        Ok(n + 2)
+    }
+}
+
+/// `base_T_shape` of a part from the chain frames.
+pub fn part_pose(frames: &crate::ChainFrames, part: &CriticalPart) -> Pose {
+    let f = if part.frame >= TOOL_FRAME {
+        frames.tool
+    } else {
+        frames.links[part.frame]
+    };
+    f * part.offset
+}
+
+/// `ρ_j`: a configuration-independent bound on the distance from joint `j`'s axis to any point
+/// of `part` (zero for joints that do not move it).
+pub fn sweep_radii(robot: &RobotModel, part: &CriticalPart) -> [f64; DOF] {
+    let last = part.frame.min(DOF);
+    let mut tail = part.offset.translation.vector.norm() + part.shape.extent();
+    if part.frame >= TOOL_FRAME {
+        tail += robot.tool.translation.vector.norm();
+    }
+    // Joint j (0-based) turns about frame j's z axis and moves frames j+1..; frame k's origin is
+    // √(a_k² + d_k²) from frame k−1's.
+    std::array::from_fn(|j| {
+        if j < last {
+            (j..last)
+                .map(|k| robot.links[k].dh.a.hypot(robot.links[k].dh.d))
+                .sum::<f64>()
+                + tail
+        } else {
+            0.0
+        }
+    })
+}
