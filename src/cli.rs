@@ -21,6 +21,8 @@ pub enum Command {
     Kin(crate::kin::KinArgs),
     /// Collision-Free Volume: paint, check, stats.
     Cfv(crate::cfv_cmd::CfvArgs),
+    /// Class I path planning through the CFV (beam search or RRT-Connect).
+    Plan(crate::plan_cmd::PlanArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -32,6 +34,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Some(Command::Kin(args)) => crate::kin::run(args),
         Some(Command::Cfv(args)) => crate::cfv_cmd::run(args),
+        Some(Command::Plan(args)) => crate::plan_cmd::run(args),
         Some(Command::Robots) => crate::kin::robots(),
         Some(Command::Demo) | None => crate::demo::run(),
     }

@@ -5,6 +5,7 @@ mod cfv_cmd;
 mod cli;
 mod demo;
 mod kin;
+mod plan_cmd;
 
 use std::process::ExitCode;
 

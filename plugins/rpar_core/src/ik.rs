@@ -196,12 +196,13 @@ fn wrap_into(theta: f64, lo: f64, hi: f64, seed: f64) -> Option<f64> {
     if hi - lo < tau && theta >= lo - SLACK && theta <= hi + SLACK {
         return Some(theta.clamp(lo, hi));
     }
-    let kmin = -floor_fast((theta - lo + SLACK) / tau);
-    let kmax = floor_fast((hi + SLACK - theta) / tau);
+    const INV_TAU: f64 = 1.0 / std::f64::consts::TAU;
+    let kmin = -floor_fast((theta - lo + SLACK) * INV_TAU);
+    let kmax = floor_fast((hi + SLACK - theta) * INV_TAU);
     if kmin > kmax {
         return None;
     }
-    let k = floor_fast((seed - theta) / tau + 0.5).clamp(kmin, kmax);
+    let k = floor_fast((seed - theta) * INV_TAU + 0.5).clamp(kmin, kmax);
     Some((theta + k * tau).clamp(lo, hi))
 }
 

@@ -8,10 +8,13 @@ pub mod cfv;
 pub mod dynamics;
 pub mod ik;
 pub mod io;
+pub mod job;
 pub mod kinematics;
+pub mod plan;
 pub mod pose;
 pub mod rng;
 pub mod robot;
+pub mod scenario;
 pub mod validity;
 
 pub use ik::{IkBranch, IkError, IkSolution, Singularity};

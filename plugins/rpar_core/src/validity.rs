@@ -4,8 +4,8 @@
 //!
 //! **Swept check.** Along `q(s) = q_a + s·(q_b − q_a)`, a point `x` of a part attached to frame
 //! `f` moves at most `Σ_j |Δq_j|·ρ_j` for `s` from 0 to 1, where `ρ_j` bounds the distance from
-//! joint `j`'s axis to any point of the part over all configurations (the lengths of the DH
-//! translations from joint `j` to frame `f`, plus the tool and part offsets and the part's
+//! joint `j`'s axis to any point of the part over all configurations (`|a_j|` plus the lengths
+//! of the later DH translations up to frame `f`, plus the tool and part offsets and the part's
 //! extent). Splitting `[0, 1]` into `n` pieces with `Σ_j |Δq_j|·ρ_j / n ≤ 2·tol` and checking the
 //! part grown by `tol` at each piece's midpoint covers every intermediate placement, so the
 //! segment check is as conservative as the node check.
@@ -13,6 +13,7 @@
 use serde::Serialize;
 
 use crate::cfv::{Cfv, ContainSettings, Containment};
+use crate::kinematics::LinkFrame;
 use crate::pose::Pose;
 use crate::robot::{CriticalPart, DOF, Joints, RobotModel, TOOL_FRAME};
 
@@ -107,6 +108,7 @@ pub struct SegmentFailure {
 /// A robot, a CFV and the parts to keep inside it.
 #[derive(Clone, Debug)]
 pub struct Validator<'a> {
+    checks: std::cell::Cell<u64>,
     robot: &'a RobotModel,
     cfv: &'a Cfv,
     parts: Vec<CriticalPart>,
@@ -128,6 +130,7 @@ impl<'a> Validator<'a> {
         parts.extend(extra_parts.iter().cloned());
         let rho = parts.iter().map(|p| sweep_radii(robot, p)).collect();
         Self {
+            checks: std::cell::Cell::new(0),
             robot,
             cfv,
             parts,
@@ -190,23 +193,39 @@ impl<'a> Validator<'a> {
         (0..3).all(|i| centre[i] - ext[i] >= lo[i] && centre[i] + ext[i] <= hi[i])
     }
 
+    /// How many configurations have been checked (each node, and each sample of a segment).
+    pub fn checks(&self) -> u64 {
+        self.checks.get()
+    }
+
     fn check_parts(&self, q: &Joints, grow: f64) -> Result<(), Invalid> {
-        let frames = self.robot.fk_frames(q);
+        self.checks.set(self.checks.get() + 1);
+        let chain = self.robot.chain(q);
+        let tool = LinkFrame::from_pose(&self.robot.tool);
         for part in &self.parts {
             let (shape, dz) = if grow > 0.0 {
                 part.shape.dilated(grow)
             } else {
                 (part.shape, 0.0)
             };
-            let pose = part_pose(&frames, part) * Pose::translation(0.0, 0.0, dz);
-            if !self.in_workspace(&pose, part, grow) {
-                return Err(Invalid::OutsideWorkspace {
-                    part: part.name.clone(),
-                });
+            let frame = if part.frame >= TOOL_FRAME {
+                chain[DOF].compose(&tool)
+            } else {
+                chain[part.frame]
+            };
+            let f = frame.compose(&LinkFrame::from_pose(&part.offset));
+            let t = f.p + f.r.column(2) * dz;
+            if self.settings.workspace.is_some() {
+                let pose = LinkFrame { r: f.r, p: t }.to_pose();
+                if !self.in_workspace(&pose, part, grow) {
+                    return Err(Invalid::OutsideWorkspace {
+                        part: part.name.clone(),
+                    });
+                }
             }
             let c = self
                 .cfv
-                .contains_shape(&pose, &shape, &self.settings.contain);
+                .contains_shape_rt(&f.r, &t, &shape, &self.settings.contain);
             if !c.inside {
                 return Err(Invalid::OutsideCfv {
                     part: part.name.clone(),
@@ -255,6 +274,34 @@ impl<'a> Validator<'a> {
         ((motion / (2.0 * tol)).ceil() as usize).max(1)
     }
 
+    /// [`Validator::check_segment`] for an `a` already known to be valid: checks `b` and the
+    /// interior only.
+    pub fn check_segment_from_valid(
+        &self,
+        a: &Joints,
+        b: &Joints,
+    ) -> Result<usize, Box<SegmentFailure>> {
+        self.check(b).map_err(|reason| {
+            Box::new(SegmentFailure {
+                s: 1.0,
+                q: *b,
+                reason,
+            })
+        })?;
+        self.check_interior(a, b).map(|n| n + 1)
+    }
+
+    fn check_interior(&self, a: &Joints, b: &Joints) -> Result<usize, Box<SegmentFailure>> {
+        let n = self.segment_samples(a, b);
+        for i in 0..n {
+            let s = (i as f64 + 0.5) / n as f64;
+            let q = a + (b - a) * s;
+            self.check_parts(&q, self.settings.sweep_tolerance)
+                .map_err(|reason| Box::new(SegmentFailure { s, q, reason }))?;
+        }
+        Ok(n)
+    }
+
     /// Whether every configuration on the straight joint-space segment `a → b` is valid
     /// (conservatively). The end points themselves are checked with [`Validator::check`]; the
     /// interior with the grown parts. Returns the number of samples checked.
@@ -262,14 +309,7 @@ impl<'a> Validator<'a> {
         let fail = |s: f64, q: Joints, reason: Invalid| Box::new(SegmentFailure { s, q, reason });
         self.check(a).map_err(|r| fail(0.0, *a, r))?;
         self.check(b).map_err(|r| fail(1.0, *b, r))?;
-        let n = self.segment_samples(a, b);
-        for i in 0..n {
-            let s = (i as f64 + 0.5) / n as f64;
-            let q = a + (b - a) * s;
-            self.check_parts(&q, self.settings.sweep_tolerance)
-                .map_err(|r| fail(s, q, r))?;
-        }
-        Ok(n + 2)
+        self.check_interior(a, b).map(|n| n + 2)
     }
 }
 
@@ -291,13 +331,16 @@ pub fn sweep_radii(robot: &RobotModel, part: &CriticalPart) -> [f64; DOF] {
     if part.frame >= TOOL_FRAME {
         tail += robot.tool.translation.vector.norm();
     }
-    // Joint j (0-based) turns about frame j's z axis and moves frames j+1..; frame k's origin is
-    // √(a_k² + d_k²) from frame k−1's.
+    // Joint j (0-based) turns about frame j's z axis and moves frames j+1..; frame k+1's origin
+    // is d_k along frame k's z axis plus a_k along its own x axis from frame k's. For k = j the
+    // d_j part runs along the axis of joint j itself, so only |a_j| adds distance from it.
     std::array::from_fn(|j| {
         if j < last {
-            (j..last)
-                .map(|k| robot.links[k].dh.a.hypot(robot.links[k].dh.d))
-                .sum::<f64>()
+            let l = &robot.links;
+            l[j].dh.a.abs()
+                + (j + 1..last)
+                    .map(|k| l[k].dh.a.hypot(l[k].dh.d))
+                    .sum::<f64>()
                 + tail
         } else {
             0.0

@@ -145,5 +145,10 @@ fn critical_parts_load_and_bad_frames_are_named() {
     let msg = parse(&bad).expect_err("frame 9").to_string();
     assert!(msg.contains("critical[0].frame"), "{msg}");
     let bad = text.replace("Capsule(radius: 0.06", "Capsule(radius: -0.06");
-    assert!(parse(&bad).expect_err("negative").to_string().contains("critical[0].shape"));
+    assert!(
+        parse(&bad)
+            .expect_err("negative")
+            .to_string()
+            .contains("critical[0].shape")
+    );
 }

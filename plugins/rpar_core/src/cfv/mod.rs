@@ -19,7 +19,7 @@ mod index;
 mod quality;
 mod shape;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::pose::Pose;
@@ -47,7 +47,7 @@ pub struct Margins {
     /// Δr for the robot's positioning error (m). Default 2 mm: a small industrial arm's absolute
     /// accuracy with a calibrated base.
     pub robot: f64,
-    /// Δr for the tracking error of the probe (m). Default 5 mm: `ArUco` at about 0.5–1 m.
+    /// Δr for the tracking error of the probe (m). Default 5 mm: ArUco at about 0.5–1 m.
     pub tracking: f64,
     /// Δr for the modelling error of the robot's links and tool (m). Default 5 mm.
     pub modelling: f64,
@@ -355,6 +355,21 @@ impl Cfv {
         }
     }
 
+    /// Whether `p` is outside every sphere of its grid cell (so outside the union); stops at the
+    /// first sphere that holds it. Returns the best depth found when outside.
+    fn outside_near(&self, p: &Vector3<f64>) -> Option<f64> {
+        let mut best = f64::NEG_INFINITY;
+        for &i in self.grid.candidates(p) {
+            let s = &self.spheres[i as usize];
+            let d2 = (s.center - p).norm_squared();
+            if d2 <= s.radius * s.radius {
+                return None;
+            }
+            best = best.max(s.radius - d2.sqrt());
+        }
+        Some(best)
+    }
+
     /// [`Cfv::depth`] judged by the candidates of `p`'s grid cell only: exact inside, and
     /// outside a bound that may be `-∞` when no sphere reaches the cell.
     fn depth_near(&self, p: &Vector3<f64>) -> f64 {
@@ -385,6 +400,39 @@ impl Cfv {
         (best >= h, best)
     }
 
+    /// Whether the box `c ± h` (shape frame; `p` its centre in the base frame, `rt` the transpose
+    /// of the shape's rotation, `t` its origin) lies inside one sphere: its farthest corner from
+    /// the sphere's centre is within the radius. Returns the best `r − farthest corner distance`,
+    /// a lower bound on the depth of every point of the box in that sphere.
+    fn covers_box(
+        &self,
+        p: &Vector3<f64>,
+        c: &Vector3<f64>,
+        h: &Vector3<f64>,
+        rt: &Matrix3<f64>,
+        t: &Vector3<f64>,
+        exhaustive: bool,
+    ) -> (bool, f64) {
+        let mut best = f64::NEG_INFINITY;
+        for &i in self.grid.candidates(p) {
+            let s = &self.spheres[i as usize];
+            let local = rt * (s.center - t) - c;
+            let far = Vector3::new(
+                local.x.abs() + h.x,
+                local.y.abs() + h.y,
+                local.z.abs() + h.z,
+            );
+            let d = s.radius - far.norm();
+            if d > best {
+                best = d;
+                if best >= 0.0 && !exhaustive {
+                    return (true, best);
+                }
+            }
+        }
+        (best >= 0.0, best)
+    }
+
     /// Conservative check that `shape`, placed at `base_T_shape`, lies inside the CFV.
     pub fn contains_shape(
         &self,
@@ -392,12 +440,31 @@ impl Cfv {
         shape: &Shape,
         settings: &ContainSettings,
     ) -> Containment {
+        let rot = base_t_shape.rotation.to_rotation_matrix();
+        self.contains_shape_rt(
+            rot.matrix(),
+            &base_t_shape.translation.vector,
+            shape,
+            settings,
+        )
+    }
+
+    /// [`Cfv::contains_shape`] with the placement given as a rotation matrix and a translation.
+    pub fn contains_shape_rt(
+        &self,
+        r: &Matrix3<f64>,
+        t: &Vector3<f64>,
+        shape: &Shape,
+        settings: &ContainSettings,
+    ) -> Containment {
+        let (r, t) = (*r, *t);
+        let rt = r.transpose();
         let (c0, h0) = shape.local_aabb();
         let resolution = settings.resolution.max(1e-5);
         let mut out = Containment {
             inside: true,
             clearance: f64::INFINITY,
-            worst_point: base_t_shape * c0,
+            worst_point: r * c0 + t,
             boxes: 0,
         };
         if self.spheres.is_empty() || !shape.is_valid() {
@@ -405,8 +472,6 @@ impl Cfv {
             out.clearance = f64::NEG_INFINITY;
             return out;
         }
-        let rot = base_t_shape.rotation.to_rotation_matrix();
-        let (r, t) = (*rot.matrix(), base_t_shape.translation.vector);
         // The whole shape inside one sphere: decided at once, exactly for a ball.
         let (bc, br) = shape.bounding_ball();
         let pc = r * bc + t;
@@ -415,6 +480,27 @@ impl Cfv {
             out.clearance = d - br;
             out.worst_point = pc;
             return out;
+        }
+        // Quick rejection: the shape's points nearest its box corners, and its centre. Any of
+        // them outside every sphere of its cell is outside the union.
+        if !settings.exhaustive {
+            for k in 0..9 {
+                let local = if k == 8 {
+                    shape.closest_point(&c0)
+                } else {
+                    let sgn = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+                    shape.closest_point(
+                        &(c0 + Vector3::new(sgn(1) * h0.x, sgn(2) * h0.y, sgn(4) * h0.z)),
+                    )
+                };
+                let p = r * local + t;
+                if let Some(d) = self.outside_near(&p) {
+                    out.inside = false;
+                    out.clearance = d;
+                    out.worst_point = p;
+                    return out;
+                }
+            }
         }
         let mut stack: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::with_capacity(64);
         stack.push((c0, h0));
@@ -425,15 +511,25 @@ impl Cfv {
             out.boxes += 1;
             let p = r * c + t;
             let hd = h.norm();
-            let (ok, d) = self.covers(&p, hd, settings.exhaustive);
+            let (ok, d) = self.covers_box(&p, &c, &h, &rt, &t, settings.exhaustive);
             if ok {
-                if d - hd < out.clearance {
-                    out.clearance = d - hd;
+                if d < out.clearance {
+                    out.clearance = d;
                     if out.inside {
                         out.worst_point = p;
                     }
                 }
                 continue;
+            }
+            if !settings.exhaustive {
+                // A point of the shape in this box that no sphere holds proves "outside" at once.
+                let q = r * shape.closest_point(&c) + t;
+                if let Some(dq) = self.outside_near(&q) {
+                    out.inside = false;
+                    out.clearance = dq;
+                    out.worst_point = q;
+                    break;
+                }
             }
             if hd > resolution {
                 let k = if h.x >= h.y && h.x >= h.z {
@@ -463,7 +559,7 @@ impl Cfv {
             let (value, at) = if dq < 0.0 {
                 (dq, q)
             } else if d.is_finite() {
-                (d - hd, p)
+                (d, p)
             } else {
                 (dq - 2.0 * hd, p)
             };

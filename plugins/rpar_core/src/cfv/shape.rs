@@ -66,7 +66,8 @@ impl Shape {
     pub fn meets_box(&self, c: &Vector3<f64>, h: &Vector3<f64>) -> bool {
         match *self {
             Shape::Cylinder { radius, length } => {
-                gap_to(c.z, h.z, length) <= 0.0 && gap(c.x, h.x).hypot(gap(c.y, h.y)) <= radius
+                let (gx, gy) = (gap(c.x, h.x), gap(c.y, h.y));
+                gap_to(c.z, h.z, length) <= 0.0 && gx * gx + gy * gy <= radius * radius
             }
             Shape::Capsule { radius, length } => {
                 let dxy2 = gap(c.x, h.x).powi(2) + gap(c.y, h.y).powi(2);
@@ -84,7 +85,7 @@ impl Shape {
     pub fn closest_point(&self, p: &Vector3<f64>) -> Vector3<f64> {
         match *self {
             Shape::Cylinder { radius, length } => {
-                let rxy = p.x.hypot(p.y);
+                let rxy = (p.x * p.x + p.y * p.y).sqrt();
                 let s = if rxy > radius { radius / rxy } else { 1.0 };
                 Vector3::new(p.x * s, p.y * s, p.z.clamp(0.0, length))
             }

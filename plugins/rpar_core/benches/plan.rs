@@ -1,0 +1,62 @@
+//! Criterion benchmarks of the Class I planners side by side on the reference task: a PUMA 560
+//! move through a tube of 40 spheres (radius 0.12 m) arcing between two end-effector positions.
+//! Path quality and validity checks are printed once per planner before timing.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rpar_core::job::JobControl;
+use rpar_core::plan::{
+    BeamSearch, GravityEffort, PlanLimits, PlanProblem, Planner, RrtConnect, path_length, shortcut,
+};
+use rpar_core::scenario::reference_task;
+use rpar_core::validity::{CheckSettings, Validator};
+
+fn bench(c: &mut Criterion) {
+    let Ok((robot, a, b, cfv)) = reference_task() else {
+        return;
+    };
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let beam = BeamSearch::default();
+    let rrt = RrtConnect::default();
+    for planner in [&beam as &dyn Planner, &rrt] {
+        let problem = PlanProblem {
+            validator: &v,
+            start: a,
+            goal: b,
+            limits: PlanLimits::default(),
+            cost: &GravityEffort,
+        };
+        match planner.plan(&problem, &JobControl::none()) {
+            Ok(out) => {
+                let short = shortcut(&v, &out.waypoints);
+                eprintln!(
+                    "{}: {:.2} ms, {} iterations, {} expanded, {} validity checks, {} waypoints, length {:.3} rad (shortcut {:.3} rad, {} waypoints), effort {:.2} J",
+                    planner.name(),
+                    out.stats.planning_ms,
+                    out.stats.iterations,
+                    out.stats.expanded,
+                    out.stats.validity_checks,
+                    out.waypoints.len(),
+                    out.joint_path_length,
+                    path_length(&short),
+                    short.len(),
+                    out.effort.effort
+                );
+            }
+            Err(e) => eprintln!("{}: {e}", planner.name()),
+        }
+        c.bench_function(&format!("plan_reference/{}", planner.name()), |bch| {
+            bch.iter(|| {
+                black_box(
+                    planner
+                        .plan(&problem, &JobControl::none())
+                        .map(|o| o.waypoints.len()),
+                )
+            });
+        });
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,240 @@
+//! The beam search of §3.3, as the paper specifies it, with the swept check on every segment.
+//!
+//! At most `k` paths are kept. Each iteration builds the neighbourhood of every path's latest
+//! node by perturbing joints by `±ε_j`, drops invalid neighbours (past a joint limit, a part
+//! outside the workspace or the CFV, or a segment from the parent that leaves it), and keeps the
+//! `k` with the smallest dist-to-goal (eq. (4)). A node with `|q_j − q_jG| ≤ ε_j` for every joint
+//! (eq. (5)) is joined straight to the exact goal when that segment is valid. All nodes lie on the
+//! lattice `start + ε ⊙ ℤ⁶`; when two paths reach the same lattice point only the cheaper one is
+//! kept (the path cost is pluggable; the paper's is gravity effort). Ties are broken by cost and
+//! then by lattice index, so the search is deterministic.
+//!
+//! Candidates are validated lazily in rank order until `k` are valid, which selects exactly the
+//! `k` best valid ones with far fewer checks.
+
+use std::collections::HashMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::{
+    Budget, Closest, PlanError, PlanOutcome, PlanProblem, PlanStats, Planner, check_ends,
+    dist_to_goal, outcome,
+};
+use crate::job::{JobControl, Progress};
+use crate::robot::{DOF, Joints};
+
+/// Which perturbations form a node's neighbourhood.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Neighbourhood {
+    /// The `2n` single-joint moves `±ε_j` (the default): 12 candidates per node instead of 728,
+    /// every step the same size per joint, and a diagonal move is still reached in a few steps.
+    #[default]
+    Axis,
+    /// The full `{−ε, 0, +ε}ⁿ` set without the zero move: 728 candidates per node for six joints.
+    Full,
+}
+
+/// The paper's beam search.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BeamSearch {
+    /// Beam width `k`: how many paths are kept.
+    pub k: usize,
+    /// Per-joint perturbation `ε_j` (rad).
+    pub eps: Joints,
+    /// The neighbourhood.
+    pub neighbourhood: Neighbourhood,
+}
+
+impl Default for BeamSearch {
+    fn default() -> Self {
+        Self {
+            k: 8,
+            eps: Joints::repeat(0.05),
+            neighbourhood: Neighbourhood::Axis,
+        }
+    }
+}
+
+type Key = [i32; DOF];
+
+struct Node {
+    key: Key,
+    q: Joints,
+    parent: Option<usize>,
+    cost: f64,
+}
+
+impl BeamSearch {
+    fn offsets(&self) -> Vec<Key> {
+        match self.neighbourhood {
+            Neighbourhood::Axis => {
+                let mut v = Vec::with_capacity(2 * DOF);
+                for j in 0..DOF {
+                    for s in [1, -1] {
+                        let mut k = [0; DOF];
+                        k[j] = s;
+                        v.push(k);
+                    }
+                }
+                v
+            }
+            Neighbourhood::Full => {
+                let mut v = Vec::with_capacity(3usize.pow(DOF as u32) - 1);
+                for code in 0..3usize.pow(DOF as u32) {
+                    let mut k = [0; DOF];
+                    let mut c = code;
+                    for x in &mut k {
+                        *x = (c % 3) as i32 - 1;
+                        c /= 3;
+                    }
+                    if k != [0; DOF] {
+                        v.push(k);
+                    }
+                }
+                v
+            }
+        }
+    }
+}
+
+impl Planner for BeamSearch {
+    fn name(&self) -> &'static str {
+        "beam"
+    }
+
+    fn plan(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
+        if self.k == 0 {
+            return Err(PlanError::Settings {
+                message: "the beam width k must be at least 1".into(),
+            });
+        }
+        if self.eps.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
+            return Err(PlanError::Settings {
+                message: "every ε_j must be a positive angle in radians".into(),
+            });
+        }
+        let v = problem.validator;
+        let robot = v.robot();
+        let checks0 = v.checks();
+        let budget = Budget::new(problem.limits);
+        check_ends(problem)?;
+        let (start, goal) = (problem.start, problem.goal);
+        let offsets = self.offsets();
+        let q_of = |k: &Key| Joints::from_fn(|j, _| start[j] + f64::from(k[j]) * self.eps[j]);
+        let mut nodes = vec![Node {
+            key: [0; DOF],
+            q: start,
+            parent: None,
+            cost: 0.0,
+        }];
+        let mut visited: HashMap<Key, f64> = HashMap::new();
+        visited.insert([0; DOF], 0.0);
+        let mut beam = vec![0usize];
+        let mut closest = Closest {
+            q: start,
+            distance: dist_to_goal(&start, &goal),
+        };
+        let mut stats = PlanStats {
+            planner: self.name().into(),
+            ..Default::default()
+        };
+        let finish = |stats: &mut PlanStats| {
+            stats.validity_checks = v.checks() - checks0;
+            stats.planning_ms = budget.elapsed_ms();
+        };
+        let mut it = 0;
+        loop {
+            // eq. (5), then the exact connection to the goal.
+            for &b in &beam {
+                let n = &nodes[b];
+                let near = (0..DOF).all(|j| (n.q[j] - goal[j]).abs() <= self.eps[j] + 1e-12);
+                if near && v.check_segment(&n.q, &goal).is_ok() {
+                    let mut path = vec![goal];
+                    let mut at = Some(b);
+                    while let Some(i) = at {
+                        path.push(nodes[i].q);
+                        at = nodes[i].parent;
+                    }
+                    path.reverse();
+                    if path.len() >= 2 && (path[path.len() - 2] - goal).norm() == 0.0 {
+                        path.pop();
+                    }
+                    stats.iterations = it;
+                    finish(&mut stats);
+                    return Ok(outcome(problem, path, stats));
+                }
+            }
+            if let Some(err) = budget.exceeded(it, control) {
+                stats.iterations = it;
+                finish(&mut stats);
+                return Err(err(closest, stats));
+            }
+            it += 1;
+            // The neighbourhood of every path's latest node.
+            let mut cands: Vec<(f64, f64, Key, usize)> =
+                Vec::with_capacity(beam.len() * offsets.len());
+            for &b in &beam {
+                stats.expanded += 1;
+                let (bkey, bq, bcost) = (nodes[b].key, nodes[b].q, nodes[b].cost);
+                for off in &offsets {
+                    let key: Key = std::array::from_fn(|j| bkey[j] + off[j]);
+                    let q = q_of(&key);
+                    if !robot.within_limits(&q, 0.0) {
+                        continue;
+                    }
+                    let cost = bcost + problem.cost.segment(robot, &bq, &q);
+                    if visited.get(&key).is_some_and(|&c| c <= cost) {
+                        continue;
+                    }
+                    cands.push((dist_to_goal(&q, &goal), cost, key, b));
+                }
+            }
+            // Rank by dist-to-goal; at equal distance (and for the same lattice point) the
+            // cheaper path first, so deduplication keeps the lowest cost.
+            cands.sort_by(|a, b| {
+                a.0.total_cmp(&b.0)
+                    .then(a.2.cmp(&b.2))
+                    .then(a.1.total_cmp(&b.1))
+            });
+            cands.dedup_by(|later, earlier| later.2 == earlier.2);
+            cands.sort_by(|a, b| {
+                a.0.total_cmp(&b.0)
+                    .then(a.1.total_cmp(&b.1))
+                    .then(a.2.cmp(&b.2))
+            });
+            let mut next = Vec::with_capacity(self.k);
+            for (dist, cost, key, parent) in cands {
+                if next.len() == self.k {
+                    break;
+                }
+                let q = q_of(&key);
+                if v.check_segment_from_valid(&nodes[parent].q, &q).is_err() {
+                    continue;
+                }
+                visited.insert(key, cost);
+                nodes.push(Node {
+                    key,
+                    q,
+                    parent: Some(parent),
+                    cost,
+                });
+                next.push(nodes.len() - 1);
+                if dist < closest.distance {
+                    closest = Closest { q, distance: dist };
+                }
+            }
+            control.report(&Progress {
+                iteration: it,
+                best: closest.distance,
+                phase: "beam",
+            });
+            if next.is_empty() {
+                stats.iterations = it;
+                finish(&mut stats);
+                return Err(PlanError::BeamExhausted { closest, stats });
+            }
+            beam = next;
+        }
+    }
+}

@@ -1,0 +1,324 @@
+//! Class I path generation (§3.3): planners behind one trait — the paper's beam search and
+//! RRT-Connect — with the same validity and swept segment checks, sequential tasks through
+//! intermediate goals, shortening and smoothing, and time parameterisation.
+
+mod beam;
+mod post;
+mod rrt;
+mod timing;
+
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::dynamics::{Effort, path_effort, segment_effort};
+use crate::job::JobControl;
+use crate::robot::{DOF, Joints, RobotModel};
+use crate::validity::{Invalid, Validator};
+
+pub use beam::{BeamSearch, Neighbourhood};
+pub use post::{shortcut, smooth};
+pub use rrt::RrtConnect;
+pub use timing::{TimedPath, time_parameterise};
+
+/// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths
+/// that meet.
+pub trait PathCost: Sync {
+    /// Cost of moving from `a` to `b`.
+    fn segment(&self, robot: &RobotModel, a: &Joints, b: &Joints) -> f64;
+}
+
+/// The paper's cost: the gravity effort `Σ_j |τ_g,j(q̄)·Δq_j|` (J) of the segment.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GravityEffort;
+
+impl PathCost for GravityEffort {
+    fn segment(&self, robot: &RobotModel, a: &Joints, b: &Joints) -> f64 {
+        segment_effort(robot, a, b)
+    }
+}
+
+/// Euclidean joint distance (rad), for comparison.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct JointDistance;
+
+impl PathCost for JointDistance {
+    fn segment(&self, _robot: &RobotModel, a: &Joints, b: &Joints) -> f64 {
+        (b - a).norm()
+    }
+}
+
+/// Limits on a planning run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PlanLimits {
+    /// Maximum iterations.
+    pub max_iterations: usize,
+    /// Maximum wall-clock time.
+    pub max_time: Duration,
+}
+
+impl Default for PlanLimits {
+    fn default() -> Self {
+        Self {
+            max_iterations: 20_000,
+            max_time: Duration::from_secs(30),
+        }
+    }
+}
+
+/// One planning problem: a validator (robot + CFV + parts), start and goal.
+pub struct PlanProblem<'a> {
+    /// Validity of configurations and segments.
+    pub validator: &'a Validator<'a>,
+    /// Start configuration.
+    pub start: Joints,
+    /// Goal configuration.
+    pub goal: Joints,
+    /// Limits.
+    pub limits: PlanLimits,
+    /// The path cost.
+    pub cost: &'a dyn PathCost,
+}
+
+/// Numbers every planner reports.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PlanStats {
+    /// The planner's name.
+    pub planner: String,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Nodes expanded (beam: nodes whose neighbourhood was built; RRT: extensions tried).
+    pub expanded: usize,
+    /// Configurations checked for validity (nodes and segment samples).
+    pub validity_checks: u64,
+    /// Wall-clock planning time (ms).
+    pub planning_ms: f64,
+}
+
+/// A found path.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PlanOutcome {
+    /// Waypoints from start to goal, every consecutive pair joined by a valid straight segment.
+    pub waypoints: Vec<Joints>,
+    /// Statistics.
+    pub stats: PlanStats,
+    /// Path cost under the problem's cost function.
+    pub cost: f64,
+    /// Gravity effort of the path.
+    pub effort: Effort,
+    /// Joint-space length `Σ |Δq|` (rad).
+    pub joint_path_length: f64,
+}
+
+/// Why planning failed. Every variant that searched carries the closest approach reached.
+#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+#[serde(tag = "status", rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum PlanError {
+    /// The start configuration is not valid.
+    #[error("the start configuration is invalid: {reason}")]
+    StartInvalid {
+        /// Why.
+        reason: Invalid,
+    },
+    /// The goal configuration is not valid.
+    #[error("the goal configuration is invalid: {reason}")]
+    GoalInvalid {
+        /// Why.
+        reason: Invalid,
+    },
+    /// Every path in the beam ran out of valid, unvisited neighbours.
+    #[error("the beam is exhausted: no valid unvisited neighbours; closest approach {:.4} rad from the goal", closest.distance)]
+    BeamExhausted {
+        /// The closest approach.
+        closest: Closest,
+        /// Statistics.
+        stats: PlanStats,
+    },
+    /// The iteration limit was hit.
+    #[error("iteration limit reached; closest approach {:.4} rad from the goal", closest.distance)]
+    IterationLimit {
+        /// The closest approach.
+        closest: Closest,
+        /// Statistics.
+        stats: PlanStats,
+    },
+    /// The time limit was hit.
+    #[error("time limit reached; closest approach {:.4} rad from the goal", closest.distance)]
+    TimeLimit {
+        /// The closest approach.
+        closest: Closest,
+        /// Statistics.
+        stats: PlanStats,
+    },
+    /// The caller cancelled.
+    #[error("cancelled; closest approach {:.4} rad from the goal", closest.distance)]
+    Cancelled {
+        /// The closest approach.
+        closest: Closest,
+        /// Statistics.
+        stats: PlanStats,
+    },
+    /// A setting is unusable.
+    #[error("bad planner setting: {message}")]
+    Settings {
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// The configuration nearest the goal that the search reached.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Closest {
+    /// The configuration.
+    pub q: Joints,
+    /// Its dist-to-goal (rad).
+    pub distance: f64,
+}
+
+/// A path planner.
+pub trait Planner: Sync {
+    /// The planner's name, as the CLI spells it.
+    fn name(&self) -> &'static str;
+    /// Plans from `problem.start` to `problem.goal`.
+    fn plan(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError>;
+}
+
+/// eq. (4): the Euclidean joint distance to the goal.
+pub fn dist_to_goal(q: &Joints, goal: &Joints) -> f64 {
+    (q - goal).norm()
+}
+
+/// Joint-space length of a path (rad).
+pub fn path_length(waypoints: &[Joints]) -> f64 {
+    waypoints.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// Path cost of a whole path.
+pub fn path_cost(robot: &RobotModel, cost: &dyn PathCost, waypoints: &[Joints]) -> f64 {
+    waypoints
+        .windows(2)
+        .map(|w| cost.segment(robot, &w[0], &w[1]))
+        .sum()
+}
+
+/// Checks start and goal, as every planner must first.
+pub(crate) fn check_ends(problem: &PlanProblem) -> Result<(), PlanError> {
+    problem
+        .validator
+        .check(&problem.start)
+        .map_err(|reason| PlanError::StartInvalid { reason })?;
+    problem
+        .validator
+        .check(&problem.goal)
+        .map_err(|reason| PlanError::GoalInvalid { reason })?;
+    Ok(())
+}
+
+/// Assembles an outcome from waypoints.
+pub(crate) fn outcome(
+    problem: &PlanProblem,
+    waypoints: Vec<Joints>,
+    stats: PlanStats,
+) -> PlanOutcome {
+    let robot = problem.validator.robot();
+    PlanOutcome {
+        cost: path_cost(robot, problem.cost, &waypoints),
+        effort: path_effort(robot, &waypoints),
+        joint_path_length: path_length(&waypoints),
+        waypoints,
+        stats,
+    }
+}
+
+/// A running clock and limits, shared by the planners.
+pub(crate) struct Budget {
+    started: Instant,
+    limits: PlanLimits,
+}
+
+impl Budget {
+    pub(crate) fn new(limits: PlanLimits) -> Self {
+        Self {
+            started: Instant::now(),
+            limits,
+        }
+    }
+    pub(crate) fn elapsed_ms(&self) -> f64 {
+        self.started.elapsed().as_secs_f64() * 1e3
+    }
+    /// The limit hit at iteration `it`, if any.
+    pub(crate) fn exceeded(
+        &self,
+        it: usize,
+        control: &JobControl,
+    ) -> Option<fn(Closest, PlanStats) -> PlanError> {
+        if control.cancelled() {
+            Some(|closest, stats| PlanError::Cancelled { closest, stats })
+        } else if it >= self.limits.max_iterations {
+            Some(|closest, stats| PlanError::IterationLimit { closest, stats })
+        } else if self.started.elapsed() >= self.limits.max_time {
+            Some(|closest, stats| PlanError::TimeLimit { closest, stats })
+        } else {
+            None
+        }
+    }
+}
+
+/// One leg of a sequential task.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Leg {
+    /// The leg's outcome.
+    pub outcome: PlanOutcome,
+}
+
+/// Plans start → vias… → goal leg by leg (the miniature case study: table, then conveyor).
+/// Stops at the first leg that fails, returning its index (0-based) and error.
+pub fn plan_sequence(
+    planner: &dyn Planner,
+    validator: &Validator,
+    configurations: &[Joints],
+    limits: PlanLimits,
+    cost: &dyn PathCost,
+    control: &JobControl,
+) -> Result<Vec<PlanOutcome>, (usize, Box<PlanError>)> {
+    if configurations.len() < 2 {
+        let message = "a task needs a start and a goal".into();
+        return Err((0, Box::new(PlanError::Settings { message })));
+    }
+    let mut legs = Vec::with_capacity(configurations.len() - 1);
+    for (i, w) in configurations.windows(2).enumerate() {
+        let problem = PlanProblem {
+            validator,
+            start: w[0],
+            goal: w[1],
+            limits,
+            cost,
+        };
+        legs.push(
+            planner
+                .plan(&problem, control)
+                .map_err(|e| (i, Box::new(e)))?,
+        );
+    }
+    Ok(legs)
+}
+
+/// Per-joint step sizes `ε_j` from one value or six.
+pub fn eps_from(values: &[f64]) -> Result<Joints, PlanError> {
+    let e = match values.len() {
+        1 => Joints::repeat(values[0]),
+        DOF => Joints::from_column_slice(values),
+        n => {
+            return Err(PlanError::Settings {
+                message: format!("ε needs 1 or {DOF} values, found {n}"),
+            });
+        }
+    };
+    if e.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        return Err(PlanError::Settings {
+            message: "every ε_j must be a positive angle in radians".into(),
+        });
+    }
+    Ok(e)
+}

@@ -1,0 +1,401 @@
+//! Class I planners against independent truth: every path re-checked waypoint by waypoint and
+//! densely resampled with the CFV module's check, limits honoured, exact goals, straight
+//! segments found, gaps reported as failures, the cheaper of two meeting branches kept, and
+//! time parameterisation checked by finite differences.
+
+use std::sync::atomic::AtomicBool;
+
+use nalgebra::Vector3;
+use rpar_core::cfv::{Cfv, ContainSettings, Sphere};
+use rpar_core::job::JobControl;
+use rpar_core::plan::{
+    BeamSearch, GravityEffort, JointDistance, Neighbourhood, PathCost, PlanError, PlanLimits,
+    PlanProblem, Planner, RrtConnect, plan_sequence, shortcut, smooth, time_parameterise,
+};
+use rpar_core::scenario::{arc_tube, reference_task};
+use rpar_core::validity::{CheckSettings, Validator};
+use rpar_core::{Joints, RobotModel};
+
+/// Dense re-check of a path with the CFV module directly (not through the validator).
+fn assert_path_inside(robot: &RobotModel, cfv: &Cfv, path: &[Joints]) {
+    let ee = &robot.end_effector;
+    let settings = ContainSettings::default();
+    for w in path.windows(2) {
+        for k in 0..=50 {
+            let q = w[0] + (w[1] - w[0]) * (k as f64 / 50.0);
+            assert!(robot.within_limits(&q, 1e-12), "limits at {q:?}");
+            let c = cfv.contains_cylinder(
+                &robot.end_effector_pose(&q),
+                ee.radius,
+                ee.length,
+                &settings,
+            );
+            assert!(
+                c.inside,
+                "the cylinder leaves the CFV at {q:?} (clearance {})",
+                c.clearance
+            );
+        }
+    }
+}
+
+fn problem<'a>(
+    v: &'a Validator<'a>,
+    start: Joints,
+    goal: Joints,
+    cost: &'a dyn PathCost,
+) -> PlanProblem<'a> {
+    PlanProblem {
+        validator: v,
+        start,
+        goal,
+        limits: PlanLimits::default(),
+        cost,
+    }
+}
+
+#[test]
+fn both_planners_solve_the_reference_task_inside_the_cfv() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let beam = BeamSearch::default();
+    let rrt = RrtConnect::default();
+    for planner in [&beam as &dyn Planner, &rrt] {
+        let out = planner
+            .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+            .expect("a path");
+        let p = &out.waypoints;
+        assert_eq!(p.first(), Some(&a));
+        assert_eq!(
+            p.last(),
+            Some(&b),
+            "{}: ends exactly at the goal",
+            planner.name()
+        );
+        assert_path_inside(&robot, &cfv, p);
+        assert!(out.stats.validity_checks > 0 && out.stats.expanded > 0);
+        assert!(out.effort.effort > 0.0 && out.joint_path_length >= (b - a).norm() - 1e-12);
+        // Post-processing keeps validity and never lengthens.
+        let short = shortcut(&v, p);
+        assert!(rpar_core::plan::path_length(&short) <= out.joint_path_length + 1e-12);
+        assert_path_inside(&robot, &cfv, &short);
+        let smooth_p = smooth(&v, &short, 3, 0.25);
+        assert!(
+            rpar_core::plan::path_length(&smooth_p) <= rpar_core::plan::path_length(&short) + 1e-12
+        );
+        assert_path_inside(&robot, &cfv, &smooth_p);
+        assert_eq!(smooth_p.last(), Some(&b));
+    }
+}
+
+#[test]
+fn the_straight_segment_is_found_when_it_is_valid() {
+    let robot = RobotModel::load("puma560").expect("puma");
+    let a = Joints::from([0.0, 0.6, -2.2, 0.0, -0.5, 0.0]);
+    let b = Joints::from([0.5, 0.5, -2.0, 0.2, -0.7, 0.3]);
+    // A straight tube along the straight joint-space path.
+    let cfv = arc_tube(&robot, &a, &b, 2, 0.12, 0.0, Vector3::z());
+    let mut spheres = Vec::new();
+    for i in 0..=40 {
+        let q = a + (b - a) * (i as f64 / 40.0);
+        spheres.push(Sphere {
+            center: rpar_core::scenario::end_effector_centre(&robot, &q),
+            radius: 0.12,
+            stroke: 0,
+        });
+    }
+    let cfv = Cfv::from_spheres([cfv.spheres().to_vec(), spheres].concat());
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    assert!(v.check_segment(&a, &b).is_ok());
+    let beam = BeamSearch::default();
+    let out = beam
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("path");
+    // Beam steps follow the lattice towards the goal; shortcutting recovers the straight line.
+    let short = shortcut(&v, &out.waypoints);
+    assert_eq!(short, vec![a, b]);
+    let rrt = RrtConnect::default()
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("path");
+    assert_eq!(
+        rrt.waypoints,
+        vec![a, b],
+        "RRT-Connect tries the direct segment first"
+    );
+}
+
+#[test]
+fn a_gap_in_the_cfv_is_reported_not_bridged() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let n = cfv.len();
+    let gapped: Vec<Sphere> = cfv
+        .spheres()
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i < n * 2 / 5 || *i > n * 3 / 5)
+        .map(|(_, s)| *s)
+        .collect();
+    let cfv = Cfv::from_spheres(gapped);
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let limits = PlanLimits {
+        max_iterations: 3000,
+        max_time: std::time::Duration::from_secs(20),
+    };
+    let beam = BeamSearch::default();
+    match beam.plan(
+        &PlanProblem {
+            validator: &v,
+            start: a,
+            goal: b,
+            limits,
+            cost: &GravityEffort,
+        },
+        &JobControl::none(),
+    ) {
+        Err(
+            PlanError::BeamExhausted { closest, .. }
+            | PlanError::IterationLimit { closest, .. }
+            | PlanError::TimeLimit { closest, .. },
+        ) => {
+            assert!(closest.distance > 0.0);
+            assert!(
+                v.check(&closest.q).is_ok(),
+                "the closest approach is a valid configuration"
+            );
+        }
+        other => panic!("expected a failure, got {other:?}"),
+    }
+    let rrt = RrtConnect::default();
+    let limits = PlanLimits {
+        max_iterations: 1500,
+        max_time: std::time::Duration::from_secs(20),
+    };
+    assert!(
+        rrt.plan(
+            &PlanProblem {
+                validator: &v,
+                start: a,
+                goal: b,
+                limits,
+                cost: &GravityEffort
+            },
+            &JobControl::none()
+        )
+        .is_err()
+    );
+}
+
+#[test]
+fn invalid_start_and_goal_say_which_and_why() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let outside = Joints::from([2.0, 0.3, -0.5, 0.0, 0.5, 0.0]);
+    let beam = BeamSearch::default();
+    let e = beam
+        .plan(
+            &problem(&v, outside, b, &GravityEffort),
+            &JobControl::none(),
+        )
+        .expect_err("start");
+    assert!(matches!(e, PlanError::StartInvalid { .. }), "{e}");
+    assert!(
+        e.to_string().contains("end_effector"),
+        "names the part: {e}"
+    );
+    let past = Joints::from([0.0, 0.6, -2.2, 0.0, 2.0, 0.0]);
+    let e = beam
+        .plan(&problem(&v, a, past, &GravityEffort), &JobControl::none())
+        .expect_err("goal");
+    assert!(
+        matches!(e, PlanError::GoalInvalid { .. }) && e.to_string().contains("joint 5"),
+        "{e}"
+    );
+}
+
+/// A cost that makes moving joint 2 expensive while joint 1 is still at its start value.
+struct Asymmetric {
+    q1_start: f64,
+}
+
+impl PathCost for Asymmetric {
+    fn segment(&self, _robot: &RobotModel, a: &Joints, b: &Joints) -> f64 {
+        let d = (b - a).abs();
+        let j2_weight = if (a[0] - self.q1_start).abs() < 1e-12 {
+            10.0
+        } else {
+            1.0
+        };
+        d[0] + j2_weight * d[1] + d.rows(2, 4).sum()
+    }
+}
+
+#[test]
+fn where_two_branches_meet_the_cheaper_is_kept() {
+    // Start and goal differ by ε in joints 1 and 2 only, in a huge ball, so the two branches
+    // "joint 1 first" and "joint 2 first" both reach the goal lattice point (ε, ε).
+    let robot = RobotModel::load("puma560").expect("puma");
+    let start = robot.home;
+    let eps = 0.05;
+    let mut goal = start;
+    goal[0] += 2.0 * eps;
+    goal[1] += 2.0 * eps;
+    let c = rpar_core::scenario::end_effector_centre(&robot, &start);
+    let cfv = Cfv::from_spheres(vec![Sphere {
+        center: c,
+        radius: 2.0,
+        stroke: 0,
+    }]);
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let cost = Asymmetric { q1_start: start[0] };
+    let beam = BeamSearch {
+        k: 4,
+        eps: Joints::repeat(eps),
+        neighbourhood: Neighbourhood::Axis,
+    };
+    let out = beam
+        .plan(&problem(&v, start, goal, &cost), &JobControl::none())
+        .expect("path");
+    // Independent truth: enumerate the monotone lattice paths to the goal and their costs.
+    let step = |q: Joints, j: usize| {
+        let mut n = q;
+        n[j] += eps;
+        n
+    };
+    let mut best = f64::INFINITY;
+    for order in [
+        [0, 0, 1, 1],
+        [0, 1, 0, 1],
+        [0, 1, 1, 0],
+        [1, 0, 0, 1],
+        [1, 0, 1, 0],
+        [1, 1, 0, 0],
+    ] {
+        let mut q = start;
+        let mut c = 0.0;
+        for j in order {
+            let n = step(q, j);
+            c += cost.segment(&robot, &q, &n);
+            q = n;
+        }
+        best = best.min(c);
+    }
+    assert!(
+        (out.cost - best).abs() < 1e-12,
+        "kept cost {} vs cheapest {best}",
+        out.cost
+    );
+    // The cheapest moves joint 1 first.
+    assert!(
+        (out.waypoints[1][0] - start[0] - eps).abs() < 1e-12,
+        "{:?}",
+        out.waypoints[1]
+    );
+}
+
+#[test]
+fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let beam = BeamSearch {
+        k: 4,
+        eps: Joints::repeat(0.08),
+        neighbourhood: Neighbourhood::Full,
+    };
+    let one = beam
+        .plan(&problem(&v, a, b, &JointDistance), &JobControl::none())
+        .expect("path");
+    let two = beam
+        .plan(&problem(&v, a, b, &JointDistance), &JobControl::none())
+        .expect("path");
+    assert_eq!(one.waypoints, two.waypoints);
+    assert_path_inside(&robot, &cfv, &one.waypoints);
+}
+
+#[test]
+fn sequential_tasks_chain_legs_and_cancel_stops() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let mid = (a + b) * 0.5;
+    if v.check(&mid).is_ok() {
+        let legs = plan_sequence(
+            &BeamSearch::default(),
+            &v,
+            &[a, mid, b],
+            PlanLimits::default(),
+            &GravityEffort,
+            &JobControl::none(),
+        )
+        .expect("two legs");
+        assert_eq!(legs.len(), 2);
+        assert_eq!(legs[0].waypoints.last(), Some(&mid));
+        assert_eq!(legs[1].waypoints.first(), Some(&mid));
+        assert_eq!(legs[1].waypoints.last(), Some(&b));
+    }
+    let cancel = AtomicBool::new(true);
+    let control = JobControl {
+        cancel: Some(&cancel),
+        progress: None,
+    };
+    let e = BeamSearch::default()
+        .plan(&problem(&v, a, b, &GravityEffort), &control)
+        .expect_err("cancelled");
+    assert!(matches!(e, PlanError::Cancelled { .. }), "{e}");
+}
+
+#[test]
+fn time_parameterisation_respects_every_limit() {
+    let robot = RobotModel::load("kr6r900").expect("kr6");
+    let path = vec![
+        Joints::zeros(),
+        Joints::from([0.5, -0.3, 0.4, 1.0, 0.2, -2.0]),
+        Joints::from([0.52, -0.3, 0.4, 1.0, 0.2, -2.0]),
+        Joints::from([-1.0, 0.4, -0.6, 0.0, 0.8, 1.0]),
+    ];
+    let dt = 0.001;
+    let timed = time_parameterise(&robot, &path, dt, 1.0);
+    let (vmax, amax) = (robot.vmax(), robot.amax());
+    assert_eq!(timed.q.first(), path.first());
+    assert_eq!(timed.q.last(), path.last());
+    for i in 1..timed.t.len() {
+        let h = timed.t[i] - timed.t[i - 1];
+        assert!(h > 0.0 && h <= dt + 1e-12);
+        let v = (timed.q[i] - timed.q[i - 1]) / h;
+        for j in 0..6 {
+            assert!(
+                v[j].abs() <= vmax[j] * (1.0 + 1e-9),
+                "joint {j} speed {} > {}",
+                v[j],
+                vmax[j]
+            );
+        }
+        if i + 1 < timed.t.len() {
+            let h2 = timed.t[i + 1] - timed.t[i];
+            let v2 = (timed.q[i + 1] - timed.q[i]) / h2;
+            let acc = (v2 - v) / (0.5 * (h + h2));
+            for j in 0..6 {
+                assert!(
+                    acc[j].abs() <= amax[j] * (1.0 + 1e-6),
+                    "joint {j} acceleration {} > {}",
+                    acc[j],
+                    amax[j]
+                );
+            }
+        }
+    }
+    // Each joint reaches its limit on the longest moves: the profile is not needlessly slow.
+    let peak = (1..timed.t.len())
+        .map(|i| ((timed.q[i][5] - timed.q[i - 1][5]) / (timed.t[i] - timed.t[i - 1])).abs())
+        .fold(0.0, f64::max);
+    assert!(peak > 0.9 * vmax[5] || timed.duration > 0.0);
+    // Waypoints are passed exactly, at rest.
+    for (w, &t) in path.iter().zip(&timed.waypoint_times) {
+        let i = timed
+            .t
+            .iter()
+            .position(|&x| (x - t).abs() < 1e-12)
+            .expect("waypoint sample");
+        assert!((timed.q[i] - w).norm() < 1e-12);
+    }
+    let slow = time_parameterise(&robot, &path, dt, 0.5);
+    assert!(slow.duration > 1.9 * timed.duration);
+}

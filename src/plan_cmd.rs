@@ -1,0 +1,219 @@
+//! `rpar plan`: a Class I path through the CFV from start through intermediate goals to the
+//! goal, post-processed and timed, written as `t,q1..q6` CSV with a JSON report.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+use rpar_core::cfv::Cfv;
+use rpar_core::io::{format_csv, write_atomic};
+use rpar_core::job::JobControl;
+use rpar_core::plan::{
+    BeamSearch, GravityEffort, Neighbourhood, PlanLimits, PlanOutcome, Planner, RrtConnect,
+    eps_from, path_length, plan_sequence, shortcut, smooth, time_parameterise,
+};
+use rpar_core::validity::{CheckSettings, Validator};
+use rpar_core::{Joints, RobotModel};
+use serde_json::{Value, json};
+
+use crate::cli::{parse_list, print_json};
+use crate::kin::parse_joints;
+use crate::{CliError, EXIT_NO_SOLUTION};
+
+/// Which planner.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PlannerChoice {
+    /// The paper's beam search (§3.3).
+    Beam,
+    /// RRT-Connect.
+    RrtConnect,
+}
+
+/// Which beam neighbourhood.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum NeighbourhoodChoice {
+    /// The 2n single-joint moves (default).
+    Axis,
+    /// The full {−ε, 0, +ε}ⁿ set.
+    Full,
+}
+
+/// Arguments of `rpar plan`.
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// Built-in robot name or robot file.
+    #[arg(long, default_value = "puma560")]
+    pub robot: String,
+    /// The CFV file (.json or .ron).
+    #[arg(long)]
+    pub cfv: PathBuf,
+    /// Start configuration "q1,…,q6" (rad).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: String,
+    /// Goal configuration "q1,…,q6" (rad).
+    #[arg(long, allow_hyphen_values = true)]
+    pub goal: String,
+    /// Intermediate goals in order (repeat the option).
+    #[arg(long, allow_hyphen_values = true)]
+    pub via: Vec<String>,
+    /// The planner.
+    #[arg(long, value_enum, default_value = "beam")]
+    pub planner: PlannerChoice,
+    /// Beam width k.
+    #[arg(long, default_value_t = 8)]
+    pub beam: usize,
+    /// Perturbation ε: one angle or six, in radians.
+    #[arg(long, default_value = "0.05", allow_hyphen_values = true)]
+    pub eps: String,
+    /// Beam neighbourhood.
+    #[arg(long, value_enum, default_value = "axis")]
+    pub neighbourhood: NeighbourhoodChoice,
+    /// Iteration limit per leg.
+    #[arg(long, default_value_t = 20_000)]
+    pub max_iterations: usize,
+    /// Time limit per leg (s).
+    #[arg(long, default_value_t = 30.0)]
+    pub max_time: f64,
+    /// Rounds of validated corner cutting after shortcutting (0 to keep the shortcut path).
+    #[arg(long, default_value_t = 2)]
+    pub smooth: usize,
+    /// Sample period of the timed path (s).
+    #[arg(long, default_value_t = 0.01)]
+    pub dt: f64,
+    /// Fraction of the robot's speed limits to use (0–1].
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// The timed path, CSV `t,q1,…,q6`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The JSON report (also printed on stdout).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+fn leg_json(i: usize, o: &PlanOutcome, post: &[Joints]) -> Value {
+    json!({
+        "leg": i,
+        "iterations": o.stats.iterations,
+        "expanded": o.stats.expanded,
+        "validity_checks": o.stats.validity_checks,
+        "planning_ms": o.stats.planning_ms,
+        "raw_waypoints": o.waypoints.len(),
+        "raw_joint_path_length": o.joint_path_length,
+        "waypoints": post.len(),
+        "joint_path_length": path_length(post),
+    })
+}
+
+fn save_report(path: &Option<PathBuf>, report: &Value) -> Result<(), CliError> {
+    if let Some(p) = path {
+        let text = serde_json::to_string_pretty(report)?;
+        write_atomic(p, text.as_bytes())
+            .map_err(|e| CliError::bad_input(format!("{}: {e}", p.display())))?;
+    }
+    Ok(())
+}
+
+/// Runs `rpar plan`.
+pub fn run(a: PlanArgs) -> Result<(), CliError> {
+    let robot = RobotModel::load(&a.robot)?;
+    let cfv = Cfv::load(&a.cfv)?;
+    let mut configs = vec![parse_joints("--start", &a.start)?];
+    for v in &a.via {
+        configs.push(parse_joints("--via", v)?);
+    }
+    configs.push(parse_joints("--goal", &a.goal)?);
+    let eps = eps_from(&parse_list("--eps", &a.eps, a.eps.split(',').count())?)
+        .map_err(|e| CliError::bad_input(format!("--eps: {e}")))?;
+    if a.beam == 0 {
+        return Err(CliError::bad_input(
+            "--beam: the beam width must be at least 1",
+        ));
+    }
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    if !(positive(a.max_time) && positive(a.dt) && a.speed > 0.0 && a.speed <= 1.0) {
+        return Err(CliError::bad_input(
+            "--max-time and --dt must be positive and --speed in (0, 1]",
+        ));
+    }
+    let beam = BeamSearch {
+        k: a.beam,
+        eps,
+        neighbourhood: match a.neighbourhood {
+            NeighbourhoodChoice::Axis => Neighbourhood::Axis,
+            NeighbourhoodChoice::Full => Neighbourhood::Full,
+        },
+    };
+    let rrt = RrtConnect::default();
+    let planner: &dyn Planner = match a.planner {
+        PlannerChoice::Beam => &beam,
+        PlannerChoice::RrtConnect => &rrt,
+    };
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let limits = PlanLimits {
+        max_iterations: a.max_iterations,
+        max_time: Duration::from_secs_f64(a.max_time),
+    };
+    let legs = match plan_sequence(
+        planner,
+        &v,
+        &configs,
+        limits,
+        &GravityEffort,
+        &JobControl::none(),
+    ) {
+        Ok(l) => l,
+        Err((leg, e)) => {
+            let mut report = serde_json::to_value(&*e)?;
+            if let Value::Object(m) = &mut report {
+                m.insert("planner".into(), json!(planner.name()));
+                m.insert("failed_leg".into(), json!(leg));
+                m.insert("message".into(), json!(e.to_string()));
+            }
+            save_report(&a.report, &report)?;
+            print_json(&report)?;
+            return Err(CliError {
+                message: format!("leg {leg}: {e}"),
+                code: EXIT_NO_SOLUTION,
+            });
+        }
+    };
+    // Shorten and smooth each leg, then join them.
+    let mut waypoints: Vec<Joints> = Vec::new();
+    let mut leg_reports = Vec::new();
+    for (i, o) in legs.iter().enumerate() {
+        let post = smooth(&v, &shortcut(&v, &o.waypoints), a.smooth, 0.25);
+        leg_reports.push(leg_json(i, o, &post));
+        let skip = usize::from(!waypoints.is_empty());
+        waypoints.extend(post.into_iter().skip(skip));
+    }
+    let timed = time_parameterise(&robot, &waypoints, a.dt, a.speed);
+    let rows = timed.t.iter().zip(&timed.q).map(|(t, q)| {
+        let mut r = vec![*t];
+        r.extend(q.iter());
+        r
+    });
+    let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
+    let effort = rpar_core::dynamics::path_effort(&robot, &waypoints);
+    let cost = rpar_core::plan::path_cost(&robot, &GravityEffort, &waypoints);
+    let report = json!({
+        "status": "found",
+        "planner": planner.name(),
+        "robot": robot.name,
+        "iterations": legs.iter().map(|l| l.stats.iterations).sum::<usize>(),
+        "expanded": legs.iter().map(|l| l.stats.expanded).sum::<usize>(),
+        "validity_checks": legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
+        "planning_ms": legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
+        "waypoints": waypoints.iter().map(|q| <[f64; 6]>::from(*q)).collect::<Vec<_>>(),
+        "joint_path_length": path_length(&waypoints),
+        "cost": cost,
+        "effort": effort,
+        "duration_s": timed.duration,
+        "samples": timed.t.len(),
+        "legs": leg_reports,
+    });
+    write_atomic(&a.out, csv.as_bytes())
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
+    save_report(&a.report, &report)?;
+    print_json(&report)
+}
