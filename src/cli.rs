@@ -23,6 +23,12 @@ pub enum Command {
     Cfv(crate::cfv_cmd::CfvArgs),
     /// Class I path planning through the CFV (beam search or RRT-Connect).
     Plan(crate::plan_cmd::PlanArgs),
+    /// Class II: learn a curve from traced demonstrations (Bayesian neural network).
+    Learn(crate::curve_cmd::LearnArgs),
+    /// Class II: follow a learned curve with a planned tool orientation.
+    Follow(crate::curve_cmd::FollowArgs),
+    /// Synthetic demonstrations of a known curve, for trying `learn`.
+    Demos(crate::curve_cmd::DemosArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -35,6 +41,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Kin(args)) => crate::kin::run(args),
         Some(Command::Cfv(args)) => crate::cfv_cmd::run(args),
         Some(Command::Plan(args)) => crate::plan_cmd::run(args),
+        Some(Command::Learn(args)) => crate::curve_cmd::run_learn(args),
+        Some(Command::Follow(args)) => crate::curve_cmd::run_follow(args),
+        Some(Command::Demos(args)) => crate::curve_cmd::run_demos(args),
         Some(Command::Robots) => crate::kin::robots(),
         Some(Command::Demo) | None => crate::demo::run(),
     }

@@ -3,6 +3,7 @@
 
 mod cfv_cmd;
 mod cli;
+mod curve_cmd;
 mod demo;
 mod kin;
 mod plan_cmd;

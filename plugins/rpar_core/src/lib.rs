@@ -5,7 +5,9 @@
 //! frames (`base_T_tool` maps tool coordinates into base coordinates).
 
 pub mod cfv;
+pub mod curve;
 pub mod dynamics;
+pub mod follow;
 pub mod ik;
 pub mod io;
 pub mod job;

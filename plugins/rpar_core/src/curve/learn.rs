@@ -1,0 +1,696 @@
+//! Learning one clean curve from several demonstrations (§4.2, Fig. 12): a Bayesian network in
+//! MacKay's evidence framework, the number of hidden units chosen by the log evidence, then
+//! closest-point re-parameterisation (eq. (8)) until the error, weight norm and γ settle.
+//!
+//! Weights are optimised by Levenberg–Marquardt on `M(w) = β·E_D + α·E_W` (Gauss–Newton matrix
+//! `βJᵀJ + αI` plus a damping term). α and β are re-estimated by [`evidence_step`] from the exact
+//! data Hessian. Targets are centred on their mean first, so the prior does not pull the curve
+//! towards the base origin.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde::Serialize;
+
+use super::demo::{Demo, Rejection, cumulative_length, polyline_from_demos, project_on_polyline};
+use super::evidence::{EvidenceStep, evidence_step};
+use super::mlp::{Mlp, NOUT};
+use crate::job::{JobControl, Progress};
+use crate::rng::SplitMix64;
+
+/// Settings of the learner.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct LearnSettings {
+    /// Candidate numbers of hidden units, tried in order until the log evidence has fallen
+    /// twice in a row below the best so far; the one with the largest log evidence is kept.
+    pub hidden: Vec<usize>,
+    /// Evidence cycles (train, then re-estimate α and β) for each candidate.
+    pub cycles: usize,
+    /// Levenberg–Marquardt steps per training run.
+    pub lm_steps: usize,
+    /// Most re-parameterisation iterations.
+    pub reparam_max: usize,
+    /// Relative change of SSE, SSW and γ below which an iteration counts as settled.
+    pub reparam_tol: f64,
+    /// Settled iterations in a row that stop the re-parameterisation.
+    pub reparam_patience: usize,
+    /// Points of the dense curve used for the closest-point search.
+    pub dense: usize,
+    /// Fewest points a demonstration must have.
+    pub min_points: usize,
+    /// Largest fraction of outlying points a demonstration may have.
+    pub max_outlier_fraction: f64,
+    /// Random seed for the initial weights.
+    pub seed: u64,
+}
+
+impl Default for LearnSettings {
+    fn default() -> Self {
+        Self {
+            hidden: vec![4, 6, 8, 11, 14, 18, 24],
+            cycles: 3,
+            lm_steps: 15,
+            reparam_max: 20,
+            reparam_tol: 1e-2,
+            reparam_patience: 3,
+            dense: 400,
+            min_points: 10,
+            max_outlier_fraction: 0.2,
+            seed: 7,
+        }
+    }
+}
+
+/// Why learning failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error, Serialize)]
+#[non_exhaustive]
+pub enum CurveError {
+    /// No demonstration is usable.
+    #[error("no usable demonstration ({rejected} rejected)")]
+    NoDemonstrations {
+        /// How many were rejected.
+        rejected: usize,
+    },
+    /// The polyline has fewer than two distinct points.
+    #[error("the polyline needs at least two distinct points")]
+    Polyline,
+    /// The caller cancelled.
+    #[error("cancelled")]
+    Cancelled,
+    /// A setting is unusable.
+    #[error("bad learner setting: {message}")]
+    Settings {
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// The numbers of one re-parameterisation iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ReparamIteration {
+    /// Iteration (0 is the fit on the initial parameterisation).
+    pub iteration: usize,
+    /// `SSE = 2·E_D` (m²).
+    pub sse: f64,
+    /// `SSW = 2·E_W`.
+    pub ssw: f64,
+    /// The evidence step's numbers.
+    pub evidence: EvidenceStep,
+}
+
+/// What the learner did.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LearnReport {
+    /// `(H, log evidence)` for every candidate tried (on the model-selection subset).
+    pub hidden_tried: Vec<(usize, f64)>,
+    /// The chosen number of hidden units.
+    pub hidden: usize,
+    /// Final α.
+    pub alpha: f64,
+    /// Final β.
+    pub beta: f64,
+    /// Final γ.
+    pub gamma: f64,
+    /// Final log evidence.
+    pub log_evidence: f64,
+    /// Every re-parameterisation iteration.
+    pub iterations: Vec<ReparamIteration>,
+    /// Demonstrations left out.
+    pub rejected: Vec<Rejection>,
+    /// Demonstrations reversed to match the others' direction.
+    pub reversed: Vec<u32>,
+    /// Points dropped as outliers from accepted demonstrations.
+    pub outliers_dropped: usize,
+    /// Data points used.
+    pub points: usize,
+    /// Where the polyline came from.
+    pub polyline: String,
+    /// Noise standard deviation implied by β (m): `1/√β`.
+    pub noise_sd: f64,
+}
+
+/// A learned curve: the network, its hyperparameters and its weight posterior.
+#[derive(Clone, Debug)]
+pub struct LearnedCurve {
+    /// The network (on centred targets).
+    pub mlp: Mlp,
+    /// The mean that was removed from the targets.
+    pub mean: Vector3<f64>,
+    /// α.
+    pub alpha: f64,
+    /// β.
+    pub beta: f64,
+    /// Posterior covariance of the weights, `(βH_D + αI)⁻¹`.
+    pub covariance: DMatrix<f64>,
+}
+
+/// One sample of the output curve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CurveSample {
+    /// Parameter.
+    pub t: f64,
+    /// Position (m, base frame).
+    pub p: Vector3<f64>,
+    /// Predictive standard deviation per axis (m).
+    pub sd: Vector3<f64>,
+}
+
+impl LearnedCurve {
+    /// The curve point at `t`.
+    pub fn point(&self, t: f64) -> Vector3<f64> {
+        self.mlp.forward(t) + self.mean
+    }
+
+    /// The predictive standard deviation at `t`: `√(1/β + g_kᵀ A⁻¹ g_k)` per output.
+    pub fn sd(&self, t: f64) -> Vector3<f64> {
+        let g = self.mlp.output_gradients(t);
+        Vector3::from_fn(|k, _| {
+            let gk = g.row(k).transpose();
+            (1.0 / self.beta + (gk.transpose() * &self.covariance * &gk)[(0, 0)])
+                .max(0.0)
+                .sqrt()
+        })
+    }
+
+    /// `n` samples at evenly spaced `t` in `[0, 1]`.
+    pub fn sample(&self, n: usize) -> Vec<CurveSample> {
+        (0..n.max(2))
+            .map(|i| {
+                let t = i as f64 / (n.max(2) - 1) as f64;
+                CurveSample {
+                    t,
+                    p: self.point(t),
+                    sd: self.sd(t),
+                }
+            })
+            .collect()
+    }
+
+    /// Samples evenly spaced in arc length, `spacing` metres apart (the last at the end).
+    pub fn resample_arc_length(&self, spacing: f64) -> Vec<CurveSample> {
+        let dense = 2000;
+        let pts: Vec<Vector3<f64>> = (0..=dense)
+            .map(|i| self.point(i as f64 / dense as f64))
+            .collect();
+        let c = cumulative_length(&pts);
+        let total = c[dense];
+        let n = ((total / spacing.max(1e-6)).ceil() as usize).max(1);
+        let mut out = Vec::with_capacity(n + 1);
+        let mut seg = 0;
+        for i in 0..=n {
+            let s = (i as f64 * spacing).min(total);
+            while seg + 1 < dense && c[seg + 1] < s {
+                seg += 1;
+            }
+            let l = c[seg + 1] - c[seg];
+            let u = if l > 0.0 {
+                ((s - c[seg]) / l).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let t = (seg as f64 + u) / dense as f64;
+            out.push(CurveSample {
+                t,
+                p: self.point(t),
+                sd: self.sd(t),
+            });
+        }
+        out
+    }
+
+    /// Length of the curve over `[0, 1]` (m).
+    pub fn length(&self) -> f64 {
+        let pts: Vec<Vector3<f64>> = (0..=2000).map(|i| self.point(i as f64 / 2000.0)).collect();
+        cumulative_length(&pts)[2000]
+    }
+}
+
+/// Levenberg–Marquardt on `β·E_D + α·E_W`.
+fn train(mlp: &mut Mlp, t: &[f64], x: &[Vector3<f64>], alpha: f64, beta: f64, steps: usize) {
+    let nw = mlp.w.len();
+    let objective = |m: &Mlp| beta * m.data_error(t, x) + alpha * m.weight_error();
+    let mut f = objective(mlp);
+    let mut mu = 1e-3 * beta;
+    for _ in 0..steps {
+        let ne = mlp.normal_equations(t, x);
+        let g = &ne.grad * beta + &mlp.w * alpha;
+        let mut improved = false;
+        for _ in 0..12 {
+            let a = &ne.jtj * beta + DMatrix::identity(nw, nw) * (alpha + mu);
+            let Some(ch) = a.cholesky() else {
+                mu *= 4.0;
+                continue;
+            };
+            let delta = ch.solve(&(-&g));
+            let trial = Mlp::new(mlp.hidden, &mlp.w + &delta);
+            let ft = objective(&trial);
+            if ft < f {
+                let rel = (f - ft) / f.max(1e-300);
+                *mlp = trial;
+                f = ft;
+                mu = (mu / 3.0).max(1e-12 * beta);
+                improved = rel > 1e-7;
+                break;
+            }
+            mu *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+}
+
+fn evidence(
+    mlp: &Mlp,
+    t: &[f64],
+    x: &[Vector3<f64>],
+    alpha: f64,
+    beta: f64,
+) -> (EvidenceStep, f64, f64) {
+    let hess = mlp.data_hessian(t, x);
+    let eig = hess.symmetric_eigenvalues();
+    let (ed, ew) = (mlp.data_error(t, x), mlp.weight_error());
+    (
+        evidence_step(
+            mlp.w.len(),
+            t.len(),
+            NOUT,
+            alpha,
+            beta,
+            ed,
+            ew,
+            eig.as_slice(),
+        ),
+        ed,
+        ew,
+    )
+}
+
+/// Deterministic initial weights: hidden units with centres spread over `[0, 1]`.
+fn initial_weights(h: usize, scale: f64, rng: &mut SplitMix64) -> Mlp {
+    let nw = Mlp::weight_count(h);
+    let mut w = DVector::zeros(nw);
+    for i in 0..h {
+        let centre = (i as f64 + 0.5) / h as f64 + rng.range(-0.25, 0.25) / h as f64;
+        let slope = h as f64 * rng.range(1.5, 3.0) * if rng.unit() < 0.5 { -1.0 } else { 1.0 };
+        w[i] = slope;
+        w[h + i] = -slope * centre;
+    }
+    for i in 2 * h..5 * h {
+        w[i] = rng.normal() * scale / (h as f64).sqrt();
+    }
+    Mlp::new(h, w)
+}
+
+struct Fit {
+    mlp: Mlp,
+    alpha: f64,
+    beta: f64,
+    step: EvidenceStep,
+    ed: f64,
+    ew: f64,
+}
+
+fn fit(
+    h: usize,
+    t: &[f64],
+    x: &[Vector3<f64>],
+    s: &LearnSettings,
+    control: &JobControl,
+) -> Result<Fit, CurveError> {
+    let var = x.iter().map(|p| p.norm_squared()).sum::<f64>() / (x.len() * NOUT) as f64;
+    let mut rng = SplitMix64::new(s.seed ^ (h as u64).wrapping_mul(0x9E37_79B9));
+    let mut mlp = initial_weights(h, var.sqrt(), &mut rng);
+    let (mut alpha, mut beta) = (0.01, 100.0 / var.max(1e-12));
+    let mut last = None;
+    for cycle in 0..s.cycles.max(1) {
+        if control.cancelled() {
+            return Err(CurveError::Cancelled);
+        }
+        // The first fit starts from scratch and gets more steps.
+        train(
+            &mut mlp,
+            t,
+            x,
+            alpha,
+            beta,
+            if cycle == 0 {
+                2 * s.lm_steps
+            } else {
+                s.lm_steps
+            },
+        );
+        let (step, ed, ew) = evidence(&mlp, t, x, alpha, beta);
+        let settled =
+            (step.alpha - alpha).abs() <= 1e-3 * alpha && (step.beta - beta).abs() <= 1e-3 * beta;
+        alpha = step.alpha;
+        beta = step.beta;
+        control.report(&Progress {
+            iteration: cycle,
+            best: 2.0 * ed,
+            phase: "evidence",
+        });
+        last = Some((step, ed, ew));
+        if settled {
+            break;
+        }
+    }
+    let (step, ed, ew) = last.ok_or(CurveError::Settings {
+        message: "no evidence cycle ran".into(),
+    })?;
+    Ok(Fit {
+        mlp,
+        alpha,
+        beta,
+        step,
+        ed,
+        ew,
+    })
+}
+
+/// Moves each `t` to the closest point of the dense curve (with a projection onto the nearest
+/// chord for sub-sample accuracy).
+fn reparameterise(mlp: &Mlp, x: &[Vector3<f64>], dense: usize) -> Vec<f64> {
+    let n = dense.max(10);
+    let pts: Vec<Vector3<f64>> = (0..n)
+        .map(|i| mlp.forward(i as f64 / (n - 1) as f64))
+        .collect();
+    x.iter()
+        .map(|p| {
+            let (mut bi, mut bd) = (0, f64::INFINITY);
+            for (i, q) in pts.iter().enumerate() {
+                let d = (q - p).norm_squared();
+                if d < bd {
+                    bd = d;
+                    bi = i;
+                }
+            }
+            let mut best = (bi as f64, bd);
+            for j in [bi.saturating_sub(1), bi] {
+                if j + 1 >= n {
+                    continue;
+                }
+                let (a, b) = (pts[j], pts[j + 1]);
+                let ab = b - a;
+                let l2 = ab.norm_squared();
+                let u = if l2 > 0.0 {
+                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let d = (a + ab * u - p).norm_squared();
+                if d < best.1 {
+                    best = (j as f64 + u, d);
+                }
+            }
+            best.0 / (n - 1) as f64
+        })
+        .collect()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
+}
+
+/// Learns a curve from demonstrations and an optional polyline picked by the user.
+pub fn learn(
+    demos: &[Demo],
+    polyline: Option<&[Vector3<f64>]>,
+    s: &LearnSettings,
+    control: &JobControl,
+) -> Result<(LearnedCurve, LearnReport), CurveError> {
+    if s.hidden.is_empty() || s.hidden.contains(&0) {
+        return Err(CurveError::Settings {
+            message: "the hidden-unit candidates must be positive".into(),
+        });
+    }
+    let mut rejected = Vec::new();
+    let mut usable: Vec<Demo> = Vec::new();
+    for d in demos {
+        if d.points.len() < s.min_points {
+            rejected.push(Rejection {
+                demo: d.id,
+                reason: format!("too few points ({} < {})", d.points.len(), s.min_points),
+            });
+        } else {
+            usable.push(d.clone());
+        }
+    }
+    if usable.is_empty() {
+        return Err(CurveError::NoDemonstrations {
+            rejected: rejected.len(),
+        });
+    }
+    let (poly, how) = match polyline {
+        Some(p) => (
+            p.to_vec(),
+            format!("picked by the user ({} points)", p.len()),
+        ),
+        None => polyline_from_demos(&usable, 12).ok_or(CurveError::Polyline)?,
+    };
+    let cum = cumulative_length(&poly);
+    if poly.len() < 2 || cum.last().copied().unwrap_or(0.0) <= 0.0 {
+        return Err(CurveError::Polyline);
+    }
+    // Direction: traces run the way most of them run; the others are reversed.
+    let mut poly = poly;
+    let backwards = |poly: &[Vector3<f64>], cum: &[f64], d: &Demo| {
+        let (t0, _) = project_on_polyline(poly, cum, &d.points[0]);
+        let (t1, _) = project_on_polyline(poly, cum, &d.points[d.points.len() - 1]);
+        t0 > t1
+    };
+    if 2 * usable.iter().filter(|d| backwards(&poly, &cum, d)).count() > usable.len()
+        && polyline.is_none()
+    {
+        poly.reverse();
+    }
+    let cum = cumulative_length(&poly);
+    let mut reversed = Vec::new();
+    for d in &mut usable {
+        if backwards(&poly, &cum, d) {
+            d.points.reverse();
+            reversed.push(d.id);
+        }
+    }
+    // Mismatch: a trace whose median distance to the polyline is far above the others'.
+    let med = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let dists: Vec<f64> = usable
+        .iter()
+        .map(|d| {
+            med(d
+                .points
+                .iter()
+                .map(|p| project_on_polyline(&poly, &cum, p).1)
+                .collect())
+        })
+        .collect();
+    let typical = med(dists.clone());
+    let poly_len = cum.last().copied().unwrap_or(0.0);
+    let mut kept = Vec::new();
+    for (d, dist) in usable.into_iter().zip(dists) {
+        if dist > 4.0 * typical.max(0.005 * poly_len) && dist > 0.02 * poly_len {
+            rejected.push(Rejection {
+                demo: d.id,
+                reason: format!("does not match the others: median distance {:.1} mm from the curve, typical {:.1} mm", dist * 1e3, typical * 1e3),
+            });
+        } else {
+            kept.push(d);
+        }
+    }
+    if kept.is_empty() {
+        return Err(CurveError::NoDemonstrations {
+            rejected: rejected.len(),
+        });
+    }
+    // Data with the initial parameterisation, centred.
+    let build = |ds: &[Demo]| {
+        let mut t = Vec::new();
+        let mut x = Vec::new();
+        for d in ds {
+            for p in &d.points {
+                t.push(project_on_polyline(&poly, &cum, p).0);
+                x.push(*p);
+            }
+        }
+        (t, x)
+    };
+    let (t_all, x_all) = build(&kept);
+    let mean = x_all.iter().sum::<Vector3<f64>>() / x_all.len() as f64;
+    // Outliers: residuals of a first fit beyond 5 robust standard deviations.
+    let xc: Vec<Vector3<f64>> = x_all.iter().map(|p| p - mean).collect();
+    let quick = LearnSettings {
+        cycles: 1,
+        ..s.clone()
+    };
+    let pstride = xc.len().div_ceil(400).max(1);
+    let tp: Vec<f64> = t_all.iter().step_by(pstride).copied().collect();
+    let xp: Vec<Vector3<f64>> = xc.iter().step_by(pstride).copied().collect();
+    let probe = fit(
+        s.hidden[s.hidden.len().min(3) - 1],
+        &tp,
+        &xp,
+        &quick,
+        control,
+    )?;
+    let t_probe = reparameterise(&probe.mlp, &xc, s.dense);
+    let resid: Vec<f64> = t_probe
+        .iter()
+        .zip(&xc)
+        .map(|(&t, p)| (probe.mlp.forward(t) - p).norm())
+        .collect();
+    let sigma = 1.4826 * med(resid.clone()).max(1e-9);
+    let mut outliers_dropped = 0;
+    let mut final_demos = Vec::new();
+    let mut offset = 0;
+    for d in kept {
+        let n = d.points.len();
+        let bad: Vec<bool> = resid[offset..offset + n]
+            .iter()
+            .map(|&r| r > 5.0 * sigma)
+            .collect();
+        offset += n;
+        let nbad = bad.iter().filter(|b| **b).count();
+        if nbad as f64 > s.max_outlier_fraction * n as f64 {
+            rejected.push(Rejection {
+                demo: d.id,
+                reason: format!(
+                    "many outliers: {nbad} of {n} points are more than 5σ from the curve"
+                ),
+            });
+            continue;
+        }
+        outliers_dropped += nbad;
+        let points = d
+            .points
+            .iter()
+            .zip(&bad)
+            .filter(|(_, b)| !**b)
+            .map(|(p, _)| *p)
+            .collect();
+        final_demos.push(Demo { id: d.id, points });
+    }
+    if final_demos.is_empty() {
+        return Err(CurveError::NoDemonstrations {
+            rejected: rejected.len(),
+        });
+    }
+    let (mut t, x) = build(&final_demos);
+    let x: Vec<Vector3<f64>> = x.iter().map(|p| p - mean).collect();
+    // Model selection by the log evidence.
+    // Model selection by the log evidence, on at most 400 of the points (every k-th), so that
+    // trying many sizes stays cheap; the chosen size is then refined on all of them.
+    let stride = x.len().div_ceil(400).max(1);
+    let ts: Vec<f64> = t.iter().step_by(stride).copied().collect();
+    let xs: Vec<Vector3<f64>> = x.iter().step_by(stride).copied().collect();
+    let mut best: Option<(usize, Fit)> = None;
+    let mut tried = Vec::new();
+    let mut worse = 0;
+    for &h in &s.hidden {
+        let f = fit(h, &ts, &xs, s, control)?;
+        tried.push((h, f.step.log_evidence));
+        if best
+            .as_ref()
+            .is_none_or(|(_, b)| f.step.log_evidence > b.step.log_evidence)
+        {
+            best = Some((h, f));
+            worse = 0;
+        } else {
+            worse += 1;
+            if worse >= 2 {
+                break;
+            }
+        }
+    }
+    let (hidden, mut f) = best.ok_or(CurveError::Settings {
+        message: "no candidate".into(),
+    })?;
+    if stride > 1 {
+        // β was estimated on 1/stride of the data; the noise level is the same.
+        train(&mut f.mlp, &t, &x, f.alpha, f.beta, s.lm_steps);
+        let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta);
+        f.alpha = step.alpha;
+        f.beta = step.beta;
+        f.step = step;
+        f.ed = ed;
+        f.ew = ew;
+    }
+    // Re-parameterisation (eq. (8)).
+    let mut iterations = vec![ReparamIteration {
+        iteration: 0,
+        sse: 2.0 * f.ed,
+        ssw: 2.0 * f.ew,
+        evidence: f.step,
+    }];
+    let mut calm = 0;
+    for it in 1..=s.reparam_max {
+        if control.cancelled() {
+            return Err(CurveError::Cancelled);
+        }
+        t = reparameterise(&f.mlp, &x, s.dense);
+        train(&mut f.mlp, &t, &x, f.alpha, f.beta, s.lm_steps.min(10));
+        let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta);
+        let prev = iterations[iterations.len() - 1];
+        let r = ReparamIteration {
+            iteration: it,
+            sse: 2.0 * ed,
+            ssw: 2.0 * ew,
+            evidence: step,
+        };
+        let settled = rel(r.sse, prev.sse) < s.reparam_tol
+            && rel(r.ssw, prev.ssw) < s.reparam_tol
+            && rel(step.gamma, prev.evidence.gamma) < s.reparam_tol;
+        iterations.push(r);
+        f.alpha = step.alpha;
+        f.beta = step.beta;
+        f.step = step;
+        control.report(&Progress {
+            iteration: it,
+            best: r.sse,
+            phase: "reparameterise",
+        });
+        calm = if settled { calm + 1 } else { 0 };
+        if calm >= s.reparam_patience {
+            break;
+        }
+    }
+    // Posterior covariance for the error bars.
+    let nw = f.mlp.w.len();
+    let hess = f.mlp.data_hessian(&t, &x);
+    let a = &hess * f.beta + DMatrix::identity(nw, nw) * f.alpha;
+    let covariance = match a.clone().cholesky() {
+        Some(c) => c.inverse(),
+        None => {
+            let gn =
+                f.mlp.normal_equations(&t, &x).jtj * f.beta + DMatrix::identity(nw, nw) * f.alpha;
+            gn.cholesky()
+                .map_or_else(|| DMatrix::zeros(nw, nw), |c| c.inverse())
+        }
+    };
+    let last = f.step;
+    let report = LearnReport {
+        hidden_tried: tried,
+        hidden,
+        alpha: f.alpha,
+        beta: f.beta,
+        gamma: last.gamma,
+        log_evidence: last.log_evidence,
+        iterations,
+        rejected,
+        reversed,
+        outliers_dropped,
+        points: x.len(),
+        polyline: how,
+        noise_sd: 1.0 / f.beta.sqrt(),
+    };
+    Ok((
+        LearnedCurve {
+            mlp: f.mlp,
+            mean,
+            alpha: f.alpha,
+            beta: f.beta,
+            covariance,
+        },
+        report,
+    ))
+}

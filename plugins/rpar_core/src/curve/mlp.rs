@@ -1,0 +1,267 @@
+//! The network of the curve learner: input `t`, one tanh hidden layer of `H` units, three linear
+//! outputs — Netlab's `mlp(1, H, 3, 'linear')` — with its error, gradient, Gauss–Newton matrix
+//! and exact data Hessian, all computed from the layer structure in `O(N·H²)`.
+//!
+//! Weights are packed as `[w1 (H), b1 (H), w2 (3 × H, output-major), b2 (3)]`, `W = 5H + 3`.
+//! `E_D = ½ Σ_n Σ_k (y_k(t_n) − x_nk)²` and `E_W = ½ Σ w²` over all weights and biases.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+
+/// `tanh` through one `exp` (absolute error below 2e-16, several times faster than libm's).
+fn tanh(x: f64) -> f64 {
+    let e = (-2.0 * x.abs()).exp();
+    ((1.0 - e) / (1.0 + e)).copysign(x)
+}
+
+/// Number of outputs (x, y, z).
+pub const NOUT: usize = 3;
+
+/// A 1-H-3 tanh network.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mlp {
+    /// Hidden units.
+    pub hidden: usize,
+    /// Packed weights.
+    pub w: DVector<f64>,
+}
+
+/// `E_D`, `Jᵀr` and `JᵀJ` over a data set.
+pub struct NormalEquations {
+    /// `E_D`.
+    pub ed: f64,
+    /// `∇E_D = Jᵀr`.
+    pub grad: DVector<f64>,
+    /// `JᵀJ`, the Gauss–Newton part of the data Hessian.
+    pub jtj: DMatrix<f64>,
+}
+
+impl Mlp {
+    /// Number of weights for `h` hidden units.
+    pub fn weight_count(h: usize) -> usize {
+        5 * h + NOUT
+    }
+
+    /// A network with the given weights.
+    pub fn new(hidden: usize, w: DVector<f64>) -> Self {
+        assert_eq!(w.len(), Self::weight_count(hidden), "weight vector length");
+        Self { hidden, w }
+    }
+
+    fn w1(&self, h: usize) -> f64 {
+        self.w[h]
+    }
+    fn b1(&self, h: usize) -> f64 {
+        self.w[self.hidden + h]
+    }
+    fn w2(&self, k: usize, h: usize) -> f64 {
+        self.w[2 * self.hidden + k * self.hidden + h]
+    }
+    fn b2(&self, k: usize) -> f64 {
+        self.w[5 * self.hidden + k]
+    }
+
+    /// Hidden activations `z_h = tanh(w1_h·t + b1_h)`.
+    fn hidden_at(&self, t: f64, z: &mut [f64]) {
+        for (h, zh) in z.iter_mut().enumerate() {
+            *zh = tanh(self.w1(h) * t + self.b1(h));
+        }
+    }
+
+    /// The output `y(t)`.
+    pub fn forward(&self, t: f64) -> Vector3<f64> {
+        let mut z = vec![0.0; self.hidden];
+        self.hidden_at(t, &mut z);
+        Vector3::from_fn(|k, _| {
+            self.b2(k) + (0..self.hidden).map(|h| self.w2(k, h) * z[h]).sum::<f64>()
+        })
+    }
+
+    /// `dy/dt`.
+    pub fn derivative(&self, t: f64) -> Vector3<f64> {
+        let mut z = vec![0.0; self.hidden];
+        self.hidden_at(t, &mut z);
+        Vector3::from_fn(|k, _| {
+            (0..self.hidden)
+                .map(|h| self.w2(k, h) * (1.0 - z[h] * z[h]) * self.w1(h))
+                .sum::<f64>()
+        })
+    }
+
+    /// `∂y_k/∂w` at `t` for each output: a `3 × W` matrix.
+    pub fn output_gradients(&self, t: f64) -> DMatrix<f64> {
+        let hn = self.hidden;
+        let mut z = vec![0.0; hn];
+        self.hidden_at(t, &mut z);
+        let mut g = DMatrix::zeros(NOUT, Self::weight_count(hn));
+        for k in 0..NOUT {
+            for h in 0..hn {
+                let s = 1.0 - z[h] * z[h];
+                g[(k, h)] = self.w2(k, h) * s * t;
+                g[(k, hn + h)] = self.w2(k, h) * s;
+                g[(k, 2 * hn + k * hn + h)] = z[h];
+            }
+            g[(k, 5 * hn + k)] = 1.0;
+        }
+        g
+    }
+
+    /// `E_D` over `(t_n, x_n)`.
+    pub fn data_error(&self, t: &[f64], x: &[Vector3<f64>]) -> f64 {
+        t.iter()
+            .zip(x)
+            .map(|(&tn, xn)| 0.5 * (self.forward(tn) - xn).norm_squared())
+            .sum()
+    }
+
+    /// `E_W = ½ Σ w²`.
+    pub fn weight_error(&self) -> f64 {
+        0.5 * self.w.norm_squared()
+    }
+
+    /// `E_D`, `Jᵀr` and `JᵀJ`, accumulated block by block (see the module docs for the layout).
+    pub fn normal_equations(&self, t: &[f64], x: &[Vector3<f64>]) -> NormalEquations {
+        let hn = self.hidden;
+        let nw = Self::weight_count(hn);
+        // C_hh' = Σ_k w2_kh w2_kh' is the same for every point.
+        let c = DMatrix::from_fn(hn, hn, |a, b| {
+            (0..NOUT)
+                .map(|k| self.w2(k, a) * self.w2(k, b))
+                .sum::<f64>()
+        });
+        // Flat accumulators; the symmetric ones only for b ≥ a.
+        let mut a2 = vec![0.0; hn * hn];
+        let mut a1 = vec![0.0; hn * hn];
+        let mut a0 = vec![0.0; hn * hn];
+        let mut vv = vec![0.0; (hn + 1) * (hn + 1)];
+        let mut q1 = vec![0.0; hn * (hn + 1)];
+        let mut q0 = vec![0.0; hn * (hn + 1)];
+        let mut grad = DVector::<f64>::zeros(nw);
+        let mut ed = 0.0;
+        let mut z = vec![0.0; hn];
+        let mut s = vec![0.0; hn];
+        let mut v = vec![1.0; hn + 1];
+        let w2: Vec<f64> = (0..NOUT * hn).map(|i| self.w[2 * hn + i]).collect();
+        for (&tn, xn) in t.iter().zip(x) {
+            self.hidden_at(tn, &mut z);
+            for h in 0..hn {
+                s[h] = 1.0 - z[h] * z[h];
+                v[h] = z[h];
+            }
+            let mut r = [0.0; NOUT];
+            for (k, rk) in r.iter_mut().enumerate() {
+                let row = &w2[k * hn..(k + 1) * hn];
+                *rk = self.b2(k) + row.iter().zip(&z).map(|(a, b)| a * b).sum::<f64>() - xn[k];
+            }
+            ed += 0.5 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+            let t2 = tn * tn;
+            for a in 0..hn {
+                let sa = s[a];
+                let row = a * hn;
+                for b in a..hn {
+                    let p = sa * s[b];
+                    a0[row + b] += p;
+                    a1[row + b] += p * tn;
+                    a2[row + b] += p * t2;
+                }
+                let rowq = a * (hn + 1);
+                let (sa0, sa1) = (sa, sa * tn);
+                for b in 0..=hn {
+                    q0[rowq + b] += sa0 * v[b];
+                    q1[rowq + b] += sa1 * v[b];
+                }
+            }
+            for a in 0..=hn {
+                let row = a * (hn + 1);
+                for b in a..=hn {
+                    vv[row + b] += v[a] * v[b];
+                }
+            }
+            for h in 0..hn {
+                let rw = (r[0] * w2[h] + r[1] * w2[hn + h] + r[2] * w2[2 * hn + h]) * s[h];
+                grad[h] += rw * tn;
+                grad[hn + h] += rw;
+            }
+            for k in 0..NOUT {
+                for h in 0..hn {
+                    grad[2 * hn + k * hn + h] += r[k] * z[h];
+                }
+                grad[5 * hn + k] += r[k];
+            }
+        }
+        let sym = |m: &[f64], n: usize, a: usize, b: usize| {
+            if a <= b { m[a * n + b] } else { m[b * n + a] }
+        };
+        let a2 = DMatrix::from_fn(hn, hn, |a, b| sym(&a2, hn, a, b));
+        let a1 = DMatrix::from_fn(hn, hn, |a, b| sym(&a1, hn, a, b));
+        let a0 = DMatrix::from_fn(hn, hn, |a, b| sym(&a0, hn, a, b));
+        let vv = DMatrix::from_fn(hn + 1, hn + 1, |a, b| sym(&vv, hn + 1, a, b));
+        let q1 = DMatrix::from_row_slice(hn, hn + 1, &q1);
+        let q0 = DMatrix::from_row_slice(hn, hn + 1, &q0);
+        let mut jtj = DMatrix::<f64>::zeros(nw, nw);
+        for a in 0..hn {
+            for b in 0..hn {
+                let cab = c[(a, b)];
+                jtj[(a, b)] = cab * a2[(a, b)];
+                jtj[(a, hn + b)] = cab * a1[(a, b)];
+                jtj[(hn + a, b)] = cab * a1[(a, b)];
+                jtj[(hn + a, hn + b)] = cab * a0[(a, b)];
+            }
+        }
+        for k in 0..NOUT {
+            let out = |h: usize| {
+                if h < hn {
+                    2 * hn + k * hn + h
+                } else {
+                    5 * hn + k
+                }
+            };
+            for a in 0..=hn {
+                for b in 0..=hn {
+                    jtj[(out(a), out(b))] = vv[(a, b)];
+                }
+            }
+            for a in 0..hn {
+                let w = self.w2(k, a);
+                for b in 0..=hn {
+                    let (i1, i0, o) = (a, hn + a, out(b));
+                    jtj[(i1, o)] = w * q1[(a, b)];
+                    jtj[(o, i1)] = w * q1[(a, b)];
+                    jtj[(i0, o)] = w * q0[(a, b)];
+                    jtj[(o, i0)] = w * q0[(a, b)];
+                }
+            }
+        }
+        NormalEquations { ed, grad, jtj }
+    }
+
+    /// The exact Hessian of `E_D`: `JᵀJ + Σ_n Σ_k r_nk ∇²y_k(t_n)`.
+    pub fn data_hessian(&self, t: &[f64], x: &[Vector3<f64>]) -> DMatrix<f64> {
+        let hn = self.hidden;
+        let mut hess = self.normal_equations(t, x).jtj;
+        let mut z = vec![0.0; hn];
+        for (&tn, xn) in t.iter().zip(x) {
+            self.hidden_at(tn, &mut z);
+            let y = Vector3::from_fn(|k, _| {
+                self.b2(k) + (0..hn).map(|h| self.w2(k, h) * z[h]).sum::<f64>()
+            });
+            let r = y - xn;
+            for h in 0..hn {
+                let s = 1.0 - z[h] * z[h];
+                let ds = -2.0 * z[h] * s; // d(1 − z²)/da
+                let rw: f64 = (0..NOUT).map(|k| r[k] * self.w2(k, h)).sum();
+                hess[(h, h)] += rw * ds * tn * tn;
+                hess[(h, hn + h)] += rw * ds * tn;
+                hess[(hn + h, h)] += rw * ds * tn;
+                hess[(hn + h, hn + h)] += rw * ds;
+                for k in 0..NOUT {
+                    let o = 2 * hn + k * hn + h;
+                    hess[(h, o)] += r[k] * s * tn;
+                    hess[(o, h)] += r[k] * s * tn;
+                    hess[(hn + h, o)] += r[k] * s;
+                    hess[(o, hn + h)] += r[k] * s;
+                }
+            }
+        }
+        hess
+    }
+}
