@@ -85,6 +85,15 @@ fn both_planners_solve_the_reference_task_inside_the_cfv() {
         );
         assert_path_inside(&robot, &cfv, &smooth_p);
         assert_eq!(smooth_p.last(), Some(&b));
+        // Every segment also passes the validator's own (conservative) segment check.
+        for path in [p, &short, &smooth_p] {
+            assert!(
+                path.windows(2)
+                    .all(|w| v.check_segment(&w[0], &w[1]).is_ok()),
+                "{}",
+                planner.name()
+            );
+        }
     }
 }
 

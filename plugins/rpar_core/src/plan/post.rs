@@ -4,8 +4,10 @@
 use crate::robot::Joints;
 use crate::validity::Validator;
 
-/// Drops waypoints that lie on the straight segment between their neighbours.
-fn drop_collinear(path: &[Joints]) -> Vec<Joints> {
+/// Drops repeated waypoints, and waypoints on the straight segment between their neighbours
+/// when the validator accepts the merged segment (so every segment of the result passes the
+/// validator's own check, not only its pieces).
+fn drop_collinear(v: &Validator, path: &[Joints]) -> Vec<Joints> {
     let mut out: Vec<Joints> = Vec::with_capacity(path.len());
     for q in path {
         if out.last().is_some_and(|l| (l - q).norm() < 1e-12) {
@@ -16,7 +18,11 @@ fn drop_collinear(path: &[Joints]) -> Vec<Joints> {
             let b = out[out.len() - 1];
             let (u, w) = (b - a, q - b);
             let (nu, nw) = (u.norm(), w.norm());
-            if nu > 0.0 && nw > 0.0 && (u.dot(&w) / (nu * nw) - 1.0).abs() < 1e-12 {
+            if nu > 0.0
+                && nw > 0.0
+                && (u.dot(&w) / (nu * nw) - 1.0).abs() < 1e-12
+                && v.check_segment_from_valid(&a, q).is_ok()
+            {
                 out.pop();
             }
         }
@@ -28,7 +34,7 @@ fn drop_collinear(path: &[Joints]) -> Vec<Joints> {
 /// Greedy shortcutting: from each kept waypoint, jump to the farthest later waypoint that a valid
 /// straight segment reaches. The result is never longer and every segment is checked.
 pub fn shortcut(v: &Validator, path: &[Joints]) -> Vec<Joints> {
-    let p = drop_collinear(path);
+    let p = drop_collinear(v, path);
     if p.len() <= 2 {
         return p;
     }
@@ -45,33 +51,55 @@ pub fn shortcut(v: &Validator, path: &[Joints]) -> Vec<Joints> {
         out.push(p[next]);
         i = next;
     }
-    drop_collinear(&out)
+    drop_collinear(v, &out)
 }
 
 /// Corner cutting (Chaikin): each interior corner `p` between `a` and `b` is replaced by
-/// `p + f·(a − p)` and `p + f·(b − p)` when the new straight cut between them is valid (the other
-/// two pieces lie on already valid segments). Repeated `rounds` times; never longer.
+/// `p + f·(a − p)` and `p + f·(b − p)`. Every segment of the result is checked with the
+/// validator's own segment check; a corner whose cut makes a segment fail keeps its original
+/// point. Repeated `rounds` times; never longer.
 pub fn smooth(v: &Validator, path: &[Joints], rounds: usize, f: f64) -> Vec<Joints> {
-    let mut p = drop_collinear(path);
+    let mut p = drop_collinear(v, path);
     let f = f.clamp(0.05, 0.45);
     for _ in 0..rounds {
         if p.len() <= 2 {
             break;
         }
-        let mut out = vec![p[0]];
-        for i in 1..p.len() - 1 {
-            let (a, c, b) = (p[i - 1], p[i], p[i + 1]);
-            let q1 = c + (a - c) * f;
-            let q2 = c + (b - c) * f;
-            if v.check_segment_from_valid(&q1, &q2).is_ok() && v.check(&q1).is_ok() {
-                out.push(q1);
-                out.push(q2);
-            } else {
-                out.push(c);
+        let mut cut = vec![true; p.len()];
+        cut[0] = false;
+        cut[p.len() - 1] = false;
+        loop {
+            // The candidate path and, for every point, the corner that produced it.
+            let mut out: Vec<(Joints, Option<usize>)> = vec![(p[0], None)];
+            for i in 1..p.len() - 1 {
+                let (a, c, b) = (p[i - 1], p[i], p[i + 1]);
+                if cut[i] {
+                    out.push((c + (a - c) * f, Some(i)));
+                    out.push((c + (b - c) * f, Some(i)));
+                } else {
+                    out.push((c, None));
+                }
+            }
+            out.push((p[p.len() - 1], None));
+            let mut reverted = false;
+            for w in out.windows(2) {
+                if w[0].1.is_none() && w[1].1.is_none() {
+                    continue; // an original, already valid segment
+                }
+                if v.check(&w[0].0).is_err()
+                    || v.check_segment_from_valid(&w[0].0, &w[1].0).is_err()
+                {
+                    for c in [w[0].1, w[1].1].into_iter().flatten() {
+                        cut[c] = false;
+                    }
+                    reverted = true;
+                }
+            }
+            if !reverted {
+                p = drop_collinear(v, &out.into_iter().map(|(q, _)| q).collect::<Vec<_>>());
+                break;
             }
         }
-        out.push(p[p.len() - 1]);
-        p = drop_collinear(&out);
     }
     p
 }
