@@ -17,6 +17,7 @@ pub mod pose;
 pub mod rng;
 pub mod robot;
 pub mod scenario;
+pub mod tracking;
 pub mod validity;
 
 pub use ik::{IkBranch, IkError, IkSolution, Singularity};
