@@ -3,8 +3,9 @@
 # Sourced by scripts/run.sh and scripts/test.sh. As root it runs apt-get itself; otherwise it
 # prints the apt-get line to run and stops.
 
-# Debian packages the current build needs (C toolchain for build scripts).
-RPAR_DEBIAN_PACKAGES=(gcc libc6-dev pkg-config ca-certificates)
+# Debian packages the current build needs: a C toolchain for build scripts, and OpenCV 4.6
+# with its contrib modules (ArUco) plus clang for the opencv crate's bindings.
+RPAR_DEBIAN_PACKAGES=(gcc libc6-dev pkg-config ca-certificates clang libclang-dev libopencv-dev libopencv-contrib-dev)
 
 rpar_ensure_packages() {
     local missing=()

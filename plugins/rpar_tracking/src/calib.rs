@@ -1,0 +1,174 @@
+//! Camera calibration: intrinsics and distortion, read from and written to OpenCV FileStorage
+//! YAML/XML (`camera_matrix`, `distortion_coefficients`, `image_width`, `image_height`, as
+//! OpenCV's own calibration tools write them).
+
+use std::path::Path;
+
+use nalgebra::Matrix3;
+use opencv::core::{FileStorage, FileStorage_Mode, Mat};
+use opencv::prelude::*;
+
+use crate::TrackingError;
+
+/// Intrinsics `K`, distortion `(k1, k2, p1, p2[, k3…])` and the image size they belong to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// Camera matrix.
+    pub k: Matrix3<f64>,
+    /// Distortion coefficients in OpenCV's order.
+    pub dist: Vec<f64>,
+    /// Image width (px).
+    pub width: u32,
+    /// Image height (px).
+    pub height: u32,
+}
+
+impl Calibration {
+    /// A pinhole camera with focal length `f` (px), the principal point at the centre and no
+    /// distortion.
+    pub fn ideal(width: u32, height: u32, f: f64) -> Self {
+        let k = Matrix3::new(
+            f,
+            0.0,
+            f64::from(width) / 2.0,
+            0.0,
+            f,
+            f64::from(height) / 2.0,
+            0.0,
+            0.0,
+            1.0,
+        );
+        Self {
+            k,
+            dist: vec![0.0; 5],
+            width,
+            height,
+        }
+    }
+
+    /// `K` as an OpenCV 3×3 `CV_64F` matrix.
+    pub fn k_mat(&self) -> Result<Mat, TrackingError> {
+        let rows: Vec<Vec<f64>> = (0..3)
+            .map(|r| (0..3).map(|c| self.k[(r, c)]).collect())
+            .collect();
+        Ok(Mat::from_slice_2d(&rows)?)
+    }
+
+    /// The distortion coefficients as a 1×n `CV_64F` matrix.
+    pub fn dist_mat(&self) -> Result<Mat, TrackingError> {
+        Ok(Mat::from_slice(&self.dist)?.try_clone()?)
+    }
+
+    /// Checks that frames of `width × height` fit this calibration.
+    pub fn check_size(&self, width: u32, height: u32) -> Result<(), TrackingError> {
+        if (width, height) != (self.width, self.height) {
+            return Err(TrackingError::Invalid(format!(
+                "the calibration is for {}×{} images but the frames are {width}×{height}; recalibrate or set the camera to {}×{}",
+                self.width, self.height, self.width, self.height
+            )));
+        }
+        Ok(())
+    }
+
+    /// Reads an OpenCV FileStorage file (`.yaml`, `.yml`, `.xml` or `.json`).
+    pub fn load(path: &Path) -> Result<Self, TrackingError> {
+        let name = path.display().to_string();
+        let err = |message: String| TrackingError::File {
+            path: name.clone(),
+            message,
+        };
+        if !path.is_file() {
+            return Err(err("no such calibration file".into()));
+        }
+        let fs = FileStorage::new_def(&name, FileStorage_Mode::READ as i32)
+            .map_err(|e| err(format!("not an OpenCV FileStorage file: {e}")))?;
+        if !fs.is_opened()? {
+            return Err(err("cannot open as OpenCV FileStorage".into()));
+        }
+        let mat = |key: &str| -> Result<Mat, TrackingError> {
+            let node = fs.get(key)?;
+            if node.empty()? {
+                return Err(err(format!(
+                    "missing '{key}' (expected camera_matrix, distortion_coefficients, image_width, image_height)"
+                )));
+            }
+            Ok(node.mat()?)
+        };
+        let k = mat("camera_matrix")?;
+        if k.rows() != 3 || k.cols() != 3 {
+            return Err(err(format!(
+                "camera_matrix: expected 3×3, found {}×{}",
+                k.rows(),
+                k.cols()
+            )));
+        }
+        let mut km = Matrix3::zeros();
+        for r in 0..3 {
+            for c in 0..3 {
+                km[(r, c)] = *k
+                    .at_2d::<f64>(r as i32, c as i32)
+                    .map_err(|e| err(format!("camera_matrix: expected doubles ({e})")))?;
+            }
+        }
+        let d = mat("distortion_coefficients")?;
+        let n = (d.rows() * d.cols()) as usize;
+        if !matches!(n, 4 | 5 | 8 | 12 | 14) {
+            return Err(err(format!(
+                "distortion_coefficients: expected 4, 5, 8, 12 or 14 values, found {n}"
+            )));
+        }
+        let mut dist = Vec::with_capacity(n);
+        for i in 0..n as i32 {
+            dist.push(
+                *d.at::<f64>(i)
+                    .map_err(|e| err(format!("distortion_coefficients: expected doubles ({e})")))?,
+            );
+        }
+        let int = |key: &str| -> Result<u32, TrackingError> {
+            let node = fs.get(key)?;
+            if node.empty()? {
+                return Err(err(format!("missing '{key}'")));
+            }
+            let v = node.to_i32()?;
+            u32::try_from(v).ok().filter(|v| *v > 0).ok_or_else(|| {
+                err(format!(
+                    "{key}: expected a positive size in pixels, found {v}"
+                ))
+            })
+        };
+        let c = Self {
+            k: km,
+            dist,
+            width: int("image_width")?,
+            height: int("image_height")?,
+        };
+        if !(c.k[(0, 0)] > 0.0 && c.k[(1, 1)] > 0.0) || c.dist.iter().any(|v| !v.is_finite()) {
+            return Err(err(
+                "camera_matrix: expected positive focal lengths and finite values".into(),
+            ));
+        }
+        Ok(c)
+    }
+
+    /// Writes an OpenCV FileStorage file atomically (the format follows the extension).
+    pub fn save(&self, path: &Path, rms: Option<f64>) -> Result<(), TrackingError> {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("yaml");
+        let tmp = path.with_extension(format!("tmp.{ext}"));
+        let tname = tmp.display().to_string();
+        {
+            let mut fs = FileStorage::new_def(&tname, FileStorage_Mode::WRITE as i32)?;
+            opencv::core::write_i32(&mut fs, "image_width", self.width as i32)?;
+            opencv::core::write_i32(&mut fs, "image_height", self.height as i32)?;
+            opencv::core::write_mat(&mut fs, "camera_matrix", &self.k_mat()?)?;
+            opencv::core::write_mat(&mut fs, "distortion_coefficients", &self.dist_mat()?)?;
+            if let Some(r) = rms {
+                opencv::core::write_f64(&mut fs, "avg_reprojection_error", r)?;
+            }
+            fs.release()?;
+        }
+        std::fs::rename(&tmp, path).map_err(|e| TrackingError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+}

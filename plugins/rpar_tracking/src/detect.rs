@@ -1,0 +1,199 @@
+//! ArUco detection with sub-pixel corner refinement, and each marker's pose from its four
+//! corners: both IPPE solutions (`SOLVEPNP_IPPE_SQUARE`), the one consistent with the previous
+//! frame kept, and its reprojection error.
+
+use nalgebra::{Translation3, Vector3};
+use opencv::aruco::{self, DetectorParameters, Dictionary, PREDEFINED_DICTIONARY_NAME};
+use opencv::calib3d;
+use opencv::core::{Mat, Point2f, Point3f, Ptr, Vector, no_array};
+use opencv::prelude::*;
+use rpar_core::pose::Pose;
+use rpar_core::tracking::{choose_ippe, rotation_from_rvec};
+use serde::Serialize;
+
+use crate::{Calibration, TrackingError};
+
+/// The dictionaries rpar accepts, by OpenCV name.
+pub const DICTIONARIES: &[(&str, PREDEFINED_DICTIONARY_NAME)] = &[
+    ("DICT_4X4_50", PREDEFINED_DICTIONARY_NAME::DICT_4X4_50),
+    ("DICT_4X4_100", PREDEFINED_DICTIONARY_NAME::DICT_4X4_100),
+    ("DICT_5X5_50", PREDEFINED_DICTIONARY_NAME::DICT_5X5_50),
+    ("DICT_5X5_100", PREDEFINED_DICTIONARY_NAME::DICT_5X5_100),
+    ("DICT_6X6_50", PREDEFINED_DICTIONARY_NAME::DICT_6X6_50),
+    ("DICT_6X6_250", PREDEFINED_DICTIONARY_NAME::DICT_6X6_250),
+    (
+        "DICT_ARUCO_ORIGINAL",
+        PREDEFINED_DICTIONARY_NAME::DICT_ARUCO_ORIGINAL,
+    ),
+];
+
+/// A predefined dictionary by name.
+pub fn dictionary(name: &str) -> Result<Ptr<Dictionary>, TrackingError> {
+    let (_, d) = DICTIONARIES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .ok_or_else(|| {
+            TrackingError::Invalid(format!(
+                "unknown ArUco dictionary '{name}'; expected one of {}",
+                DICTIONARIES
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?;
+    Ok(aruco::get_predefined_dictionary(*d)?)
+}
+
+/// One detected marker: id and corners (px) in OpenCV's order (top-left, top-right,
+/// bottom-right, bottom-left of the marker image).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Detection {
+    /// Dictionary id.
+    pub id: u32,
+    /// The four corners (px).
+    pub corners: [[f64; 2]; 4],
+}
+
+/// A marker's pose from one frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MarkerObservation {
+    /// The detection.
+    pub detection: Detection,
+    /// `camera_T_marker`: marker centre at the origin, z out of the marker face.
+    pub camera_t_marker: Pose,
+    /// The same as OpenCV's Rodrigues vector.
+    pub rvec: [f64; 3],
+    /// The same translation (m).
+    pub tvec: [f64; 3],
+    /// RMS reprojection error of the corners (px).
+    pub reproj_px: f64,
+    /// Both IPPE solutions with their reprojection errors.
+    pub solutions: Vec<(Pose, f64)>,
+}
+
+/// Detector with its dictionary and parameters.
+pub struct Detector {
+    dict: Ptr<Dictionary>,
+    params: Ptr<DetectorParameters>,
+}
+
+impl Detector {
+    /// A detector for a dictionary, with sub-pixel corner refinement.
+    pub fn new(dictionary_name: &str) -> Result<Self, TrackingError> {
+        let dict = dictionary(dictionary_name)?;
+        let mut params = DetectorParameters::create()?;
+        params.set_corner_refinement_method(aruco::CORNER_REFINE_SUBPIX);
+        Ok(Self { dict, params })
+    }
+
+    /// The dictionary.
+    pub fn dictionary(&self) -> &Ptr<Dictionary> {
+        &self.dict
+    }
+
+    /// Detects markers in a grey (or colour) image.
+    pub fn detect(&self, image: &Mat) -> Result<Vec<Detection>, TrackingError> {
+        let mut corners: Vector<Vector<Point2f>> = Vector::new();
+        let mut ids: Vector<i32> = Vector::new();
+        let mut rejected: Vector<Vector<Point2f>> = Vector::new();
+        aruco::detect_markers(
+            image,
+            &self.dict,
+            &mut corners,
+            &mut ids,
+            &self.params,
+            &mut rejected,
+        )?;
+        let mut out = Vec::with_capacity(ids.len());
+        for (i, id) in ids.iter().enumerate() {
+            let c = corners.get(i)?;
+            if c.len() != 4 || id < 0 {
+                continue;
+            }
+            let mut cs = [[0.0; 2]; 4];
+            for (k, p) in c.iter().enumerate() {
+                cs[k] = [f64::from(p.x), f64::from(p.y)];
+            }
+            out.push(Detection {
+                id: id as u32,
+                corners: cs,
+            });
+        }
+        out.sort_by_key(|d| d.id);
+        Ok(out)
+    }
+}
+
+/// The pose of a detected square marker of side `size` (m): both IPPE solutions, the one
+/// consistent with `previous` kept.
+pub fn marker_pose(
+    det: &Detection,
+    size: f64,
+    calib: &Calibration,
+    previous: Option<&Pose>,
+) -> Result<MarkerObservation, TrackingError> {
+    let h = (size / 2.0) as f32;
+    let object: Vector<Point3f> = Vector::from_iter([
+        Point3f::new(-h, h, 0.0),
+        Point3f::new(h, h, 0.0),
+        Point3f::new(h, -h, 0.0),
+        Point3f::new(-h, -h, 0.0),
+    ]);
+    let image: Vector<Point2f> = det
+        .corners
+        .iter()
+        .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
+        .collect();
+    let (k, d) = (calib.k_mat()?, calib.dist_mat()?);
+    let mut rvecs: Vector<Mat> = Vector::new();
+    let mut tvecs: Vector<Mat> = Vector::new();
+    let mut errs = Mat::default();
+    let n = calib3d::solve_pnp_generic(
+        &object,
+        &image,
+        &k,
+        &d,
+        &mut rvecs,
+        &mut tvecs,
+        false,
+        calib3d::SolvePnPMethod::SOLVEPNP_IPPE_SQUARE,
+        &no_array(),
+        &no_array(),
+        &mut errs,
+    )?;
+    let mut solutions = Vec::with_capacity(n as usize);
+    for i in 0..n as usize {
+        let (r, t) = (rvecs.get(i)?, tvecs.get(i)?);
+        let rv = [*r.at::<f64>(0)?, *r.at::<f64>(1)?, *r.at::<f64>(2)?];
+        let tv = [*t.at::<f64>(0)?, *t.at::<f64>(1)?, *t.at::<f64>(2)?];
+        let e = if errs.rows() * errs.cols() <= i as i32 {
+            f64::NAN
+        } else if errs.depth() == opencv::core::CV_32F {
+            f64::from(*errs.at::<f32>(i as i32)?)
+        } else {
+            *errs.at::<f64>(i as i32)?
+        };
+        let pose = Pose::from_parts(
+            Translation3::from(Vector3::from(tv)),
+            rotation_from_rvec(rv),
+        );
+        solutions.push((pose, e));
+    }
+    if solutions.is_empty() {
+        return Err(TrackingError::Invalid(format!(
+            "no pose for marker {}",
+            det.id
+        )));
+    }
+    let best = choose_ippe(&solutions, previous);
+    let (pose, reproj_px) = solutions[best];
+    Ok(MarkerObservation {
+        detection: det.clone(),
+        camera_t_marker: pose,
+        rvec: rpar_core::tracking::rvec_from_rotation(&pose.rotation),
+        tvec: pose.translation.vector.into(),
+        reproj_px,
+        solutions,
+    })
+}

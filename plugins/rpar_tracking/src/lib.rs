@@ -1,0 +1,34 @@
+//! `rpar_tracking`: the camera side of rpar, over OpenCV 4.6 (`opencv::aruco` from contrib).
+//! Frame sources behind one trait (V4L2 camera, video file, image folder, synthetic camera),
+//! camera calibration files, ArUco detection with sub-pixel corners, and marker poses from both
+//! IPPE solutions. Everything after the pose (filtering, loss handling, base-frame composition,
+//! pivot calibration) is in `rpar_core::tracking`, which knows nothing of OpenCV.
+
+pub mod calib;
+pub mod detect;
+pub mod source;
+pub mod synthetic;
+
+pub use calib::Calibration;
+pub use detect::{Detection, Detector, MarkerObservation};
+pub use source::{Frame, FrameSource};
+
+/// Errors of the camera side.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrackingError {
+    /// An OpenCV call failed.
+    #[error("OpenCV: {0}")]
+    OpenCv(#[from] opencv::Error),
+    /// A file is missing, unreadable or malformed.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// The frames and the calibration do not fit together, or a setting is unusable.
+    #[error("{0}")]
+    Invalid(String),
+}

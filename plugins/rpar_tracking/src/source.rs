@@ -1,0 +1,193 @@
+//! Frame sources behind one trait: a V4L2 camera, a video file, a folder of images, and the
+//! synthetic camera (`crate::synthetic`).
+
+use std::path::{Path, PathBuf};
+
+use opencv::core::Mat;
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use opencv::videoio::{self, VideoCapture};
+use rpar_core::pose::Pose;
+
+use crate::TrackingError;
+
+/// One frame.
+pub struct Frame {
+    /// The image (8-bit grey or BGR).
+    pub image: Mat,
+    /// A name for reports (file name or frame number).
+    pub name: String,
+    /// Capture time (s) from the first frame.
+    pub time: f64,
+    /// For synthetic frames: every marker's true `camera_T_marker`.
+    pub truth: Option<Vec<(u32, Pose)>>,
+}
+
+/// Something that yields frames.
+pub trait FrameSource {
+    /// The next frame, or `None` at the end.
+    fn next_frame(&mut self) -> Result<Option<Frame>, TrackingError>;
+    /// Frame size `(width, height)` (px).
+    fn size(&self) -> (u32, u32);
+}
+
+/// A V4L2 camera or a video file through `videoio`.
+pub struct CaptureSource {
+    cap: VideoCapture,
+    size: (u32, u32),
+    fps: f64,
+    index: usize,
+    name: String,
+}
+
+impl CaptureSource {
+    /// A camera by index or device path, asking for a resolution and frame rate.
+    pub fn camera(device: &str, width: u32, height: u32, fps: f64) -> Result<Self, TrackingError> {
+        let mut cap = match device.parse::<i32>() {
+            Ok(i) => VideoCapture::new(i, videoio::CAP_V4L2)?,
+            Err(_) => VideoCapture::from_file(device, videoio::CAP_V4L2)?,
+        };
+        if !cap.is_opened()? {
+            return Err(TrackingError::File {
+                path: device.to_string(),
+                message: "cannot open the camera (is it connected, and readable by this user?)"
+                    .into(),
+            });
+        }
+        cap.set(videoio::CAP_PROP_FRAME_WIDTH, f64::from(width))?;
+        cap.set(videoio::CAP_PROP_FRAME_HEIGHT, f64::from(height))?;
+        cap.set(videoio::CAP_PROP_FPS, fps)?;
+        Self::finish(cap, device)
+    }
+
+    /// A video file.
+    pub fn video(path: &Path) -> Result<Self, TrackingError> {
+        let name = path.display().to_string();
+        if !path.is_file() {
+            return Err(TrackingError::File {
+                path: name,
+                message: "no such video file".into(),
+            });
+        }
+        let cap = VideoCapture::from_file(&name, videoio::CAP_ANY)?;
+        if !cap.is_opened()? {
+            return Err(TrackingError::File {
+                path: name,
+                message: "cannot decode this video".into(),
+            });
+        }
+        Self::finish(cap, &name)
+    }
+
+    fn finish(cap: VideoCapture, name: &str) -> Result<Self, TrackingError> {
+        let w = cap.get(videoio::CAP_PROP_FRAME_WIDTH)? as u32;
+        let h = cap.get(videoio::CAP_PROP_FRAME_HEIGHT)? as u32;
+        let fps = cap.get(videoio::CAP_PROP_FPS)?;
+        Ok(Self {
+            cap,
+            size: (w, h),
+            fps: if fps > 0.0 { fps } else { 30.0 },
+            index: 0,
+            name: name.to_string(),
+        })
+    }
+}
+
+impl FrameSource for CaptureSource {
+    fn next_frame(&mut self) -> Result<Option<Frame>, TrackingError> {
+        let mut m = Mat::default();
+        if !self.cap.read(&mut m)? || m.empty() {
+            return Ok(None);
+        }
+        let f = Frame {
+            image: m,
+            name: format!("{}#{}", self.name, self.index),
+            time: self.index as f64 / self.fps,
+            truth: None,
+        };
+        self.index += 1;
+        Ok(Some(f))
+    }
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+}
+
+/// A folder of images (`.png`, `.jpg`, `.jpeg`, `.bmp`), in name order, at a nominal rate.
+pub struct ImageFolder {
+    files: Vec<PathBuf>,
+    next: usize,
+    fps: f64,
+    size: (u32, u32),
+}
+
+impl ImageFolder {
+    /// The images of `dir`.
+    pub fn new(dir: &Path, fps: f64) -> Result<Self, TrackingError> {
+        let err = |m: String| TrackingError::File {
+            path: dir.display().to_string(),
+            message: m,
+        };
+        let rd = std::fs::read_dir(dir).map_err(|e| err(e.to_string()))?;
+        let mut files: Vec<PathBuf> = rd
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| {
+                matches!(
+                    p.extension()
+                        .and_then(|e| e.to_str())
+                        .map(str::to_ascii_lowercase)
+                        .as_deref(),
+                    Some("png" | "jpg" | "jpeg" | "bmp")
+                )
+            })
+            .collect();
+        files.sort();
+        let first = files
+            .first()
+            .ok_or_else(|| err("no .png, .jpg or .bmp images in this folder".into()))?;
+        let img = imgcodecs::imread(first.display().to_string(), imgcodecs::IMREAD_UNCHANGED)?;
+        if img.empty() {
+            return Err(TrackingError::File {
+                path: first.display().to_string(),
+                message: "cannot decode this image".into(),
+            });
+        }
+        Ok(Self {
+            size: (img.cols() as u32, img.rows() as u32),
+            files,
+            next: 0,
+            fps: if fps > 0.0 { fps } else { 30.0 },
+        })
+    }
+}
+
+impl FrameSource for ImageFolder {
+    fn next_frame(&mut self) -> Result<Option<Frame>, TrackingError> {
+        let Some(p) = self.files.get(self.next) else {
+            return Ok(None);
+        };
+        let name = p.display().to_string();
+        let image = imgcodecs::imread(&name, imgcodecs::IMREAD_UNCHANGED)?;
+        if image.empty() {
+            return Err(TrackingError::File {
+                path: name,
+                message: "cannot decode this image".into(),
+            });
+        }
+        let file = p
+            .file_name()
+            .map_or(name.clone(), |f| f.to_string_lossy().to_string());
+        let f = Frame {
+            image,
+            name: file,
+            time: self.next as f64 / self.fps,
+            truth: None,
+        };
+        self.next += 1;
+        Ok(Some(f))
+    }
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+}

@@ -1,0 +1,404 @@
+//! The synthetic camera: real ArUco bitmaps from the dictionary, each with a white quiet zone,
+//! rendered through the calibrated intrinsics and distortion at poses from a scripted
+//! trajectory, with optional sensor noise, blur and background. It knows every marker's true
+//! pose in every frame, for tests and accuracy reports.
+//!
+//! Rendering casts four rays per pixel: each pixel's position is undistorted once (OpenCV's own
+//! `undistortPoints`, so the distortion model is exactly OpenCV's), and each ray is intersected
+//! with every marker plane; the nearest hit's cell of the marker bitmap gives the grey level.
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector3};
+use opencv::aruco;
+use opencv::calib3d;
+use opencv::core::{self, Mat, Point2d, Size, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+use rpar_core::pose::{self, Pose};
+use rpar_core::rng::SplitMix64;
+use serde::{Deserialize, Serialize};
+
+use crate::source::{Frame, FrameSource};
+use crate::{Calibration, TrackingError};
+
+/// A pose at a time: `camera_T_marker` keyframe.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Keyframe {
+    /// Time (s).
+    pub t: f64,
+    /// Translation in the camera frame (m; x right, y down, z forward).
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw (degrees), `R = Rz·Ry·Rx`.
+    pub rpy_deg: [f64; 3],
+}
+
+/// A marker of the synthetic scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SyntheticMarker {
+    /// Dictionary id.
+    pub id: u32,
+    /// Side of the black square (m).
+    pub size: f64,
+    /// Trajectory; interpolated linearly (slerp for rotation), held before the first and after
+    /// the last keyframe.
+    pub keyframes: Vec<Keyframe>,
+}
+
+/// A synthetic camera scene file (RON).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SyntheticScene {
+    /// Image width (px).
+    pub width: u32,
+    /// Image height (px).
+    pub height: u32,
+    /// Focal lengths and principal point (px).
+    pub fx: f64,
+    /// See `fx`.
+    pub fy: f64,
+    /// See `fx`.
+    pub cx: f64,
+    /// See `fx`.
+    pub cy: f64,
+    /// Distortion `(k1, k2, p1, p2, k3)`.
+    #[serde(default)]
+    pub dist: Vec<f64>,
+    /// Frames per second.
+    pub fps: f64,
+    /// Number of frames.
+    pub frames: usize,
+    /// ArUco dictionary.
+    pub dictionary: String,
+    /// Sensor noise (grey levels, standard deviation).
+    #[serde(default)]
+    pub noise: f64,
+    /// Gaussian blur (px, standard deviation; 0 for none).
+    #[serde(default)]
+    pub blur: f64,
+    /// Background grey level (0–255).
+    #[serde(default = "default_background")]
+    pub background: u8,
+    /// An optional background image, resized to the frame.
+    #[serde(default)]
+    pub background_image: Option<String>,
+    /// Random seed for the noise.
+    #[serde(default)]
+    pub seed: u64,
+    /// The markers.
+    pub markers: Vec<SyntheticMarker>,
+}
+
+fn default_background() -> u8 {
+    128
+}
+
+impl SyntheticScene {
+    /// Parses a scene; `path` names the source in errors.
+    pub fn from_ron_str(text: &str, path: &Path) -> Result<Self, TrackingError> {
+        let s: Self = ron::from_str(text).map_err(|e| TrackingError::File {
+            path: format!(
+                "{}:{}:{}",
+                path.display(),
+                e.span.start.line,
+                e.span.start.col
+            ),
+            message: format!("{} (expected a synthetic camera scene)", e.code),
+        })?;
+        let bad = |m: String| TrackingError::File {
+            path: path.display().to_string(),
+            message: m,
+        };
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if s.width < 16 || s.height < 16 || !(positive(s.fx) && positive(s.fy) && positive(s.fps)) {
+            return Err(bad("width, height, fx, fy and fps must be positive".into()));
+        }
+        for (i, m) in s.markers.iter().enumerate() {
+            if !positive(m.size) || m.keyframes.is_empty() {
+                return Err(bad(format!(
+                    "markers[{i}]: expected a size > 0 m and at least one keyframe"
+                )));
+            }
+        }
+        Ok(s)
+    }
+
+    /// Loads a scene file.
+    pub fn load(path: &Path) -> Result<Self, TrackingError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrackingError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_ron_str(&text, path)
+    }
+
+    /// The calibration of the simulated camera.
+    pub fn calibration(&self) -> Calibration {
+        let mut dist = self.dist.clone();
+        dist.resize(5, 0.0);
+        Calibration {
+            k: Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0),
+            dist,
+            width: self.width,
+            height: self.height,
+        }
+    }
+}
+
+/// `camera_T_marker` at time `t` from keyframes.
+pub fn pose_at(keys: &[Keyframe], t: f64) -> Pose {
+    let pose_of = |k: &Keyframe| pose::from_xyz_rpy(k.xyz, k.rpy_deg.map(f64::to_radians));
+    let Some(first) = keys.first() else {
+        return Pose::identity();
+    };
+    if t <= first.t || keys.len() == 1 {
+        return pose_of(first);
+    }
+    for w in keys.windows(2) {
+        if t <= w[1].t {
+            let f = ((t - w[0].t) / (w[1].t - w[0].t).max(1e-12)).clamp(0.0, 1.0);
+            let (a, b) = (pose_of(&w[0]), pose_of(&w[1]));
+            let p = a.translation.vector.lerp(&b.translation.vector, f);
+            return Pose::from_parts(p.into(), a.rotation.slerp(&b.rotation, f));
+        }
+    }
+    pose_of(&keys[keys.len() - 1])
+}
+
+struct Texture {
+    id: u32,
+    size: f64,
+    cells: usize,
+    bits: Vec<u8>,
+}
+
+const INK: f64 = 25.0;
+const PAPER: f64 = 230.0;
+const QUIET_CELLS: f64 = 1.0;
+
+/// The synthetic camera.
+pub struct SyntheticCamera {
+    scene: SyntheticScene,
+    calib: Calibration,
+    rays: Vec<[f64; 2]>,
+    textures: Vec<Texture>,
+    background: Option<Vec<u8>>,
+    frame: usize,
+    rng: SplitMix64,
+}
+
+impl SyntheticCamera {
+    /// A camera for `scene`.
+    pub fn new(scene: SyntheticScene) -> Result<Self, TrackingError> {
+        let calib = scene.calibration();
+        let (w, h) = (scene.width as usize, scene.height as usize);
+        // Four rays per pixel, undistorted by OpenCV.
+        let offs = [0.25, 0.75];
+        let mut pts: Vector<Point2d> = Vector::with_capacity(w * h * 4);
+        for y in 0..h {
+            for x in 0..w {
+                for oy in offs {
+                    for ox in offs {
+                        pts.push(Point2d::new(
+                            x as f64 + ox - 0.5 + 0.5,
+                            y as f64 + oy - 0.5 + 0.5,
+                        ));
+                    }
+                }
+            }
+        }
+        // Pixel centres are at integer coordinates in OpenCV; sample at ±0.25 around them.
+        let pts: Vector<Point2d> = pts
+            .iter()
+            .map(|p| Point2d::new(p.x - 0.5, p.y - 0.5))
+            .collect();
+        let mut und: Vector<Point2d> = Vector::new();
+        calib3d::undistort_points(
+            &pts,
+            &mut und,
+            &calib.k_mat()?,
+            &calib.dist_mat()?,
+            &core::no_array(),
+            &core::no_array(),
+        )?;
+        let rays = und.iter().map(|p| [p.x, p.y]).collect();
+        let dict = crate::detect::dictionary(&scene.dictionary)?;
+        let mut textures = Vec::new();
+        for m in &scene.markers {
+            let cells = dict.marker_size() as usize + 2;
+            let mut img = Mat::default();
+            aruco::draw_marker(&dict, m.id as i32, cells as i32, &mut img, 1)?;
+            let mut bits = vec![0u8; cells * cells];
+            for r in 0..cells {
+                for c in 0..cells {
+                    bits[r * cells + c] = *img.at_2d::<u8>(r as i32, c as i32)?;
+                }
+            }
+            textures.push(Texture {
+                id: m.id,
+                size: m.size,
+                cells,
+                bits,
+            });
+        }
+        let background = match &scene.background_image {
+            None => None,
+            Some(p) => {
+                let img = opencv::imgcodecs::imread(p, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
+                if img.empty() {
+                    return Err(TrackingError::File {
+                        path: p.clone(),
+                        message: "cannot read the background image".into(),
+                    });
+                }
+                let mut r = Mat::default();
+                imgproc::resize(
+                    &img,
+                    &mut r,
+                    Size::new(w as i32, h as i32),
+                    0.0,
+                    0.0,
+                    imgproc::INTER_AREA,
+                )?;
+                Some(r.data_bytes()?.to_vec())
+            }
+        };
+        let rng = SplitMix64::new(scene.seed);
+        Ok(Self {
+            scene,
+            calib,
+            rays,
+            textures,
+            background,
+            frame: 0,
+            rng,
+        })
+    }
+
+    /// The simulated camera's calibration.
+    pub fn calibration(&self) -> &Calibration {
+        &self.calib
+    }
+
+    /// Every marker's true pose at time `t`.
+    pub fn truth_at(&self, t: f64) -> Vec<(u32, Pose)> {
+        self.scene
+            .markers
+            .iter()
+            .map(|m| (m.id, pose_at(&m.keyframes, t)))
+            .collect()
+    }
+
+    /// Renders the frame at time `t` (8-bit grey).
+    pub fn render(&mut self, t: f64) -> Result<Mat, TrackingError> {
+        let (w, h) = (self.scene.width as usize, self.scene.height as usize);
+        let planes: Vec<(Matrix3<f64>, Vector3<f64>, &Texture)> = self
+            .textures
+            .iter()
+            .zip(&self.scene.markers)
+            .map(|(tex, m)| {
+                let p = pose_at(&m.keyframes, t);
+                (
+                    *p.rotation.to_rotation_matrix().matrix(),
+                    p.translation.vector,
+                    tex,
+                )
+            })
+            .collect();
+        let mut out = vec![0u8; w * h];
+        for (i, px) in out.iter_mut().enumerate() {
+            let bg = self
+                .background
+                .as_ref()
+                .map_or(f64::from(self.scene.background), |b| f64::from(b[i]));
+            let mut acc = 0.0;
+            for s in 0..4 {
+                let [xn, yn] = self.rays[i * 4 + s];
+                let d = Vector3::new(xn, yn, 1.0);
+                let mut best = (f64::INFINITY, bg);
+                for (r, tr, tex) in &planes {
+                    let n = r.column(2);
+                    let denom = n.dot(&d);
+                    if denom.abs() < 1e-12 {
+                        continue;
+                    }
+                    let depth = n.dot(tr) / denom;
+                    if depth <= 0.0 || depth >= best.0 {
+                        continue;
+                    }
+                    let local = r.transpose() * (d * depth - tr);
+                    let cell = tex.size / tex.cells as f64;
+                    let half = tex.size / 2.0;
+                    let outer = half + QUIET_CELLS * cell;
+                    if local.x.abs() > outer || local.y.abs() > outer {
+                        continue;
+                    }
+                    let value = if denom > 0.0 {
+                        0.8 * PAPER // the back of the card
+                    } else if local.x.abs() <= half && local.y.abs() <= half {
+                        let c = (((local.x + half) / cell) as usize).min(tex.cells - 1);
+                        let r = (((half - local.y) / cell) as usize).min(tex.cells - 1);
+                        if tex.bits[r * tex.cells + c] > 127 {
+                            PAPER
+                        } else {
+                            INK
+                        }
+                    } else {
+                        PAPER
+                    };
+                    best = (depth, value);
+                }
+                acc += best.1;
+            }
+            let v = acc / 4.0
+                + if self.scene.noise > 0.0 {
+                    self.rng.normal() * self.scene.noise
+                } else {
+                    0.0
+                };
+            *px = v.round().clamp(0.0, 255.0) as u8;
+        }
+        let img = Mat::new_rows_cols_with_data(h as i32, w as i32, &out)?.try_clone()?;
+        if self.scene.blur > 0.0 {
+            let mut b = Mat::default();
+            imgproc::gaussian_blur(
+                &img,
+                &mut b,
+                Size::new(0, 0),
+                self.scene.blur,
+                self.scene.blur,
+                core::BORDER_REPLICATE,
+            )?;
+            return Ok(b);
+        }
+        Ok(img)
+    }
+
+    /// The ids and sizes of the scene's markers.
+    pub fn markers(&self) -> Vec<(u32, f64)> {
+        self.textures.iter().map(|t| (t.id, t.size)).collect()
+    }
+}
+
+impl FrameSource for SyntheticCamera {
+    fn next_frame(&mut self) -> Result<Option<Frame>, TrackingError> {
+        if self.frame >= self.scene.frames {
+            return Ok(None);
+        }
+        let t = self.frame as f64 / self.scene.fps;
+        let image = self.render(t)?;
+        let f = Frame {
+            image,
+            name: format!("frame_{:05}", self.frame),
+            time: t,
+            truth: Some(self.truth_at(t)),
+        };
+        self.frame += 1;
+        Ok(Some(f))
+    }
+    fn size(&self) -> (u32, u32) {
+        (self.scene.width, self.scene.height)
+    }
+}

@@ -1,0 +1,179 @@
+//! The camera side against the synthetic camera's ground truth: pose accuracy at the issue's
+//! reference geometry, error growing with distance, no IPPE flips over a smooth trajectory, and
+//! calibration files in OpenCV's own format.
+
+use std::path::Path;
+
+use rpar_core::pose::{self, Pose};
+use rpar_tracking::detect::{Detector, marker_pose};
+use rpar_tracking::synthetic::{Keyframe, SyntheticCamera, SyntheticMarker, SyntheticScene};
+use rpar_tracking::{Calibration, FrameSource};
+
+fn scene(
+    markers: Vec<SyntheticMarker>,
+    frames: usize,
+    noise: f64,
+    dist: Vec<f64>,
+) -> SyntheticScene {
+    SyntheticScene {
+        width: 640,
+        height: 480,
+        fx: 600.0,
+        fy: 600.0,
+        cx: 319.5,
+        cy: 239.5,
+        dist,
+        fps: 30.0,
+        frames,
+        dictionary: "DICT_4X4_50".into(),
+        noise,
+        blur: 0.6,
+        background: 120,
+        background_image: None,
+        seed: 5,
+        markers,
+    }
+}
+
+/// A marker facing the camera at `z`, tilted by `tilt` degrees, offset sideways by `x`.
+fn facing(_id: u32, z: f64, x: f64, tilt: [f64; 2], t: f64) -> Keyframe {
+    Keyframe {
+        t,
+        xyz: [x, 0.02, z],
+        rpy_deg: [180.0 + tilt[0], tilt[1], 10.0],
+    }
+}
+
+/// Median translation (m) and rotation (deg) errors over poses around distance `z`.
+fn errors_at(z: f64) -> (f64, f64) {
+    let mut trans = Vec::new();
+    let mut rot = Vec::new();
+    for k in 0..12 {
+        let tilt = [-25.0 + 4.0 * k as f64, 15.0 - 2.5 * k as f64];
+        let x = -0.06 + 0.01 * k as f64;
+        let s = scene(
+            vec![SyntheticMarker {
+                id: 3,
+                size: 0.08,
+                keyframes: vec![facing(3, z, x, tilt, 0.0)],
+            }],
+            1,
+            2.0,
+            vec![0.0; 5],
+        );
+        let mut cam = SyntheticCamera::new(s).expect("camera");
+        let calib = cam.calibration().clone();
+        let f = cam.next_frame().expect("render").expect("frame");
+        let det = Detector::new("DICT_4X4_50").expect("detector");
+        let d = det.detect(&f.image).expect("detect");
+        assert_eq!(d.len(), 1, "one marker detected at z = {z}");
+        let obs = marker_pose(&d[0], 0.08, &calib, None).expect("pose");
+        let truth = f.truth.expect("truth")[0].1;
+        let (dp, da) = pose::distance(&obs.camera_t_marker, &truth);
+        trans.push(dp);
+        rot.push(da.to_degrees());
+        assert!(obs.reproj_px < 1.0, "reprojection {} px", obs.reproj_px);
+    }
+    trans.sort_by(f64::total_cmp);
+    rot.sort_by(f64::total_cmp);
+    (trans[trans.len() / 2], rot[rot.len() / 2])
+}
+
+#[test]
+fn pose_accuracy_at_half_a_metre_and_growth_with_distance() {
+    let (t05, r05) = errors_at(0.5);
+    println!("0.5 m: {:.2} mm, {:.3}°", t05 * 1e3, r05);
+    assert!(t05 <= 0.003, "median translation error {t05} m");
+    assert!(r05 <= 1.0, "median rotation error {r05}°");
+    let (t10, _) = errors_at(1.0);
+    let (t15, _) = errors_at(1.5);
+    println!("1.0 m: {:.2} mm; 1.5 m: {:.2} mm", t10 * 1e3, t15 * 1e3);
+    assert!(
+        t15 > t05,
+        "error grows with distance ({t05} → {t10} → {t15})"
+    );
+}
+
+#[test]
+fn no_pose_flips_over_a_smooth_trajectory() {
+    // A marker swinging through the ambiguous near-frontal region.
+    let keys = vec![
+        Keyframe {
+            t: 0.0,
+            xyz: [-0.05, 0.0, 0.6],
+            rpy_deg: [180.0 - 20.0, 8.0, 0.0],
+        },
+        Keyframe {
+            t: 1.0,
+            xyz: [0.05, 0.02, 0.65],
+            rpy_deg: [180.0 + 20.0, -8.0, 30.0],
+        },
+    ];
+    let s = scene(
+        vec![SyntheticMarker {
+            id: 7,
+            size: 0.06,
+            keyframes: keys,
+        }],
+        30,
+        3.0,
+        vec![0.05, -0.1, 0.0, 0.0, 0.0],
+    );
+    let mut cam = SyntheticCamera::new(s).expect("camera");
+    let calib = cam.calibration().clone();
+    let det = Detector::new("DICT_4X4_50").expect("detector");
+    let mut previous: Option<Pose> = None;
+    let mut frames = 0;
+    while let Some(f) = cam.next_frame().expect("render") {
+        let d = det.detect(&f.image).expect("detect");
+        assert_eq!(d.len(), 1, "{}", f.name);
+        let obs = marker_pose(&d[0], 0.06, &calib, previous.as_ref()).expect("pose");
+        let truth = f.truth.expect("truth")[0].1;
+        let (_, da) = pose::distance(&obs.camera_t_marker, &truth);
+        assert!(
+            da.to_degrees() < 5.0,
+            "{}: {:.1}° off (a flip)",
+            f.name,
+            da.to_degrees()
+        );
+        previous = Some(obs.camera_t_marker);
+        frames += 1;
+    }
+    assert_eq!(frames, 30);
+}
+
+#[test]
+fn calibration_files_in_opencv_format() {
+    // Written by hand in exactly the layout OpenCV's calibration samples write.
+    let yaml = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 6.0550746e+02, 0., 3.1807739e+02, 0., 6.0477734e+02,\n       2.4177460e+02, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ 1.1432e-01, -2.3816e-01, 1.2e-03, -3.4e-04, 1.0e-01 ]\navg_reprojection_error: 0.2143\n";
+    let dir = std::env::temp_dir().join(format!("rpar-calib-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let p = dir.join("cam.yaml");
+    std::fs::write(&p, yaml).expect("write");
+    let c = Calibration::load(&p).expect("reads OpenCV YAML");
+    assert!((c.k[(0, 0)] - 605.50746).abs() < 1e-9 && (c.k[(1, 2)] - 241.7746).abs() < 1e-9);
+    assert_eq!((c.width, c.height), (640, 480));
+    assert_eq!(c.dist.len(), 5);
+    assert!((c.dist[1] + 0.23816).abs() < 1e-12);
+    // Round trip through OpenCV's writer, in YAML and XML.
+    for name in ["again.yaml", "again.xml"] {
+        let q = dir.join(name);
+        c.save(&q, Some(0.2)).expect("save");
+        assert_eq!(Calibration::load(&q).expect("load"), c);
+    }
+    assert!(
+        c.check_size(1280, 720)
+            .expect_err("size")
+            .to_string()
+            .contains("640×480")
+    );
+    let missing = Calibration::load(Path::new("/nonexistent/cam.yaml")).expect_err("missing");
+    assert!(missing.to_string().contains("no such calibration file"));
+    std::fs::write(&p, yaml.replace("camera_matrix", "camera_matrx")).expect("write");
+    assert!(
+        Calibration::load(&p)
+            .expect_err("malformed")
+            .to_string()
+            .contains("camera_matrix")
+    );
+}
