@@ -29,6 +29,16 @@ pub enum Command {
     Follow(crate::curve_cmd::FollowArgs),
     /// Synthetic demonstrations of a known curve, for trying `learn`.
     Demos(crate::curve_cmd::DemosArgs),
+    /// Marker poses from a camera, video, images or the synthetic camera, as JSON lines.
+    Track(crate::track_cmd::TrackArgs),
+    /// Render a synthetic camera scene to PNG frames with a ground-truth JSONL.
+    Synth(crate::track_cmd::SynthArgs),
+    /// Pivot calibration of the probe tip from tracked poses.
+    Pivot(crate::track_cmd::PivotArgs),
+    /// Camera calibration from images of a ChArUco board.
+    Calibrate(crate::track_cmd::CalibrateArgs),
+    /// Write the printable marker kit (base, probe, world, wrist markers and a ChArUco board).
+    Markers(crate::track_cmd::MarkersArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -44,6 +54,11 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Learn(args)) => crate::curve_cmd::run_learn(args),
         Some(Command::Follow(args)) => crate::curve_cmd::run_follow(args),
         Some(Command::Demos(args)) => crate::curve_cmd::run_demos(args),
+        Some(Command::Track(args)) => crate::track_cmd::run_track(args),
+        Some(Command::Synth(args)) => crate::track_cmd::run_synth(args),
+        Some(Command::Pivot(args)) => crate::track_cmd::run_pivot(args),
+        Some(Command::Calibrate(args)) => crate::track_cmd::run_calibrate(args),
+        Some(Command::Markers(args)) => crate::track_cmd::run_markers(args),
         Some(Command::Robots) => crate::kin::robots(),
         Some(Command::Demo) | None => crate::demo::run(),
     }

@@ -461,3 +461,30 @@ pub fn rotation_from_rvec(rvec: [f64; 3]) -> UnitQuaternion<f64> {
 pub fn rvec_from_rotation(r: &UnitQuaternion<f64>) -> [f64; 3] {
     r.scaled_axis().into()
 }
+
+impl MarkerMap {
+    /// Parses a marker map (RON; `tip` may be written without `Some`); `path` names the source
+    /// in errors, which give the line and column or the field.
+    pub fn from_ron_str(text: &str, path: &std::path::Path) -> Result<Self, String> {
+        let opts = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let map: MarkerMap = opts.from_str(text).map_err(|e| {
+            format!(
+                "{}:{}:{}: {} (expected (dictionary: \"DICT_4X4_50\", markers: [(id: 0, role: base, size: 0.08), …]))",
+                path.display(),
+                e.span.start.line,
+                e.span.start.col,
+                e.code
+            )
+        })?;
+        map.validate()
+            .map_err(|m| format!("{}: {m}", path.display()))?;
+        Ok(map)
+    }
+
+    /// Loads a marker map file.
+    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Self::from_ron_str(&text, path)
+    }
+}

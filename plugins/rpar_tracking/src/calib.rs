@@ -172,3 +172,121 @@ impl Calibration {
         })
     }
 }
+
+/// The result of a ChArUco calibration.
+#[derive(Clone, Debug)]
+pub struct CharucoCalibration {
+    /// The calibration.
+    pub calibration: Calibration,
+    /// RMS reprojection error (px).
+    pub rms: f64,
+    /// Images used (those with at least 6 board corners).
+    pub used: usize,
+}
+
+/// Calibrates from images of a ChArUco board of `squares_x × squares_y` squares of side `square`
+/// with markers of side `marker` (m) from `dictionary`.
+pub fn calibrate_charuco(
+    images: &[Mat],
+    squares_x: u32,
+    squares_y: u32,
+    square: f64,
+    marker: f64,
+    dictionary: &str,
+) -> Result<CharucoCalibration, TrackingError> {
+    use opencv::aruco;
+    use opencv::core::{Point2f, Size, TermCriteria, Vector};
+    let det = crate::Detector::new(dictionary)?;
+    let board = aruco::CharucoBoard::create(
+        squares_x as i32,
+        squares_y as i32,
+        square as f32,
+        marker as f32,
+        det.dictionary(),
+    )?;
+    let mut all_corners: Vector<Mat> = Vector::new();
+    let mut all_ids: Vector<Mat> = Vector::new();
+    let mut size = None;
+    for img in images {
+        let s = (img.cols(), img.rows());
+        if *size.get_or_insert(s) != s {
+            return Err(TrackingError::Invalid(
+                "every calibration image must have the same size".into(),
+            ));
+        }
+        let dets = det.detect(img)?;
+        if dets.len() < 2 {
+            continue;
+        }
+        let mut corners: Vector<Vector<Point2f>> = Vector::new();
+        let mut ids: Vector<i32> = Vector::new();
+        for d in &dets {
+            corners.push(
+                d.corners
+                    .iter()
+                    .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
+                    .collect(),
+            );
+            ids.push(d.id as i32);
+        }
+        let mut cc = Mat::default();
+        let mut ci = Mat::default();
+        let n =
+            aruco::interpolate_corners_charuco_def(&corners, &ids, img, &board, &mut cc, &mut ci)?;
+        if n >= 6 {
+            all_corners.push(cc);
+            all_ids.push(ci);
+        }
+    }
+    let used = all_corners.len();
+    let Some((w, h)) = size else {
+        return Err(TrackingError::Invalid("no calibration images".into()));
+    };
+    if used < 4 {
+        return Err(TrackingError::Invalid(format!(
+            "only {used} images show the board well enough (6 corners or more); at least 4 are needed, from different angles"
+        )));
+    }
+    let mut k = Mat::default();
+    let mut dist = Mat::default();
+    let mut rvecs: Vector<Mat> = Vector::new();
+    let mut tvecs: Vector<Mat> = Vector::new();
+    let criteria = TermCriteria::new(
+        opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS,
+        100,
+        1e-9,
+    )?;
+    let rms = aruco::calibrate_camera_charuco(
+        &all_corners,
+        &all_ids,
+        &board,
+        Size::new(w, h),
+        &mut k,
+        &mut dist,
+        &mut rvecs,
+        &mut tvecs,
+        0,
+        criteria,
+    )?;
+    let mut km = Matrix3::zeros();
+    for r in 0..3 {
+        for c in 0..3 {
+            km[(r, c)] = *k.at_2d::<f64>(r as i32, c as i32)?;
+        }
+    }
+    let n = (dist.rows() * dist.cols()) as usize;
+    let mut dv = Vec::with_capacity(n);
+    for i in 0..n as i32 {
+        dv.push(*dist.at::<f64>(i)?);
+    }
+    Ok(CharucoCalibration {
+        calibration: Calibration {
+            k: km,
+            dist: dv,
+            width: w as u32,
+            height: h as u32,
+        },
+        rms,
+        used,
+    })
+}

@@ -191,3 +191,89 @@ impl FrameSource for ImageFolder {
         self.size
     }
 }
+
+/// Writes an image atomically (temporary file, then rename); the format follows the extension.
+pub fn save_image(path: &Path, image: &Mat) -> Result<(), TrackingError> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("png");
+    let tmp = path.with_extension(format!("tmp.{ext}"));
+    let err = |m: String| TrackingError::File {
+        path: path.display().to_string(),
+        message: m,
+    };
+    if !imgcodecs::imwrite(
+        tmp.display().to_string(),
+        image,
+        &opencv::core::Vector::new(),
+    )? {
+        return Err(err("cannot encode the image".into()));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
+}
+
+/// Reads every image of a folder (name order) as grey.
+pub fn read_folder_grey(dir: &Path) -> Result<Vec<(String, Mat)>, TrackingError> {
+    let mut src = ImageFolder::new(dir, 30.0)?;
+    let mut out = Vec::new();
+    while let Some(f) = src.next_frame()? {
+        let grey = if f.image.channels() == 1 {
+            f.image
+        } else {
+            let mut g = Mat::default();
+            opencv::imgproc::cvt_color(&f.image, &mut g, opencv::imgproc::COLOR_BGR2GRAY, 0)?;
+            g
+        };
+        out.push((f.name, grey));
+    }
+    Ok(out)
+}
+
+/// Printable images: one marker of `dictionary` (with a one-cell white quiet zone) at
+/// `pixels` per side, or a ChArUco board.
+pub fn marker_image(dictionary: &str, id: u32, pixels: i32) -> Result<Mat, TrackingError> {
+    let dict = crate::detect::dictionary(dictionary)?;
+    let cells = dict.marker_size() + 2;
+    let inner = (pixels * cells) / (cells + 2);
+    let mut m = Mat::default();
+    opencv::aruco::draw_marker(&dict, id as i32, inner, &mut m, 1)?;
+    let pad = (pixels - inner) / 2;
+    let mut out = Mat::default();
+    opencv::core::copy_make_border(
+        &m,
+        &mut out,
+        pad,
+        pixels - inner - pad,
+        pad,
+        pixels - inner - pad,
+        opencv::core::BORDER_CONSTANT,
+        opencv::core::Scalar::all(255.0),
+    )?;
+    Ok(out)
+}
+
+/// A ChArUco board image of `squares_x × squares_y` squares, `pixels_per_square` each, with a
+/// white margin of half a square.
+pub fn charuco_image(
+    dictionary: &str,
+    squares_x: u32,
+    squares_y: u32,
+    square: f64,
+    marker: f64,
+    pixels_per_square: i32,
+) -> Result<Mat, TrackingError> {
+    let dict = crate::detect::dictionary(dictionary)?;
+    let mut board = opencv::aruco::CharucoBoard::create(
+        squares_x as i32,
+        squares_y as i32,
+        square as f32,
+        marker as f32,
+        &dict,
+    )?;
+    let margin = pixels_per_square / 2;
+    let size = opencv::core::Size::new(
+        squares_x as i32 * pixels_per_square + 2 * margin,
+        squares_y as i32 * pixels_per_square + 2 * margin,
+    );
+    let mut img = Mat::default();
+    board.draw(size, &mut img, margin, 1)?;
+    Ok(img)
+}

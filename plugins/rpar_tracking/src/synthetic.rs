@@ -4,7 +4,7 @@
 //! pose in every frame, for tests and accuracy reports.
 //!
 //! Rendering casts four rays per pixel: each pixel's position is undistorted once (OpenCV's own
-//! `undistortPoints`, so the distortion model is exactly OpenCV's), and each ray is intersected
+//! `undistortPoints`, iterated to convergence, so the distortion model is exactly OpenCV's), and each ray is intersected
 //! with every marker plane; the nearest hit's cell of the marker bitmap gives the grey level.
 
 use std::path::Path;
@@ -89,6 +89,25 @@ pub struct SyntheticScene {
     pub seed: u64,
     /// The markers.
     pub markers: Vec<SyntheticMarker>,
+    /// An optional ChArUco board, for calibration images.
+    #[serde(default)]
+    pub charuco: Option<SyntheticBoard>,
+}
+
+/// A ChArUco board in the synthetic scene (OpenCV's layout for its dictionary).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SyntheticBoard {
+    /// Squares along x.
+    pub squares_x: u32,
+    /// Squares along y.
+    pub squares_y: u32,
+    /// Square side (m).
+    pub square: f64,
+    /// Marker side (m).
+    pub marker: f64,
+    /// Trajectory of the board's centre (`camera_T_board`, board face along its z).
+    pub keyframes: Vec<Keyframe>,
 }
 
 fn default_background() -> u8 {
@@ -121,6 +140,23 @@ impl SyntheticScene {
                     "markers[{i}]: expected a size > 0 m and at least one keyframe"
                 )));
             }
+        }
+        if let Some(b) = &s.charuco
+            && (b.squares_x < 2
+                || b.squares_y < 2
+                || !positive(b.square)
+                || !(positive(b.marker) && b.marker < b.square)
+                || b.keyframes.is_empty())
+        {
+            return Err(bad(
+                "charuco: expected at least 2×2 squares, 0 < marker < square, and a keyframe"
+                    .into(),
+            ));
+        }
+        if s.markers.is_empty() && s.charuco.is_none() {
+            return Err(bad(
+                "markers: expected at least one marker or a charuco board".into(),
+            ));
         }
         Ok(s)
     }
@@ -168,15 +204,32 @@ pub fn pose_at(keys: &[Keyframe], t: f64) -> Pose {
 }
 
 struct Texture {
-    id: u32,
-    size: f64,
-    cells: usize,
-    bits: Vec<u8>,
+    /// The plane's extent (m): the printed area, without the quiet zone.
+    width: f64,
+    height: f64,
+    /// Texels (row-major, top row first).
+    cols: usize,
+    rows: usize,
+    texels: Vec<u8>,
+    /// White margin around the printed area (m).
+    quiet: f64,
+    /// Index into the scene's markers, or `None` for the board.
+    marker: Option<usize>,
 }
 
 const INK: f64 = 25.0;
 const PAPER: f64 = 230.0;
-const QUIET_CELLS: f64 = 1.0;
+
+fn texture_from(img: &Mat) -> Result<(usize, usize, Vec<u8>), TrackingError> {
+    let (rows, cols) = (img.rows() as usize, img.cols() as usize);
+    let mut texels = vec![0u8; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            texels[r * cols + c] = *img.at_2d::<u8>(r as i32, c as i32)?;
+        }
+    }
+    Ok((cols, rows, texels))
+}
 
 /// The synthetic camera.
 pub struct SyntheticCamera {
@@ -214,33 +267,78 @@ impl SyntheticCamera {
             .iter()
             .map(|p| Point2d::new(p.x - 0.5, p.y - 0.5))
             .collect();
-        let mut und: Vector<Point2d> = Vector::new();
-        calib3d::undistort_points(
-            &pts,
-            &mut und,
-            &calib.k_mat()?,
-            &calib.dist_mat()?,
-            &core::no_array(),
-            &core::no_array(),
-        )?;
-        let rays = und.iter().map(|p| [p.x, p.y]).collect();
+        let rays: Vec<[f64; 2]> = if calib.dist.iter().all(|d| *d == 0.0) {
+            let k = calib.k;
+            pts.iter()
+                .map(|p| [(p.x - k[(0, 2)]) / k[(0, 0)], (p.y - k[(1, 2)]) / k[(1, 1)]])
+                .collect()
+        } else {
+            // Iterate further than OpenCV's default of 5, which leaves errors of a fraction of a
+            // pixel at the edges for moderate distortion.
+            let mut und: Vector<Point2d> = Vector::new();
+            let criteria = core::TermCriteria::new(
+                core::TermCriteria_COUNT + core::TermCriteria_EPS,
+                20,
+                1e-12,
+            )?;
+            calib3d::undistort_points_iter(
+                &pts,
+                &mut und,
+                &calib.k_mat()?,
+                &calib.dist_mat()?,
+                &core::no_array(),
+                &core::no_array(),
+                criteria,
+            )?;
+            und.iter().map(|p| [p.x, p.y]).collect()
+        };
         let dict = crate::detect::dictionary(&scene.dictionary)?;
         let mut textures = Vec::new();
-        for m in &scene.markers {
+        for (i, m) in scene.markers.iter().enumerate() {
             let cells = dict.marker_size() as usize + 2;
             let mut img = Mat::default();
             aruco::draw_marker(&dict, m.id as i32, cells as i32, &mut img, 1)?;
-            let mut bits = vec![0u8; cells * cells];
-            for r in 0..cells {
-                for c in 0..cells {
-                    bits[r * cells + c] = *img.at_2d::<u8>(r as i32, c as i32)?;
-                }
-            }
+            let (cols, rows, texels) = texture_from(&img)?;
+            let quiet = m.size / cells as f64;
             textures.push(Texture {
-                id: m.id,
-                size: m.size,
-                cells,
-                bits,
+                width: m.size,
+                height: m.size,
+                cols,
+                rows,
+                texels,
+                quiet,
+                marker: Some(i),
+            });
+        }
+        if let Some(b) = &scene.charuco {
+            let mut board = aruco::CharucoBoard::create(
+                b.squares_x as i32,
+                b.squares_y as i32,
+                b.square as f32,
+                b.marker as f32,
+                &dict,
+            )?;
+            let ppsq = 400; // texels of a tenth of a pixel at working distance
+            let mut img = Mat::default();
+            board.draw(
+                Size::new(b.squares_x as i32 * ppsq, b.squares_y as i32 * ppsq),
+                &mut img,
+                0,
+                1,
+            )?;
+            let (cols, rows, texels) = texture_from(&img)?;
+            let (w, h) = (
+                f64::from(b.squares_x) * b.square,
+                f64::from(b.squares_y) * b.square,
+            );
+            textures.push(Texture {
+                width: w,
+                height: h,
+                cols,
+                rows,
+                texels,
+                quiet: b.square * 0.5,
+                marker: None,
             });
         }
         let background = match &scene.background_image {
@@ -297,9 +395,13 @@ impl SyntheticCamera {
         let planes: Vec<(Matrix3<f64>, Vector3<f64>, &Texture)> = self
             .textures
             .iter()
-            .zip(&self.scene.markers)
-            .map(|(tex, m)| {
-                let p = pose_at(&m.keyframes, t);
+            .map(|tex| {
+                let keys = match (tex.marker, &self.scene.charuco) {
+                    (Some(i), _) => &self.scene.markers[i].keyframes,
+                    (None, Some(b)) => &b.keyframes,
+                    (None, None) => &self.scene.markers[0].keyframes,
+                };
+                let p = pose_at(keys, t);
                 (
                     *p.rotation.to_rotation_matrix().matrix(),
                     p.translation.vector,
@@ -329,18 +431,18 @@ impl SyntheticCamera {
                         continue;
                     }
                     let local = r.transpose() * (d * depth - tr);
-                    let cell = tex.size / tex.cells as f64;
-                    let half = tex.size / 2.0;
-                    let outer = half + QUIET_CELLS * cell;
-                    if local.x.abs() > outer || local.y.abs() > outer {
+                    let (hw, hh) = (tex.width / 2.0, tex.height / 2.0);
+                    if local.x.abs() > hw + tex.quiet || local.y.abs() > hh + tex.quiet {
                         continue;
                     }
                     let value = if denom > 0.0 {
                         0.8 * PAPER // the back of the card
-                    } else if local.x.abs() <= half && local.y.abs() <= half {
-                        let c = (((local.x + half) / cell) as usize).min(tex.cells - 1);
-                        let r = (((half - local.y) / cell) as usize).min(tex.cells - 1);
-                        if tex.bits[r * tex.cells + c] > 127 {
+                    } else if local.x.abs() <= hw && local.y.abs() <= hh {
+                        let c = (((local.x + hw) / tex.width * tex.cols as f64) as usize)
+                            .min(tex.cols - 1);
+                        let r = (((hh - local.y) / tex.height * tex.rows as f64) as usize)
+                            .min(tex.rows - 1);
+                        if tex.texels[r * tex.cols + c] > 127 {
                             PAPER
                         } else {
                             INK
@@ -378,7 +480,7 @@ impl SyntheticCamera {
 
     /// The ids and sizes of the scene's markers.
     pub fn markers(&self) -> Vec<(u32, f64)> {
-        self.textures.iter().map(|t| (t.id, t.size)).collect()
+        self.scene.markers.iter().map(|m| (m.id, m.size)).collect()
     }
 }
 

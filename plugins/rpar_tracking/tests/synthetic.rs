@@ -32,6 +32,7 @@ fn scene(
         background_image: None,
         seed: 5,
         markers,
+        charuco: None,
     }
 }
 

@@ -1,0 +1,439 @@
+//! `rpar track`, `rpar synth` and `rpar pivot`: marker poses from a camera, a video, images or
+//! the synthetic camera as JSON lines; synthetic frames with ground truth; probe pivot
+//! calibration.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use clap::Args;
+use rpar_core::io::write_atomic;
+use rpar_core::pose::{self, Pose};
+use rpar_core::tracking::{
+    MarkerMap, MarkerRole, MarkerSpec, TrackSettings, Tracker, pivot_calibration,
+    rotation_from_rvec,
+};
+use rpar_tracking::detect::{Detector, marker_pose};
+use rpar_tracking::source::{CaptureSource, ImageFolder};
+use rpar_tracking::synthetic::{SyntheticCamera, SyntheticScene};
+use rpar_tracking::{Calibration, FrameSource};
+use serde_json::{Value, json};
+
+use crate::CliError;
+use crate::cli::print_json;
+
+/// Arguments of `rpar track`.
+#[derive(Args, Debug)]
+pub struct TrackArgs {
+    /// Camera calibration (OpenCV YAML/XML); optional with `--synthetic`, whose scene has one.
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
+    /// A folder of images.
+    #[arg(long)]
+    pub images: Option<PathBuf>,
+    /// A video file.
+    #[arg(long)]
+    pub video: Option<PathBuf>,
+    /// A camera: V4L2 index or device path.
+    #[arg(long)]
+    pub device: Option<String>,
+    /// A synthetic camera scene (RON).
+    #[arg(long)]
+    pub synthetic: Option<PathBuf>,
+    /// The marker map (RON); without it, every marker of `--dict` with side `--size`, id 0 as base.
+    #[arg(long)]
+    pub markers: Option<PathBuf>,
+    /// Dictionary when no map is given.
+    #[arg(long, default_value = "DICT_4X4_50")]
+    pub dict: String,
+    /// Marker side (m) when no map is given.
+    #[arg(long, default_value_t = 0.08)]
+    pub size: f64,
+    /// Camera resolution and rate requested with `--device`.
+    #[arg(long, default_value = "640x480@30")]
+    pub mode: String,
+    /// Output: one JSON line per frame.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `rpar synth`.
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    /// The synthetic camera scene (RON).
+    pub scene: PathBuf,
+    /// Output folder for `frame_NNNNN.png`, `truth.jsonl` and `camera.yaml`.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `rpar pivot`.
+#[derive(Args, Debug)]
+pub struct PivotArgs {
+    /// Poses as `rpar track` writes them (JSON lines).
+    #[arg(long)]
+    pub poses: PathBuf,
+    /// The probe marker's id.
+    #[arg(long, default_value_t = 1)]
+    pub id: u32,
+}
+
+fn bad(e: impl std::fmt::Display) -> CliError {
+    CliError::bad_input(e.to_string())
+}
+
+fn rows(p: &Pose) -> [[f64; 4]; 4] {
+    pose::to_rows(p)
+}
+
+fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> {
+    if let Some(p) = &args.markers {
+        return MarkerMap::load(p).map_err(CliError::bad_input);
+    }
+    if !(args.size.is_finite() && args.size > 0.0) {
+        return Err(CliError::bad_input(
+            "--size: expected the marker side in metres",
+        ));
+    }
+    let mut markers: Vec<MarkerSpec> = (0..50)
+        .map(|id| MarkerSpec {
+            id,
+            role: if id == 0 {
+                MarkerRole::Base
+            } else {
+                MarkerRole::Other
+            },
+            size: args.size,
+            tip: None,
+        })
+        .collect();
+    for (id, size) in ids {
+        if let Some(m) = markers.iter_mut().find(|m| m.id == *id) {
+            m.size = *size;
+        }
+    }
+    Ok(MarkerMap {
+        dictionary: args.dict.clone(),
+        markers,
+    })
+}
+
+/// `rpar track`.
+pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
+    let chosen = [
+        a.images.is_some(),
+        a.video.is_some(),
+        a.device.is_some(),
+        a.synthetic.is_some(),
+    ]
+    .iter()
+    .filter(|b| **b)
+    .count();
+    if chosen != 1 {
+        return Err(CliError::bad_input(
+            "give exactly one source: --images DIR, --video FILE, --device N or --synthetic SCENE",
+        ));
+    }
+    let mut synthetic_ids = Vec::new();
+    let (mut source, calib): (Box<dyn FrameSource>, Calibration) = if let Some(s) = &a.synthetic {
+        let scene = SyntheticScene::load(s).map_err(bad)?;
+        let cam = SyntheticCamera::new(scene).map_err(bad)?;
+        synthetic_ids = cam.markers();
+        let calib = match &a.calib {
+            Some(c) => Calibration::load(c).map_err(bad)?,
+            None => cam.calibration().clone(),
+        };
+        (Box::new(cam), calib)
+    } else {
+        let calib_path = a.calib.as_ref().ok_or_else(|| {
+            CliError::bad_input("--calib CAM.yaml is needed for a real camera, video or images")
+        })?;
+        let calib = Calibration::load(calib_path).map_err(bad)?;
+        let src: Box<dyn FrameSource> = if let Some(d) = &a.images {
+            Box::new(ImageFolder::new(d, 30.0).map_err(bad)?)
+        } else if let Some(v) = &a.video {
+            Box::new(CaptureSource::video(v).map_err(bad)?)
+        } else {
+            let (res, fps) = a.mode.split_once('@').unwrap_or((&a.mode, "30"));
+            let (w, h) = res.split_once('x').ok_or_else(|| {
+                CliError::bad_input("--mode: expected WIDTHxHEIGHT@FPS, such as 640x480@30")
+            })?;
+            let parse = |s: &str| {
+                s.trim().parse::<f64>().map_err(|_| {
+                    CliError::bad_input("--mode: expected WIDTHxHEIGHT@FPS, such as 640x480@30")
+                })
+            };
+            let dev = a.device.as_deref().unwrap_or("0");
+            Box::new(
+                CaptureSource::camera(dev, parse(w)? as u32, parse(h)? as u32, parse(fps)?)
+                    .map_err(bad)?,
+            )
+        };
+        (src, calib)
+    };
+    let (w, h) = source.size();
+    calib.check_size(w, h).map_err(bad)?;
+    let map = map_for(&a, &synthetic_ids)?;
+    let detector = Detector::new(&map.dictionary).map_err(bad)?;
+    let mut tracker = Tracker::new(map.clone(), TrackSettings::default());
+    let mut previous: BTreeMap<u32, Pose> = BTreeMap::new();
+    let mut out = String::new();
+    let (mut frames, mut detections) = (0usize, 0usize);
+    let mut busy = std::time::Duration::ZERO;
+    let mut errors: Vec<(f64, f64)> = Vec::new();
+    while let Some(frame) = source.next_frame().map_err(bad)? {
+        frames += 1;
+        let started = std::time::Instant::now();
+        let dets = detector.detect(&frame.image).map_err(bad)?;
+        let mut obs = Vec::new();
+        let mut camera_poses = BTreeMap::new();
+        for d in &dets {
+            let Some(spec) = map.by_id(d.id) else {
+                continue;
+            };
+            let o = marker_pose(d, spec.size, &calib, previous.get(&d.id)).map_err(bad)?;
+            previous.insert(d.id, o.camera_t_marker);
+            camera_poses.insert(d.id, o.camera_t_marker);
+            if let Some(truth) = frame
+                .truth
+                .as_ref()
+                .and_then(|t| t.iter().find(|(id, _)| *id == d.id))
+            {
+                errors.push(pose::distance(&o.camera_t_marker, &truth.1));
+            }
+            obs.push(o);
+        }
+        detections += obs.len();
+        let tracked = tracker.update(&camera_poses, frame.time);
+        busy += started.elapsed();
+        let markers: Vec<Value> = obs
+            .iter()
+            .map(|o| {
+                let base_t = tracked
+                    .markers
+                    .iter()
+                    .find(|m| m.id == o.detection.id)
+                    .and_then(|m| m.base_t_marker);
+                json!({
+                    "id": o.detection.id,
+                    "rvec": o.rvec,
+                    "tvec": o.tvec,
+                    "corners": o.detection.corners,
+                    "reproj_px": o.reproj_px,
+                    "base_T": base_t.as_ref().map(rows),
+                })
+            })
+            .collect();
+        let line = json!({
+            "frame": frame.name,
+            "time": frame.time,
+            "markers": markers,
+            "base_frozen": tracked.base_frozen,
+            "probe_tip": tracked.probe_tip.map(<[f64; 3]>::from),
+        });
+        out.push_str(&serde_json::to_string(&line)?);
+        out.push('\n');
+    }
+    write_atomic(&a.out, out.as_bytes())
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
+    let ms = busy.as_secs_f64() * 1e3 / frames.max(1) as f64;
+    let mut summary = format!(
+        "rpar track: {frames} frames, {detections} detections, {ms:.2} ms per frame (detection, pose and tracking)"
+    );
+    if !errors.is_empty() {
+        let mut t: Vec<f64> = errors.iter().map(|e| e.0).collect();
+        let mut r: Vec<f64> = errors.iter().map(|e| e.1.to_degrees()).collect();
+        t.sort_by(f64::total_cmp);
+        r.sort_by(f64::total_cmp);
+        summary.push_str(&format!(
+            "; against the synthetic truth: median {:.2} mm, {:.2}°",
+            t[t.len() / 2] * 1e3,
+            r[r.len() / 2]
+        ));
+    }
+    eprintln!("{summary}");
+    Ok(())
+}
+
+/// `rpar synth`.
+pub fn run_synth(a: SynthArgs) -> Result<(), CliError> {
+    let scene = SyntheticScene::load(&a.scene).map_err(bad)?;
+    let mut cam = SyntheticCamera::new(scene).map_err(bad)?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
+    let mut truth = String::new();
+    let mut n = 0;
+    while let Some(f) = cam.next_frame().map_err(bad)? {
+        rpar_tracking::source::save_image(&a.out.join(format!("{}.png", f.name)), &f.image)
+            .map_err(bad)?;
+        let markers: Vec<Value> = f
+            .truth
+            .unwrap_or_default()
+            .iter()
+            .map(|(id, p)| json!({ "id": id, "rvec": rpar_core::tracking::rvec_from_rotation(&p.rotation), "tvec": <[f64; 3]>::from(p.translation.vector), "camera_T": rows(p) }))
+            .collect();
+        truth.push_str(&serde_json::to_string(
+            &json!({ "frame": f.name, "time": f.time, "markers": markers }),
+        )?);
+        truth.push('\n');
+        n += 1;
+    }
+    write_atomic(&a.out.join("truth.jsonl"), truth.as_bytes())
+        .map_err(|e| CliError::bad_input(e.to_string()))?;
+    cam.calibration()
+        .save(&a.out.join("camera.yaml"), None)
+        .map_err(bad)?;
+    print_json(&json!({ "out": a.out, "frames": n, "calibration": a.out.join("camera.yaml") }))
+}
+
+/// `rpar pivot`.
+pub fn run_pivot(a: PivotArgs) -> Result<(), CliError> {
+    let text = std::fs::read_to_string(&a.poses)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.poses.display())))?;
+    let mut poses = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v: Value = serde_json::from_str(line)
+            .map_err(|e| CliError::bad_input(format!("{}:{}: {e}", a.poses.display(), i + 1)))?;
+        let Some(ms) = v["markers"].as_array() else {
+            return Err(CliError::bad_input(format!(
+                "{}:{}: expected a \"markers\" array",
+                a.poses.display(),
+                i + 1
+            )));
+        };
+        for m in ms
+            .iter()
+            .filter(|m| m["id"].as_u64() == Some(u64::from(a.id)))
+        {
+            let num = |k: &str, j: usize| {
+                m[k][j].as_f64().ok_or_else(|| {
+                    CliError::bad_input(format!(
+                        "{}:{}: {k} needs three numbers",
+                        a.poses.display(),
+                        i + 1
+                    ))
+                })
+            };
+            let r = [num("rvec", 0)?, num("rvec", 1)?, num("rvec", 2)?];
+            let t = [num("tvec", 0)?, num("tvec", 1)?, num("tvec", 2)?];
+            poses.push(Pose::from_parts(
+                nalgebra::Translation3::new(t[0], t[1], t[2]),
+                rotation_from_rvec(r),
+            ));
+        }
+    }
+    let res = pivot_calibration(&poses).ok_or_else(|| {
+        CliError::bad_input(format!("{}: {} poses of marker {}: pivot calibration needs at least 3, rotated about the tip in more than one direction", a.poses.display(), poses.len(), a.id))
+    })?;
+    print_json(
+        &json!({ "tip": <[f64; 3]>::from(res.tip), "pivot": <[f64; 3]>::from(res.pivot), "rms_residual": res.rms_residual, "poses": poses.len() }),
+    )
+}
+
+/// Arguments of `rpar calibrate`.
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// A folder of images of the ChArUco board from different angles.
+    #[arg(long)]
+    pub images: PathBuf,
+    /// Squares across and down, such as `7x5`.
+    #[arg(long, default_value = "7x5")]
+    pub squares: String,
+    /// Square side (m).
+    #[arg(long, default_value_t = 0.04)]
+    pub square: f64,
+    /// Marker side (m).
+    #[arg(long, default_value_t = 0.03)]
+    pub marker: f64,
+    /// Dictionary.
+    #[arg(long, default_value = "DICT_4X4_50")]
+    pub dict: String,
+    /// Output calibration (OpenCV YAML or XML).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `rpar markers`.
+#[derive(Args, Debug)]
+pub struct MarkersArgs {
+    /// Output folder for the printable marker kit.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn squares(text: &str) -> Result<(u32, u32), CliError> {
+    let (a, b) = text
+        .split_once('x')
+        .ok_or_else(|| CliError::bad_input("--squares: expected COLSxROWS such as 7x5"))?;
+    let p = |s: &str| {
+        s.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|v| *v >= 2)
+            .ok_or_else(|| {
+                CliError::bad_input("--squares: expected two whole numbers ≥ 2, such as 7x5")
+            })
+    };
+    Ok((p(a)?, p(b)?))
+}
+
+/// `rpar calibrate`.
+pub fn run_calibrate(a: CalibrateArgs) -> Result<(), CliError> {
+    let (sx, sy) = squares(&a.squares)?;
+    if !(a.square > 0.0 && a.marker > 0.0 && a.marker < a.square) {
+        return Err(CliError::bad_input(
+            "--square and --marker: expected 0 < marker < square (m)",
+        ));
+    }
+    let images = rpar_tracking::source::read_folder_grey(&a.images).map_err(bad)?;
+    let mats: Vec<_> = images.into_iter().map(|(_, m)| m).collect();
+    let res = rpar_tracking::calib::calibrate_charuco(&mats, sx, sy, a.square, a.marker, &a.dict)
+        .map_err(bad)?;
+    res.calibration.save(&a.out, Some(res.rms)).map_err(bad)?;
+    let c = &res.calibration;
+    print_json(&json!({
+        "out": a.out,
+        "rms_px": res.rms,
+        "images": mats.len(),
+        "used": res.used,
+        "width": c.width,
+        "height": c.height,
+        "fx": c.k[(0, 0)], "fy": c.k[(1, 1)], "cx": c.k[(0, 2)], "cy": c.k[(1, 2)],
+        "distortion": c.dist,
+    }))
+}
+
+/// `rpar markers`: the printable kit.
+pub fn run_markers(a: MarkersArgs) -> Result<(), CliError> {
+    use rpar_tracking::source::{charuco_image, marker_image, save_image};
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
+    let map = MarkerMap::from_ron_str(
+        include_str!("../assets/markers/default.ron"),
+        std::path::Path::new("assets/markers/default.ron"),
+    )
+    .map_err(CliError::bad_input)?;
+    let mut files = Vec::new();
+    for m in &map.markers {
+        let role = format!("{:?}", m.role).to_lowercase();
+        let name = format!("{role}_id{}.png", m.id);
+        save_image(
+            &a.out.join(&name),
+            &marker_image(&map.dictionary, m.id, 600).map_err(bad)?,
+        )
+        .map_err(bad)?;
+        files.push(
+            json!({ "file": name, "id": m.id, "role": role, "print_black_square_side_m": m.size }),
+        );
+    }
+    let board = "charuco_7x5_40mm.png";
+    save_image(
+        &a.out.join(board),
+        &charuco_image(&map.dictionary, 7, 5, 0.04, 0.03, 200).map_err(bad)?,
+    )
+    .map_err(bad)?;
+    files.push(json!({ "file": board, "print_square_side_m": 0.04, "marker_side_m": 0.03, "squares": "7x5" }));
+    print_json(&json!({ "out": a.out, "dictionary": map.dictionary, "files": files }))
+}
