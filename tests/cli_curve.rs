@@ -2,7 +2,6 @@
 //! checked against the known curve and the CFV; failures exit 3 with where and why.
 
 use std::path::PathBuf;
-use std::process::Command;
 
 use nalgebra::{Point3, Vector3};
 use rpar_core::cfv::{Cfv, ContainSettings, Sphere};
@@ -11,24 +10,14 @@ use rpar_core::follow::{rotation_minimising_frames, start_frame, tangents};
 use rpar_core::{Joints, RobotModel};
 use serde_json::Value;
 
+mod common;
+
 fn rpar(args: &[&str]) -> (i32, Value, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rpar"))
-        .args(args)
-        .output()
-        .expect("run rpar");
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let json = serde_json::from_str(stdout.trim()).unwrap_or(Value::Null);
-    (
-        out.status.code().unwrap_or(-1),
-        json,
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
+    common::run_json(args)
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rpar-cli-curve-{}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("tmp dir");
-    d.join(name)
+    common::tmp("cli-curve", name)
 }
 
 fn read_rows(path: &PathBuf) -> Vec<Vec<f64>> {

@@ -2,31 +2,20 @@
 //! with the closest approach when no path exists, exit 2 for bad input, nothing half-written.
 
 use std::path::PathBuf;
-use std::process::Command;
 
 use rpar_core::Joints;
 use rpar_core::cfv::{Cfv, ContainSettings};
 use rpar_core::scenario::reference_task;
 use serde_json::Value;
 
+mod common;
+
 fn rpar(args: &[&str]) -> (i32, Value, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rpar"))
-        .args(args)
-        .output()
-        .expect("run rpar");
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let json = serde_json::from_str(stdout.trim()).unwrap_or(Value::Null);
-    (
-        out.status.code().unwrap_or(-1),
-        json,
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
+    common::run_json(args)
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rpar-cli-plan-{}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("tmp dir");
-    d.join(name)
+    common::tmp("cli-plan", name)
 }
 
 fn qs(q: &Joints) -> String {

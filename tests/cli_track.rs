@@ -1,27 +1,18 @@
 //! `rpar track`, `rpar synth` and `rpar pivot` through the real binary, on the synthetic camera.
 
 use std::path::PathBuf;
-use std::process::Command;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::Value;
 
+mod common;
+
 fn rpar(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rpar"))
-        .args(args)
-        .output()
-        .expect("run rpar");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).to_string(),
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
+    common::run(args)
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rpar-cli-track-{}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("tmp dir");
-    d.join(name)
+    common::tmp("cli-track", name)
 }
 
 fn s(p: &std::path::Path) -> String {
