@@ -23,6 +23,18 @@ pub struct Rejection {
     pub reason: String,
 }
 
+/// The point of segment `a → b` nearest to `p`: `(fraction along the segment, squared distance)`.
+pub fn closest_on_segment(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> (f64, f64) {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let u = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (u, (a + ab * u - p).norm_squared())
+}
+
 /// Closest location on a polyline: `(normalised arc length, distance)`.
 pub fn project_on_polyline(
     poly: &[Vector3<f64>],
@@ -32,17 +44,13 @@ pub fn project_on_polyline(
     let total = cumulative.last().copied().unwrap_or(0.0).max(1e-12);
     let mut best = (0.0, f64::INFINITY);
     for i in 0..poly.len().saturating_sub(1) {
-        let (a, b) = (poly[i], poly[i + 1]);
-        let ab = b - a;
-        let l2 = ab.norm_squared();
-        let u = if l2 > 0.0 {
-            ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let d = (a + ab * u - p).norm();
+        let (u, d2) = closest_on_segment(&poly[i], &poly[i + 1], p);
+        let d = d2.sqrt();
         if d < best.1 {
-            best = ((cumulative[i] + u * l2.sqrt()) / total, d);
+            best = (
+                (cumulative[i] + u * (cumulative[i + 1] - cumulative[i])) / total,
+                d,
+            );
         }
     }
     best

@@ -10,7 +10,10 @@
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Serialize;
 
-use super::demo::{Demo, Rejection, cumulative_length, polyline_from_demos, project_on_polyline};
+use super::demo::{
+    Demo, Rejection, closest_on_segment, cumulative_length, polyline_from_demos,
+    project_on_polyline,
+};
 use super::evidence::{EvidenceStep, evidence_step};
 use super::mlp::{Mlp, NOUT};
 use crate::job::{JobControl, Progress};
@@ -388,15 +391,7 @@ fn reparameterise(mlp: &Mlp, x: &[Vector3<f64>], dense: usize) -> Vec<f64> {
                 if j + 1 >= n {
                     continue;
                 }
-                let (a, b) = (pts[j], pts[j + 1]);
-                let ab = b - a;
-                let l2 = ab.norm_squared();
-                let u = if l2 > 0.0 {
-                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let d = (a + ab * u - p).norm_squared();
+                let (u, d) = closest_on_segment(&pts[j], &pts[j + 1], p);
                 if d < best.1 {
                     best = (j as f64 + u, d);
                 }

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::demo::{Demo, cumulative_length};
+use super::demo::{Demo, closest_on_segment, cumulative_length};
 use crate::rng::SplitMix64;
 
 /// A known curve, densely sampled and parameterised by normalised arc length.
@@ -116,16 +116,9 @@ impl KnownCurve {
     pub fn distance(&self, p: &Vector3<f64>) -> f64 {
         let mut best = f64::INFINITY;
         for w in self.points.windows(2) {
-            let ab = w[1] - w[0];
-            let l2 = ab.norm_squared();
-            let u = if l2 > 0.0 {
-                ((p - w[0]).dot(&ab) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            best = best.min((w[0] + ab * u - p).norm());
+            best = best.min(closest_on_segment(&w[0], &w[1], p).1);
         }
-        best
+        best.sqrt()
     }
 
     /// The first and last points.
