@@ -192,11 +192,28 @@ fn floor_fast(x: f64) -> f64 {
 fn wrap_into(theta: f64, lo: f64, hi: f64, seed: f64) -> Option<f64> {
     let tau = std::f64::consts::TAU;
     const SLACK: f64 = 1e-12;
-    // Fast path: θ already inside and the range narrower than a turn, so it is the only one.
-    if hi - lo < tau && theta >= lo - SLACK && theta <= hi + SLACK {
-        return Some(theta.clamp(lo, hi));
-    }
     const INV_TAU: f64 = 1.0 / std::f64::consts::TAU;
+    let inside = |v: f64| v >= lo - SLACK && v <= hi + SLACK;
+    if hi - lo < tau {
+        // Narrower than a turn: at most one equivalent is inside, and it is within a turn.
+        for v in [theta, theta - tau, theta + tau] {
+            if inside(v) {
+                return Some(v.clamp(lo, hi));
+            }
+        }
+    } else {
+        // At least a turn wide: the equivalent nearest the seed, moved one turn inwards if past a
+        // limit, is the nearest inside.
+        let mut v = theta + floor_fast((seed - theta) * INV_TAU + 0.5) * tau;
+        if v > hi + SLACK {
+            v -= tau;
+        } else if v < lo - SLACK {
+            v += tau;
+        }
+        if inside(v) {
+            return Some(v.clamp(lo, hi));
+        }
+    }
     let kmin = -floor_fast((theta - lo + SLACK) * INV_TAU);
     let kmax = floor_fast((hi + SLACK - theta) * INV_TAU);
     if kmin > kmax {
