@@ -69,6 +69,20 @@ pub fn cumulative_length(poly: &[Vector3<f64>]) -> Vec<f64> {
     c
 }
 
+/// Where arc length `s` falls in a cumulative-length table: the segment index (searched forward
+/// from `*seg`, which is updated, for increasing `s`) and the fraction along it.
+pub fn locate(cumulative: &[f64], s: f64, seg: &mut usize) -> f64 {
+    while *seg + 2 < cumulative.len() && cumulative[*seg + 1] < s {
+        *seg += 1;
+    }
+    let l = cumulative[*seg + 1] - cumulative[*seg];
+    if l > 0.0 {
+        ((s - cumulative[*seg]) / l).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
 /// Resamples a polyline to `n` points evenly spaced in arc length.
 pub fn resample(poly: &[Vector3<f64>], n: usize) -> Vec<Vector3<f64>> {
     let c = cumulative_length(poly);
@@ -80,15 +94,7 @@ pub fn resample(poly: &[Vector3<f64>], n: usize) -> Vec<Vector3<f64>> {
     let mut seg = 0;
     for i in 0..n {
         let s = total * i as f64 / (n - 1).max(1) as f64;
-        while seg + 2 < c.len() && c[seg + 1] < s {
-            seg += 1;
-        }
-        let l = c[seg + 1] - c[seg];
-        let u = if l > 0.0 {
-            ((s - c[seg]) / l).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
+        let u = locate(&c, s, &mut seg);
         out.push(poly[seg] + (poly[seg + 1] - poly[seg]) * u);
     }
     out

@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Serialize;
 
 use super::demo::{
-    Demo, Rejection, closest_on_segment, cumulative_length, polyline_from_demos,
+    Demo, Rejection, closest_on_segment, cumulative_length, locate, polyline_from_demos,
     project_on_polyline,
 };
 use super::evidence::{EvidenceStep, evidence_step};
@@ -200,15 +200,7 @@ impl LearnedCurve {
         let mut seg = 0;
         for i in 0..=n {
             let s = (i as f64 * spacing).min(total);
-            while seg + 1 < dense && c[seg + 1] < s {
-                seg += 1;
-            }
-            let l = c[seg + 1] - c[seg];
-            let u = if l > 0.0 {
-                ((s - c[seg]) / l).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
+            let u = locate(&c, s, &mut seg);
             let t = (seg as f64 + u) / dense as f64;
             out.push(CurveSample {
                 t,
