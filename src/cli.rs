@@ -9,7 +9,8 @@ use crate::CliError;
 #[derive(Parser, Debug)]
 #[command(name = "rpar", version, about, long_about = None)]
 pub struct Cli {
-    /// The verb to run; without one, the headless demo runs.
+    /// The verb to run; without one, the default scene opens in a window (or, with no display,
+    /// the headless tour runs).
     #[command(subcommand)]
     pub command: Option<Command>,
 }
@@ -39,6 +40,10 @@ pub enum Command {
     Calibrate(crate::track_cmd::CalibrateArgs),
     /// Write the printable marker kit (base, probe, world, wrist markers and a ChArUco board).
     Markers(crate::track_cmd::MarkersArgs),
+    /// Open the AR view of a scene in a window (default: scenes/default.ron).
+    Open(crate::view_cmd::OpenArgs),
+    /// Render the AR view of a scene offscreen on the CPU to a PNG (no window or X server).
+    Screenshot(crate::view_cmd::ScreenshotArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -60,7 +65,10 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Calibrate(args)) => crate::track_cmd::run_calibrate(args),
         Some(Command::Markers(args)) => crate::track_cmd::run_markers(args),
         Some(Command::Robots) => crate::kin::robots(),
-        Some(Command::Demo) | None => crate::demo::run(),
+        Some(Command::Open(args)) => crate::view_cmd::run_open(args),
+        Some(Command::Screenshot(args)) => crate::view_cmd::run_screenshot(args),
+        Some(Command::Demo) => crate::demo::run(),
+        None => crate::view_cmd::run_default(),
     }
 }
 

@@ -9,7 +9,9 @@ use crate::CliError;
 /// Runs the demo and fails if any check fails.
 pub fn run() -> Result<(), CliError> {
     println!("rpar headless demo: every stage built so far, checked as it runs");
-    println!("(the AR window, tracking and scene files arrive in later stages)\n");
+    println!(
+        "(the AR view opens with `rpar open`; `rpar screenshot` renders it without a display)\n"
+    );
     let mut failures = 0;
     for robot in builtins()? {
         println!(

@@ -8,6 +8,7 @@ mod demo;
 mod kin;
 mod plan_cmd;
 mod track_cmd;
+mod view_cmd;
 
 use std::process::ExitCode;
 

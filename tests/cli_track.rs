@@ -29,7 +29,7 @@ fn track_the_synthetic_bench() {
     let (code, _, err) = rpar(&[
         "track",
         "--synthetic",
-        &root("scenes/synthetic_bench.ron"),
+        &root("assets/synthetic/marker_sweep.ron"),
         "--markers",
         &root("assets/markers/default.ron"),
         "--out",
@@ -72,7 +72,7 @@ fn synth_writes_frames_truth_and_calibration_and_track_reads_them_back() {
     let dir = tmp("synth");
     let (code, _, err) = rpar(&[
         "synth",
-        &root("scenes/synthetic_bench.ron"),
+        &root("assets/synthetic/marker_sweep.ron"),
         "--out",
         &s(&dir),
     ]);

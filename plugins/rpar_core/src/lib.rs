@@ -14,9 +14,11 @@ pub mod job;
 pub mod kinematics;
 pub mod plan;
 pub mod pose;
+pub mod program;
 pub mod rng;
 pub mod robot;
 pub mod scenario;
+pub mod teach;
 pub mod tracking;
 pub mod validity;
 

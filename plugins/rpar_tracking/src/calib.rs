@@ -46,6 +46,23 @@ impl Calibration {
         }
     }
 
+    /// A camera from its intrinsics (px) and distortion `k1 k2 p1 p2 k3` (padded to five).
+    pub fn from_intrinsics(
+        width: u32,
+        height: u32,
+        [fx, fy, cx, cy]: [f64; 4],
+        dist: &[f64],
+    ) -> Self {
+        let mut dist = dist.to_vec();
+        dist.resize(5, 0.0);
+        Self {
+            k: Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0),
+            dist,
+            width,
+            height,
+        }
+    }
+
     /// `K` as an OpenCV 3×3 `CV_64F` matrix.
     pub fn k_mat(&self) -> Result<Mat, TrackingError> {
         let rows: Vec<Vec<f64>> = (0..3)

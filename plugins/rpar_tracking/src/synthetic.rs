@@ -172,14 +172,12 @@ impl SyntheticScene {
 
     /// The calibration of the simulated camera.
     pub fn calibration(&self) -> Calibration {
-        let mut dist = self.dist.clone();
-        dist.resize(5, 0.0);
-        Calibration {
-            k: Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0),
-            dist,
-            width: self.width,
-            height: self.height,
-        }
+        Calibration::from_intrinsics(
+            self.width,
+            self.height,
+            [self.fx, self.fy, self.cx, self.cy],
+            &self.dist,
+        )
     }
 }
 
@@ -240,6 +238,7 @@ pub struct SyntheticCamera {
     background: Option<Vec<u8>>,
     frame: usize,
     rng: SplitMix64,
+    overrides: std::collections::BTreeMap<u32, Pose>,
 }
 
 impl SyntheticCamera {
@@ -372,6 +371,7 @@ impl SyntheticCamera {
             background,
             frame: 0,
             rng,
+            overrides: std::collections::BTreeMap::new(),
         })
     }
 
@@ -385,8 +385,38 @@ impl SyntheticCamera {
         self.scene
             .markers
             .iter()
-            .map(|m| (m.id, pose_at(&m.keyframes, t)))
+            .map(|m| (m.id, self.marker_pose_at(m, t)))
             .collect()
+    }
+
+    fn marker_pose_at(&self, m: &SyntheticMarker, t: f64) -> Pose {
+        self.overrides
+            .get(&m.id)
+            .copied()
+            .unwrap_or_else(|| pose_at(&m.keyframes, t))
+    }
+
+    /// Places marker `id` at `camera_t_marker` from now on, instead of its keyframes (a
+    /// mouse-driven probe); `None` returns it to its keyframes.
+    pub fn set_marker_pose(&mut self, id: u32, camera_t_marker: Option<Pose>) {
+        match camera_t_marker {
+            Some(p) => self.overrides.insert(id, p),
+            None => self.overrides.remove(&id),
+        };
+    }
+
+    /// Replaces the background with an 8-bit grey image of the frame size, row-major.
+    pub fn set_background(&mut self, grey: Vec<u8>) -> Result<(), TrackingError> {
+        let n = self.scene.width as usize * self.scene.height as usize;
+        if grey.len() != n {
+            return Err(TrackingError::Invalid(format!(
+                "background has {} pixels, the frame {}",
+                grey.len(),
+                n
+            )));
+        }
+        self.background = Some(grey);
+        Ok(())
     }
 
     /// Renders the frame at time `t` (8-bit grey).
@@ -396,12 +426,11 @@ impl SyntheticCamera {
             .textures
             .iter()
             .map(|tex| {
-                let keys = match (tex.marker, &self.scene.charuco) {
-                    (Some(i), _) => &self.scene.markers[i].keyframes,
-                    (None, Some(b)) => &b.keyframes,
-                    (None, None) => &self.scene.markers[0].keyframes,
+                let p = match (tex.marker, &self.scene.charuco) {
+                    (Some(i), _) => self.marker_pose_at(&self.scene.markers[i], t),
+                    (None, Some(b)) => pose_at(&b.keyframes, t),
+                    (None, None) => pose_at(&self.scene.markers[0].keyframes, t),
                 };
-                let p = pose_at(keys, t);
                 (
                     *p.rotation.to_rotation_matrix().matrix(),
                     p.translation.vector,

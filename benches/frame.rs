@@ -1,0 +1,71 @@
+//! The per-frame work of the AR view, excluding rendering, at 640×480 with the synthetic
+//! camera: detection and poses of the frame (the camera worker's share), and one app update of
+//! tracking, probe, IK and link transforms (the main thread's share).
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Duration;
+
+use bevy::time::TimeUpdateStrategy;
+use criterion::{Criterion, criterion_group, criterion_main};
+use rpar::scene::Scene;
+use rpar_camera::feed::Processor;
+use rpar_camera::{CameraConfig, MarkerObservations};
+use rpar_tracking::synthetic::SyntheticCamera;
+use rpar_tracking::{Detector, FrameSource};
+
+fn frame_work(c: &mut Criterion) {
+    let scene = Scene::load(Path::new("scenes/default.ron")).expect("default scene");
+    let CameraConfig::Synthetic(bench) = &scene.file.camera else {
+        panic!("the default scene has the synthetic camera");
+    };
+    let mut camera = SyntheticCamera::new(bench.scene(&scene.map).expect("scene")).expect("camera");
+    camera
+        .set_background(bench.background().expect("bg"))
+        .expect("bg");
+    let frame = camera.next_frame().expect("render").expect("frame");
+    let detector = Detector::new(&scene.map.dictionary).expect("dict");
+    let mut processor =
+        Processor::new(bench.calibration(), detector, scene.map.clone()).expect("proc");
+    let processed = processor.process(0, &frame).expect("process");
+    assert!(processed.observations.len() >= 2, "base and probe are seen");
+
+    let mut g = c.benchmark_group("ar_frame_640x480");
+    g.bench_function("detect_pose_convert", |b| {
+        b.iter(|| black_box(processor.process(1, &frame).expect("process")));
+    });
+
+    let mut app = rpar::app::build(&scene, rpar::app::Mode::Headless);
+    app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
+        1.0 / 30.0,
+    )));
+    // The headless build has no camera thread here: frames are injected as the worker sends them.
+    app.world_mut()
+        .remove_resource::<rpar_camera::CameraSettings>();
+    app.finish();
+    app.cleanup();
+    app.update();
+    let obs = processed.observations.clone();
+    let mut t = 0.0;
+    let mut i = 0u64;
+    g.bench_function("track_probe_ik_fk_update", |b| {
+        b.iter(|| {
+            t += 1.0 / 30.0;
+            i += 1;
+            app.world_mut().write_message(MarkerObservations {
+                time: t,
+                frame: i,
+                observations: obs.clone(),
+            });
+            app.update();
+        });
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    targets = frame_work
+}
+criterion_main!(benches);

@@ -1,0 +1,339 @@
+//! The camera plugin: the frame source runs on a worker thread ([`feed`]), the newest frame
+//! becomes the view's background image and a [`MarkerObservations`] message each frame
+//! (`AppSystems::ReadCamera`), and the 3D camera is built from the calibrated intrinsics
+//! ([`projection`]) so overlays land on the right pixels.
+
+pub mod config;
+pub mod convert;
+pub mod feed;
+pub mod projection;
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use bevy::asset::RenderAssetUsages;
+use bevy::camera::RenderTarget;
+use bevy::core_pipeline::tonemapping::Tonemapping;
+use bevy::light::NotShadowCaster;
+use bevy::mesh::{Indices, PrimitiveTopology};
+use bevy::prelude::*;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use rpar_core::pose::Pose;
+use rpar_core::tracking::{MarkerMap, TrackSettings};
+use rpar_schedule::AppSystems;
+
+pub use config::{CameraConfig, PoseSpec, SyntheticBench};
+pub use feed::{FeedCommand, Observation};
+pub use projection::{IntrinsicProjection, Intrinsics};
+
+/// Which camera feeds the app, from the scene file.
+#[derive(Resource, Clone, Debug)]
+pub struct CameraSettings {
+    /// The source.
+    pub config: CameraConfig,
+    /// Folder that relative paths in `config` are resolved against (the scene's folder).
+    pub base_dir: PathBuf,
+}
+
+/// The marker map and the temporal settings of tracking, shared by camera and markers.
+#[derive(Resource, Clone, Debug)]
+pub struct TrackingConfig {
+    /// Dictionary, ids, roles, sizes, probe tip.
+    pub map: MarkerMap,
+    /// Smoothing and loss timeouts.
+    pub settings: TrackSettings,
+}
+
+/// The markers seen in one camera frame, in the camera frame.
+#[derive(Message, Clone, Debug)]
+pub struct MarkerObservations {
+    /// Capture time (s).
+    pub time: f64,
+    /// Frame number.
+    pub frame: u64,
+    /// Markers of the map that were found.
+    pub observations: Vec<Observation>,
+}
+
+/// What the feed is doing, for the status panel.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct CameraStatus {
+    /// Source description.
+    pub source: String,
+    /// Frames received.
+    pub frames: u64,
+    /// Frames per second received (smoothed).
+    pub fps: f64,
+    /// Detection and pose time of the last frame (ms).
+    pub detect_ms: f64,
+    /// Markers in the last frame.
+    pub seen: usize,
+    /// The source reached its end.
+    pub ended: bool,
+    /// The source failed: why.
+    pub error: Option<String>,
+    last_arrival: Option<f64>,
+}
+
+/// The worker's channels.
+#[derive(Resource)]
+pub struct CameraFeed(Mutex<feed::FeedHandle>);
+
+impl CameraFeed {
+    /// Sends a command to the worker (ignored once it has stopped).
+    pub fn send(&self, cmd: FeedCommand) {
+        if let Ok(h) = self.0.lock() {
+            let _ = h.commands.send(cmd);
+        }
+    }
+}
+
+impl Drop for CameraFeed {
+    fn drop(&mut self) {
+        self.send(FeedCommand::Stop);
+    }
+}
+
+/// The image the background quad shows.
+#[derive(Resource, Clone, Debug)]
+pub struct BackgroundImage(pub Handle<Image>);
+
+/// Render the AR view into this image instead of a window (screenshots).
+#[derive(Resource, Clone, Debug)]
+pub struct OffscreenTarget(pub Handle<Image>);
+
+/// The camera that looks at the base frame from where the real camera is.
+#[derive(Component, Debug, Default)]
+pub struct ArCamera;
+
+/// The quad that carries the camera image, far behind everything.
+#[derive(Component, Debug)]
+pub struct BackgroundQuad;
+
+/// Distance of the background quad from the camera (m).
+pub const BACKGROUND_DEPTH: f32 = 40.0;
+
+/// The frame source and its messages (works without rendering).
+pub struct CameraFeedPlugin;
+
+impl Plugin for CameraFeedPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_message::<MarkerObservations>()
+            .init_resource::<CameraStatus>()
+            .add_systems(PreStartup, start_feed)
+            .add_systems(Update, read_frames.in_set(AppSystems::ReadCamera));
+    }
+}
+
+/// The 3D view: the AR camera with the intrinsic projection, the background quad and lights.
+pub struct ArViewPlugin;
+
+impl Plugin for ArViewPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Startup, spawn_view);
+    }
+}
+
+/// Loads the calibration and starts the worker, when the app has camera settings.
+fn start_feed(
+    mut commands: Commands,
+    settings: Option<Res<CameraSettings>>,
+    tracking: Option<Res<TrackingConfig>>,
+    mut status: ResMut<CameraStatus>,
+) {
+    let (Some(settings), Some(tracking)) = (settings, tracking) else {
+        return;
+    };
+    let calib = match feed::calibration_for(&settings.config, &settings.base_dir) {
+        Ok(c) => c,
+        Err(e) => {
+            error!("camera: {e}");
+            status.error = Some(e);
+            return;
+        }
+    };
+    commands.insert_resource(Intrinsics::from_calibration(&calib));
+    status.source = describe(&settings.config);
+    match feed::start(
+        settings.config.clone(),
+        &settings.base_dir,
+        tracking.map.clone(),
+        calib,
+    ) {
+        Ok(h) => commands.insert_resource(CameraFeed(Mutex::new(h))),
+        Err(e) => {
+            error!("camera: {e}");
+            status.error = Some(e);
+        }
+    }
+}
+
+fn describe(c: &CameraConfig) -> String {
+    match c {
+        CameraConfig::Synthetic(b) => format!("synthetic {}×{}", b.width, b.height),
+        CameraConfig::Device { device, .. } => format!("camera {device}"),
+        CameraConfig::Video { path, .. } => format!("video {path}"),
+        CameraConfig::Images { dir, .. } => format!("images {dir}"),
+    }
+}
+
+/// Takes the newest frame: updates the background image, the status, and sends the detections.
+fn read_frames(
+    feed: Option<Res<CameraFeed>>,
+    mut status: ResMut<CameraStatus>,
+    background: Option<Res<BackgroundImage>>,
+    images: Option<ResMut<Assets<Image>>>,
+    time: Res<Time<Real>>,
+    mut out: MessageWriter<MarkerObservations>,
+) {
+    let Some(feed) = feed else { return };
+    let Ok(handle) = feed.0.lock() else { return };
+    let mut newest = None;
+    for ev in handle.events.try_iter() {
+        match ev {
+            feed::FeedEvent::Frame(f) => newest = Some(f),
+            feed::FeedEvent::Ended => status.ended = true,
+            feed::FeedEvent::Failed(e) => {
+                error!("camera: {e}");
+                status.error = Some(e);
+            }
+        }
+    }
+    drop(handle);
+    let Some(frame) = newest else { return };
+    let now = time.elapsed_secs_f64();
+    if let Some(last) = status.last_arrival {
+        let dt = (now - last).max(1e-4);
+        status.fps = if status.fps == 0.0 {
+            1.0 / dt
+        } else {
+            0.9 * status.fps + 0.1 / dt
+        };
+    }
+    status.last_arrival = Some(now);
+    status.frames += 1;
+    status.detect_ms = frame.detect_ms;
+    status.seen = frame.observations.len();
+    if let (Some(bg), Some(mut images)) = (background, images)
+        && let Some(mut img) = images.get_mut(&bg.0)
+        && img.width() == frame.width
+        && img.height() == frame.height
+    {
+        img.data = Some(frame.rgba);
+    }
+    out.write(MarkerObservations {
+        time: frame.time,
+        frame: frame.index,
+        observations: frame.observations,
+    });
+}
+
+/// A grey RGBA image of the camera size, to be filled by frames.
+pub fn camera_image(width: u32, height: u32) -> Image {
+    Image::new_fill(
+        Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        &[40, 40, 40, 255],
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD,
+    )
+}
+
+/// The background quad's mesh: the image rectangle at `depth` in the camera's local frame.
+pub fn background_mesh(k: &Intrinsics, depth: f32) -> Mesh {
+    let (w, h) = (f64::from(k.width), f64::from(k.height));
+    let corner = |u: f64, v: f64| {
+        let p = k.unproject_cv(u, v, f64::from(depth));
+        [p[0] as f32, -p[1] as f32, -p[2] as f32]
+    };
+    let positions = vec![
+        corner(-0.5, -0.5),
+        corner(w - 0.5, -0.5),
+        corner(w - 0.5, h - 0.5),
+        corner(-0.5, h - 0.5),
+    ];
+    let uvs = vec![[0.0f32, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+    let normals = vec![[0.0f32, 0.0, 1.0]; 4];
+    Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, normals)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_UV_0, uvs)
+    .with_inserted_indices(Indices::U32(vec![0, 3, 2, 0, 2, 1]))
+}
+
+/// Spawns the AR camera (pose set by the markers plugin), its background quad and the lights.
+fn spawn_view(
+    mut commands: Commands,
+    intrinsics: Option<Res<Intrinsics>>,
+    offscreen: Option<Res<OffscreenTarget>>,
+    mut images: ResMut<Assets<Image>>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+) {
+    let k = intrinsics.map_or(
+        Intrinsics {
+            fx: 600.0,
+            fy: 600.0,
+            cx: 319.5,
+            cy: 239.5,
+            width: 640,
+            height: 480,
+        },
+        |k| *k,
+    );
+    let image = images.add(camera_image(k.width, k.height));
+    commands.insert_resource(BackgroundImage(image.clone()));
+    let quad = (
+        BackgroundQuad,
+        Mesh3d(meshes.add(background_mesh(&k, BACKGROUND_DEPTH))),
+        MeshMaterial3d(materials.add(StandardMaterial {
+            base_color_texture: Some(image),
+            unlit: true,
+            cull_mode: None,
+            ..default()
+        })),
+        NotShadowCaster,
+        Transform::IDENTITY,
+    );
+    let mut cam = commands.spawn((
+        ArCamera,
+        Camera3d::default(),
+        Projection::custom(IntrinsicProjection::new(k)),
+        Tonemapping::None,
+        Msaa::Sample4,
+        convert::camera_transform(&default_camera_pose()),
+    ));
+    if let Some(t) = offscreen {
+        cam.insert(RenderTarget::Image(t.0.clone().into()));
+    }
+    cam.with_children(|c| {
+        c.spawn(quad);
+    });
+    commands.spawn((
+        DirectionalLight {
+            illuminance: 6000.0,
+            shadow_maps_enabled: false,
+            ..default()
+        },
+        Transform::from_xyz(1.0, -1.5, 3.0).looking_at(Vec3::ZERO, Vec3::Z),
+    ));
+    commands.insert_resource(GlobalAmbientLight {
+        color: Color::WHITE,
+        brightness: 400.0,
+        ..default()
+    });
+}
+
+/// Where the AR camera sits before base marker B is first seen: the default bench camera's.
+pub fn default_camera_pose() -> Pose {
+    SyntheticBench::default()
+        .base_t_camera()
+        .unwrap_or_else(|_| Pose::identity())
+}

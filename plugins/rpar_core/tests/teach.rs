@@ -1,0 +1,133 @@
+//! Probe-driven teaching against independent truth: FK of the result equals the target when it
+//! is reachable, refused targets leave the joints untouched, and crossing a wrist singularity
+//! never makes a joint move faster than its speed limit.
+
+mod common;
+
+use rpar_core::rng::SplitMix64;
+use rpar_core::teach::{TeachSettings, TeachState, teach_step};
+use rpar_core::{Joints, RobotModel, pose};
+
+use common::random_q;
+
+fn puma() -> RobotModel {
+    RobotModel::load("puma560").expect("built-in")
+}
+
+#[test]
+fn a_small_target_move_is_followed_exactly() {
+    let r = puma();
+    let s = TeachSettings::default();
+    let mut rng = SplitMix64::new(3);
+    let mut checked = 0;
+    for _ in 0..300 {
+        let q = random_q(&r, &mut rng);
+        if r.manipulability(&q) < 0.02 {
+            continue;
+        }
+        let target = pose::from_xyz_rpy([0.01, -0.005, 0.008], [0.02, -0.01, 0.015]) * r.fk(&q);
+        let step = teach_step(&r, &q, &target, 1.0, &s);
+        if step.state.refused() {
+            continue; // the nudge left the workspace or the limits
+        }
+        let (dp, da) = pose::distance(&r.fk(&step.q), &target);
+        if let TeachState::Tracking | TeachState::AtLimit { .. } = step.state {
+            assert!(dp < 1e-9 && da < 1e-9, "{dp} {da}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 100, "{checked}");
+}
+
+#[test]
+fn an_unreachable_target_leaves_the_robot_where_it_was() {
+    let r = puma();
+    let q = r.home;
+    let far = pose::from_xyz_rpy([2.5, 0.0, 0.5], [0.0, 0.0, 0.0]);
+    let step = teach_step(&r, &q, &far, 0.1, &TeachSettings::default());
+    assert!(
+        matches!(step.state, TeachState::OutOfReach { .. }),
+        "{:?}",
+        step.state
+    );
+    assert_eq!(step.q, q);
+}
+
+#[test]
+fn a_target_past_the_limits_is_refused() {
+    let r = puma();
+    let mut rng = SplitMix64::new(11);
+    // Poses of configurations outside the limits until one has no solution inside them.
+    let mut found = false;
+    for _ in 0..2000 {
+        let mut q = random_q(&r, &mut rng);
+        let j = (rng.next_u64() % 3) as usize;
+        let (lo, hi) = r.links[j].limits;
+        q[j] = if rng.unit() < 0.5 { lo - 0.3 } else { hi + 0.3 };
+        let target = r.fk(&q);
+        if r.ik(&target, &r.home).is_ok() {
+            continue;
+        }
+        let step = teach_step(&r, &r.home, &target, 0.1, &TeachSettings::default());
+        match step.state {
+            TeachState::PastLimit { .. } | TeachState::OutOfReach { .. } => {}
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(step.q, r.home);
+        found = true;
+        break;
+    }
+    assert!(found);
+}
+
+#[test]
+fn crossing_the_wrist_singularity_never_jumps() {
+    let r = puma();
+    let s = TeachSettings::default();
+    let dt = 1.0 / 30.0;
+    let vmax = r.vmax();
+    // Sweep θ5 through zero: the tool turns smoothly, but exact IK would flip θ4 and θ6 by π.
+    let q_of = |t5: f64| Joints::from([0.3, 0.5, -1.0, 0.7, t5, -0.4]);
+    let mut q = q_of(0.3);
+    let n = 90;
+    for i in 0..=n {
+        let t5 = 0.3 - 0.6 * f64::from(i) / f64::from(n);
+        let target = r.fk(&q_of(t5));
+        let step = teach_step(&r, &q, &target, dt, &s);
+        assert!(!step.state.refused());
+        let dq = step.q - q;
+        for j in 0..6 {
+            assert!(
+                dq[j].abs() <= vmax[j] * dt * (1.0 + 1e-9),
+                "joint {} step {}",
+                j + 1,
+                dq[j]
+            );
+        }
+        q = step.q;
+    }
+    // Holding the final target, the robot settles on it.
+    let target = r.fk(&q_of(-0.3));
+    for _ in 0..200 {
+        q = teach_step(&r, &q, &target, dt, &s).q;
+    }
+    let (dp, da) = pose::distance(&r.fk(&q), &target);
+    assert!(dp < 1e-6 && da < 1e-6, "{dp} {da}");
+}
+
+#[test]
+fn a_distant_target_is_approached_at_joint_speed() {
+    let r = puma();
+    let s = TeachSettings::default();
+    let dt = 0.02;
+    let q0 = r.home;
+    let mut q1 = q0;
+    q1[0] += 0.3;
+    let step = teach_step(&r, &q0, &r.fk(&q1), dt, &s);
+    let TeachState::Approaching { position_error, .. } = step.state else {
+        panic!("{:?}", step.state);
+    };
+    assert!(position_error > 0.01);
+    let moved = (step.q - q0)[0];
+    assert!((moved - r.vmax()[0] * dt).abs() < 1e-12, "{moved}");
+}

@@ -1,0 +1,456 @@
+//! The robot plugin: a robot entity with one child per link frame, meshes generated from the DH
+//! table, a [`JointState`], probe-driven IK through the core's teaching step, link transforms by
+//! FK, and colours that show the state. Systems: probe → target in `AppSystems::Probe`, swap,
+//! teach and FK in `AppSystems::Robot`, colours and the target gizmo in `AppSystems::Present`.
+
+pub mod mesh;
+
+use bevy::prelude::*;
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use rpar_camera::convert::transform_from_pose;
+use rpar_core::pose::Pose;
+use rpar_core::robot::{DOF, Joints, RobotModel, TOOL_FRAME};
+use rpar_core::teach::{TeachSettings, TeachState, teach_step};
+use rpar_markers::ProbeState;
+use rpar_schedule::AppSystems;
+
+/// The robots the user can choose from.
+#[derive(Resource, Debug, Clone)]
+pub struct RobotLibrary {
+    /// Built-ins and any loaded from files.
+    pub robots: Vec<RobotModel>,
+}
+
+impl RobotLibrary {
+    /// The built-in robots.
+    pub fn builtins() -> Result<Self, String> {
+        rpar_core::robot::builtins()
+            .map(|robots| Self { robots })
+            .map_err(|e| e.to_string())
+    }
+
+    /// The robot named `name`.
+    pub fn get(&self, name: &str) -> Option<&RobotModel> {
+        self.robots.iter().find(|r| r.name == name)
+    }
+}
+
+/// Which robot stands at the base, and where (`world_T_base`, overriding the robot file's).
+#[derive(Resource, Debug, Clone)]
+pub struct RobotChoice {
+    /// Robot name in the library.
+    pub name: String,
+    /// Placement on marker B, if the scene sets one.
+    pub mount: Option<Pose>,
+    /// Starting joints (the robot's home if `None`).
+    pub start: Option<Joints>,
+}
+
+/// Swap the robot at the base for another of the library.
+#[derive(Message, Debug, Clone)]
+pub struct SelectRobot(pub String);
+
+/// How the probe becomes a tool target: `base_T_tool = base_T_probe · probe_T_tool`.
+#[derive(Resource, Debug, Clone, Copy)]
+pub struct ProbeTool {
+    /// The tool frame in the probe marker's frame.
+    pub probe_t_tool: Pose,
+    /// The probe drives the robot.
+    pub drive: bool,
+}
+
+impl ProbeTool {
+    /// The tool at the probe tip, its z axis pointing from the marker to the tip.
+    pub fn at_tip(tip: &Vector3<f64>) -> Self {
+        Self {
+            probe_t_tool: Pose::from_parts(
+                Translation3::from(*tip),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            ),
+            drive: true,
+        }
+    }
+}
+
+/// Teaching settings.
+#[derive(Resource, Debug, Clone, Copy, Default)]
+pub struct TeachConfig(pub TeachSettings);
+
+/// A robot standing at the base.
+#[derive(Component, Debug, Clone)]
+#[require(Transform, Visibility, JointState, RobotStatus, ToolTarget)]
+pub struct Robot {
+    /// Its model.
+    pub model: RobotModel,
+}
+
+/// Joint angles (rad).
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointState {
+    /// `q1..q6`.
+    pub q: Joints,
+}
+
+/// The tool pose the robot is asked to reach (`base_T_tool`), from the probe or a script.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct ToolTarget {
+    /// The target; `None` holds the current joints.
+    pub base_t_tool: Option<Pose>,
+}
+
+/// What the last teaching step did.
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct RobotStatus {
+    /// The teaching state.
+    pub state: TeachState,
+}
+
+impl Default for RobotStatus {
+    fn default() -> Self {
+        Self {
+            state: TeachState::Tracking,
+        }
+    }
+}
+
+/// The colour class of a robot state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StateColor {
+    /// On target.
+    Valid,
+    /// On target with a joint at its limit.
+    AtLimit,
+    /// Moving towards the target (damped or speed-limited).
+    Approaching,
+    /// The target is refused.
+    Refused,
+}
+
+impl StateColor {
+    /// The class of a teaching state.
+    pub fn of(s: &TeachState) -> Self {
+        match s {
+            TeachState::Tracking => Self::Valid,
+            TeachState::AtLimit { .. } => Self::AtLimit,
+            TeachState::Approaching { .. } => Self::Approaching,
+            TeachState::OutOfReach { .. } | TeachState::PastLimit { .. } => Self::Refused,
+        }
+    }
+
+    /// Its colour.
+    pub fn color(self) -> Color {
+        match self {
+            Self::Valid => Color::srgb(0.95, 0.48, 0.08),
+            Self::AtLimit => Color::srgb(1.0, 0.86, 0.12),
+            Self::Approaching => Color::srgb(0.62, 0.45, 0.95),
+            Self::Refused => Color::srgb(0.92, 0.18, 0.12),
+        }
+    }
+}
+
+/// One frame of the chain: `0..=6` for the DH frames, [`TOOL_FRAME`] for the tool.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct RobotLink {
+    /// Frame index.
+    pub frame: usize,
+}
+
+/// A visible piece of a link, recoloured by state.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct RobotPart;
+
+/// Materials by state class.
+#[derive(Resource, Debug, Clone)]
+pub struct RobotMaterials {
+    /// Valid, at limit, approaching, refused; and the end-effector.
+    pub by_state: [Handle<StandardMaterial>; 4],
+    /// The end-effector cylinder (translucent).
+    pub tool: Handle<StandardMaterial>,
+}
+
+impl RobotMaterials {
+    fn for_state(&self, c: StateColor) -> Handle<StandardMaterial> {
+        let i = match c {
+            StateColor::Valid => 0,
+            StateColor::AtLimit => 1,
+            StateColor::Approaching => 2,
+            StateColor::Refused => 3,
+        };
+        self.by_state[i].clone()
+    }
+}
+
+/// The robot plugin.
+pub struct RobotPlugin;
+
+impl Plugin for RobotPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_message::<SelectRobot>()
+            .init_resource::<TeachConfig>()
+            .add_systems(Startup, spawn_initial_robot)
+            .add_systems(
+                Update,
+                (
+                    probe_target.in_set(AppSystems::Probe),
+                    (select_robot, teach, fk_links)
+                        .chain()
+                        .in_set(AppSystems::Robot),
+                    recolor
+                        .in_set(AppSystems::Present)
+                        .run_if(resource_exists::<RobotMaterials>),
+                    draw_target
+                        .in_set(AppSystems::Present)
+                        .run_if(resource_exists::<GizmoConfigStore>),
+                ),
+            );
+    }
+}
+
+/// The robot bundle: a robot with its link frames; meshes are added when assets exist.
+fn spawn_robot(
+    commands: &mut Commands,
+    model: RobotModel,
+    q: Joints,
+    assets: Option<(&mut Assets<Mesh>, &RobotMaterials)>,
+) -> Entity {
+    let frames = model.fk_frames(&q);
+    let geometry = mesh::link_geometry(&model);
+    let robot = commands
+        .spawn((
+            Name::new(format!("robot {}", model.name)),
+            Robot {
+                model: model.clone(),
+            },
+            JointState { q },
+        ))
+        .id();
+    let mut assets = assets;
+    for frame in (0..=DOF).chain([TOOL_FRAME]) {
+        let pose = if frame == TOOL_FRAME {
+            frames.tool
+        } else {
+            frames.links[frame]
+        };
+        let link = commands
+            .spawn((
+                RobotLink { frame },
+                transform_from_pose(&pose),
+                Visibility::default(),
+            ))
+            .id();
+        commands.entity(robot).add_child(link);
+        if let Some((meshes, mats)) = assets.as_mut() {
+            for part in geometry.iter().filter(|p| p.frame == frame) {
+                let material = if part.tool {
+                    mats.tool.clone()
+                } else {
+                    mats.for_state(StateColor::Valid)
+                };
+                let child = commands
+                    .spawn((
+                        RobotPart,
+                        Mesh3d(meshes.add(part.mesh.clone())),
+                        MeshMaterial3d(material),
+                        part.transform,
+                    ))
+                    .id();
+                commands.entity(link).add_child(child);
+            }
+        }
+    }
+    robot
+}
+
+fn spawn_initial_robot(
+    mut commands: Commands,
+    library: Option<Res<RobotLibrary>>,
+    choice: Option<Res<RobotChoice>>,
+    meshes: Option<ResMut<Assets<Mesh>>>,
+    materials: Option<ResMut<Assets<StandardMaterial>>>,
+) {
+    let (Some(library), Some(choice)) = (library, choice) else {
+        return;
+    };
+    let Some(mut model) = library.get(&choice.name).cloned() else {
+        error!("robot: '{}' is not in the library", choice.name);
+        return;
+    };
+    if let Some(m) = choice.mount {
+        model.mount = m;
+    }
+    let q = choice.start.unwrap_or(model.home);
+    let mats = match materials {
+        Some(mut materials) => {
+            let mk = |c: StateColor| StandardMaterial {
+                base_color: c.color(),
+                perceptual_roughness: 0.5,
+                metallic: 0.2,
+                ..default()
+            };
+            let m = RobotMaterials {
+                by_state: [
+                    StateColor::Valid,
+                    StateColor::AtLimit,
+                    StateColor::Approaching,
+                    StateColor::Refused,
+                ]
+                .map(|c| materials.add(mk(c))),
+                tool: materials.add(StandardMaterial {
+                    base_color: Color::srgba(0.2, 0.7, 1.0, 0.45),
+                    alpha_mode: AlphaMode::Blend,
+                    ..default()
+                }),
+            };
+            commands.insert_resource(m.clone());
+            Some(m)
+        }
+        None => None,
+    };
+    match (meshes, mats) {
+        (Some(mut meshes), Some(mats)) => {
+            spawn_robot(&mut commands, model, q, Some((&mut meshes, &mats)));
+        }
+        _ => {
+            spawn_robot(&mut commands, model, q, None);
+        }
+    }
+}
+
+/// Swaps the robot for another of the library at the same base.
+fn select_robot(
+    mut commands: Commands,
+    mut requests: MessageReader<SelectRobot>,
+    library: Option<Res<RobotLibrary>>,
+    mut choice: Option<ResMut<RobotChoice>>,
+    robots: Query<(Entity, &Robot, &ToolTarget)>,
+    meshes: Option<ResMut<Assets<Mesh>>>,
+    mats: Option<Res<RobotMaterials>>,
+) {
+    let Some(req) = requests.read().last().cloned() else {
+        return;
+    };
+    let Some(library) = library else { return };
+    let Some(mut model) = library.get(&req.0).cloned() else {
+        warn!("robot: '{}' is not in the library", req.0);
+        return;
+    };
+    let mut target = None;
+    for (e, old, t) in &robots {
+        if old.model.name == req.0 {
+            return;
+        }
+        model.mount = old.model.mount;
+        target = t.base_t_tool;
+        commands.entity(e).despawn();
+    }
+    if let Some(c) = choice.as_mut() {
+        c.name = req.0.clone();
+    }
+    let q = model.home;
+    let e = match (meshes, mats) {
+        (Some(mut meshes), Some(mats)) => {
+            spawn_robot(&mut commands, model, q, Some((&mut meshes, &mats)))
+        }
+        _ => spawn_robot(&mut commands, model, q, None),
+    };
+    commands.entity(e).insert(ToolTarget {
+        base_t_tool: target,
+    });
+}
+
+/// The probe's tool target, when the probe drives the robot.
+fn probe_target(
+    probe: Res<ProbeState>,
+    tool: Option<Res<ProbeTool>>,
+    mut robots: Query<&mut ToolTarget, With<Robot>>,
+) {
+    let Some(tool) = tool else { return };
+    if !tool.drive || !probe.is_changed() || !probe.live() {
+        return;
+    }
+    let Some(base_t_probe) = probe.base_t_probe else {
+        return;
+    };
+    let target = base_t_probe * tool.probe_t_tool;
+    for mut t in &mut robots {
+        t.base_t_tool = Some(target);
+    }
+}
+
+/// One teaching step per frame towards the target.
+fn teach(
+    time: Res<Time>,
+    config: Res<TeachConfig>,
+    mut robots: Query<(&Robot, &ToolTarget, &mut JointState, &mut RobotStatus)>,
+) {
+    let dt = time.delta_secs_f64();
+    for (robot, target, mut joints, mut status) in &mut robots {
+        let Some(t) = target.base_t_tool else {
+            continue;
+        };
+        let step = teach_step(&robot.model, &joints.q, &t, dt, &config.0);
+        joints.set_if_neq(JointState { q: step.q });
+        status.set_if_neq(RobotStatus { state: step.state });
+    }
+}
+
+/// FK: link frames follow the joints.
+fn fk_links(
+    robots: Query<(&Robot, &JointState, &Children), Changed<JointState>>,
+    mut links: Query<(&RobotLink, &mut Transform)>,
+) {
+    for (robot, joints, children) in &robots {
+        let frames = robot.model.fk_frames(&joints.q);
+        for child in children.iter() {
+            if let Ok((link, mut tf)) = links.get_mut(child) {
+                let pose = if link.frame == TOOL_FRAME {
+                    frames.tool
+                } else {
+                    frames.links[link.frame]
+                };
+                *tf = transform_from_pose(&pose);
+            }
+        }
+    }
+}
+
+/// Colours the robot by its state.
+fn recolor(
+    mats: Res<RobotMaterials>,
+    robots: Query<(&RobotStatus, &Children), Changed<RobotStatus>>,
+    links: Query<&Children, With<RobotLink>>,
+    mut parts: Query<&mut MeshMaterial3d<StandardMaterial>, With<RobotPart>>,
+) {
+    for (status, children) in &robots {
+        let m = mats.for_state(StateColor::of(&status.state));
+        for link in children.iter() {
+            let Ok(link_children) = links.get(link) else {
+                continue;
+            };
+            for part in link_children.iter() {
+                if let Ok(mut mm) = parts.get_mut(part)
+                    && mm.0 != mats.tool
+                {
+                    mm.0 = m.clone();
+                }
+            }
+        }
+    }
+}
+
+/// The tool target as axes; a red cross through it when refused.
+fn draw_target(mut gizmos: Gizmos, robots: Query<(&ToolTarget, &RobotStatus)>) {
+    for (t, s) in &robots {
+        let Some(p) = t.base_t_tool else { continue };
+        let tf = transform_from_pose(&p);
+        gizmos.axes(tf, 0.06);
+        if s.state.refused() {
+            let c = StateColor::Refused.color();
+            let o = tf.translation;
+            let d = 0.04;
+            gizmos.line(o - Vec3::new(d, d, 0.0), o + Vec3::new(d, d, 0.0), c);
+            gizmos.line(o - Vec3::new(d, -d, 0.0), o + Vec3::new(d, -d, 0.0), c);
+            gizmos.sphere(Isometry3d::from_translation(o), 0.03, c);
+        }
+    }
+}

@@ -1,0 +1,162 @@
+//! Assembles the Bevy app from the plugin crates: the one ordering table ([`configure`]), the
+//! scene's resources ([`insert_scene`]), and the three ways to run it: a window, an offscreen
+//! render target (screenshots), or headless with no renderer (scripted runs and tests).
+
+use std::time::Duration;
+
+use bevy::app::ScheduleRunnerPlugin;
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::render::render_resource::TextureFormat;
+use bevy::render::render_resource::TextureUsages;
+use bevy::render::settings::{Backends, RenderCreation, WgpuSettings};
+use bevy::window::{ExitCondition, WindowResolution};
+use bevy::winit::WinitPlugin;
+use rpar_camera::{CameraFeedPlugin, CameraSettings, OffscreenTarget, TrackingConfig};
+use rpar_markers::MarkersPlugin;
+use rpar_robot::{ProbeTool, RobotChoice, RobotLibrary, RobotPlugin};
+use rpar_schedule::AppSystems;
+
+use crate::scene::Scene;
+
+/// Width of the side panel (logical px).
+pub const PANEL_WIDTH: f32 = rpar_ui::PANEL_WIDTH + 10.0;
+
+/// How the app shows itself.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    /// A window on the desktop.
+    Window,
+    /// Rendered into an image of this size (px), no window or X server.
+    Offscreen {
+        /// Width.
+        width: u32,
+        /// Height.
+        height: u32,
+    },
+    /// No renderer at all.
+    Headless,
+}
+
+/// The one app-wide order of the frame's phases.
+pub fn configure(app: &mut App) {
+    app.configure_sets(
+        Update,
+        (
+            AppSystems::ReadCamera,
+            AppSystems::Track,
+            AppSystems::Probe,
+            AppSystems::Robot,
+            AppSystems::Volume,
+            AppSystems::Jobs,
+            AppSystems::Present,
+        )
+            .chain(),
+    );
+}
+
+/// The scene's resources: camera, tracking, robot library and choice, probe tool.
+pub fn insert_scene(app: &mut App, scene: &Scene) {
+    app.insert_resource(CameraSettings {
+        config: scene.file.camera.clone(),
+        base_dir: scene.dir.clone(),
+    })
+    .insert_resource(TrackingConfig {
+        map: scene.map.clone(),
+        settings: scene.tracking,
+    })
+    .insert_resource(RobotLibrary {
+        robots: scene.robots.clone(),
+    })
+    .insert_resource(RobotChoice {
+        name: scene.robot.name.clone(),
+        mount: Some(scene.robot.mount),
+        start: Some(scene.start),
+    });
+    let tip = scene
+        .map
+        .by_role(rpar_core::tracking::MarkerRole::Probe)
+        .and_then(|m| m.tip)
+        .map_or(nalgebra::Vector3::zeros(), nalgebra::Vector3::from);
+    let mut tool = ProbeTool::at_tip(&tip);
+    if let Some(p) = scene.probe_tool {
+        tool.probe_t_tool = p;
+    }
+    app.insert_resource(tool);
+}
+
+/// The plugins that do not draw: camera feed, markers, robot.
+pub fn add_logic(app: &mut App) {
+    configure(app);
+    app.add_plugins((CameraFeedPlugin, MarkersPlugin, RobotPlugin));
+}
+
+/// The window size for a camera image: the panel beside the image, scaled up when small.
+pub fn window_size(width: u32, height: u32) -> (f32, f32) {
+    let s = if width <= 800 { 1.5 } else { 1.0 };
+    (PANEL_WIDTH + width as f32 * s, height as f32 * s)
+}
+
+/// Builds the app for `scene` in `mode`.
+pub fn build(scene: &Scene, mode: Mode) -> App {
+    let mut app = App::new();
+    let calib = rpar_camera::feed::calibration_for(&scene.file.camera, &scene.dir).ok();
+    let (cw, ch) = calib.as_ref().map_or((640, 480), |c| (c.width, c.height));
+    match mode {
+        Mode::Headless => {
+            app.add_plugins((
+                MinimalPlugins.set(ScheduleRunnerPlugin::run_loop(Duration::from_secs_f64(
+                    1.0 / 60.0,
+                ))),
+                bevy::state::app::StatesPlugin,
+                bevy::transform::TransformPlugin,
+            ));
+        }
+        Mode::Window => {
+            let (w, h) = window_size(cw, ch);
+            app.add_plugins(DefaultPlugins.set(WindowPlugin {
+                primary_window: Some(Window {
+                    title: format!("rpar — {}", scene.file.title),
+                    resolution: WindowResolution::new(w as u32, h as u32),
+                    ..default()
+                }),
+                ..default()
+            }));
+        }
+        Mode::Offscreen { width, height } => {
+            app.add_plugins(
+                DefaultPlugins
+                    .set(WindowPlugin {
+                        primary_window: None,
+                        exit_condition: ExitCondition::DontExit,
+                        ..default()
+                    })
+                    .set(RenderPlugin {
+                        render_creation: RenderCreation::Automatic(Box::new(WgpuSettings {
+                            backends: Some(Backends::VULKAN),
+                            ..default()
+                        })),
+                        synchronous_pipeline_compilation: true,
+                        ..default()
+                    })
+                    .disable::<WinitPlugin>()
+                    .disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>(),
+            );
+            let mut target =
+                Image::new_target_texture(width, height, TextureFormat::Rgba8UnormSrgb, None);
+            target.texture_descriptor.usage |= TextureUsages::COPY_SRC;
+            let handle = app.world_mut().resource_mut::<Assets<Image>>().add(target);
+            app.insert_resource(OffscreenTarget(handle));
+        }
+    }
+    insert_scene(&mut app, scene);
+    add_logic(&mut app);
+    if mode != Mode::Headless {
+        app.add_plugins((
+            bevy_egui::EguiPlugin::default(),
+            rpar_camera::ArViewPlugin,
+            rpar_ui::UiPlugin,
+        ));
+    }
+    app
+}

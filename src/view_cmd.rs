@@ -1,0 +1,270 @@
+//! `rpar open SCENE` (the window) and `rpar screenshot SCENE --out shot.png` (the same view
+//! rendered offscreen on the CPU, with a JSON sidecar of what was drawn).
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use bevy::prelude::*;
+use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
+use clap::Args;
+use rpar::app::{self, Mode};
+use rpar::scene::Scene;
+use rpar_camera::{ArCamera, CameraConfig, CameraStatus, Intrinsics, OffscreenTarget};
+use rpar_core::pose;
+use rpar_markers::{Marker, MarkerState, WorldState};
+use rpar_robot::{JointState, Robot, RobotStatus};
+use serde::Serialize;
+
+use crate::CliError;
+
+/// The default scene, opened by `rpar` without arguments.
+pub const DEFAULT_SCENE: &str = "scenes/default.ron";
+
+/// Arguments of `rpar open`.
+#[derive(Args, Debug)]
+pub struct OpenArgs {
+    /// The scene file.
+    #[arg(default_value = DEFAULT_SCENE)]
+    pub scene: PathBuf,
+}
+
+/// Arguments of `rpar screenshot`.
+#[derive(Args, Debug)]
+pub struct ScreenshotArgs {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// The PNG to write (a JSON sidecar of the same name records what was drawn).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Frames to run before capturing (more if the robot is still moving).
+    #[arg(long, default_value_t = 20)]
+    pub frames: u32,
+    /// Image size `WxH` (default: the panel beside the camera image).
+    #[arg(long)]
+    pub size: Option<String>,
+}
+
+/// Opens the window.
+pub fn run_open(a: OpenArgs) -> Result<(), CliError> {
+    let scene = Scene::load(&a.scene)?;
+    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
+        return Err(CliError::bad_input(format!(
+            "no display (DISPLAY is not set): to see {} without one, run `rpar screenshot {} --out shot.png`",
+            a.scene.display(),
+            a.scene.display()
+        )));
+    }
+    let mut app = app::build(&scene, Mode::Window);
+    app.run();
+    Ok(())
+}
+
+/// `rpar` with no verb: the window when there is a display, else the headless tour.
+pub fn run_default() -> Result<(), CliError> {
+    let has_display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    if has_display && Path::new(DEFAULT_SCENE).is_file() {
+        run_open(OpenArgs {
+            scene: PathBuf::from(DEFAULT_SCENE),
+        })
+    } else {
+        eprintln!(
+            "rpar: no display, so running the headless tour and rendering the view offscreen"
+        );
+        crate::demo::run()?;
+        if !Path::new(DEFAULT_SCENE).is_file() {
+            return Ok(());
+        }
+        let out = PathBuf::from("target/rpar_view.png");
+        run_screenshot(ScreenshotArgs {
+            scene: PathBuf::from(DEFAULT_SCENE),
+            out: out.clone(),
+            frames: 20,
+            size: None,
+        })?;
+        println!(
+            "\nThe AR view of {DEFAULT_SCENE} is in {} (open a window with `rpar open` where there is a display).",
+            out.display()
+        );
+        Ok(())
+    }
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
+    let bad = || CliError::bad_input(format!("--size \"{s}\": expected WxH, such as 1220x720"));
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h) = (w.trim().parse::<u32>(), h.trim().parse::<u32>());
+    match (w, h) {
+        (Ok(w), Ok(h)) if (64..=8192).contains(&w) && (64..=8192).contains(&h) => Ok((w, h)),
+        _ => Err(bad()),
+    }
+}
+
+/// What a screenshot shows, for checking it.
+#[derive(Serialize)]
+struct Sidecar {
+    scene: String,
+    size: [u32; 2],
+    /// The AR view inside the image: x, y, width, height (px).
+    viewport: [u32; 4],
+    intrinsics: [f64; 4],
+    image_size: [u32; 2],
+    /// The tracked `camera_T_base` the view was drawn with.
+    camera_t_base: Option<[[f64; 4]; 4]>,
+    /// For the synthetic camera, the true one.
+    true_camera_t_base: Option<[[f64; 4]; 4]>,
+    robot: String,
+    q: Vec<f64>,
+    state: rpar_core::teach::TeachState,
+    frames_tracked: u64,
+    markers: Vec<(u32, rpar_core::tracking::MarkerStatus)>,
+}
+
+/// Renders the scene offscreen and writes the PNG and its sidecar.
+pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
+    let scene = Scene::load(&a.scene)?;
+    let calib = rpar_camera::feed::calibration_for(&scene.file.camera, &scene.dir)?;
+    let (width, height) = match &a.size {
+        Some(s) => parse_size(s)?,
+        None => {
+            let (w, h) = app::window_size(calib.width, calib.height);
+            (w as u32, h as u32)
+        }
+    };
+    let mut app = app::build(&scene, Mode::Offscreen { width, height });
+    app.finish();
+    app.cleanup();
+    let t0 = std::time::Instant::now();
+    let mut settled = false;
+    for i in 0..a.frames.max(1) * 4 {
+        app.update();
+        let world = app.world_mut();
+        if let Some(e) = &world.resource::<CameraStatus>().error {
+            return Err(CliError::bad_input(format!("camera: {e}")));
+        }
+        let tracked = world.resource::<WorldState>().frames;
+        let moving = world
+            .query::<&RobotStatus>()
+            .iter(world)
+            .any(|s| matches!(s.state, rpar_core::teach::TeachState::Approaching { .. }));
+        if i + 1 >= a.frames && tracked > 0 && !moving {
+            settled = true;
+            break;
+        }
+    }
+    if !settled {
+        eprintln!("rpar: the view had not settled; capturing anyway");
+    }
+    let handle = app.world().resource::<OffscreenTarget>().0.clone();
+    let slot: Arc<Mutex<Option<Image>>> = Arc::new(Mutex::new(None));
+    let s2 = slot.clone();
+    app.world_mut()
+        .spawn(Screenshot::image(handle))
+        .observe(move |ev: On<ScreenshotCaptured>| {
+            if let Ok(mut s) = s2.lock() {
+                *s = Some(ev.image.clone());
+            }
+        });
+    let mut image = None;
+    for _ in 0..30 {
+        app.update();
+        if let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) {
+            image = Some(img);
+            break;
+        }
+    }
+    let image = image.ok_or_else(|| CliError::bad_input("the renderer produced no image"))?;
+    let rgba = image
+        .try_into_dynamic()
+        .map_err(|e| CliError::bad_input(format!("screenshot: {e}")))?
+        .to_rgba8();
+    let mut png = Vec::new();
+    rgba.write_to(
+        &mut std::io::Cursor::new(&mut png),
+        bevy::image::ImageFormat::Png
+            .as_image_crate_format()
+            .ok_or_else(|| CliError::bad_input("no PNG encoder"))?,
+    )
+    .map_err(|e| CliError::bad_input(format!("screenshot: {e}")))?;
+    let sidecar = sidecar(&mut app, &scene, &a.scene, width, height)?;
+    rpar_core::io::write_atomic(&a.out, &png)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
+    let side_path = a.out.with_extension("json");
+    rpar_core::io::write_atomic(
+        &side_path,
+        serde_json::to_string_pretty(&sidecar)?.as_bytes(),
+    )
+    .map_err(|e| CliError::bad_input(format!("{}: {e}", side_path.display())))?;
+    eprintln!(
+        "rpar: wrote {} ({}×{}) and {} in {:.1} s",
+        a.out.display(),
+        width,
+        height,
+        side_path.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn sidecar(
+    app: &mut App,
+    scene: &Scene,
+    path: &Path,
+    width: u32,
+    height: u32,
+) -> Result<Sidecar, CliError> {
+    let world = app.world_mut();
+    let k = *world
+        .get_resource::<Intrinsics>()
+        .ok_or_else(|| CliError::bad_input("no camera intrinsics"))?;
+    let viewport = world
+        .query_filtered::<&Camera, With<ArCamera>>()
+        .iter(world)
+        .next()
+        .and_then(|c| c.viewport.clone())
+        .map_or([0, 0, width, height], |v| {
+            [
+                v.physical_position.x,
+                v.physical_position.y,
+                v.physical_size.x,
+                v.physical_size.y,
+            ]
+        });
+    let ws = *world.resource::<WorldState>();
+    let (robot, q, state) = world
+        .query::<(&Robot, &JointState, &RobotStatus)>()
+        .iter(world)
+        .next()
+        .map(|(r, j, s)| {
+            (
+                r.model.name.clone(),
+                j.q.iter().copied().collect(),
+                s.state.clone(),
+            )
+        })
+        .ok_or_else(|| CliError::bad_input("no robot in the scene"))?;
+    let mut markers: Vec<_> = world
+        .query::<(&Marker, &MarkerState)>()
+        .iter(world)
+        .map(|(m, s)| (m.id, s.status))
+        .collect();
+    markers.sort_by_key(|m| m.0);
+    let true_camera_t_base = match &scene.file.camera {
+        CameraConfig::Synthetic(b) => b.base_t_camera().ok().map(|p| pose::to_rows(&p.inverse())),
+        _ => None,
+    };
+    Ok(Sidecar {
+        scene: path.display().to_string(),
+        size: [width, height],
+        viewport,
+        intrinsics: [k.fx, k.fy, k.cx, k.cy],
+        image_size: [k.width, k.height],
+        camera_t_base: ws.camera_t_base.map(|p| pose::to_rows(&p)),
+        true_camera_t_base,
+        robot,
+        q,
+        state,
+        frames_tracked: ws.frames,
+        markers,
+    })
+}

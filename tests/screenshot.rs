@@ -1,0 +1,149 @@
+//! `rpar screenshot` renders the default scene offscreen on the CPU, and the robot's pixels sit
+//! where FK plus the calibrated projection put them: the camera image is in the background, the
+//! tracked camera pose agrees with the synthetic camera's truth, and the link midpoints of the
+//! robot land on robot-coloured pixels.
+
+mod common;
+
+use bevy::asset::RenderAssetUsages;
+use bevy::image::{CompressedImageFormats, Image, ImageSampler, ImageType};
+use nalgebra::{Matrix4, Point3};
+use rpar_core::robot::{Joints, RobotModel};
+use serde_json::Value;
+
+fn rows(v: &Value) -> Matrix4<f64> {
+    Matrix4::from_fn(|r, c| v[r][c].as_f64().expect("number"))
+}
+
+fn is_robot(px: &[u8]) -> bool {
+    let (r, g, b) = (f64::from(px[0]), f64::from(px[1]), f64::from(px[2]));
+    r > 50.0 && r > 1.5 * b + 20.0 && r >= g
+}
+
+#[test]
+fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
+    let out = common::tmp("screenshot", "default.png");
+    let (code, _, stderr) = common::run(&[
+        "screenshot",
+        "scenes/default.ron",
+        "--out",
+        out.to_str().expect("path"),
+        "--frames",
+        "12",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let side: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
+    )
+    .expect("json");
+    let bytes = std::fs::read(&out).expect("png");
+    let img = Image::from_buffer(
+        &bytes,
+        ImageType::Extension("png"),
+        CompressedImageFormats::NONE,
+        true,
+        ImageSampler::Default,
+        RenderAssetUsages::default(),
+    )
+    .expect("decode");
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    assert_eq!(
+        [w as u64, h as u64],
+        [
+            side["size"][0].as_u64().expect("w"),
+            side["size"][1].as_u64().expect("h")
+        ]
+    );
+    let data = img.data.as_ref().expect("pixels");
+    let pixel = |x: usize, y: usize| &data[(y * w + x) * 4..(y * w + x) * 4 + 4];
+
+    // The tracked camera agrees with the synthetic camera's truth.
+    let tracked = rows(&side["camera_t_base"]);
+    let truth = rows(&side["true_camera_t_base"]);
+    let dt = (tracked.fixed_view::<3, 1>(0, 3) - truth.fixed_view::<3, 1>(0, 3)).norm();
+    let dr = tracked.fixed_view::<3, 3>(0, 0).transpose() * truth.fixed_view::<3, 3>(0, 0);
+    let angle = ((dr.trace() - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    assert!(
+        dt < 0.02 && angle < 1.0,
+        "tracked camera off by {dt} m, {angle}°"
+    );
+
+    // The view is the camera image, not blank: real contrast inside the viewport.
+    let vp: Vec<usize> = (0..4)
+        .map(|i| side["viewport"][i].as_u64().expect("vp") as usize)
+        .collect();
+    let mut sum = 0.0;
+    let mut sq = 0.0;
+    let mut robot_px = 0usize;
+    let mut n = 0.0;
+    for y in vp[1]..vp[1] + vp[3] {
+        for x in vp[0]..vp[0] + vp[2] {
+            let p = pixel(x, y);
+            let g = f64::from(p[1]);
+            sum += g;
+            sq += g * g;
+            n += 1.0;
+            robot_px += usize::from(is_robot(p));
+        }
+    }
+    let mean = sum / n;
+    let sd = (sq / n - mean * mean).sqrt();
+    assert!(mean > 30.0 && sd > 15.0, "mean {mean} sd {sd}");
+    let frac = robot_px as f64 / n;
+    assert!(frac > 0.01 && frac < 0.4, "robot covers {frac} of the view");
+
+    // Link midpoints of the robot, by FK, land on robot pixels.
+    let robot = RobotModel::load(side["robot"].as_str().expect("robot")).expect("robot");
+    let q: Vec<f64> = side["q"]
+        .as_array()
+        .expect("q")
+        .iter()
+        .map(|v| v.as_f64().expect("q"))
+        .collect();
+    let frames = robot.fk_frames(&Joints::from_column_slice(&q));
+    let k: Vec<f64> = (0..4)
+        .map(|i| side["intrinsics"][i].as_f64().expect("k"))
+        .collect();
+    let img_w = side["image_size"][0].as_f64().expect("iw");
+    let scale = vp[2] as f64 / img_w;
+    let mut tested = 0;
+    let mut hits = 0;
+    for i in 1..=6 {
+        let dh = robot.links[i - 1].dh;
+        let o_prev = frames.links[i - 1].translation.vector;
+        let o = frames.links[i].translation.vector;
+        let x_i = frames.links[i].rotation * nalgebra::Vector3::x();
+        let p = o - x_i * dh.a;
+        for (a, b) in [(o_prev, p), (p, o)] {
+            if (b - a).norm() < 0.08 {
+                continue;
+            }
+            let mid = Point3::from((a + b) / 2.0);
+            let c = tracked.transform_point(&mid);
+            let u = k[0] * c.x / c.z + k[2];
+            let v = k[1] * c.y / c.z + k[3];
+            let sx = (vp[0] as f64 + (u + 0.5) * scale - 0.5).round() as i64;
+            let sy = (vp[1] as f64 + (v + 0.5) * scale - 0.5).round() as i64;
+            tested += 1;
+            let hit = (-1..=1).any(|dy| {
+                (-1..=1).any(|dx| {
+                    let (x, y) = (sx + dx, sy + dy);
+                    x >= 0
+                        && y >= 0
+                        && (x as usize) < w
+                        && (y as usize) < h
+                        && is_robot(pixel(x as usize, y as usize))
+                })
+            });
+            hits += usize::from(hit);
+        }
+    }
+    assert!(tested >= 3, "{tested}");
+    assert_eq!(
+        hits, tested,
+        "{hits} of {tested} link midpoints on robot pixels"
+    );
+}
