@@ -6,8 +6,8 @@
 # Debian packages the current build needs: a C toolchain for build scripts; OpenCV 4.6 with its
 # contrib modules (ArUco) plus clang for the opencv crate's bindings; the Vulkan loader and Mesa's
 # CPU Vulkan driver (lavapipe) so `rpar screenshot` renders with no GPU; and the X11 and
-# xkbcommon libraries the window opens with.
-RPAR_DEBIAN_PACKAGES=(gcc libc6-dev pkg-config ca-certificates clang libclang-dev libopencv-dev libopencv-contrib-dev
+# xkbcommon libraries the window opens with; and DejaVu Sans for the text of the plots.
+RPAR_DEBIAN_PACKAGES=(gcc libc6-dev pkg-config ca-certificates clang libclang-dev libopencv-dev libopencv-contrib-dev fonts-dejavu-core
     libvulkan1 mesa-vulkan-drivers libx11-6 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0)
 
 rpar_ensure_packages() {

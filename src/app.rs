@@ -85,10 +85,16 @@ pub fn insert_scene(app: &mut App, scene: &Scene) {
     app.insert_resource(tool);
 }
 
-/// The plugins that do not draw: camera feed, markers, robot.
+/// The plugins that do not draw: camera feed, markers, robot, CFV, planner.
 pub fn add_logic(app: &mut App) {
     configure(app);
-    app.add_plugins((CameraFeedPlugin, MarkersPlugin, RobotPlugin));
+    app.add_plugins((
+        CameraFeedPlugin,
+        MarkersPlugin,
+        RobotPlugin,
+        rpar_cfv::CfvPlugin,
+        rpar_planner::PlannerPlugin,
+    ));
 }
 
 /// The window size for a camera image: the panel beside the image, scaled up when small.

@@ -189,11 +189,7 @@ pub fn run(args: CfvArgs) -> Result<(), CliError> {
                         "--edge: expected a positive length in metres",
                     ));
                 }
-                None => {
-                    let mut r: Vec<f64> = c.spheres().iter().map(|s| s.radius).collect();
-                    r.sort_by(f64::total_cmp);
-                    r.get(r.len() / 2).map_or(0.005, |m| m / 20.0)
-                }
+                None => c.default_quality_edge(),
             };
             print_json(&c.quality(edge))
         }

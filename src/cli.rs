@@ -44,6 +44,8 @@ pub enum Command {
     Open(crate::view_cmd::OpenArgs),
     /// Render the AR view of a scene offscreen on the CPU to a PNG (no window or X server).
     Screenshot(crate::view_cmd::ScreenshotArgs),
+    /// Run a scene headlessly: plan its tasks, write paths, plots, robot programs and a report.
+    Run(crate::run_cmd::RunArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -67,6 +69,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Robots) => crate::kin::robots(),
         Some(Command::Open(args)) => crate::view_cmd::run_open(args),
         Some(Command::Screenshot(args)) => crate::view_cmd::run_screenshot(args),
+        Some(Command::Run(args)) => crate::run_cmd::run(args),
         Some(Command::Demo) => crate::demo::run(),
         None => crate::view_cmd::run_default(),
     }

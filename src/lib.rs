@@ -2,4 +2,6 @@
 //! from the plugin crates ([`app`]), shared by the `rpar` binary and the tests.
 
 pub mod app;
+pub mod plot;
+pub mod png;
 pub mod scene;

@@ -7,6 +7,7 @@ mod curve_cmd;
 mod demo;
 mod kin;
 mod plan_cmd;
+mod run_cmd;
 mod track_cmd;
 mod view_cmd;
 

@@ -2,16 +2,12 @@
 //! goal, post-processed and timed, written as `t,q1..q6` CSV with a JSON report.
 
 use std::path::PathBuf;
-use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 use rpar_core::cfv::Cfv;
 use rpar_core::io::{format_csv, write_atomic};
 use rpar_core::job::JobControl;
-use rpar_core::plan::{
-    BeamSearch, GravityEffort, Neighbourhood, PlanLimits, PlanOutcome, Planner, RrtConnect,
-    eps_from, path_length, plan_sequence, shortcut, smooth, time_parameterise,
-};
+use rpar_core::plan::{Neighbourhood, PlanOutcome, TaskSettings, path_length, plan_task};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{Joints, RobotModel};
 use serde_json::{Value, json};
@@ -105,6 +101,13 @@ fn leg_json(i: usize, o: &PlanOutcome, post: &[Joints]) -> Value {
     })
 }
 
+fn planner_name(s: &TaskSettings) -> &'static str {
+    match s.planner {
+        rpar_core::plan::PlannerChoice::Beam { .. } => "beam",
+        rpar_core::plan::PlannerChoice::RrtConnect => "rrt-connect",
+    }
+}
+
 fn save_report(path: &Option<PathBuf>, report: &Value) -> Result<(), CliError> {
     if let Some(p) = path {
         let text = serde_json::to_string_pretty(report)?;
@@ -123,50 +126,42 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
         configs.push(parse_joints("--via", v)?);
     }
     configs.push(parse_joints("--goal", &a.goal)?);
-    let eps = eps_from(&parse_list("--eps", &a.eps, a.eps.split(',').count())?)
+    let eps_values = parse_list("--eps", &a.eps, a.eps.split(',').count())?;
+    rpar_core::plan::eps_from(&eps_values)
         .map_err(|e| CliError::bad_input(format!("--eps: {e}")))?;
     if a.beam == 0 {
         return Err(CliError::bad_input(
             "--beam: the beam width must be at least 1",
         ));
     }
-    let positive = |x: f64| x.is_finite() && x > 0.0;
-    if !(positive(a.max_time) && positive(a.dt) && a.speed > 0.0 && a.speed <= 1.0) {
-        return Err(CliError::bad_input(
-            "--max-time and --dt must be positive and --speed in (0, 1]",
-        ));
-    }
-    let beam = BeamSearch {
-        k: a.beam,
-        eps,
-        neighbourhood: match a.neighbourhood {
-            NeighbourhoodChoice::Axis => Neighbourhood::Axis,
-            NeighbourhoodChoice::Full => Neighbourhood::Full,
+    let settings = TaskSettings {
+        planner: match a.planner {
+            PlannerChoice::Beam => rpar_core::plan::PlannerChoice::Beam {
+                k: a.beam,
+                eps_deg: eps_values.iter().map(|e| e.to_degrees()).collect(),
+                neighbourhood: match a.neighbourhood {
+                    NeighbourhoodChoice::Axis => Neighbourhood::Axis,
+                    NeighbourhoodChoice::Full => Neighbourhood::Full,
+                },
+            },
+            PlannerChoice::RrtConnect => rpar_core::plan::PlannerChoice::RrtConnect,
         },
-    };
-    let rrt = RrtConnect::default();
-    let planner: &dyn Planner = match a.planner {
-        PlannerChoice::Beam => &beam,
-        PlannerChoice::RrtConnect => &rrt,
-    };
-    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-    let limits = PlanLimits {
         max_iterations: a.max_iterations,
-        max_time: Duration::from_secs_f64(a.max_time),
+        max_time_s: a.max_time,
+        smooth: a.smooth,
+        dt: a.dt,
+        speed: a.speed,
     };
-    let legs = match plan_sequence(
-        planner,
-        &v,
-        &configs,
-        limits,
-        &GravityEffort,
-        &JobControl::none(),
-    ) {
-        Ok(l) => l,
+    settings
+        .check()
+        .map_err(|e| CliError::bad_input(format!("planner settings: {e}")))?;
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let plan = match plan_task(&robot, &v, &configs, &settings, &JobControl::none()) {
+        Ok(p) => p,
         Err((leg, e)) => {
             let mut report = serde_json::to_value(&*e)?;
             if let Value::Object(m) = &mut report {
-                m.insert("planner".into(), json!(planner.name()));
+                m.insert("planner".into(), json!(planner_name(&settings)));
                 m.insert("failed_leg".into(), json!(leg));
                 m.insert("message".into(), json!(e.to_string()));
             }
@@ -178,34 +173,31 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
             });
         }
     };
-    // Shorten and smooth each leg, then join them.
-    let mut waypoints: Vec<Joints> = Vec::new();
-    let mut leg_reports = Vec::new();
-    for (i, o) in legs.iter().enumerate() {
-        let post = smooth(&v, &shortcut(&v, &o.waypoints), a.smooth, 0.25);
-        leg_reports.push(leg_json(i, o, &post));
-        let skip = usize::from(!waypoints.is_empty());
-        waypoints.extend(post.into_iter().skip(skip));
-    }
-    let timed = time_parameterise(&robot, &waypoints, a.dt, a.speed);
+    let leg_reports: Vec<Value> = plan
+        .legs
+        .iter()
+        .zip(&plan.leg_waypoints)
+        .enumerate()
+        .map(|(i, (o, post))| leg_json(i, o, post))
+        .collect();
+    let (legs, waypoints, timed) = (&plan.legs, &plan.waypoints, &plan.timed);
     let rows = timed.t.iter().zip(&timed.q).map(|(t, q)| {
         let mut r = vec![*t];
         r.extend(q.iter());
         r
     });
     let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
-    let effort = rpar_core::dynamics::path_effort(&robot, &waypoints);
-    let cost = rpar_core::plan::path_cost(&robot, &GravityEffort, &waypoints);
+    let (effort, cost) = (&plan.effort, plan.cost);
     let report = json!({
         "status": "found",
-        "planner": planner.name(),
+        "planner": plan.planner,
         "robot": robot.name,
         "iterations": legs.iter().map(|l| l.stats.iterations).sum::<usize>(),
         "expanded": legs.iter().map(|l| l.stats.expanded).sum::<usize>(),
         "validity_checks": legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
         "planning_ms": legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
         "waypoints": waypoints.iter().map(|q| <[f64; 6]>::from(*q)).collect::<Vec<_>>(),
-        "joint_path_length": path_length(&waypoints),
+        "joint_path_length": plan.joint_path_length,
         "cost": cost,
         "effort": effort,
         "duration_s": timed.duration,

@@ -174,18 +174,8 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
         }
     }
     let image = image.ok_or_else(|| CliError::bad_input("the renderer produced no image"))?;
-    let rgba = image
-        .try_into_dynamic()
-        .map_err(|e| CliError::bad_input(format!("screenshot: {e}")))?
-        .to_rgba8();
-    let mut png = Vec::new();
-    rgba.write_to(
-        &mut std::io::Cursor::new(&mut png),
-        bevy::image::ImageFormat::Png
-            .as_image_crate_format()
-            .ok_or_else(|| CliError::bad_input("no PNG encoder"))?,
-    )
-    .map_err(|e| CliError::bad_input(format!("screenshot: {e}")))?;
+    let png = rpar::png::encode_image(image)
+        .map_err(|e| CliError::bad_input(format!("screenshot: {e}")))?;
     let sidecar = sidecar(&mut app, &scene, &a.scene, width, height)?;
     rpar_core::io::write_atomic(&a.out, &png)
         .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;

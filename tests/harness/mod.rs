@@ -21,8 +21,22 @@ pub fn bench_map() -> MarkerMap {
 }
 
 /// An app with the markers and robot plugins and the `robot` at the base, stepping `DT` per
-/// update.
+/// update, started.
 pub fn app(robot: &str) -> App {
+    let mut app = unstarted(robot);
+    start(&mut app);
+    app
+}
+
+/// Finishes building an app and runs its first update.
+pub fn start(app: &mut App) {
+    app.finish();
+    app.cleanup();
+    app.update();
+}
+
+/// [`app`] before it is started, for adding more plugins.
+pub fn unstarted(robot: &str) -> App {
     let map = bench_map();
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, StatesPlugin, TransformPlugin));
@@ -47,9 +61,6 @@ pub fn app(robot: &str) -> App {
     })
     .insert_resource(ProbeTool::at_tip(&nalgebra::Vector3::from(tip)));
     app.add_plugins((rpar_markers::MarkersPlugin, rpar_robot::RobotPlugin));
-    app.finish();
-    app.cleanup();
-    app.update();
     app
 }
 

@@ -29,7 +29,7 @@ use crate::robot::{DOF, Joints, RobotModel};
 pub const SINGULAR_TOL: f64 = 1e-3;
 
 /// Which of the up to 8 closed-form branches a solution is on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct IkBranch {
     /// Wrist centre in front of the first axis (`r ≥ 0`) or behind it.
     pub shoulder: Shoulder,
@@ -40,7 +40,7 @@ pub struct IkBranch {
 }
 
 /// Shoulder branch.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Shoulder {
     /// Wrist centre in front of the first axis.
@@ -50,7 +50,7 @@ pub enum Shoulder {
 }
 
 /// Elbow branch.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Elbow {
     /// Elbow above the shoulder–wrist line.
@@ -60,7 +60,7 @@ pub enum Elbow {
 }
 
 /// Wrist branch.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Wrist {
     /// `sin θ5 ≥ 0`.

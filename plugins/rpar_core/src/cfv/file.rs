@@ -189,3 +189,99 @@ impl Cfv {
         })
     }
 }
+
+/// The volume as an ASCII PLY mesh for external viewers: every sphere as an icosphere of
+/// `subdivisions` (0: 12 vertices, 1: 42, 2: 162), with its stroke as a vertex property.
+pub fn to_ply(cfv: &Cfv, subdivisions: usize) -> String {
+    use std::fmt::Write as _;
+    let (verts, faces) = icosphere(subdivisions.min(3));
+    let n = cfv.len();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "ply\nformat ascii 1.0\ncomment rpar Collision-Free Volume: {n} spheres, metres, base frame B"
+    );
+    let _ = writeln!(s, "element vertex {}", n * verts.len());
+    let _ = writeln!(
+        s,
+        "property float x\nproperty float y\nproperty float z\nproperty uint stroke"
+    );
+    let _ = writeln!(s, "element face {}", n * faces.len());
+    let _ = writeln!(s, "property list uchar uint vertex_indices\nend_header");
+    for sp in cfv.spheres() {
+        for v in &verts {
+            let p = sp.center + v * sp.radius;
+            let _ = writeln!(s, "{:.6} {:.6} {:.6} {}", p.x, p.y, p.z, sp.stroke);
+        }
+    }
+    for i in 0..n {
+        let o = i * verts.len();
+        for f in &faces {
+            let _ = writeln!(s, "3 {} {} {}", o + f[0], o + f[1], o + f[2]);
+        }
+    }
+    s
+}
+
+/// A unit icosphere: vertices and outward-wound triangles.
+fn icosphere(subdivisions: usize) -> (Vec<nalgebra::Vector3<f64>>, Vec<[usize; 3]>) {
+    use nalgebra::Vector3;
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<Vector3<f64>> = [
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| Vector3::new(x, y, z).normalize())
+    .collect();
+    let mut f: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..subdivisions {
+        let mut mid = std::collections::HashMap::new();
+        let mut next = Vec::with_capacity(f.len() * 4);
+        let mut midpoint = |a: usize, b: usize, v: &mut Vec<Vector3<f64>>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                v.push(((v[a] + v[b]) / 2.0).normalize());
+                v.len() - 1
+            })
+        };
+        for [a, b, c] in f {
+            let ab = midpoint(a, b, &mut v);
+            let bc = midpoint(b, c, &mut v);
+            let ca = midpoint(c, a, &mut v);
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = next;
+    }
+    (v, f)
+}

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::pose::Pose;
 
-pub use file::CfvFileError;
+pub use file::{CfvFileError, to_ply};
 pub use index::SphereGrid;
 pub use quality::{CfvQuality, VolumeEstimate};
 pub use shape::Shape;

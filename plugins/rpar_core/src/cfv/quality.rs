@@ -151,6 +151,13 @@ fn bounds(spheres: &[Sphere]) -> (Vector3<f64>, Vector3<f64>) {
 }
 
 impl Cfv {
+    /// The default resolution of [`Cfv::quality`]: a twentieth of the median sphere radius.
+    pub fn default_quality_edge(&self) -> f64 {
+        let mut r: Vec<f64> = self.spheres().iter().map(|s| s.radius).collect();
+        r.sort_by(f64::total_cmp);
+        r.get(r.len() / 2).map_or(0.005, |m| m / 20.0)
+    }
+
     /// The quality numbers, with the union volume resolved to boxes of edge `min_edge` (m).
     pub fn quality(&self, min_edge: f64) -> CfvQuality {
         let spheres = self.spheres();

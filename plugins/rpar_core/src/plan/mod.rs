@@ -5,6 +5,7 @@
 mod beam;
 mod post;
 mod rrt;
+mod task;
 mod timing;
 
 use std::time::{Duration, Instant};
@@ -19,6 +20,7 @@ use crate::validity::{Invalid, Validator};
 pub use beam::{BeamSearch, Neighbourhood};
 pub use post::{shortcut, smooth};
 pub use rrt::RrtConnect;
+pub use task::{PlannerChoice, TaskPlan, TaskSettings, plan_task};
 pub use timing::{TimedPath, time_parameterise};
 
 /// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths

@@ -1,0 +1,211 @@
+//! A whole Class I task, as the CLI, the planner plugin and scripted scenes run it: every leg
+//! from start through the intermediate configurations to the goal planned in the CFV, each leg
+//! shortened and smoothed (validated), the legs joined and timed under the robot's limits.
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use super::{
+    BeamSearch, GravityEffort, Neighbourhood, PlanError, PlanLimits, PlanOutcome, Planner,
+    RrtConnect, TimedPath, path_cost, path_length, plan_sequence, shortcut, smooth,
+    time_parameterise,
+};
+use crate::dynamics::{Effort, path_effort};
+use crate::job::JobControl;
+use crate::robot::{Joints, RobotModel};
+use crate::validity::Validator;
+
+/// Which planner, with its settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlannerChoice {
+    /// The paper's beam search (§3.3).
+    Beam {
+        /// Beam width `k`.
+        k: usize,
+        /// Perturbation `ε` per joint (degrees): one value for all joints, or six.
+        eps_deg: Vec<f64>,
+        /// Neighbourhood.
+        #[serde(default)]
+        neighbourhood: Neighbourhood,
+    },
+    /// RRT-Connect.
+    RrtConnect,
+}
+
+impl Default for PlannerChoice {
+    fn default() -> Self {
+        let b = BeamSearch::default();
+        Self::Beam {
+            k: b.k,
+            eps_deg: vec![b.eps[0].to_degrees()],
+            neighbourhood: b.neighbourhood,
+        }
+    }
+}
+
+impl PlannerChoice {
+    /// The planner.
+    pub fn planner(&self) -> Result<Box<dyn Planner + Send + Sync>, PlanError> {
+        Ok(match self {
+            Self::Beam {
+                k,
+                eps_deg,
+                neighbourhood,
+            } => {
+                if *k == 0 {
+                    return Err(PlanError::Settings {
+                        message: "the beam width k must be at least 1".into(),
+                    });
+                }
+                let eps: Vec<f64> = eps_deg.iter().map(|d| d.to_radians()).collect();
+                Box::new(BeamSearch {
+                    k: *k,
+                    eps: super::eps_from(&eps)?,
+                    neighbourhood: *neighbourhood,
+                })
+            }
+            Self::RrtConnect => Box::new(RrtConnect::default()),
+        })
+    }
+}
+
+/// Settings of a whole task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSettings {
+    /// The planner.
+    #[serde(default)]
+    pub planner: PlannerChoice,
+    /// Iteration limit per leg.
+    #[serde(default = "d_iterations")]
+    pub max_iterations: usize,
+    /// Time limit per leg (s).
+    #[serde(default = "d_time")]
+    pub max_time_s: f64,
+    /// Rounds of validated corner cutting after shortcutting.
+    #[serde(default = "d_smooth")]
+    pub smooth: usize,
+    /// Sample period of the timed path (s).
+    #[serde(default = "d_dt")]
+    pub dt: f64,
+    /// Fraction of the robot's speed limits used, (0, 1].
+    #[serde(default = "d_speed")]
+    pub speed: f64,
+}
+
+fn d_iterations() -> usize {
+    20_000
+}
+fn d_time() -> f64 {
+    30.0
+}
+fn d_smooth() -> usize {
+    2
+}
+fn d_dt() -> f64 {
+    0.01
+}
+fn d_speed() -> f64 {
+    1.0
+}
+
+impl Default for TaskSettings {
+    fn default() -> Self {
+        Self {
+            planner: PlannerChoice::default(),
+            max_iterations: d_iterations(),
+            max_time_s: d_time(),
+            smooth: d_smooth(),
+            dt: d_dt(),
+            speed: d_speed(),
+        }
+    }
+}
+
+impl TaskSettings {
+    /// Checks the numbers.
+    pub fn check(&self) -> Result<(), PlanError> {
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if !(positive(self.max_time_s)
+            && positive(self.dt)
+            && self.speed > 0.0
+            && self.speed <= 1.0)
+        {
+            return Err(PlanError::Settings {
+                message: "max_time_s and dt must be positive and speed in (0, 1]".into(),
+            });
+        }
+        self.planner.planner().map(|_| ())
+    }
+}
+
+/// A planned task.
+#[derive(Clone, Debug)]
+pub struct TaskPlan {
+    /// The planner's name.
+    pub planner: String,
+    /// Each leg as planned.
+    pub legs: Vec<PlanOutcome>,
+    /// Each leg after shortcutting and smoothing.
+    pub leg_waypoints: Vec<Vec<Joints>>,
+    /// The joined waypoints.
+    pub waypoints: Vec<Joints>,
+    /// The timed path.
+    pub timed: TimedPath,
+    /// Gravity effort of the joined path.
+    pub effort: Effort,
+    /// Cost under the gravity-effort cost.
+    pub cost: f64,
+    /// Joint-space length (rad).
+    pub joint_path_length: f64,
+}
+
+/// Plans `configurations` (start, intermediates, goal) leg by leg in `validator`'s CFV.
+pub fn plan_task(
+    robot: &RobotModel,
+    validator: &Validator,
+    configurations: &[Joints],
+    settings: &TaskSettings,
+    control: &JobControl,
+) -> Result<TaskPlan, (usize, Box<PlanError>)> {
+    settings.check().map_err(|e| (0, Box::new(e)))?;
+    let planner = settings.planner.planner().map_err(|e| (0, Box::new(e)))?;
+    let limits = PlanLimits {
+        max_iterations: settings.max_iterations,
+        max_time: Duration::from_secs_f64(settings.max_time_s),
+    };
+    let legs = plan_sequence(
+        planner.as_ref(),
+        validator,
+        configurations,
+        limits,
+        &GravityEffort,
+        control,
+    )?;
+    let mut waypoints: Vec<Joints> = Vec::new();
+    let mut leg_waypoints = Vec::new();
+    for o in &legs {
+        let post = smooth(
+            validator,
+            &shortcut(validator, &o.waypoints),
+            settings.smooth,
+            0.25,
+        );
+        let skip = usize::from(!waypoints.is_empty());
+        waypoints.extend(post.iter().skip(skip).copied());
+        leg_waypoints.push(post);
+    }
+    let timed = time_parameterise(robot, &waypoints, settings.dt, settings.speed);
+    Ok(TaskPlan {
+        planner: planner.name().to_string(),
+        effort: path_effort(robot, &waypoints),
+        cost: path_cost(robot, &GravityEffort, &waypoints),
+        joint_path_length: path_length(&waypoints),
+        legs,
+        leg_waypoints,
+        waypoints,
+        timed,
+    })
+}

@@ -1,0 +1,133 @@
+//! Joint-angle profiles like the paper's Fig. 19, with the gravity effort below them, drawn with
+//! `plotters` into a PNG. Text uses `DejaVu Sans` from the system (`fonts-dejavu-core`).
+
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use rpar_core::robot::{Joints, RobotModel};
+
+const FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+fn font() -> Result<(), String> {
+    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            let bytes = std::fs::read(FONT)
+                .map_err(|e| format!("{FONT}: {e} (install fonts-dejavu-core)"))?;
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+                .map_err(|_| format!("{FONT}: not a usable font"))
+        })
+        .clone()
+}
+
+/// The cumulative gravity effort `Σ|τ_g(q̄)·Δq|` (J) at each sample of a timed path.
+pub fn cumulative_effort(robot: &RobotModel, q: &[Joints]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(q.len());
+    let mut acc = 0.0;
+    out.push(0.0);
+    for w in q.windows(2) {
+        let mid = (w[0] + w[1]) / 2.0;
+        let tau = robot.gravity_torque(&mid);
+        acc += (0..6)
+            .map(|j| (tau[j] * (w[1][j] - w[0][j])).abs())
+            .sum::<f64>();
+        out.push(acc);
+    }
+    out
+}
+
+/// Draws the joint profiles (degrees) and the cumulative effort against time; PNG bytes.
+pub fn joint_profiles(
+    title: &str,
+    robot: &RobotModel,
+    t: &[f64],
+    q: &[Joints],
+) -> Result<Vec<u8>, String> {
+    font()?;
+    let (w, h) = (900u32, 640u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let (top, bottom) = root.split_vertically(430);
+        let t_end = t.last().copied().unwrap_or(1.0).max(1e-3);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for qi in q {
+            for v in qi.iter() {
+                lo = lo.min(v.to_degrees());
+                hi = hi.max(v.to_degrees());
+            }
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            (lo, hi) = (-1.0, 1.0);
+        }
+        let pad = ((hi - lo) * 0.08).max(1.0);
+        let mut chart = ChartBuilder::on(&top)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(32)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc("joint angle (°)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+        let colors = [
+            RGBColor(214, 39, 40),
+            RGBColor(31, 119, 180),
+            RGBColor(44, 160, 44),
+            RGBColor(255, 127, 14),
+            RGBColor(148, 103, 189),
+            RGBColor(23, 190, 207),
+        ];
+        for (j, &c) in colors.iter().enumerate() {
+            chart
+                .draw_series(LineSeries::new(
+                    t.iter().zip(q).map(|(ti, qi)| (*ti, qi[j].to_degrees())),
+                    c.stroke_width(2),
+                ))
+                .map_err(|x| e(&x))?
+                .label(format!("q{}", j + 1))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+        let effort = cumulative_effort(robot, q);
+        let e_max = effort.last().copied().unwrap_or(0.0).max(1e-6) * 1.08;
+        let mut chart = ChartBuilder::on(&bottom)
+            .margin(12)
+            .x_label_area_size(32)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..t_end, 0.0..e_max)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc("gravity effort (J)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+        chart
+            .draw_series(LineSeries::new(
+                t.iter().zip(&effort).map(|(a, b)| (*a, *b)),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
+    }
+    crate::png::encode_rgb(&buf, w, h)
+}

@@ -1,0 +1,283 @@
+//! `rpar run SCENE --out DIR`: a scripted session, headless, through the same Bevy plugins and
+//! schedules as the window: the scene's CFV and Class I tasks go into the app, each task runs as
+//! a plan job, and the results are written: timed paths, joint-profile plots, robot programs,
+//! the CFV as PLY, and a report with every expectation's outcome.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use clap::Args;
+use rpar::app::{self, Mode};
+use rpar::scene::{Expectation, Scene};
+use rpar_cfv::CfvVolume;
+use rpar_core::io::{format_csv, write_atomic};
+use rpar_core::program::{ProgramPath, to_json, to_krl, to_rapid};
+use rpar_planner::{JobProgress, PlanFailed, PlanRequest, PlannedPath};
+use serde_json::{Value, json};
+
+use crate::{CliError, EXIT_NO_SOLUTION};
+
+/// Arguments of `rpar run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8], written: &mut Vec<String>) -> Result<(), CliError> {
+    let p = dir.join(name);
+    write_atomic(&p, bytes).map_err(|e| CliError::bad_input(format!("{}: {e}", p.display())))?;
+    written.push(name.to_string());
+    Ok(())
+}
+
+/// One task's outcome.
+enum Outcome {
+    Found(Box<PlannedPath>),
+    Failed(Box<PlanFailed>),
+}
+
+/// Runs `rpar run`.
+pub fn run(a: RunArgs) -> Result<(), CliError> {
+    let t0 = Instant::now();
+    let scene = Scene::load(&a.scene)?;
+    let mut app = app::build(&scene, Mode::Headless);
+    // Scripted runs take their configurations from the scene, not from a camera.
+    app.world_mut()
+        .remove_resource::<rpar_camera::CameraSettings>();
+    app.insert_resource(TimeUpdateStrategy::ManualDuration(
+        std::time::Duration::from_secs_f64(1.0 / 30.0),
+    ));
+    app.insert_resource(CfvVolume(scene.cfv.clone()));
+    app.finish();
+    app.cleanup();
+    app.update();
+    let entities: Vec<(String, Entity)> = scene
+        .tasks
+        .iter()
+        .map(|(spec, qs)| {
+            let e = app
+                .world_mut()
+                .spawn(PlanRequest {
+                    name: spec.name.clone(),
+                    configurations: qs.clone(),
+                    settings: spec.settings.clone(),
+                })
+                .id();
+            (spec.name.clone(), e)
+        })
+        .collect();
+    let tty = std::io::stderr().is_terminal();
+    let mut outcomes: Vec<Option<Outcome>> = entities.iter().map(|_| None).collect();
+    while outcomes.iter().any(Option::is_none) {
+        app.update();
+        let world = app.world();
+        let mut line = String::new();
+        for (i, (name, e)) in entities.iter().enumerate() {
+            if outcomes[i].is_some() {
+                continue;
+            }
+            if let Some(p) = world.get::<PlannedPath>(*e) {
+                outcomes[i] = Some(Outcome::Found(Box::new(p.clone())));
+                line += &format!(" {name}: found");
+            } else if let Some(f) = world.get::<PlanFailed>(*e) {
+                outcomes[i] = Some(Outcome::Failed(Box::new(f.clone())));
+                line += &format!(" {name}: no path");
+            } else if let Some(p) = world.get::<JobProgress>(*e) {
+                line += &format!(
+                    " {name}: {} it, best {:.3} rad, {:.1} s",
+                    p.iteration, p.best, p.elapsed
+                );
+            }
+        }
+        if tty {
+            eprint!("\r\x1b[2Krpar run:{line}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    if tty {
+        eprintln!();
+    }
+
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
+    let mut written = Vec::new();
+    let mut task_reports = Vec::new();
+    let source = format!("scene {}", a.scene.display());
+    for ((spec, qs), outcome) in scene.tasks.iter().zip(outcomes.iter().flatten()) {
+        match outcome {
+            Outcome::Found(p) => {
+                let plan = &p.plan;
+                let rows = plan.timed.t.iter().zip(&plan.timed.q).map(|(t, q)| {
+                    let mut r = vec![*t];
+                    r.extend(q.iter());
+                    r
+                });
+                let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
+                write(
+                    &a.out,
+                    &format!("path_{}.csv", spec.name),
+                    csv.as_bytes(),
+                    &mut written,
+                )?;
+                let program = ProgramPath {
+                    name: &spec.name,
+                    robot: &p.robot,
+                    waypoints: &plan.waypoints,
+                    times: &plan.timed.waypoint_times,
+                    comment: &source,
+                };
+                let e = |x: rpar_core::program::ProgramError| CliError::bad_input(x.to_string());
+                write(
+                    &a.out,
+                    &format!("{}.json", spec.name),
+                    to_json(&program).map_err(e)?.as_bytes(),
+                    &mut written,
+                )?;
+                write(
+                    &a.out,
+                    &format!("{}.mod", spec.name),
+                    to_rapid(&program).map_err(e)?.as_bytes(),
+                    &mut written,
+                )?;
+                let (src, dat) = to_krl(&program).map_err(e)?;
+                write(
+                    &a.out,
+                    &format!("{}.src", spec.name),
+                    src.as_bytes(),
+                    &mut written,
+                )?;
+                write(
+                    &a.out,
+                    &format!("{}.dat", spec.name),
+                    dat.as_bytes(),
+                    &mut written,
+                )?;
+                match rpar::plot::joint_profiles(
+                    &format!("{} — {} ({})", spec.name, p.robot.title, plan.planner),
+                    &p.robot,
+                    &plan.timed.t,
+                    &plan.timed.q,
+                ) {
+                    Ok(png) => write(
+                        &a.out,
+                        &format!("joints_{}.png", spec.name),
+                        &png,
+                        &mut written,
+                    )?,
+                    Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", spec.name),
+                }
+                task_reports.push(json!({
+                    "name": spec.name,
+                    "status": "found",
+                    "planner": plan.planner,
+                    "configurations_deg": qs.iter().map(|q| q.iter().map(|v| v.to_degrees()).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                    "iterations": plan.legs.iter().map(|l| l.stats.iterations).sum::<usize>(),
+                    "validity_checks": plan.legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
+                    "planning_ms": plan.legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
+                    "waypoints": plan.waypoints.len(),
+                    "joint_path_length": plan.joint_path_length,
+                    "duration_s": plan.timed.duration,
+                    "effort": plan.effort,
+                    "cost": plan.cost,
+                }));
+            }
+            Outcome::Failed(f) => {
+                task_reports.push(json!({
+                    "name": spec.name,
+                    "status": "no_path",
+                    "failed_leg": f.leg,
+                    "message": f.error.to_string(),
+                    "error": serde_json::to_value(&f.error).unwrap_or(Value::Null),
+                }));
+            }
+        }
+    }
+    if !scene.cfv.is_empty() {
+        write(
+            &a.out,
+            "cfv.ply",
+            rpar_core::cfv::to_ply(&scene.cfv, 1).as_bytes(),
+            &mut written,
+        )?;
+    }
+    let found = |name: &str| {
+        task_reports
+            .iter()
+            .find(|r| r["name"] == name)
+            .map(|r| r["status"] == "found")
+    };
+    let number = |name: &str, key: &str| {
+        task_reports
+            .iter()
+            .find(|r| r["name"] == name)
+            .and_then(|r| r.pointer(key))
+            .and_then(Value::as_f64)
+    };
+    let mut checks = Vec::new();
+    for ex in &scene.file.expect {
+        let (ok, got) = match ex {
+            Expectation::PathFound(n) => (found(n) == Some(true), json!(found(n))),
+            Expectation::NoPath(n) => (found(n) == Some(false), json!(found(n))),
+            Expectation::MaxDuration(n, m) => {
+                let d = number(n, "/duration_s");
+                (d.is_some_and(|d| d <= *m), json!(d))
+            }
+            Expectation::MaxEffort(n, m) => {
+                let d = number(n, "/effort/effort");
+                (d.is_some_and(|d| d <= *m), json!(d))
+            }
+            Expectation::MinSpheres(m) => (scene.cfv.len() >= *m, json!(scene.cfv.len())),
+        };
+        checks.push(json!({"expect": ex, "ok": ok, "got": got}));
+    }
+    let all_ok = checks.iter().all(|c| c["ok"] == true);
+    let quality = scene.cfv.quality(scene.cfv.default_quality_edge());
+    let report = json!({
+        "scene": a.scene.display().to_string(),
+        "title": scene.file.title,
+        "robot": scene.robot.name,
+        "cfv": {"spheres": scene.cfv.len(), "quality": quality},
+        "tasks": task_reports,
+        "expectations": checks,
+        "all_expectations_hold": all_ok,
+        "files": written,
+        "run_s": t0.elapsed().as_secs_f64(),
+    });
+    write(
+        &a.out,
+        "report.json",
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+        &mut Vec::new(),
+    )?;
+    eprintln!(
+        "rpar run: {} task(s), {} file(s) in {}, expectations {} ({:.1} s)",
+        scene.tasks.len(),
+        written.len() + 1,
+        a.out.display(),
+        if all_ok { "hold" } else { "FAIL" },
+        t0.elapsed().as_secs_f64()
+    );
+    if all_ok {
+        Ok(())
+    } else {
+        Err(CliError {
+            message: format!(
+                "expectations failed: {}",
+                checks
+                    .iter()
+                    .filter(|c| c["ok"] != true)
+                    .map(|c| format!("{} (got {})", c["expect"], c["got"]))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            ),
+            code: EXIT_NO_SOLUTION,
+        })
+    }
+}

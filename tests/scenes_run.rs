@@ -1,0 +1,166 @@
+//! Every scene in `scenes/` runs headlessly through `rpar run` with its expectations holding,
+//! and its outputs check against independent truth: each timed path sample is re-checked inside
+//! the scene's CFV, paths start and end at the task's configurations, and the robot programs and
+//! the PLY are well formed. A failing expectation exits 3; the scene parser never panics on
+//! mutated input.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use rpar::scene::Scene;
+use rpar_core::Joints;
+use rpar_core::io::read_csv;
+use rpar_core::rng::SplitMix64;
+use rpar_core::validity::{CheckSettings, Validator};
+
+fn scenes() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir("scenes")
+        .expect("scenes/")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_scene_runs_with_its_expectations() {
+    let all = scenes();
+    assert!(all.len() >= 3, "{all:?}");
+    for path in all {
+        let scene = Scene::load(&path).expect("loads");
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .expect("name")
+            .to_string();
+        let out = common::tmp("scenes_run", &stem);
+        let (code, _, stderr) = common::run(&[
+            "run",
+            path.to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert_eq!(code, 0, "{}: {stderr}", path.display());
+        let report: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("report.json")).expect("report"),
+        )
+        .expect("json");
+        assert_eq!(report["all_expectations_hold"], true);
+        let v = Validator::new(&scene.robot, &scene.cfv, &[], CheckSettings::default());
+        for (spec, qs) in &scene.tasks {
+            let rows: Vec<Vec<f64>> = read_csv(
+                &out.join(format!("path_{}.csv", spec.name)),
+                &["t", "q1", "q2", "q3", "q4", "q5", "q6"],
+            )
+            .expect("path csv")
+            .into_iter()
+            .map(|(_, r)| r)
+            .collect();
+            let q: Vec<Joints> = rows
+                .iter()
+                .map(|r| Joints::from_column_slice(&r[1..]))
+                .collect();
+            assert!(
+                (q[0] - qs[0]).norm() < 1e-9,
+                "{}: starts at the start",
+                spec.name
+            );
+            assert!(
+                (q[q.len() - 1] - qs[qs.len() - 1]).norm() < 1e-9,
+                "{}: ends at the goal",
+                spec.name
+            );
+            for (i, qi) in q.iter().enumerate() {
+                assert!(
+                    v.check(qi).is_ok(),
+                    "{}: sample {i} leaves the CFV",
+                    spec.name
+                );
+            }
+            for w in rows.windows(2) {
+                assert!(w[1][0] > w[0][0], "time increases");
+            }
+            let rapid =
+                std::fs::read_to_string(out.join(format!("{}.mod", spec.name))).expect("rapid");
+            assert!(rapid.starts_with("MODULE ") && rapid.trim_end().ends_with("ENDMODULE"));
+            assert!(rapid.contains("MoveAbsJ"));
+            let krl = std::fs::read_to_string(out.join(format!("{}.src", spec.name))).expect("krl");
+            assert!(krl.contains("\nDEF ") && krl.trim_end().ends_with("END"));
+            let png = std::fs::read(out.join(format!("joints_{}.png", spec.name))).expect("plot");
+            assert_eq!(&png[1..4], b"PNG");
+        }
+        if !scene.cfv.is_empty() {
+            let ply = std::fs::read_to_string(out.join("cfv.ply")).expect("ply");
+            let header: Vec<&str> = ply.lines().take_while(|l| *l != "end_header").collect();
+            let count = |k: &str| {
+                header
+                    .iter()
+                    .find_map(|l| l.strip_prefix(k))
+                    .and_then(|n| n.trim().parse::<usize>().ok())
+                    .expect("element count")
+            };
+            let (nv, nf) = (count("element vertex"), count("element face"));
+            assert_eq!(nv, scene.cfv.len() * 42);
+            assert_eq!(ply.lines().count(), header.len() + 1 + nv + nf);
+        }
+    }
+}
+
+#[test]
+fn a_failing_expectation_exits_3_with_its_report() {
+    let text = std::fs::read_to_string("scenes/pick_place_full.ron").expect("scene");
+    let text = text.replace(
+        "MaxDuration(\"transfer\", 20.0)",
+        "MaxDuration(\"transfer\", 0.01)",
+    );
+    let dir = common::tmp("scenes_run", "failing");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let scene = dir.join("scene.ron");
+    let text = text.replace(
+        "../assets/",
+        &format!(
+            "{}/assets/",
+            std::env::current_dir().expect("cwd").display()
+        ),
+    );
+    std::fs::write(&scene, text).expect("write");
+    let out = dir.join("out");
+    let (code, _, stderr) = common::run(&[
+        "run",
+        scene.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, 3, "{stderr}");
+    assert!(stderr.contains("MaxDuration"), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    assert_eq!(report["all_expectations_hold"], false);
+}
+
+#[test]
+fn the_scene_parser_never_panics_on_mutated_input() {
+    let base = std::fs::read_to_string("scenes/pick_place_miniature.ron").expect("scene");
+    let bytes = base.as_bytes();
+    let alphabet = b"()[]{},:.-0123456789eE \n\"abcxyz_";
+    let mut rng = SplitMix64::new(99);
+    let path = Path::new("scenes/mutated.ron");
+    for _ in 0..1500 {
+        let mut b = bytes.to_vec();
+        for _ in 0..1 + rng.next_u64() % 4 {
+            let i = (rng.next_u64() as usize) % b.len();
+            match rng.next_u64() % 3 {
+                0 => b[i] = alphabet[(rng.next_u64() as usize) % alphabet.len()],
+                1 => {
+                    b.remove(i);
+                }
+                _ => b.insert(i, alphabet[(rng.next_u64() as usize) % alphabet.len()]),
+            }
+        }
+        let text = String::from_utf8_lossy(&b);
+        let _ = Scene::from_str(&text, path);
+    }
+}
