@@ -85,7 +85,7 @@ pub fn insert_scene(app: &mut App, scene: &Scene) {
     app.insert_resource(tool);
 }
 
-/// The plugins that do not draw: camera feed, markers, robot, CFV, planner.
+/// The plugins that do not draw: camera feed, markers, robot, CFV, planner, curves.
 pub fn add_logic(app: &mut App) {
     configure(app);
     app.add_plugins((
@@ -94,6 +94,7 @@ pub fn add_logic(app: &mut App) {
         RobotPlugin,
         rpar_cfv::CfvPlugin,
         rpar_planner::PlannerPlugin,
+        rpar_curves::CurvesPlugin,
     ));
 }
 

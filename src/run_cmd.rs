@@ -10,11 +10,16 @@ use std::time::Instant;
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use clap::Args;
+use nalgebra::Vector3;
 use rpar::app::{self, Mode};
 use rpar::scene::{Expectation, Scene};
 use rpar_cfv::CfvVolume;
+use rpar_core::curve::LearnSettings;
+use rpar_core::curve::synth::metrics;
+use rpar_core::follow::{FollowSettings, default_curve_t_tool};
 use rpar_core::io::{format_csv, write_atomic};
 use rpar_core::program::{ProgramPath, to_json, to_krl, to_rapid};
+use rpar_curves::{CurveFailed, FollowRequest, FollowedPath, LearnRequest, LearnedPath};
 use rpar_planner::{JobProgress, PlanFailed, PlanRequest, PlannedPath};
 use serde_json::{Value, json};
 
@@ -73,12 +78,54 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
             (spec.name.clone(), e)
         })
         .collect();
+    let curve_entities: Vec<(String, Entity, bool)> = scene
+        .curves
+        .iter()
+        .map(|(spec, demos, _)| {
+            let mut ec = app.world_mut().spawn(LearnRequest {
+                name: spec.name.clone(),
+                demos: demos.clone(),
+                polyline: (!spec.polyline.is_empty())
+                    .then(|| spec.polyline.iter().map(|p| Vector3::from(*p)).collect()),
+                settings: LearnSettings::default(),
+            });
+            if let Some(f) = &spec.follow {
+                ec.insert(FollowRequest {
+                    probe_tip: Vector3::from(f.start_tip),
+                    curve_t_tool: f
+                        .tool
+                        .map_or_else(|| default_curve_t_tool(&scene.robot), |t| t.pose()),
+                    spacing: f.spacing,
+                    settings: FollowSettings {
+                        speed: f.speed,
+                        ..FollowSettings::default()
+                    },
+                });
+            }
+            (spec.name.clone(), ec.id(), spec.follow.is_some())
+        })
+        .collect();
+    let curve_done = |app: &App| {
+        curve_entities.iter().all(|(_, e, follows)| {
+            let w = app.world();
+            w.get::<CurveFailed>(*e).is_some()
+                || (w.get::<LearnedPath>(*e).is_some()
+                    && (!follows || w.get::<FollowedPath>(*e).is_some()))
+        })
+    };
     let tty = std::io::stderr().is_terminal();
     let mut outcomes: Vec<Option<Outcome>> = entities.iter().map(|_| None).collect();
-    while outcomes.iter().any(Option::is_none) {
+    while outcomes.iter().any(Option::is_none) || !curve_done(&app) {
         app.update();
         let world = app.world();
         let mut line = String::new();
+        for (name, e, _) in &curve_entities {
+            if let Some(p) = world.get::<JobProgress>(*e)
+                && world.get::<CurveFailed>(*e).is_none()
+            {
+                line += &format!(" {name}: {} {}", p.phase, p.iteration);
+            }
+        }
         for (i, (name, e)) in entities.iter().enumerate() {
             if outcomes[i].is_some() {
                 continue;
@@ -199,6 +246,128 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
             }
         }
     }
+    let mut curve_reports = Vec::new();
+    for (spec, _, truth) in &scene.curves {
+        let Some((_, e, _)) = curve_entities.iter().find(|(n, _, _)| *n == spec.name) else {
+            continue;
+        };
+        let world = app.world();
+        let mut r = json!({"name": spec.name});
+        if let Some(f) = world.get::<CurveFailed>(*e) {
+            r["status"] = json!("failed");
+            r["message"] = json!(match f {
+                CurveFailed::Learn(x) => format!("learning: {x}"),
+                CurveFailed::Follow(x) => format!("following: {x}"),
+            });
+        }
+        if let Some(l) = world.get::<LearnedPath>(*e) {
+            let samples = l.curve.resample_arc_length(0.002);
+            let csv = format_csv(
+                &["t", "x", "y", "z", "sx", "sy", "sz"],
+                samples
+                    .iter()
+                    .map(|s| vec![s.t, s.p.x, s.p.y, s.p.z, s.sd.x, s.sd.y, s.sd.z]),
+            );
+            write(
+                &a.out,
+                &format!("curve_{}.csv", spec.name),
+                csv.as_bytes(),
+                &mut written,
+            )?;
+            r["learned"] = serde_json::to_value(&l.report)?;
+            r["length"] = json!(l.curve.length());
+            if let Some(t) = truth {
+                let pts: Vec<Vector3<f64>> = samples.iter().map(|s| s.p).collect();
+                let m = metrics(&pts, t);
+                r["orthogonal_error"] =
+                    json!({"rms": m.rms, "max": m.max, "end_gaps": [m.end_gaps.0, m.end_gaps.1]});
+            }
+            if r.get("status").is_none() {
+                r["status"] = json!("learned");
+            }
+        }
+        if let Some(fp) = world.get::<FollowedPath>(*e) {
+            let o = &fp.outcome;
+            let rows = o.t.iter().zip(&o.q).map(|(t, q)| {
+                let mut row = vec![*t];
+                row.extend(q.iter());
+                row
+            });
+            let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
+            write(
+                &a.out,
+                &format!("path_{}.csv", spec.name),
+                csv.as_bytes(),
+                &mut written,
+            )?;
+            let program = ProgramPath {
+                name: &spec.name,
+                robot: &fp.robot,
+                waypoints: &o.q,
+                times: &o.t,
+                comment: &source,
+            };
+            let e = |x: rpar_core::program::ProgramError| CliError::bad_input(x.to_string());
+            write(
+                &a.out,
+                &format!("{}.json", spec.name),
+                to_json(&program).map_err(e)?.as_bytes(),
+                &mut written,
+            )?;
+            write(
+                &a.out,
+                &format!("{}.mod", spec.name),
+                to_rapid(&program).map_err(e)?.as_bytes(),
+                &mut written,
+            )?;
+            let (src, dat) = to_krl(&program).map_err(e)?;
+            write(
+                &a.out,
+                &format!("{}.src", spec.name),
+                src.as_bytes(),
+                &mut written,
+            )?;
+            write(
+                &a.out,
+                &format!("{}.dat", spec.name),
+                dat.as_bytes(),
+                &mut written,
+            )?;
+            match rpar::plot::joint_profiles(
+                &format!(
+                    "{} — following the learned curve ({})",
+                    spec.name, fp.robot.title
+                ),
+                &fp.robot,
+                &o.t,
+                &o.q,
+            ) {
+                Ok(png) => write(
+                    &a.out,
+                    &format!("joints_{}.png", spec.name),
+                    &png,
+                    &mut written,
+                )?,
+                Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", spec.name),
+            }
+            r["follow"] = json!({
+                "status": "found",
+                "samples": o.q.len(),
+                "roll_deg": o.roll.to_degrees(),
+                "duration_s": o.t.last(),
+                "first_failure_at_roll_0": o.attempts.first().and_then(|x| x.failure.clone()),
+            });
+        }
+        curve_reports.push(r);
+    }
+    if !scene.cfv.is_empty() {
+        let cfv_path = a.out.join("cfv.json");
+        let text = scene
+            .cfv
+            .to_string_for(&cfv_path)
+            .map_err(|e| CliError::bad_input(e.to_string()))?;
+        write(&a.out, "cfv.json", text.as_bytes(), &mut written)?;
+    }
     if !scene.cfv.is_empty() {
         write(
             &a.out,
@@ -234,6 +403,21 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
                 (d.is_some_and(|d| d <= *m), json!(d))
             }
             Expectation::MinSpheres(m) => (scene.cfv.len() >= *m, json!(scene.cfv.len())),
+            Expectation::MaxOrthogonalError(n, m) => {
+                let rms = curve_reports
+                    .iter()
+                    .find(|r| r["name"] == n.as_str())
+                    .and_then(|r| r.pointer("/orthogonal_error/rms"))
+                    .and_then(Value::as_f64);
+                (rms.is_some_and(|v| v <= *m), json!(rms))
+            }
+            Expectation::FollowFound(n) => {
+                let f = curve_reports
+                    .iter()
+                    .find(|r| r["name"] == n.as_str())
+                    .is_some_and(|r| r.pointer("/follow/status") == Some(&json!("found")));
+                (f, json!(f))
+            }
         };
         checks.push(json!({"expect": ex, "ok": ok, "got": got}));
     }
@@ -245,6 +429,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "robot": scene.robot.name,
         "cfv": {"spheres": scene.cfv.len(), "quality": quality},
         "tasks": task_reports,
+        "curves": curve_reports,
         "expectations": checks,
         "all_expectations_hold": all_ok,
         "files": written,
@@ -257,8 +442,9 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         &mut Vec::new(),
     )?;
     eprintln!(
-        "rpar run: {} task(s), {} file(s) in {}, expectations {} ({:.1} s)",
+        "rpar run: {} task(s), {} curve(s), {} file(s) in {}, expectations {} ({:.1} s)",
         scene.tasks.len(),
+        scene.curves.len(),
         written.len() + 1,
         a.out.display(),
         if all_ok { "hold" } else { "FAIL" },

@@ -6,9 +6,13 @@ use std::path::{Path, PathBuf};
 
 use rpar_camera::{CameraConfig, PoseSpec};
 use rpar_core::cfv::{Cfv, Margins};
+use rpar_core::curve::Demo;
+use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate};
 use rpar_core::ik::IkBranch;
+use rpar_core::io::read_csv;
 use rpar_core::plan::TaskSettings;
 use rpar_core::pose::Pose;
+use rpar_core::rng::SplitMix64;
 use rpar_core::robot::{Joints, RobotModel};
 use rpar_core::tracking::{MarkerMap, TrackSettings};
 use serde::{Deserialize, Serialize};
@@ -65,6 +69,9 @@ pub struct SceneFile {
     /// Class I tasks.
     #[serde(default)]
     pub tasks: Vec<TaskSpec>,
+    /// Class II tasks.
+    #[serde(default)]
+    pub curves: Vec<CurveSpec>,
     /// What a scripted run must find.
     #[serde(default)]
     pub expect: Vec<Expectation>,
@@ -97,6 +104,23 @@ pub enum StrokeSpec {
         /// Physical radius r (m).
         radius: f64,
     },
+    /// Samples every `step` along a known seam (the synthetic curves of the case studies), at
+    /// each of `offsets` from it: a user dragging the sphere along the seam.
+    AlongCurve {
+        /// Which seam.
+        shape: Shape,
+        /// Where the seam's origin is (m, base frame).
+        origin: [f64; 3],
+        /// The seam turned about the vertical through its origin (degrees).
+        #[serde(default)]
+        yaw_deg: f64,
+        /// Spacing along the seam (m).
+        step: f64,
+        /// Offsets from the seam at which the sphere passes (m).
+        offsets: Vec<[f64; 3]>,
+        /// Physical radius r (m).
+        radius: f64,
+    },
     /// Samples on a grid of spacing `step` filling a box (a user sweeping a region).
     Box {
         /// Lower corner (m).
@@ -116,9 +140,10 @@ impl StrokeSpec {
         use nalgebra::Vector3;
         let ok = |v: f64| v.is_finite() && v > 0.0;
         let r = match self {
-            Self::Points { radius, .. } | Self::Line { radius, .. } | Self::Box { radius, .. } => {
-                *radius
-            }
+            Self::Points { radius, .. }
+            | Self::Line { radius, .. }
+            | Self::Box { radius, .. }
+            | Self::AlongCurve { radius, .. } => *radius,
         };
         if !(ok(r) && r <= MAX_PROBE_RADIUS) {
             return Err(format!(
@@ -152,6 +177,30 @@ impl StrokeSpec {
                         .collect(),
                     *radius,
                 ))
+            }
+            Self::AlongCurve {
+                shape,
+                origin,
+                yaw_deg,
+                step,
+                offsets,
+                radius,
+            } => {
+                let curve = known_curve(*shape, origin, *yaw_deg);
+                let n = (curve.length() / step).ceil();
+                if !ok(*step) || n.is_nan() || n * offsets.len() as f64 > MAX_STROKE_SAMPLES as f64
+                {
+                    return Err(format!(
+                        "step must be positive and give at most {MAX_STROKE_SAMPLES} samples"
+                    ));
+                }
+                let n = (n as usize).max(1);
+                let mut v = Vec::new();
+                for i in 0..=n {
+                    let p = curve.at(i as f64 / n as f64);
+                    v.extend(offsets.iter().map(|o| p + Vector3::from(*o)));
+                }
+                Ok((v, *radius))
             }
             Self::Box {
                 min,
@@ -234,6 +283,86 @@ pub struct TaskSpec {
     pub settings: TaskSettings,
 }
 
+/// Where a curve's demonstrations come from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum DemoSource {
+    /// Traces of a known seam with tracking noise, uneven speed and outliers (`rpar demos`).
+    Synthetic {
+        /// Which seam.
+        shape: Shape,
+        /// Its origin (m, base frame).
+        origin: [f64; 3],
+        /// The seam turned about the vertical through its origin (degrees).
+        #[serde(default)]
+        yaw_deg: f64,
+        /// Number of traces.
+        count: u32,
+        /// Points per trace.
+        #[serde(default = "d_points")]
+        points: usize,
+        /// Noise σ (m).
+        #[serde(default = "d_sigma")]
+        noise: f64,
+        /// Fraction of outlier points.
+        #[serde(default)]
+        outliers: f64,
+        /// Random seed.
+        #[serde(default = "d_seed")]
+        seed: u64,
+    },
+    /// A demonstrations file (`demo,x,y,z` CSV, as `rpar learn` reads).
+    File(String),
+}
+
+fn d_points() -> usize {
+    200
+}
+fn d_sigma() -> f64 {
+    0.002
+}
+fn d_seed() -> u64 {
+    1
+}
+fn d_spacing() -> f64 {
+    0.005
+}
+fn d_speed() -> f64 {
+    0.05
+}
+
+/// Following a learned curve.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FollowSpec {
+    /// The probe tip that sets the start frame (m, base frame).
+    pub start_tip: [f64; 3],
+    /// `curve_T_tool` (default: tool z onto the curve, the end-effector tip on it).
+    #[serde(default)]
+    pub tool: Option<PoseSpec>,
+    /// Sample spacing along the curve (m).
+    #[serde(default = "d_spacing")]
+    pub spacing: f64,
+    /// Tool speed (m/s).
+    #[serde(default = "d_speed")]
+    pub speed: f64,
+}
+
+/// A Class II task: learn a curve from demonstrations, then optionally follow it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurveSpec {
+    /// Name (output files are named after it).
+    pub name: String,
+    /// The demonstrations.
+    pub demos: DemoSource,
+    /// The picked polyline, start to end (optional).
+    #[serde(default)]
+    pub polyline: Vec<[f64; 3]>,
+    /// Follow the learned curve.
+    #[serde(default)]
+    pub follow: Option<FollowSpec>,
+}
+
 /// A check a scripted run makes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Expectation {
@@ -247,6 +376,11 @@ pub enum Expectation {
     MaxEffort(String, f64),
     /// The CFV has at least this many spheres.
     MinSpheres(usize),
+    /// The learned curve lies within this RMS orthogonal distance of the known seam (m);
+    /// synthetic demonstrations only.
+    MaxOrthogonalError(String, f64),
+    /// The curve's follow path is found.
+    FollowFound(String),
 }
 
 /// A scene, loaded and checked, with its files read.
@@ -272,6 +406,8 @@ pub struct Scene {
     pub cfv: Cfv,
     /// Each task's configurations, resolved to joints (rad).
     pub tasks: Vec<(TaskSpec, Vec<Joints>)>,
+    /// Each curve task with its demonstrations and, for synthetic ones, the true seam.
+    pub curves: Vec<(CurveSpec, Vec<Demo>, Option<KnownCurve>)>,
 }
 
 /// A scene that cannot be used.
@@ -306,6 +442,77 @@ fn build_cfv(spec: &CfvSpec, dir: &Path) -> Result<Cfv, String> {
         })?;
     }
     Ok(cfv)
+}
+
+/// A known seam placed at `origin` and turned by `yaw_deg` about the vertical there.
+fn known_curve(shape: Shape, origin: &[f64; 3], yaw_deg: f64) -> KnownCurve {
+    let o = nalgebra::Vector3::from(*origin);
+    KnownCurve::new(shape, o).turned(&o, yaw_deg.to_radians())
+}
+
+/// The demonstrations of a curve, and the true seam when they are synthetic.
+fn load_demos(src: &DemoSource, dir: &Path) -> Result<(Vec<Demo>, Option<KnownCurve>), String> {
+    match src {
+        DemoSource::Synthetic {
+            shape,
+            origin,
+            yaw_deg,
+            count,
+            points,
+            noise,
+            outliers,
+            seed,
+        } => {
+            if *count == 0
+                || *points < 2
+                || !(noise.is_finite() && *noise >= 0.0)
+                || !(0.0..=1.0).contains(outliers)
+                || *points > 100_000
+            {
+                return Err(
+                    "expected count ≥ 1, 2 ≤ points ≤ 100000, noise ≥ 0 and outliers in [0, 1]"
+                        .into(),
+                );
+            }
+            let curve = known_curve(*shape, origin, *yaw_deg);
+            let mut rng = SplitMix64::new(*seed);
+            let settings = DemoNoise {
+                points: *points,
+                sigma: *noise,
+                outliers: *outliers,
+                planar: *shape == Shape::LettersAr,
+                ..DemoNoise::default()
+            };
+            let demos = (1..=*count)
+                .map(|i| demonstrate(&curve, i, &settings, &mut rng))
+                .collect();
+            Ok((demos, Some(curve)))
+        }
+        DemoSource::File(f) => {
+            let rows =
+                read_csv(&dir.join(f), &["demo", "x", "y", "z"]).map_err(|e| e.to_string())?;
+            let mut by_id: std::collections::BTreeMap<u32, Vec<nalgebra::Vector3<f64>>> =
+                std::collections::BTreeMap::new();
+            for (line, r) in &rows {
+                if r[0].fract() != 0.0 || r[0] < 0.0 || r[0] > f64::from(u32::MAX) {
+                    return Err(format!(
+                        "{f}:{line}: column demo: expected a whole number ≥ 0"
+                    ));
+                }
+                by_id
+                    .entry(r[0] as u32)
+                    .or_default()
+                    .push(nalgebra::Vector3::new(r[1], r[2], r[3]));
+            }
+            Ok((
+                by_id
+                    .into_iter()
+                    .map(|(id, points)| Demo { id, points })
+                    .collect(),
+                None,
+            ))
+        }
+    }
 }
 
 /// A configuration as joints.
@@ -448,18 +655,50 @@ impl Scene {
             }
             tasks.push((t.clone(), qs));
         }
+        let mut curves = Vec::new();
+        for (i, c) in file.curves.iter().enumerate() {
+            if !names.insert(c.name.clone()) {
+                return Err(bad(format!(
+                    "curves[{i}]: the name '{}' is used twice",
+                    c.name
+                )));
+            }
+            let (demos, truth) = load_demos(&c.demos, &dir)
+                .map_err(|e| bad(format!("curves[{i}] ({}).demos: {e}", c.name)))?;
+            if let Some(f) = &c.follow
+                && !(f.spacing.is_finite()
+                    && f.spacing > 0.0
+                    && f.speed.is_finite()
+                    && f.speed > 0.0)
+            {
+                return Err(bad(format!(
+                    "curves[{i}] ({}).follow: spacing and speed must be positive",
+                    c.name
+                )));
+            }
+            curves.push((c.clone(), demos, truth));
+        }
         for (i, e) in file.expect.iter().enumerate() {
             let name = match e {
                 Expectation::PathFound(n)
                 | Expectation::NoPath(n)
                 | Expectation::MaxDuration(n, _)
-                | Expectation::MaxEffort(n, _) => Some(n),
+                | Expectation::MaxEffort(n, _)
+                | Expectation::MaxOrthogonalError(n, _)
+                | Expectation::FollowFound(n) => Some(n),
                 Expectation::MinSpheres(_) => None,
             };
             if let Some(n) = name
                 && !names.contains(n)
             {
-                return Err(bad(format!("expect[{i}]: no task named '{n}'")));
+                return Err(bad(format!("expect[{i}]: no task or curve named '{n}'")));
+            }
+            if let Expectation::MaxOrthogonalError(n, _) = e
+                && !curves.iter().any(|(c, _, t)| &c.name == n && t.is_some())
+            {
+                return Err(bad(format!(
+                    "expect[{i}]: MaxOrthogonalError needs '{n}' to be a curve with synthetic demonstrations"
+                )));
             }
         }
         Ok(Self {
@@ -472,6 +711,7 @@ impl Scene {
             map,
             cfv,
             tasks,
+            curves,
             file,
         })
     }

@@ -91,6 +91,71 @@ fn every_scene_runs_with_its_expectations() {
             let png = std::fs::read(out.join(format!("joints_{}.png", spec.name))).expect("plot");
             assert_eq!(&png[1..4], b"PNG");
         }
+        for (spec, _, truth) in &scene.curves {
+            let curve: Vec<Vec<f64>> = read_csv(
+                &out.join(format!("curve_{}.csv", spec.name)),
+                &["t", "x", "y", "z", "sx", "sy", "sz"],
+            )
+            .expect("curve csv")
+            .into_iter()
+            .map(|(_, r)| r)
+            .collect();
+            assert!(
+                curve.len() > 50 && curve.iter().all(|r| r[4] > 0.0 && r[5] > 0.0 && r[6] > 0.0)
+            );
+            if let Some(t) = truth {
+                let worst = curve
+                    .iter()
+                    .map(|r| t.distance(&nalgebra::Vector3::new(r[1], r[2], r[3])))
+                    .fold(0.0, f64::max);
+                assert!(
+                    worst < 0.01,
+                    "{}: learned curve {worst} m off the seam",
+                    spec.name
+                );
+            }
+            if spec.follow.is_none() {
+                continue;
+            }
+            let rows: Vec<Vec<f64>> = read_csv(
+                &out.join(format!("path_{}.csv", spec.name)),
+                &["t", "q1", "q2", "q3", "q4", "q5", "q6"],
+            )
+            .expect("follow csv")
+            .into_iter()
+            .map(|(_, r)| r)
+            .collect();
+            let ee = &scene.robot.end_effector;
+            let pts: Vec<nalgebra::Vector3<f64>> = curve
+                .iter()
+                .map(|r| nalgebra::Vector3::new(r[1], r[2], r[3]))
+                .collect();
+            for (i, r) in rows.iter().enumerate() {
+                let q = Joints::from_column_slice(&r[1..]);
+                assert!(
+                    v.check(&q).is_ok(),
+                    "{}: follow sample {i} leaves the CFV",
+                    spec.name
+                );
+                // The end-effector's far end is on the learned curve.
+                let tip =
+                    scene.robot.end_effector_pose(&q) * nalgebra::Point3::new(0.0, 0.0, ee.length);
+                let d = pts
+                    .windows(2)
+                    .map(|w| {
+                        let (a, b) = (w[0], w[1]);
+                        let u = ((tip.coords - a).dot(&(b - a)) / (b - a).norm_squared())
+                            .clamp(0.0, 1.0);
+                        (tip.coords - (a + (b - a) * u)).norm()
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    d < 1e-3,
+                    "{}: sample {i} tip {d} m off the curve",
+                    spec.name
+                );
+            }
+        }
         if !scene.cfv.is_empty() {
             let ply = std::fs::read_to_string(out.join("cfv.ply")).expect("ply");
             let header: Vec<&str> = ply.lines().take_while(|l| *l != "end_header").collect();

@@ -158,7 +158,8 @@ pub fn to_json(p: &ProgramPath) -> Result<String, ProgramError> {
     Ok(serde_json::to_string_pretty(&doc).unwrap_or_default())
 }
 
-fn rapid_num(v: f64) -> String {
+/// Four decimals, without a negative zero.
+fn fixed4(v: f64) -> String {
     let s = format!("{v:.4}");
     if s == "-0.0000" { "0.0000".into() } else { s }
 }
@@ -184,7 +185,7 @@ pub fn to_rapid(p: &ProgramPath) -> Result<String, ProgramError> {
         p.times.last().copied().unwrap_or(0.0)
     );
     for (i, q) in p.waypoints.iter().enumerate() {
-        let d = deg(q).map(rapid_num).join(",");
+        let d = deg(q).map(fixed4).join(",");
         let _ = writeln!(
             s,
             "    CONST jointtarget jt{i} := [[{d}],[9E9,9E9,9E9,9E9,9E9,9E9]];"
@@ -200,7 +201,7 @@ pub fn to_rapid(p: &ProgramPath) -> Result<String, ProgramError> {
         let _ = writeln!(
             s,
             "        MoveAbsJ jt{i}\\NoEOffs, v1000\\T:={}, {zone}, tool0;",
-            rapid_num(dt.max(1e-3))
+            fixed4(dt.max(1e-3))
         );
     }
     let _ = writeln!(s, "    ENDPROC");
@@ -223,9 +224,9 @@ pub fn to_krl(p: &ProgramPath) -> Result<(String, String), ProgramError> {
     p.check()?;
     let name = identifier(&format!("rpar_{}", p.name), 24).to_lowercase();
     let axis = |q: &Joints| {
-        let d = deg(q);
+        let d = deg(q).map(fixed4);
         format!(
-            "{{A1 {:.4},A2 {:.4},A3 {:.4},A4 {:.4},A5 {:.4},A6 {:.4}}}",
+            "{{A1 {},A2 {},A3 {},A4 {},A5 {},A6 {}}}",
             d[0], d[1], d[2], d[3], d[4], d[5]
         )
     };

@@ -4,18 +4,14 @@
 //! [`PlanFailed`]. Triggering [`CancelJob`] on the entity, or removing its [`PlanJob`], stops the
 //! search at its next iteration. All in `AppSystems::Jobs`.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
-
 use bevy::prelude::*;
-use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
 use rpar_cfv::CfvVolume;
-use rpar_core::job::{JobControl, Progress};
 use rpar_core::plan::{PlanError, TaskPlan, TaskSettings, plan_task};
 use rpar_core::robot::{Joints, RobotModel};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_robot::Robot;
-use rpar_schedule::AppSystems;
+use rpar_schedule::{AppSystems, Job};
+pub use rpar_schedule::{CancelJob, JobProgress};
 
 /// Plan a Class I task: start, intermediate configurations, goal.
 #[derive(Component, Debug, Clone)]
@@ -33,30 +29,8 @@ type PlanResult = Result<TaskPlan, (usize, Box<PlanError>)>;
 /// A running plan job.
 #[derive(Component)]
 pub struct PlanJob {
-    task: Task<PlanResult>,
-    cancel: Arc<AtomicBool>,
-    progress: Arc<Mutex<Progress>>,
-    started: std::time::Instant,
+    job: Job<PlanResult>,
     robot: RobotModel,
-}
-
-impl Drop for PlanJob {
-    fn drop(&mut self) {
-        self.cancel.store(true, Ordering::Relaxed);
-    }
-}
-
-/// What a job is doing.
-#[derive(Component, Debug, Clone, Default, PartialEq)]
-pub struct JobProgress {
-    /// Iterations so far (of the current leg).
-    pub iteration: usize,
-    /// Best distance to the goal so far (rad).
-    pub best: f64,
-    /// Phase name.
-    pub phase: String,
-    /// Seconds since the job started.
-    pub elapsed: f64,
 }
 
 /// The planned path of a finished request.
@@ -75,13 +49,6 @@ pub struct PlanFailed {
     pub leg: usize,
     /// Why.
     pub error: PlanError,
-}
-
-/// Stop the job on this entity.
-#[derive(EntityEvent, Debug, Clone, Copy)]
-pub struct CancelJob {
-    /// The request entity.
-    pub entity: Entity,
 }
 
 /// The planner plugin.
@@ -116,28 +83,13 @@ fn spawn_jobs(
         let cfv = cfv.clone();
         let configurations = req.configurations.clone();
         let settings = req.settings.clone();
-        let cancel = Arc::new(AtomicBool::new(false));
-        let progress = Arc::new(Mutex::new(Progress::default()));
-        let (c2, p2) = (cancel.clone(), progress.clone());
-        let task = AsyncComputeTaskPool::get().spawn(async move {
-            let report = move |p: &Progress| {
-                if let Ok(mut slot) = p2.lock() {
-                    *slot = p.clone();
-                }
-            };
-            let control = JobControl {
-                cancel: Some(&c2),
-                progress: Some(&report),
-            };
+        let job = Job::spawn(move |control| {
             let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-            plan_task(&robot, &v, &configurations, &settings, &control)
+            plan_task(&robot, &v, &configurations, &settings, control)
         });
         commands.entity(e).insert((
             PlanJob {
-                task,
-                cancel,
-                progress,
-                started: std::time::Instant::now(),
+                job,
                 robot: job_robot,
             },
             JobProgress::default(),
@@ -148,16 +100,8 @@ fn spawn_jobs(
 /// Copies progress and turns finished jobs into their results.
 fn poll_jobs(mut commands: Commands, mut jobs: Query<(Entity, &mut PlanJob, &mut JobProgress)>) {
     for (e, mut job, mut progress) in &mut jobs {
-        if let Ok(p) = job.progress.lock() {
-            let new = JobProgress {
-                iteration: p.iteration,
-                best: p.best,
-                phase: p.phase.to_string(),
-                elapsed: job.started.elapsed().as_secs_f64(),
-            };
-            progress.set_if_neq(new);
-        }
-        let Some(result) = check_ready(&mut job.task) else {
+        progress.set_if_neq(JobProgress::of(&job.job));
+        let Some(result) = job.job.poll() else {
             continue;
         };
         let mut ec = commands.entity(e);
@@ -178,6 +122,6 @@ fn poll_jobs(mut commands: Commands, mut jobs: Query<(Entity, &mut PlanJob, &mut
 
 fn cancel_job(ev: On<CancelJob>, jobs: Query<&PlanJob>) {
     if let Ok(job) = jobs.get(ev.entity) {
-        job.cancel.store(true, Ordering::Relaxed);
+        job.job.cancel();
     }
 }

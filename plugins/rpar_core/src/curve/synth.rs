@@ -95,6 +95,20 @@ impl KnownCurve {
         Self { points, cumulative }
     }
 
+    /// The same seam turned by `yaw` (rad) about the vertical through its origin point `pivot`.
+    pub fn turned(&self, pivot: &Vector3<f64>, yaw: f64) -> Self {
+        let r = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), yaw);
+        let points: Vec<Vector3<f64>> = self
+            .points
+            .iter()
+            .map(|p| pivot + r * (p - pivot))
+            .collect();
+        Self {
+            cumulative: cumulative_length(&points),
+            points,
+        }
+    }
+
     /// Length (m).
     pub fn length(&self) -> f64 {
         self.cumulative.last().copied().unwrap_or(0.0)
