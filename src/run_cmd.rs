@@ -42,6 +42,62 @@ fn write(dir: &Path, name: &str, bytes: &[u8], written: &mut Vec<String>) -> Res
     Ok(())
 }
 
+/// What a joint path writes: the timed path as CSV, the robot programs (generic JSON, ABB RAPID,
+/// KUKA KRL) over `waypoints` reached at `times`, and the joint-profile plot.
+struct PathFiles<'a> {
+    name: &'a str,
+    title: String,
+    robot: &'a rpar_core::RobotModel,
+    t: &'a [f64],
+    q: &'a [rpar_core::Joints],
+    waypoints: &'a [rpar_core::Joints],
+    times: &'a [f64],
+    source: &'a str,
+}
+
+fn write_path_files(dir: &Path, f: &PathFiles, written: &mut Vec<String>) -> Result<(), CliError> {
+    let rows = f.t.iter().zip(f.q).map(|(t, q)| {
+        let mut r = vec![*t];
+        r.extend(q.iter());
+        r
+    });
+    let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
+    write(
+        dir,
+        &format!("path_{}.csv", f.name),
+        csv.as_bytes(),
+        written,
+    )?;
+    let program = ProgramPath {
+        name: f.name,
+        robot: f.robot,
+        waypoints: f.waypoints,
+        times: f.times,
+        comment: f.source,
+    };
+    let e = |x: rpar_core::program::ProgramError| CliError::bad_input(x.to_string());
+    write(
+        dir,
+        &format!("{}.json", f.name),
+        to_json(&program).map_err(e)?.as_bytes(),
+        written,
+    )?;
+    write(
+        dir,
+        &format!("{}.mod", f.name),
+        to_rapid(&program).map_err(e)?.as_bytes(),
+        written,
+    )?;
+    let (src, dat) = to_krl(&program).map_err(e)?;
+    write(dir, &format!("{}.src", f.name), src.as_bytes(), written)?;
+    write(dir, &format!("{}.dat", f.name), dat.as_bytes(), written)?;
+    match rpar::plot::joint_profiles(&f.title, f.robot, f.t, f.q) {
+        Ok(png) => write(dir, &format!("joints_{}.png", f.name), &png, written)?,
+        Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", f.name),
+    }
+    Ok(())
+}
+
 /// One task's outcome.
 enum Outcome {
     Found(Box<PlannedPath>),
@@ -161,65 +217,20 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         match outcome {
             Outcome::Found(p) => {
                 let plan = &p.plan;
-                let rows = plan.timed.t.iter().zip(&plan.timed.q).map(|(t, q)| {
-                    let mut r = vec![*t];
-                    r.extend(q.iter());
-                    r
-                });
-                let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
-                write(
+                write_path_files(
                     &a.out,
-                    &format!("path_{}.csv", spec.name),
-                    csv.as_bytes(),
+                    &PathFiles {
+                        name: &spec.name,
+                        title: format!("{} — {} ({})", spec.name, p.robot.title, plan.planner),
+                        robot: &p.robot,
+                        t: &plan.timed.t,
+                        q: &plan.timed.q,
+                        waypoints: &plan.waypoints,
+                        times: &plan.timed.waypoint_times,
+                        source: &source,
+                    },
                     &mut written,
                 )?;
-                let program = ProgramPath {
-                    name: &spec.name,
-                    robot: &p.robot,
-                    waypoints: &plan.waypoints,
-                    times: &plan.timed.waypoint_times,
-                    comment: &source,
-                };
-                let e = |x: rpar_core::program::ProgramError| CliError::bad_input(x.to_string());
-                write(
-                    &a.out,
-                    &format!("{}.json", spec.name),
-                    to_json(&program).map_err(e)?.as_bytes(),
-                    &mut written,
-                )?;
-                write(
-                    &a.out,
-                    &format!("{}.mod", spec.name),
-                    to_rapid(&program).map_err(e)?.as_bytes(),
-                    &mut written,
-                )?;
-                let (src, dat) = to_krl(&program).map_err(e)?;
-                write(
-                    &a.out,
-                    &format!("{}.src", spec.name),
-                    src.as_bytes(),
-                    &mut written,
-                )?;
-                write(
-                    &a.out,
-                    &format!("{}.dat", spec.name),
-                    dat.as_bytes(),
-                    &mut written,
-                )?;
-                match rpar::plot::joint_profiles(
-                    &format!("{} — {} ({})", spec.name, p.robot.title, plan.planner),
-                    &p.robot,
-                    &plan.timed.t,
-                    &plan.timed.q,
-                ) {
-                    Ok(png) => write(
-                        &a.out,
-                        &format!("joints_{}.png", spec.name),
-                        &png,
-                        &mut written,
-                    )?,
-                    Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", spec.name),
-                }
                 task_reports.push(json!({
                     "name": spec.name,
                     "status": "found",
@@ -288,68 +299,23 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         }
         if let Some(fp) = world.get::<FollowedPath>(*e) {
             let o = &fp.outcome;
-            let rows = o.t.iter().zip(&o.q).map(|(t, q)| {
-                let mut row = vec![*t];
-                row.extend(q.iter());
-                row
-            });
-            let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
-            write(
+            write_path_files(
                 &a.out,
-                &format!("path_{}.csv", spec.name),
-                csv.as_bytes(),
+                &PathFiles {
+                    name: &spec.name,
+                    title: format!(
+                        "{} — following the learned curve ({})",
+                        spec.name, fp.robot.title
+                    ),
+                    robot: &fp.robot,
+                    t: &o.t,
+                    q: &o.q,
+                    waypoints: &o.q,
+                    times: &o.t,
+                    source: &source,
+                },
                 &mut written,
             )?;
-            let program = ProgramPath {
-                name: &spec.name,
-                robot: &fp.robot,
-                waypoints: &o.q,
-                times: &o.t,
-                comment: &source,
-            };
-            let e = |x: rpar_core::program::ProgramError| CliError::bad_input(x.to_string());
-            write(
-                &a.out,
-                &format!("{}.json", spec.name),
-                to_json(&program).map_err(e)?.as_bytes(),
-                &mut written,
-            )?;
-            write(
-                &a.out,
-                &format!("{}.mod", spec.name),
-                to_rapid(&program).map_err(e)?.as_bytes(),
-                &mut written,
-            )?;
-            let (src, dat) = to_krl(&program).map_err(e)?;
-            write(
-                &a.out,
-                &format!("{}.src", spec.name),
-                src.as_bytes(),
-                &mut written,
-            )?;
-            write(
-                &a.out,
-                &format!("{}.dat", spec.name),
-                dat.as_bytes(),
-                &mut written,
-            )?;
-            match rpar::plot::joint_profiles(
-                &format!(
-                    "{} — following the learned curve ({})",
-                    spec.name, fp.robot.title
-                ),
-                &fp.robot,
-                &o.t,
-                &o.q,
-            ) {
-                Ok(png) => write(
-                    &a.out,
-                    &format!("joints_{}.png", spec.name),
-                    &png,
-                    &mut written,
-                )?,
-                Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", spec.name),
-            }
             r["follow"] = json!({
                 "status": "found",
                 "samples": o.q.len(),
