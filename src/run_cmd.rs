@@ -14,7 +14,6 @@ use nalgebra::Vector3;
 use rpar::app::{self, Mode};
 use rpar::scene::{Expectation, Scene};
 use rpar_cfv::CfvVolume;
-use rpar_core::curve::LearnSettings;
 use rpar_core::curve::synth::metrics;
 use rpar_core::follow::{FollowSettings, default_curve_t_tool};
 use rpar_core::io::{format_csv, write_atomic};
@@ -143,7 +142,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
                 demos: demos.clone(),
                 polyline: (!spec.polyline.is_empty())
                     .then(|| spec.polyline.iter().map(|p| Vector3::from(*p)).collect()),
-                settings: LearnSettings::default(),
+                settings: spec.learner.clone().unwrap_or_default(),
             });
             if let Some(f) = &spec.follow {
                 ec.insert(FollowRequest {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use rpar_camera::{CameraConfig, PoseSpec};
 use rpar_core::cfv::{Cfv, Margins};
-use rpar_core::curve::Demo;
+use rpar_core::curve::{Demo, LearnSettings};
 use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate};
 use rpar_core::ik::IkBranch;
 use rpar_core::io::read_csv;
@@ -358,6 +358,9 @@ pub struct CurveSpec {
     /// The picked polyline, start to end (optional).
     #[serde(default)]
     pub polyline: Vec<[f64; 3]>,
+    /// Learner settings (default: the evidence framework's defaults).
+    #[serde(default)]
+    pub learner: Option<LearnSettings>,
     /// Follow the learned curve.
     #[serde(default)]
     pub follow: Option<FollowSpec>,

@@ -76,6 +76,10 @@ pub fn run_default() -> Result<(), CliError> {
             return Ok(());
         }
         let out = PathBuf::from("target/rpar_view.png");
+        if let Some(dir) = out.parent() {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| CliError::bad_input(format!("{}: {e}", dir.display())))?;
+        }
         run_screenshot(ScreenshotArgs {
             scene: PathBuf::from(DEFAULT_SCENE),
             out: out.clone(),

@@ -77,6 +77,13 @@ fn broken_scenes_fail_clearly_and_write_nothing() {
             vec!["markers:", "nope.ron"],
         ),
         (
+            "unreachable_pose",
+            scene(
+                "robot: (name: \"irb120\"),\n    tasks: [(name: \"far\", configurations: [Joints([0.0, 0.0, 0.0, 0.0, 30.0, 0.0]), Pose(xyz: (2.0, 0.0, 0.3), rpy_deg: (180.0, 0.0, 0.0))])],",
+            ),
+            vec!["tasks[0] (far).configurations[1]", "out of reach"],
+        ),
+        (
             "version",
             scene("robot: (name: \"irb120\"),").replace("version: 1", "version: 7"),
             vec!["version 7"],

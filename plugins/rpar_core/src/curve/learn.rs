@@ -21,6 +21,7 @@ use crate::rng::SplitMix64;
 
 /// Settings of the learner.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LearnSettings {
     /// Candidate numbers of hidden units, tried in order until the log evidence has fallen
     /// twice in a row below the best so far; the one with the largest log evidence is kept.
