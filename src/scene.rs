@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use rpar_camera::{CameraConfig, PoseSpec};
 use rpar_core::cfv::{Cfv, Margins};
-use rpar_core::curve::{Demo, LearnSettings};
 use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate};
+use rpar_core::curve::{Demo, LearnSettings};
 use rpar_core::ik::IkBranch;
 use rpar_core::io::read_csv;
 use rpar_core::plan::TaskSettings;
