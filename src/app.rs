@@ -19,8 +19,8 @@ use rpar_schedule::AppSystems;
 
 use crate::scene::Scene;
 
-/// Width of the side panel (logical px).
-pub const PANEL_WIDTH: f32 = rpar_ui::PANEL_WIDTH + 10.0;
+/// Width of the side panels together (logical px).
+pub const PANEL_WIDTH: f32 = rpar_ui::PANEL_WIDTH + rpar_ui::TOOLS_WIDTH + 20.0;
 
 /// How the app shows itself.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -85,10 +85,12 @@ pub fn insert_scene(app: &mut App, scene: &Scene) {
     app.insert_resource(tool);
 }
 
-/// The plugins that do not draw: camera feed, markers, robot, CFV, planner, curves.
+/// The plugins that do not draw: the workflow, camera feed, markers, robot, CFV, planner,
+/// curves.
 pub fn add_logic(app: &mut App) {
     configure(app);
     app.add_plugins((
+        rpar_schedule::WorkflowPlugin,
         CameraFeedPlugin,
         MarkersPlugin,
         RobotPlugin,
@@ -159,11 +161,13 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     insert_scene(&mut app, scene);
     add_logic(&mut app);
     if mode != Mode::Headless {
-        app.add_plugins((
-            bevy_egui::EguiPlugin::default(),
-            rpar_camera::ArViewPlugin,
-            rpar_ui::UiPlugin,
-        ));
+        app.insert_resource(crate::session::LoadedScene(scene.clone()))
+            .add_plugins((
+                crate::session::SessionPlugin,
+                bevy_egui::EguiPlugin::default(),
+                rpar_camera::ArViewPlugin,
+                rpar_ui::UiPlugin,
+            ));
     }
     app
 }

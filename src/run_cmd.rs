@@ -12,12 +12,12 @@ use bevy::time::TimeUpdateStrategy;
 use clap::Args;
 use nalgebra::Vector3;
 use rpar::app::{self, Mode};
+use rpar::export::{PathFiles, write_path_files};
 use rpar::scene::{Expectation, Scene};
 use rpar_cfv::CfvVolume;
 use rpar_core::curve::synth::metrics;
 use rpar_core::follow::{FollowSettings, default_curve_t_tool};
-use rpar_core::io::{format_csv, write_atomic};
-use rpar_core::program::{ProgramPath, to_json, to_krl, to_rapid};
+use rpar_core::io::format_csv;
 use rpar_curves::{CurveFailed, FollowRequest, FollowedPath, LearnRequest, LearnedPath};
 use rpar_planner::{JobProgress, PlanFailed, PlanRequest, PlannedPath};
 use serde_json::{Value, json};
@@ -35,66 +35,7 @@ pub struct RunArgs {
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8], written: &mut Vec<String>) -> Result<(), CliError> {
-    let p = dir.join(name);
-    write_atomic(&p, bytes).map_err(|e| CliError::bad_input(format!("{}: {e}", p.display())))?;
-    written.push(name.to_string());
-    Ok(())
-}
-
-/// What a joint path writes: the timed path as CSV, the robot programs (generic JSON, ABB RAPID,
-/// KUKA KRL) over `waypoints` reached at `times`, and the joint-profile plot.
-struct PathFiles<'a> {
-    name: &'a str,
-    title: String,
-    robot: &'a rpar_core::RobotModel,
-    t: &'a [f64],
-    q: &'a [rpar_core::Joints],
-    waypoints: &'a [rpar_core::Joints],
-    times: &'a [f64],
-    source: &'a str,
-}
-
-fn write_path_files(dir: &Path, f: &PathFiles, written: &mut Vec<String>) -> Result<(), CliError> {
-    let rows = f.t.iter().zip(f.q).map(|(t, q)| {
-        let mut r = vec![*t];
-        r.extend(q.iter());
-        r
-    });
-    let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
-    write(
-        dir,
-        &format!("path_{}.csv", f.name),
-        csv.as_bytes(),
-        written,
-    )?;
-    let program = ProgramPath {
-        name: f.name,
-        robot: f.robot,
-        waypoints: f.waypoints,
-        times: f.times,
-        comment: f.source,
-    };
-    let e = |x: rpar_core::program::ProgramError| CliError::bad_input(x.to_string());
-    write(
-        dir,
-        &format!("{}.json", f.name),
-        to_json(&program).map_err(e)?.as_bytes(),
-        written,
-    )?;
-    write(
-        dir,
-        &format!("{}.mod", f.name),
-        to_rapid(&program).map_err(e)?.as_bytes(),
-        written,
-    )?;
-    let (src, dat) = to_krl(&program).map_err(e)?;
-    write(dir, &format!("{}.src", f.name), src.as_bytes(), written)?;
-    write(dir, &format!("{}.dat", f.name), dat.as_bytes(), written)?;
-    match rpar::plot::joint_profiles(&f.title, f.robot, f.t, f.q) {
-        Ok(png) => write(dir, &format!("joints_{}.png", f.name), &png, written)?,
-        Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", f.name),
-    }
-    Ok(())
+    rpar::export::write(dir, name, bytes, written).map_err(CliError::bad_input)
 }
 
 /// One task's outcome.
@@ -229,7 +170,8 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
                         source: &source,
                     },
                     &mut written,
-                )?;
+                )
+                .map_err(CliError::bad_input)?;
                 task_reports.push(json!({
                     "name": spec.name,
                     "status": "found",
@@ -314,7 +256,8 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
                     source: &source,
                 },
                 &mut written,
-            )?;
+            )
+            .map_err(CliError::bad_input)?;
             r["follow"] = json!({
                 "status": "found",
                 "samples": o.q.len(),

@@ -75,6 +75,35 @@ pub struct SceneFile {
     /// What a scripted run must find.
     #[serde(default)]
     pub expect: Vec<Expectation>,
+    /// Where a saved window session was: its methodology, step, brush and planned path.
+    #[serde(default)]
+    pub session: Option<SessionSpec>,
+}
+
+/// The workflow state of a saved window session.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionSpec {
+    /// `ClassI` (Fig. 7) or `ClassII` (Fig. 10).
+    pub methodology: MethodologySpec,
+    /// The step: `familiarise`, `paint_cfv`, `select`, `plan`, `simulate`, `demonstrate`,
+    /// `learn`, `orient` or `follow`.
+    pub step: String,
+    /// Radius r of the probe sphere (m).
+    #[serde(default)]
+    pub brush_radius: Option<f64>,
+    /// The planned path as a `t,q1..q6` CSV (s, rad), if one was planned.
+    #[serde(default)]
+    pub plan_path: Option<String>,
+}
+
+/// The methodology of a saved session.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MethodologySpec {
+    /// Class I tasks (Fig. 7).
+    ClassI,
+    /// Class II tasks (Fig. 10).
+    ClassII,
 }
 
 /// The largest physical probe sphere a stroke may use (m).
@@ -411,6 +440,8 @@ pub struct Scene {
     pub tasks: Vec<(TaskSpec, Vec<Joints>)>,
     /// Each curve task with its demonstrations and, for synthetic ones, the true seam.
     pub curves: Vec<(CurveSpec, Vec<Demo>, Option<KnownCurve>)>,
+    /// A saved session's planned path: times (s) and joints (rad).
+    pub plan_path: Option<(Vec<f64>, Vec<Joints>)>,
 }
 
 /// A scene that cannot be used.
@@ -704,7 +735,45 @@ impl Scene {
                 )));
             }
         }
+        let mut plan_path = None;
+        if let Some(sess) = &file.session {
+            if rpar_schedule::Step::from_key(&sess.step).is_none() {
+                return Err(bad(format!(
+                    "session.step: '{}' is not a step; expected one of {}",
+                    sess.step,
+                    rpar_schedule::Step::ALL.map(|s| s.key()).join(", ")
+                )));
+            }
+            if let Some(r) = sess.brush_radius
+                && !(r.is_finite() && r > 0.0 && r <= MAX_PROBE_RADIUS)
+            {
+                return Err(bad(format!(
+                    "session.brush_radius: {r} m, expected a radius in (0, {MAX_PROBE_RADIUS}] m"
+                )));
+            }
+            if let Some(f) = &sess.plan_path {
+                let rows = rpar_core::io::read_csv(&dir.join(f), &crate::export::PATH_COLUMNS)
+                    .map_err(|e| bad(format!("session.plan_path: {e}")))?;
+                let mut t = Vec::new();
+                let mut q = Vec::new();
+                for (line, r) in rows {
+                    if t.last().is_some_and(|l| r[0] < *l) {
+                        return Err(bad(format!(
+                            "session.plan_path: {f}:{line}: time {} goes backwards",
+                            r[0]
+                        )));
+                    }
+                    t.push(r[0]);
+                    q.push(Joints::from_iterator(r[1..7].iter().copied()));
+                }
+                if t.is_empty() {
+                    return Err(bad(format!("session.plan_path: {f} has no samples")));
+                }
+                plan_path = Some((t, q));
+            }
+        }
         Ok(Self {
+            plan_path,
             tracking: file.tracking.unwrap_or_default(),
             probe_tool: file.probe_tool.map(|p| p.pose()),
             dir,

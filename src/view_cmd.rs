@@ -13,6 +13,7 @@ use rpar_camera::{ArCamera, CameraConfig, CameraStatus, Intrinsics, OffscreenTar
 use rpar_core::pose;
 use rpar_markers::{Marker, MarkerState, WorldState};
 use rpar_robot::{JointState, Robot, RobotStatus};
+use rpar_schedule::{Methodology, Navigate, Step, Workflow};
 use serde::Serialize;
 
 use crate::CliError;
@@ -39,9 +40,16 @@ pub struct ScreenshotArgs {
     /// Frames to run before capturing (more if the robot is still moving).
     #[arg(long, default_value_t = 20)]
     pub frames: u32,
-    /// Image size `WxH` (default: the panel beside the camera image).
+    /// Image size `WxH` (default: the panels beside the camera image).
     #[arg(long)]
     pub size: Option<String>,
+    /// Show this workflow step, doing what it needs first (plan, learn, follow): `familiarise`,
+    /// `paint_cfv`, `select`, `plan`, `simulate`, `demonstrate`, `learn`, `orient`, `follow`.
+    #[arg(long)]
+    pub step: Option<String>,
+    /// Where playback stands in the `simulate` and `follow` steps, as a fraction of the path.
+    #[arg(long, default_value_t = 0.5)]
+    pub at: f64,
 }
 
 /// Opens the window.
@@ -85,6 +93,8 @@ pub fn run_default() -> Result<(), CliError> {
             out: out.clone(),
             frames: 20,
             size: None,
+            step: None,
+            at: 0.5,
         })?;
         println!(
             "\nThe AR view of {DEFAULT_SCENE} is in {} (open a window with `rpar open` where there is a display).",
@@ -122,6 +132,10 @@ struct Sidecar {
     state: rpar_core::teach::TeachState,
     frames_tracked: u64,
     markers: Vec<(u32, rpar_core::tracking::MarkerStatus)>,
+    /// The workflow step shown.
+    step: Step,
+    /// CFV spheres.
+    spheres: usize,
 }
 
 /// Renders the scene offscreen and writes the PNG and its sidecar.
@@ -135,6 +149,21 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
             (w as u32, h as u32)
         }
     };
+    let step = match &a.step {
+        Some(k) => Some(Step::from_key(k).ok_or_else(|| {
+            CliError::bad_input(format!(
+                "--step {k}: expected one of {}",
+                Step::ALL.map(|s| s.key()).join(", ")
+            ))
+        })?),
+        None => None,
+    };
+    if !(0.0..=1.0).contains(&a.at) {
+        return Err(CliError::bad_input(format!(
+            "--at {}: expected a fraction of the path in [0, 1]",
+            a.at
+        )));
+    }
     let mut app = app::build(&scene, Mode::Offscreen { width, height });
     app.finish();
     app.cleanup();
@@ -158,6 +187,9 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
     }
     if !settled {
         eprintln!("rpar: the view had not settled; capturing anyway");
+    }
+    if let Some(step) = step {
+        stage(&mut app, step, a.at)?;
     }
     let handle = app.world().resource::<OffscreenTarget>().0.clone();
     let slot: Arc<Mutex<Option<Image>>> = Arc::new(Mutex::new(None));
@@ -197,6 +229,117 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
         side_path.display(),
         t0.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// Runs `app` until `done` holds (at most `limit` of wall time).
+fn run_until(
+    app: &mut App,
+    what: &str,
+    limit: std::time::Duration,
+    done: impl Fn(&mut World) -> bool,
+) -> Result<(), CliError> {
+    let t0 = std::time::Instant::now();
+    while !done(app.world_mut()) {
+        if t0.elapsed() > limit {
+            return Err(CliError::bad_input(format!(
+                "screenshot: {what} did not finish within {} s",
+                limit.as_secs()
+            )));
+        }
+        app.update();
+    }
+    Ok(())
+}
+
+/// Brings the app to `step` the way a user would: the methodology, then the step's
+/// prerequisites (plan, learn, follow) through the same commands the panels send.
+fn stage(app: &mut App, step: Step, at: f64) -> Result<(), CliError> {
+    use rpar_curves::{CurrentCurve, CurveCommand, CurveFailed, FollowedPath, LearnedPath};
+    use rpar_planner::{CurrentPlan, PlanCommand, PlanFailed, PlannedPath};
+    let limit = std::time::Duration::from_secs(600);
+    let class_ii = !Methodology::ClassI.steps().contains(&step);
+    if class_ii {
+        app.world_mut()
+            .write_message(Navigate::Follow(Methodology::ClassII));
+        app.update();
+    }
+    if matches!(step, Step::Plan | Step::Simulate) {
+        app.world_mut().write_message(PlanCommand::Start);
+        app.update();
+        run_until(app, "planning", limit, |w| {
+            w.resource::<CurrentPlan>()
+                .0
+                .and_then(|e| w.get_entity(e).ok())
+                .is_some_and(|e| e.contains::<PlannedPath>() || e.contains::<PlanFailed>())
+        })?;
+        let world = app.world();
+        if let Some(f) = world
+            .resource::<CurrentPlan>()
+            .0
+            .and_then(|e| world.get::<PlanFailed>(e))
+        {
+            return Err(CliError::bad_input(format!(
+                "screenshot: planning failed on leg {}: {}",
+                f.leg + 1,
+                f.error
+            )));
+        }
+    }
+    if matches!(
+        step,
+        Step::LearnCurve | Step::SetOrientation | Step::FollowCurve
+    ) {
+        app.world_mut().write_message(CurveCommand::Learn);
+        app.update();
+        run_until(app, "learning", limit, |w| {
+            w.resource::<CurrentCurve>()
+                .entity
+                .and_then(|e| w.get_entity(e).ok())
+                .is_some_and(|e| e.contains::<LearnedPath>() || e.contains::<CurveFailed>())
+        })?;
+        app.update();
+        let world = app.world();
+        if let Some(CurveFailed::Learn(e)) = world
+            .resource::<CurrentCurve>()
+            .entity
+            .and_then(|e| world.get::<CurveFailed>(e))
+        {
+            return Err(CliError::bad_input(format!(
+                "screenshot: learning failed: {e}"
+            )));
+        }
+    }
+    if step == Step::FollowCurve {
+        app.world_mut().write_message(CurveCommand::Follow);
+        app.update();
+        run_until(app, "following", limit, |w| {
+            w.resource::<CurrentCurve>()
+                .entity
+                .and_then(|e| w.get_entity(e).ok())
+                .is_some_and(|e| e.contains::<FollowedPath>() || e.contains::<CurveFailed>())
+        })?;
+    }
+    app.world_mut().write_message(Navigate::Goto(step));
+    for _ in 0..3 {
+        app.update();
+    }
+    if let Some(why) = &app.world().resource::<Workflow>().message {
+        return Err(CliError::bad_input(format!("screenshot: {why}")));
+    }
+    if matches!(step, Step::Simulate | Step::FollowCurve) {
+        let world = app.world_mut();
+        let source = world.resource::<rpar_robot::Playback>().source;
+        if let Some(d) = source
+            .and_then(|e| world.get::<rpar_robot::Trajectory>(e))
+            .map(|t| t.duration())
+        {
+            world.write_message(rpar_robot::PlaybackCommand::Seek(at * d));
+        }
+    }
+    for _ in 0..4 {
+        app.update();
+    }
     Ok(())
 }
 
@@ -260,5 +403,7 @@ fn sidecar(
         state,
         frames_tracked: ws.frames,
         markers,
+        step: *world.resource::<State<Step>>().get(),
+        spheres: world.resource::<rpar_cfv::CfvVolume>().0.len(),
     })
 }

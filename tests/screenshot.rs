@@ -1,7 +1,8 @@
 //! `rpar screenshot` renders the default scene offscreen on the CPU, and the robot's pixels sit
 //! where FK plus the calibrated projection put them: the camera image is in the background, the
 //! tracked camera pose agrees with the synthetic camera's truth, and the link midpoints of the
-//! robot land on robot-coloured pixels.
+//! robot land on robot-coloured pixels. A workflow step renders too: the painted CFV of the
+//! Fig. 14 scene is drawn where its spheres are.
 
 mod common;
 
@@ -13,6 +14,99 @@ use serde_json::Value;
 
 fn rows(v: &Value) -> Matrix4<f64> {
     Matrix4::from_fn(|r, c| v[r][c].as_f64().expect("number"))
+}
+
+/// Decodes a PNG: width, height and RGBA bytes.
+fn decode(path: &std::path::Path) -> (usize, usize, Vec<u8>) {
+    let bytes = std::fs::read(path).expect("png");
+    let img = Image::from_buffer(
+        &bytes,
+        ImageType::Extension("png"),
+        CompressedImageFormats::NONE,
+        true,
+        ImageSampler::Default,
+        RenderAssetUsages::default(),
+    )
+    .expect("decode");
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    (w, h, img.data.expect("pixels"))
+}
+
+/// Screen pixel of a base-frame point, through the sidecar's camera, intrinsics and viewport.
+fn project(side: &Value, p: &Point3<f64>) -> Option<(i64, i64)> {
+    let cam = rows(&side["camera_t_base"]);
+    let k: Vec<f64> = (0..4)
+        .map(|i| side["intrinsics"][i].as_f64().expect("k"))
+        .collect();
+    let vp: Vec<f64> = (0..4)
+        .map(|i| side["viewport"][i].as_f64().expect("vp"))
+        .collect();
+    let scale = vp[2] / side["image_size"][0].as_f64().expect("iw");
+    let c = cam.transform_point(p);
+    if c.z <= 0.0 {
+        return None;
+    }
+    let u = k[0] * c.x / c.z + k[2];
+    let v = k[1] * c.y / c.z + k[3];
+    let sx = (vp[0] + (u + 0.5) * scale - 0.5).round() as i64;
+    let sy = (vp[1] + (v + 0.5) * scale - 0.5).round() as i64;
+    (sx >= vp[0] as i64
+        && sy >= vp[1] as i64
+        && sx < (vp[0] + vp[2]) as i64
+        && sy < (vp[1] + vp[3]) as i64)
+        .then_some((sx, sy))
+}
+
+#[test]
+fn the_painted_cfv_is_drawn_where_its_spheres_are() {
+    let out = common::tmp("screenshot-cfv", "paint.png");
+    let (code, _, stderr) = common::run(&[
+        "screenshot",
+        "scenes/pick_place_full.ron",
+        "--step",
+        "paint_cfv",
+        "--out",
+        out.to_str().expect("path"),
+        "--frames",
+        "8",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let side: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
+    )
+    .expect("json");
+    assert_eq!(side["step"], "PaintCfv");
+    let scene = rpar::scene::Scene::load(std::path::Path::new("scenes/pick_place_full.ron"))
+        .expect("scene");
+    assert_eq!(side["spheres"].as_u64(), Some(scene.cfv.len() as u64));
+    let (w, _, data) = decode(&out);
+    let pixel = |x: i64, y: i64| {
+        let i = (y as usize * w + x as usize) * 4;
+        [data[i], data[i + 1], data[i + 2]]
+    };
+    // The background is grey (r ≈ g ≈ b); the translucent volume tints it blue. Centres
+    // behind the robot (which stands in the volume) show the robot instead, warm through the
+    // blue.
+    let (mut tested, mut blue) = (0, 0);
+    for s in scene.cfv.spheres().iter().step_by(7) {
+        if let Some((x, y)) = project(&side, &Point3::from(s.center)) {
+            let p = pixel(x, y);
+            if is_robot(&p) || f64::from(p[0]) > f64::from(p[1]) + 25.0 {
+                continue;
+            }
+            tested += 1;
+            blue += usize::from(f64::from(p[2]) > f64::from(p[0]) + 12.0);
+        }
+    }
+    assert!(tested > 40, "{tested}");
+    assert!(
+        blue as f64 >= 0.9 * tested as f64,
+        "{blue} of {tested} sphere centres off the robot on tinted pixels"
+    );
+    // And a point far outside the volume (on the floor, away from the robot) is not tinted.
+    let (x, y) = project(&side, &Point3::new(0.6, 1.0, 0.0)).expect("in view");
+    let [r, _, b] = pixel(x, y);
+    assert!(f64::from(b) <= f64::from(r) + 12.0, "{r} {b}");
 }
 
 fn is_robot(px: &[u8]) -> bool {

@@ -20,6 +20,16 @@ pub struct PoseSpec {
 }
 
 impl PoseSpec {
+    /// The spec of a pose (roll-pitch-yaw from the rotation).
+    pub fn from_pose(p: &Pose) -> Self {
+        let (r, pi, y) = p.rotation.euler_angles();
+        let t = p.translation.vector;
+        Self {
+            xyz: [t.x, t.y, t.z],
+            rpy_deg: [r.to_degrees(), pi.to_degrees(), y.to_degrees()],
+        }
+    }
+
     /// As a pose.
     pub fn pose(&self) -> Pose {
         pose::from_xyz_rpy(self.xyz, self.rpy_deg.map(f64::to_radians))
@@ -60,6 +70,54 @@ pub enum CameraConfig {
         /// OpenCV calibration file.
         calibration: String,
     },
+}
+
+impl CameraConfig {
+    /// The same source with its file paths (relative to `dir`) made absolute, so that the config
+    /// can be written into a scene file elsewhere.
+    pub fn rebased(&self, dir: &std::path::Path) -> Self {
+        let abs = |p: &String| {
+            if p.is_empty() || std::path::Path::new(p).is_absolute() {
+                p.clone()
+            } else {
+                let joined = dir.join(p);
+                joined
+                    .canonicalize()
+                    .unwrap_or(joined)
+                    .to_string_lossy()
+                    .into_owned()
+            }
+        };
+        match self {
+            Self::Synthetic(b) => Self::Synthetic(b.clone()),
+            Self::Device {
+                device,
+                width,
+                height,
+                fps,
+                calibration,
+            } => Self::Device {
+                device: device.clone(),
+                width: *width,
+                height: *height,
+                fps: *fps,
+                calibration: abs(calibration),
+            },
+            Self::Video { path, calibration } => Self::Video {
+                path: abs(path),
+                calibration: abs(calibration),
+            },
+            Self::Images {
+                dir: d,
+                fps,
+                calibration,
+            } => Self::Images {
+                dir: abs(d),
+                fps: *fps,
+                calibration: abs(calibration),
+            },
+        }
+    }
 }
 
 /// A static extra marker on the synthetic bench.

@@ -1,11 +1,23 @@
-//! The CFV plugin: the Collision-Free Volume ([`CfvVolume`], the core's `Cfv`) and one
-//! [`CfvSphere`] entity per sphere, rebuilt in `AppSystems::Volume` whenever the volume changes,
-//! drawn semi-transparent (§3.2) with one shared mesh and material so Bevy batches them.
+//! The CFV plugin: the Collision-Free Volume ([`CfvVolume`], the core's `Cfv`), painted from the
+//! probe sphere while [`PaintInput`] says so (Space in the paint step), erased with a brush,
+//! undone stroke by stroke, cleared, saved and loaded ([`CfvCommand`]). One [`CfvSphere`] entity
+//! per sphere, drawn semi-transparent (§3.2) with one shared mesh and material so Bevy batches
+//! them, and synced incrementally: painting a sphere spawns one entity, it does not rebuild the
+//! rest. Once the volume settles, a job meshes the union's boundary ([`rpar_core::cfv::union_surface`])
+//! and the spheres it covers are hidden behind that one translucent surface, so thousands of
+//! spheres cost one layer of fill, even on a CPU renderer. The robot's current configuration is checked against the volume every time either
+//! changes ([`rpar_robot::VolumeCheck`]), so the user sees whether it reaches every part
+//! (§3.2, Fig. 8b). Painting, commands, sync and the check run in `AppSystems::Volume`.
+
+use std::path::PathBuf;
 
 use bevy::prelude::*;
 use rpar_camera::convert::vec3;
-use rpar_core::cfv::Cfv;
-use rpar_schedule::AppSystems;
+use rpar_core::cfv::{Cfv, CfvQuality, Margins, StrokeReport};
+use rpar_core::validity::{CheckSettings, Validator};
+use rpar_markers::ProbeState;
+use rpar_robot::{JointState, Robot, VolumeCheck};
+use rpar_schedule::{AppSystems, Job, PointerCaptured, Step, WorkflowFacts};
 
 /// The volume the robot must stay in.
 #[derive(Resource, Debug, Clone, Default)]
@@ -28,6 +40,119 @@ pub struct CfvLook {
     pub mesh: Handle<Mesh>,
     /// Translucent blue.
     pub material: Handle<StandardMaterial>,
+    /// Translucent blue, both sides.
+    pub surface_material: Handle<StandardMaterial>,
+}
+
+/// The entity drawing the union surface.
+#[derive(Component, Debug, Clone, Copy)]
+pub struct CfvSurface {
+    /// Spheres it covers (the first this many).
+    pub covers: usize,
+}
+
+/// The surface mesher: the volume's epoch (it changes whenever the spheres are rebuilt rather
+/// than appended), and the running job.
+#[derive(Resource, Default)]
+struct Surfacing {
+    epoch: u64,
+    dirty: bool,
+    job: Option<Job<(u64, usize, rpar_core::cfv::SurfaceMesh)>>,
+}
+
+/// The painting brush: the physical sphere on the probe, the margins of eq. (3), and the
+/// eraser.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct Brush {
+    /// Radius `r` of the physical sphere on the probe (m).
+    pub radius: f64,
+    /// Robot, tracking and modelling errors subtracted from `r` (eq. (3)).
+    pub margins: Margins,
+    /// Radius of the eraser ball (m).
+    pub erase_radius: f64,
+}
+
+impl Default for Brush {
+    fn default() -> Self {
+        Self {
+            radius: 0.06,
+            margins: Margins::default(),
+            erase_radius: 0.03,
+        }
+    }
+}
+
+impl Brush {
+    /// `r0 = r − margins`, or why there is none.
+    pub fn virtual_radius(&self) -> Result<f64, String> {
+        self.margins.virtual_radius(self.radius).ok_or_else(|| {
+            format!(
+                "the margins ({:.1} mm) leave nothing of the {:.1} mm sphere",
+                self.margins.total() * 1e3,
+                self.radius * 1e3
+            )
+        })
+    }
+}
+
+/// What the probe does this frame: paint (add a sphere at the tip when it is not already
+/// covered) or erase. Set from the keys (Space, X) in the paint step, or by the panel's toggles.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct PaintInput {
+    /// Paint.
+    pub paint: bool,
+    /// Erase.
+    pub erase: bool,
+}
+
+/// The panel's latched toggles: paint or erase without holding a key.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct PaintLatch {
+    /// Paint continuously.
+    pub paint: bool,
+    /// Erase continuously.
+    pub erase: bool,
+}
+
+/// Edit, save or measure the volume.
+#[derive(Message, Debug, Clone, PartialEq)]
+pub enum CfvCommand {
+    /// Undo the last stroke, erase or clear.
+    Undo,
+    /// Remove every sphere (undoable).
+    Clear,
+    /// Save to a sphere file (`.json`, `.csv` or `.ron`), atomically.
+    Save(PathBuf),
+    /// Replace the volume by a sphere file's.
+    Load(PathBuf),
+    /// Compute the quality numbers (union volume, fill, sphericity) in a job.
+    Measure,
+}
+
+/// What the panel shows about the volume.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct CfvStatus {
+    /// The stroke being painted.
+    pub stroke: Option<StrokeReport>,
+    /// The last finished stroke.
+    pub last_stroke: Option<StrokeReport>,
+    /// The outcome of the last command (Ok: what was done; Err: what went wrong).
+    pub message: Option<Result<String, String>>,
+    /// The last quality numbers, and the sphere count they were measured at.
+    pub quality: Option<(usize, CfvQuality)>,
+    /// A quality job is running.
+    pub measuring: bool,
+}
+
+/// A running quality measurement.
+#[derive(Resource)]
+struct QualityJob(Job<(usize, CfvQuality)>);
+
+/// How far the sphere entities are in sync with the volume: the count and the last sphere.
+#[derive(Resource, Debug, Default)]
+struct Synced {
+    count: usize,
+    last: Option<(Vec3, f32)>,
 }
 
 /// The CFV plugin.
@@ -36,8 +161,37 @@ pub struct CfvPlugin;
 impl Plugin for CfvPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<CfvVolume>()
+            .init_resource::<Brush>()
+            .init_resource::<PaintInput>()
+            .init_resource::<PaintLatch>()
+            .init_resource::<CfvStatus>()
+            .init_resource::<Synced>()
+            .init_resource::<Surfacing>()
+            .add_message::<CfvCommand>()
             .add_systems(Startup, make_look)
-            .add_systems(Update, sync_spheres.in_set(AppSystems::Volume));
+            .add_systems(
+                Update,
+                (
+                    paint_keys.run_if(in_state(Step::PaintCfv)),
+                    paint,
+                    commands,
+                    poll_quality,
+                    sync_spheres,
+                    surface.run_if(resource_exists::<CfvLook>),
+                    check_robot,
+                    facts,
+                )
+                    .chain()
+                    .in_set(AppSystems::Volume),
+            )
+            .add_systems(OnExit(Step::PaintCfv), stop_painting)
+            .add_systems(
+                Update,
+                draw_brush
+                    .in_set(AppSystems::Present)
+                    .run_if(in_state(Step::PaintCfv))
+                    .run_if(resource_exists::<GizmoConfigStore>),
+            );
     }
 }
 
@@ -49,6 +203,21 @@ fn make_look(
     let (Some(mut meshes), Some(mut materials)) = (meshes, materials) else {
         return;
     };
+    let surface_material = materials.add(StandardMaterial {
+        base_color: Color::srgba(0.25, 0.55, 1.0, 0.2),
+        alpha_mode: AlphaMode::Blend,
+        cull_mode: None,
+        double_sided: true,
+        perceptual_roughness: 0.9,
+        ..default()
+    });
+    commands.spawn((
+        Name::new("CFV surface"),
+        CfvSurface { covers: 0 },
+        MeshMaterial3d(surface_material.clone()),
+        Transform::default(),
+        Visibility::Hidden,
+    ));
     commands.insert_resource(CfvLook {
         mesh: meshes.add(
             Sphere::new(1.0)
@@ -62,31 +231,172 @@ fn make_look(
             unlit: true,
             ..default()
         }),
+        surface_material,
     });
 }
 
-/// Rebuilds the sphere entities when the volume changes.
+/// Space paints, X erases, in the paint step (unless a panel has the keyboard).
+fn paint_keys(
+    keys: Option<Res<ButtonInput<KeyCode>>>,
+    captured: Option<Res<PointerCaptured>>,
+    latch: Res<PaintLatch>,
+    mut input: ResMut<PaintInput>,
+) {
+    let free = !captured.is_some_and(|c| c.keyboard);
+    let held = |k| free && keys.as_ref().is_some_and(|keys| keys.pressed(k));
+    input.set_if_neq(PaintInput {
+        paint: latch.paint || held(KeyCode::Space),
+        erase: latch.erase || held(KeyCode::KeyX),
+    });
+}
+
+fn stop_painting(mut input: ResMut<PaintInput>, mut latch: ResMut<PaintLatch>) {
+    *input = PaintInput::default();
+    *latch = PaintLatch::default();
+}
+
+/// One probe sample per frame into the open stroke while painting; the stroke closes (and
+/// becomes one undo step) when painting stops.
+fn paint(
+    input: Res<PaintInput>,
+    probe: Res<ProbeState>,
+    brush: Res<Brush>,
+    mut volume: ResMut<CfvVolume>,
+    mut status: ResMut<CfvStatus>,
+) {
+    let tip = probe.tip.filter(|_| probe.live());
+    if input.paint
+        && let Some(tip) = tip
+    {
+        match brush.virtual_radius() {
+            Ok(r0) => {
+                let added = volume.bypass_change_detection().0.paint_sample(tip, r0);
+                if added {
+                    volume.set_changed();
+                }
+                let s = status.stroke.get_or_insert_default();
+                s.samples += 1;
+                if added {
+                    s.added += 1;
+                } else {
+                    s.skipped += 1;
+                }
+            }
+            Err(e) => status.message = Some(Err(e)),
+        }
+    } else if status.stroke.is_some() {
+        status.last_stroke = volume.bypass_change_detection().0.end_stroke();
+        status.stroke = None;
+    }
+    if input.erase
+        && let Some(tip) = tip
+        && volume.0.erase(tip, brush.erase_radius) > 0
+    {
+        volume.set_changed();
+    }
+}
+
+fn commands(
+    mut requests: MessageReader<CfvCommand>,
+    mut volume: ResMut<CfvVolume>,
+    mut status: ResMut<CfvStatus>,
+    mut cmd: Commands,
+) {
+    for req in requests.read() {
+        let message = match req {
+            CfvCommand::Undo => {
+                if volume.0.undo() {
+                    Ok(format!("undone: {} spheres left", volume.0.len()))
+                } else {
+                    Err("nothing to undo".to_string())
+                }
+            }
+            CfvCommand::Clear => {
+                volume.0.clear();
+                Ok("cleared (undo brings it back)".into())
+            }
+            CfvCommand::Save(path) => match volume.0.save(path) {
+                Ok(()) => Ok(format!(
+                    "saved {} spheres to {}",
+                    volume.0.len(),
+                    path.display()
+                )),
+                Err(e) => Err(e.to_string()),
+            },
+            CfvCommand::Load(path) => match Cfv::load(path) {
+                Ok(cfv) => {
+                    let n = cfv.len();
+                    volume.0 = cfv;
+                    Ok(format!("loaded {n} spheres from {}", path.display()))
+                }
+                Err(e) => Err(e.to_string()),
+            },
+            CfvCommand::Measure => {
+                let cfv = volume.0.clone();
+                status.measuring = true;
+                cmd.insert_resource(QualityJob(Job::spawn(move |_| {
+                    (cfv.len(), cfv.quality(cfv.default_quality_edge()))
+                })));
+                continue;
+            }
+        };
+        status.message = Some(message);
+    }
+}
+
+fn poll_quality(mut cmd: Commands, job: Option<ResMut<QualityJob>>, mut status: ResMut<CfvStatus>) {
+    let Some(mut job) = job else { return };
+    if let Some(q) = job.0.poll() {
+        status.quality = Some(q);
+        status.measuring = false;
+        cmd.remove_resource::<QualityJob>();
+    }
+}
+
+/// Brings the sphere entities in line with the volume: new spheres at the end are spawned
+/// alone; any other change rebuilds them.
 fn sync_spheres(
     mut commands: Commands,
     volume: Res<CfvVolume>,
     look: Option<Res<CfvLook>>,
+    mut synced: ResMut<Synced>,
+    mut surfacing: ResMut<Surfacing>,
     spheres: Query<Entity, With<CfvSphere>>,
+    mut surfaces: Query<&mut Visibility, With<CfvSurface>>,
 ) {
     if !volume.is_changed() {
         return;
     }
-    for e in &spheres {
-        commands.entity(e).despawn();
+    surfacing.dirty = true;
+    let all = volume.0.spheres();
+    let key = |s: &rpar_core::cfv::Sphere| (vec3(&s.center), s.radius as f32);
+    let prefix_kept = synced.count <= all.len()
+        && (synced.count == 0 || synced.last == Some(key(&all[synced.count - 1])));
+    let from = if prefix_kept {
+        synced.count
+    } else {
+        for e in &spheres {
+            commands.entity(e).despawn();
+        }
+        // The surface shows spheres that may be gone: the spheres show until it is remade.
+        surfacing.epoch += 1;
+        for mut v in &mut surfaces {
+            *v = Visibility::Hidden;
+        }
+        0
+    };
+    synced.count = all.len();
+    synced.last = all.last().map(key);
+    if from == all.len() {
+        return;
     }
-    let batch: Vec<_> = volume
-        .0
-        .spheres()
+    let batch: Vec<_> = all[from..]
         .iter()
         .enumerate()
-        .map(|(index, s)| {
+        .map(|(i, s)| {
             (
                 CfvSphere {
-                    index,
+                    index: from + i,
                     radius: s.radius,
                 },
                 Transform::from_translation(vec3(&s.center))
@@ -104,5 +414,122 @@ fn sync_spheres(
             );
         }
         None => commands.spawn_batch(batch),
+    }
+}
+
+/// Meshes the union in a job when the volume has changed and no job runs; a finished mesh of
+/// the current epoch replaces the surface and hides the spheres it covers.
+fn surface(
+    mut commands: Commands,
+    volume: Res<CfvVolume>,
+    mut surfacing: ResMut<Surfacing>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut surfaces: Query<(Entity, &mut CfvSurface, &mut Visibility), Without<CfvSphere>>,
+    mut spheres: Query<(&CfvSphere, &mut Visibility), Without<CfvSurface>>,
+) {
+    if let Some(job) = surfacing.job.as_mut()
+        && let Some((epoch, count, mesh)) = job.poll()
+    {
+        surfacing.job = None;
+        if epoch == surfacing.epoch {
+            let n = mesh.positions.len();
+            let handle = (n > 0).then(|| {
+                meshes.add(
+                    Mesh::new(
+                        bevy::mesh::PrimitiveTopology::TriangleList,
+                        bevy::asset::RenderAssetUsages::default(),
+                    )
+                    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, mesh.positions)
+                    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, mesh.normals),
+                )
+            });
+            for (e, mut s, mut v) in &mut surfaces {
+                s.covers = count;
+                match &handle {
+                    Some(h) => commands.entity(e).insert(Mesh3d(h.clone())),
+                    None => commands.entity(e).remove::<Mesh3d>(),
+                };
+                v.set_if_neq(if n > 0 {
+                    Visibility::Inherited
+                } else {
+                    Visibility::Hidden
+                });
+            }
+            for (s, mut v) in &mut spheres {
+                let want = if s.index < count && n > 0 {
+                    Visibility::Hidden
+                } else {
+                    Visibility::Inherited
+                };
+                v.set_if_neq(want);
+            }
+        }
+    }
+    if surfacing.dirty && surfacing.job.is_none() {
+        surfacing.dirty = false;
+        let spheres = volume.0.spheres().to_vec();
+        let epoch = surfacing.epoch;
+        let cell = spheres
+            .iter()
+            .map(|s| s.radius)
+            .fold(f64::INFINITY, f64::min)
+            / 3.0;
+        surfacing.job = Some(Job::spawn(move |_| {
+            let n = spheres.len();
+            (epoch, n, rpar_core::cfv::union_surface(&spheres, cell))
+        }));
+    }
+}
+
+/// Checks the robot's configuration against the volume whenever either changes.
+fn check_robot(
+    volume: Res<CfvVolume>,
+    mut robots: Query<(Ref<Robot>, Ref<JointState>, &mut VolumeCheck)>,
+) {
+    for (robot, joints, mut check) in &mut robots {
+        if !(volume.is_changed() || robot.is_changed() || joints.is_changed()) {
+            continue;
+        }
+        let result = if volume.0.is_empty() {
+            None
+        } else {
+            let v = Validator::new(&robot.model, &volume.0, &[], CheckSettings::default());
+            Some(v.check(&joints.q).map_err(|e| e.to_string()))
+        };
+        check.set_if_neq(VolumeCheck(result));
+    }
+}
+
+fn facts(volume: Res<CfvVolume>, facts: Option<ResMut<WorkflowFacts>>) {
+    if let Some(mut f) = facts
+        && f.spheres != volume.0.len()
+    {
+        f.spheres = volume.0.len();
+    }
+}
+
+/// The brush at the probe tip: the virtual sphere `r0` (solid when painting), the physical
+/// sphere `r` faint, the eraser red when erasing.
+fn draw_brush(
+    mut gizmos: Gizmos,
+    probe: Res<ProbeState>,
+    brush: Res<Brush>,
+    input: Res<PaintInput>,
+) {
+    let Some(tip) = probe.tip.filter(|_| probe.live()) else {
+        return;
+    };
+    let p = Isometry3d::from_translation(vec3(&tip));
+    gizmos.sphere(p, brush.radius as f32, Color::srgba(1.0, 1.0, 1.0, 0.25));
+    if let Ok(r0) = brush.virtual_radius() {
+        let c = if input.paint {
+            Color::srgb(0.3, 0.9, 1.0)
+        } else {
+            Color::srgba(0.3, 0.9, 1.0, 0.5)
+        };
+        gizmos.sphere(p, r0 as f32, c);
+    }
+    if input.erase {
+        gizmos.sphere(p, brush.erase_radius as f32, Color::srgb(1.0, 0.25, 0.2));
     }
 }

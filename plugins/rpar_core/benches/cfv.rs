@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the CFV: the conservative end-effector cylinder check against
-//! volumes of 100 to 100k spheres, inside (the expensive, common case) and straddling the edge.
+//! volumes of 100 to 100k spheres, inside (the expensive, common case) and straddling the edge;
+//! and meshing the union's boundary for drawing (the window's surface job).
 
 use std::hint::black_box;
 
@@ -82,6 +83,12 @@ fn bench(c: &mut Criterion) {
                 )
             });
         });
+        if n <= 10_000 {
+            let spheres = cfv.spheres().to_vec();
+            c.bench_function(&format!("cfv_union_surface/{n}"), |b| {
+                b.iter(|| black_box(rpar_core::cfv::union_surface(black_box(&spheres), 0.02)));
+            });
+        }
         // Straddling a face of the volume: fails at the first unresolved box.
         let edge = poses(Vector3::new(mid.x, mid.y, side), 0.01, &mut rng);
         c.bench_function(&format!("cfv_cylinder_edge/{n}"), |b| {

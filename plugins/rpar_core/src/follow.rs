@@ -258,6 +258,7 @@ pub fn follow(
             iteration: ai,
             best: roll,
             phase: "roll",
+            ..Default::default()
         });
         let ry = Rotation3::from_axis_angle(&Vector3::y_axis(), roll);
         let frames: Vec<CurveFrame> = base_frames

@@ -12,6 +12,8 @@ pub struct Progress {
     pub best: f64,
     /// A short phase name.
     pub phase: &'static str,
+    /// Named figures of the job's state (a learner's α, β, γ), for display.
+    pub values: Vec<(&'static str, f64)>,
 }
 
 /// How a caller steers a job.

@@ -81,6 +81,13 @@ impl std::fmt::Display for Invalid {
             Invalid::OutsideWorkspace { part } => write!(f, "the {part} leaves the workspace box"),
             Invalid::OutsideCfv { part, containment } => {
                 let p = containment.worst_point;
+                if !containment.clearance.is_finite() {
+                    return write!(
+                        f,
+                        "the {part} is not inside the CFV (no sphere reaches [{:.3}, {:.3}, {:.3}] m)",
+                        p.x, p.y, p.z
+                    );
+                }
                 write!(
                     f,
                     "the {part} is not inside the CFV (clearance {:.1} mm near [{:.3}, {:.3}, {:.3}] m)",

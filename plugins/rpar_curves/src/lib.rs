@@ -3,7 +3,16 @@
 //! [`LearnedPath`] (the Bayesian network's curve and its report) or a [`CurveFailed`]; a
 //! [`FollowRequest`] on an entity with a learned curve becomes a following job (start frame from
 //! the probe tip, frames carried along, IK at every sample, the CFV checked along the whole
-//! curve) that ends in a [`FollowedPath`] or a [`CurveFailed`]. All in `AppSystems::Jobs`.
+//! curve) that ends in a [`FollowedPath`] (with a playable [`Trajectory`]) or a
+//! [`CurveFailed`]. All in `AppSystems::Jobs`. The window's recording, picking and drawing are
+//! in [`session`].
+
+pub mod session;
+
+pub use session::{
+    CurrentCurve, CurveCommand, CurveGeometry, CurveSettings, DemoCommand, DemoTrace,
+    Demonstrations, LearnHistory, PolylineCommand, RecordInput, RecordLatch,
+};
 
 use bevy::prelude::*;
 use nalgebra::Vector3;
@@ -13,8 +22,8 @@ use rpar_core::follow::{FollowError, FollowOutcome, FollowSettings, follow};
 use rpar_core::pose::Pose;
 use rpar_core::robot::RobotModel;
 use rpar_core::validity::{CheckSettings, Validator};
-use rpar_robot::Robot;
-use rpar_schedule::{AppSystems, Job};
+use rpar_robot::{Robot, Trajectory};
+use rpar_schedule::{AppSystems, Job, Step};
 pub use rpar_schedule::{CancelJob, JobProgress};
 
 /// Learn a curve from demonstrations.
@@ -86,17 +95,48 @@ pub struct CurvesPlugin;
 
 impl Plugin for CurvesPlugin {
     fn build(&self, app: &mut App) {
-        app.add_observer(cancel_job).add_systems(
-            Update,
-            (
-                spawn_learning,
-                spawn_following,
-                poll_learning,
-                poll_following,
+        app.init_resource::<RecordInput>()
+            .init_resource::<RecordLatch>()
+            .init_resource::<Demonstrations>()
+            .init_resource::<CurveSettings>()
+            .init_resource::<CurrentCurve>()
+            .add_message::<DemoCommand>()
+            .add_message::<PolylineCommand>()
+            .add_message::<CurveCommand>()
+            .add_observer(cancel_job)
+            .add_systems(
+                Update,
+                (
+                    session::record_keys.run_if(in_state(Step::Demonstrate)),
+                    session::record,
+                    session::demo_commands,
+                    session::curve_commands,
+                )
+                    .chain()
+                    .in_set(AppSystems::Probe),
             )
-                .chain()
-                .in_set(AppSystems::Jobs),
-        );
+            .add_systems(OnExit(Step::Demonstrate), session::stop_recording)
+            .add_systems(OnExit(Step::FollowCurve), session::stop_playback)
+            .add_systems(
+                Update,
+                (
+                    spawn_learning,
+                    spawn_following,
+                    poll_learning,
+                    poll_following,
+                    session::curve_bookkeeping,
+                    session::play_followed,
+                    session::curve_facts,
+                )
+                    .chain()
+                    .in_set(AppSystems::Jobs),
+            )
+            .add_systems(
+                Update,
+                session::draw_curves
+                    .in_set(AppSystems::Present)
+                    .run_if(resource_exists::<GizmoConfigStore>),
+            );
     }
 }
 
@@ -191,9 +231,9 @@ fn poll_learning(
 
 fn poll_following(
     mut commands: Commands,
-    mut jobs: Query<(Entity, &mut FollowJob, &mut JobProgress)>,
+    mut jobs: Query<(Entity, &LearnRequest, &mut FollowJob, &mut JobProgress)>,
 ) {
-    for (e, mut job, mut progress) in &mut jobs {
+    for (e, req, mut job, mut progress) in &mut jobs {
         progress.set_if_neq(JobProgress::of(&job.job));
         let Some(result) = job.job.poll() else {
             continue;
@@ -201,10 +241,15 @@ fn poll_following(
         let mut ec = commands.entity(e);
         ec.remove::<FollowJob>();
         match result {
-            Ok(outcome) => ec.insert(FollowedPath {
-                robot: job.robot.clone(),
-                outcome,
-            }),
+            Ok(outcome) => {
+                if let Some(tr) = Trajectory::new(&req.name, &job.robot, &outcome.t, &outcome.q) {
+                    ec.insert(tr);
+                }
+                ec.insert(FollowedPath {
+                    robot: job.robot.clone(),
+                    outcome,
+                })
+            }
             Err(err) => ec.insert(CurveFailed::Follow(err)),
         };
     }

@@ -3,14 +3,20 @@
 //! [`JobProgress`] each frame, and when it finishes the entity gets a [`PlannedPath`] or a
 //! [`PlanFailed`]. Triggering [`CancelJob`] on the entity, or removing its [`PlanJob`], stops the
 //! search at its next iteration. All in `AppSystems::Jobs`.
+//!
+//! For the window's workflow (§3.3): [`Selection`] holds the start, intermediate and goal
+//! configurations; [`SelectCommand`] takes the robot's current configuration for one of them
+//! and accepts it only when it is valid (inside the limits and the CFV), saying why otherwise.
+//! [`PlanCommand`] starts a plan of the selection with [`PlannerSettings`] (or cancels it); the
+//! result becomes [`CurrentPlan`] and gets a playable [`Trajectory`].
 
 use bevy::prelude::*;
 use rpar_cfv::CfvVolume;
 use rpar_core::plan::{PlanError, TaskPlan, TaskSettings, plan_task};
 use rpar_core::robot::{Joints, RobotModel};
 use rpar_core::validity::{CheckSettings, Validator};
-use rpar_robot::Robot;
-use rpar_schedule::{AppSystems, Job};
+use rpar_robot::{JointState, PlaybackCommand, Robot, Trajectory};
+use rpar_schedule::{AppSystems, Job, Step, WorkflowFacts};
 pub use rpar_schedule::{CancelJob, JobProgress};
 
 /// Plan a Class I task: start, intermediate configurations, goal.
@@ -56,10 +62,26 @@ pub struct PlannerPlugin;
 
 impl Plugin for PlannerPlugin {
     fn build(&self, app: &mut App) {
-        app.add_observer(cancel_job).add_systems(
-            Update,
-            (spawn_jobs, poll_jobs).chain().in_set(AppSystems::Jobs),
-        );
+        app.init_resource::<Selection>()
+            .init_resource::<PlannerSettings>()
+            .init_resource::<CurrentPlan>()
+            .add_message::<SelectCommand>()
+            .add_message::<PlanCommand>()
+            .add_observer(cancel_job)
+            .add_systems(
+                Update,
+                (select, plan_commands, spawn_jobs, poll_jobs, facts)
+                    .chain()
+                    .in_set(AppSystems::Jobs),
+            )
+            .add_systems(OnEnter(Step::Simulate), play_plan)
+            .add_systems(OnExit(Step::Simulate), stop_playback)
+            .add_systems(
+                Update,
+                draw_selection
+                    .in_set(AppSystems::Present)
+                    .run_if(resource_exists::<GizmoConfigStore>),
+            );
     }
 }
 
@@ -98,8 +120,11 @@ fn spawn_jobs(
 }
 
 /// Copies progress and turns finished jobs into their results.
-fn poll_jobs(mut commands: Commands, mut jobs: Query<(Entity, &mut PlanJob, &mut JobProgress)>) {
-    for (e, mut job, mut progress) in &mut jobs {
+fn poll_jobs(
+    mut commands: Commands,
+    mut jobs: Query<(Entity, &PlanRequest, &mut PlanJob, &mut JobProgress)>,
+) {
+    for (e, req, mut job, mut progress) in &mut jobs {
         progress.set_if_neq(JobProgress::of(&job.job));
         let Some(result) = job.job.poll() else {
             continue;
@@ -108,6 +133,11 @@ fn poll_jobs(mut commands: Commands, mut jobs: Query<(Entity, &mut PlanJob, &mut
         ec.remove::<PlanJob>();
         match result {
             Ok(plan) => {
+                if let Some(tr) =
+                    Trajectory::new(&req.name, &job.robot, &plan.timed.t, &plan.timed.q)
+                {
+                    ec.insert(tr);
+                }
                 ec.insert(PlannedPath {
                     robot: job.robot.clone(),
                     plan,
@@ -124,4 +154,240 @@ fn cancel_job(ev: On<CancelJob>, jobs: Query<&PlanJob>) {
     if let Ok(job) = jobs.get(ev.entity) {
         job.job.cancel();
     }
+}
+
+/// Which configuration of the task a selection is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// Where the path starts.
+    Start,
+    /// A configuration the path passes through, in order.
+    Intermediate,
+    /// Where the path ends.
+    Goal,
+}
+
+/// The configurations the user selected (rad).
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct Selection {
+    /// The start.
+    pub start: Option<Joints>,
+    /// Intermediate configurations, in order.
+    pub intermediates: Vec<Joints>,
+    /// The goal.
+    pub goal: Option<Joints>,
+    /// Why the last selection was refused, or what it took.
+    pub message: Option<Result<String, String>>,
+}
+
+impl Selection {
+    /// Start, intermediates and goal, when both ends are set.
+    pub fn configurations(&self) -> Option<Vec<Joints>> {
+        let (s, g) = (self.start?, self.goal?);
+        let mut out = vec![s];
+        out.extend(self.intermediates.iter().copied());
+        out.push(g);
+        Some(out)
+    }
+
+    /// How many are selected.
+    pub fn count(&self) -> usize {
+        self.start.is_some() as usize + self.intermediates.len() + self.goal.is_some() as usize
+    }
+}
+
+/// Change the selection.
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub enum SelectCommand {
+    /// Take the robot's current configuration for this role, if it is valid.
+    TakeCurrent(Role),
+    /// Take these joints for this role, if they are valid.
+    Take(Role, Joints),
+    /// Remove the intermediate configuration at this index.
+    RemoveIntermediate(usize),
+    /// Forget every selection.
+    Clear,
+}
+
+/// The planner settings the panel edits.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct PlannerSettings(pub TaskSettings);
+
+/// Start or stop planning the selection.
+#[derive(Message, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanCommand {
+    /// Plan the selection with the settings (replacing the current plan).
+    Start,
+    /// Cancel the running plan.
+    Cancel,
+}
+
+/// The plan of the selection: its entity (running, planned or failed).
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct CurrentPlan(pub Option<Entity>);
+
+fn select(
+    mut requests: MessageReader<SelectCommand>,
+    mut selection: ResMut<Selection>,
+    robots: Query<(&Robot, &JointState)>,
+    volume: Option<Res<CfvVolume>>,
+) {
+    for req in requests.read() {
+        let (role, q) = match *req {
+            SelectCommand::Clear => {
+                *selection = Selection::default();
+                continue;
+            }
+            SelectCommand::RemoveIntermediate(i) => {
+                if i < selection.intermediates.len() {
+                    selection.intermediates.remove(i);
+                }
+                continue;
+            }
+            SelectCommand::TakeCurrent(role) => match robots.iter().next() {
+                Some((_, j)) => (role, j.q),
+                None => {
+                    selection.message = Some(Err("there is no robot".into()));
+                    continue;
+                }
+            },
+            SelectCommand::Take(role, q) => (role, q),
+        };
+        let Some((robot, _)) = robots.iter().next() else {
+            selection.message = Some(Err("there is no robot".into()));
+            continue;
+        };
+        let verdict = match volume.as_deref() {
+            None => Err("there is no CFV: paint one first".to_string()),
+            Some(v) if v.0.is_empty() => Err("the CFV is empty: paint one first".to_string()),
+            Some(v) => Validator::new(&robot.model, &v.0, &[], CheckSettings::default())
+                .check(&q)
+                .map_err(|e| format!("not valid: {e}")),
+        };
+        let name = match role {
+            Role::Start => "start",
+            Role::Intermediate => "intermediate",
+            Role::Goal => "goal",
+        };
+        match verdict {
+            Err(why) => selection.message = Some(Err(format!("{name} refused: {why}"))),
+            Ok(()) => {
+                match role {
+                    Role::Start => selection.start = Some(q),
+                    Role::Intermediate => selection.intermediates.push(q),
+                    Role::Goal => selection.goal = Some(q),
+                }
+                let deg = q.map(f64::to_degrees);
+                selection.message = Some(Ok(format!(
+                    "{name} set: [{:.1}, {:.1}, {:.1}, {:.1}, {:.1}, {:.1}]°",
+                    deg[0], deg[1], deg[2], deg[3], deg[4], deg[5]
+                )));
+            }
+        }
+    }
+}
+
+fn plan_commands(
+    mut commands: Commands,
+    mut requests: MessageReader<PlanCommand>,
+    mut selection: ResMut<Selection>,
+    settings: Res<PlannerSettings>,
+    mut current: ResMut<CurrentPlan>,
+    jobs: Query<(), With<PlanJob>>,
+) {
+    for req in requests.read() {
+        match req {
+            PlanCommand::Cancel => {
+                if let Some(e) = current.0.filter(|e| jobs.contains(*e)) {
+                    commands.trigger(CancelJob { entity: e });
+                }
+            }
+            PlanCommand::Start => {
+                let Some(configurations) = selection.configurations() else {
+                    selection.message = Some(Err("select a start and a goal first".into()));
+                    continue;
+                };
+                if let Err(e) = settings.0.check() {
+                    selection.message = Some(Err(format!("planner settings: {e}")));
+                    continue;
+                }
+                if let Some(old) = current.0.take() {
+                    commands.entity(old).try_despawn();
+                }
+                let e = commands
+                    .spawn((
+                        Name::new("plan"),
+                        PlanRequest {
+                            name: "task".into(),
+                            configurations,
+                            settings: settings.0.clone(),
+                        },
+                    ))
+                    .id();
+                current.0 = Some(e);
+            }
+        }
+    }
+}
+
+fn facts(
+    selection: Res<Selection>,
+    current: Res<CurrentPlan>,
+    states: Query<(Has<PlanJob>, Has<PlannedPath>, Has<Trajectory>)>,
+    facts: Option<ResMut<WorkflowFacts>>,
+) {
+    let Some(mut facts) = facts else { return };
+    let (running, planned, loaded) = current
+        .0
+        .and_then(|e| states.get(e).ok())
+        .unwrap_or((false, false, false));
+    let planned = planned || loaded;
+    let mut f = facts.clone();
+    f.configurations = selection.count();
+    f.has_goal = selection.configurations().is_some();
+    f.planned = planned;
+    f.planning = running;
+    facts.set_if_neq(f);
+}
+
+/// The selected configurations' tool frames: start green, intermediates yellow, goal red,
+/// joined in order.
+fn draw_selection(mut gizmos: Gizmos, selection: Res<Selection>, robots: Query<&Robot>) {
+    let Some(robot) = robots.iter().next() else {
+        return;
+    };
+    let mut list: Vec<(Joints, Color)> = Vec::new();
+    if let Some(q) = selection.start {
+        list.push((q, Color::srgb(0.2, 0.9, 0.3)));
+    }
+    for q in &selection.intermediates {
+        list.push((*q, Color::srgb(1.0, 0.85, 0.1)));
+    }
+    if let Some(q) = selection.goal {
+        list.push((q, Color::srgb(1.0, 0.3, 0.25)));
+    }
+    let mut points = Vec::new();
+    for (q, c) in &list {
+        let tf = rpar_camera::convert::transform_from_pose(&robot.model.fk(q));
+        gizmos.axes(tf, 0.05);
+        gizmos.sphere(Isometry3d::from_translation(tf.translation), 0.015, *c);
+        points.push(tf.translation);
+    }
+    gizmos.linestrip(points, Color::srgba(1.0, 1.0, 1.0, 0.5));
+}
+
+/// Entering the simulate step plays the current plan.
+fn play_plan(
+    current: Res<CurrentPlan>,
+    paths: Query<(), With<Trajectory>>,
+    mut play: MessageWriter<PlaybackCommand>,
+) {
+    if let Some(e) = current.0.filter(|e| paths.contains(*e)) {
+        play.write(PlaybackCommand::Play(e));
+    }
+}
+
+/// Leaving a playback step unloads the path (the robot stays where it is).
+pub fn stop_playback(mut play: MessageWriter<PlaybackCommand>) {
+    play.write(PlaybackCommand::Stop);
 }

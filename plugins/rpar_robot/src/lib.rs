@@ -3,7 +3,12 @@
 //! FK, and colours that show the state. Systems: probe → target in `AppSystems::Probe`, swap,
 //! teach and FK in `AppSystems::Robot`, colours and the target gizmo in `AppSystems::Present`.
 
+pub mod control;
 pub mod mesh;
+pub mod playback;
+
+pub use control::{Jog, JogFrame, SetJoints};
+pub use playback::{Playback, PlaybackCommand, Trajectory};
 
 use bevy::prelude::*;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
@@ -78,7 +83,14 @@ pub struct TeachConfig(pub TeachSettings);
 
 /// A robot standing at the base.
 #[derive(Component, Debug, Clone)]
-#[require(Transform, Visibility, JointState, RobotStatus, ToolTarget)]
+#[require(
+    Transform,
+    Visibility,
+    JointState,
+    RobotStatus,
+    ToolTarget,
+    VolumeCheck
+)]
 pub struct Robot {
     /// Its model.
     pub model: RobotModel,
@@ -113,6 +125,18 @@ impl Default for RobotStatus {
     }
 }
 
+/// Whether the current configuration lies inside the CFV, written by the CFV plugin: `None`
+/// when not checked (no CFV), `Some(Ok)` inside, `Some(Err(why))` outside.
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct VolumeCheck(pub Option<Result<(), String>>);
+
+impl VolumeCheck {
+    /// Checked and outside.
+    pub fn outside(&self) -> bool {
+        matches!(self.0, Some(Err(_)))
+    }
+}
+
 /// The colour class of a robot state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum StateColor {
@@ -124,6 +148,8 @@ pub enum StateColor {
     Approaching,
     /// The target is refused.
     Refused,
+    /// On target but outside the CFV.
+    OutsideCfv,
 }
 
 impl StateColor {
@@ -137,6 +163,15 @@ impl StateColor {
         }
     }
 
+    /// The class of a teaching state with the CFV check: a reachable configuration outside the
+    /// CFV shows as such.
+    pub fn with_volume(s: &TeachState, v: &VolumeCheck) -> Self {
+        match Self::of(s) {
+            Self::Valid | Self::AtLimit if v.outside() => Self::OutsideCfv,
+            c => c,
+        }
+    }
+
     /// Its colour.
     pub fn color(self) -> Color {
         match self {
@@ -144,6 +179,7 @@ impl StateColor {
             Self::AtLimit => Color::srgb(1.0, 0.86, 0.12),
             Self::Approaching => Color::srgb(0.62, 0.45, 0.95),
             Self::Refused => Color::srgb(0.92, 0.18, 0.12),
+            Self::OutsideCfv => Color::srgb(0.85, 0.1, 0.75),
         }
     }
 }
@@ -162,8 +198,8 @@ pub struct RobotPart;
 /// Materials by state class.
 #[derive(Resource, Debug, Clone)]
 pub struct RobotMaterials {
-    /// Valid, at limit, approaching, refused; and the end-effector.
-    pub by_state: [Handle<StandardMaterial>; 4],
+    /// Valid, at limit, approaching, refused, outside the CFV.
+    pub by_state: [Handle<StandardMaterial>; 5],
     /// The end-effector cylinder (translucent).
     pub tool: Handle<StandardMaterial>,
 }
@@ -175,6 +211,7 @@ impl RobotMaterials {
             StateColor::AtLimit => 1,
             StateColor::Approaching => 2,
             StateColor::Refused => 3,
+            StateColor::OutsideCfv => 4,
         };
         self.by_state[i].clone()
     }
@@ -186,19 +223,29 @@ pub struct RobotPlugin;
 impl Plugin for RobotPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<SelectRobot>()
+            .add_message::<SetJoints>()
+            .add_message::<Jog>()
+            .add_message::<PlaybackCommand>()
             .init_resource::<TeachConfig>()
+            .init_resource::<Playback>()
             .add_systems(Startup, spawn_initial_robot)
             .add_systems(
                 Update,
                 (
                     probe_target.in_set(AppSystems::Probe),
-                    (select_robot, teach, fk_links)
+                    (
+                        select_robot,
+                        control::direct_control,
+                        playback::play,
+                        teach,
+                        fk_links,
+                    )
                         .chain()
                         .in_set(AppSystems::Robot),
                     recolor
                         .in_set(AppSystems::Present)
                         .run_if(resource_exists::<RobotMaterials>),
-                    draw_target
+                    (draw_target, playback::draw_trail)
                         .in_set(AppSystems::Present)
                         .run_if(resource_exists::<GizmoConfigStore>),
                 ),
@@ -293,6 +340,7 @@ fn spawn_initial_robot(
                     StateColor::AtLimit,
                     StateColor::Approaching,
                     StateColor::Refused,
+                    StateColor::OutsideCfv,
                 ]
                 .map(|c| materials.add(mk(c))),
                 tool: materials.add(StandardMaterial {
@@ -417,12 +465,15 @@ fn fk_links(
 /// Colours the robot by its state.
 fn recolor(
     mats: Res<RobotMaterials>,
-    robots: Query<(&RobotStatus, &Children), Changed<RobotStatus>>,
+    robots: Query<
+        (&RobotStatus, &VolumeCheck, &Children),
+        Or<(Changed<RobotStatus>, Changed<VolumeCheck>)>,
+    >,
     links: Query<&Children, With<RobotLink>>,
     mut parts: Query<&mut MeshMaterial3d<StandardMaterial>, With<RobotPart>>,
 ) {
-    for (status, children) in &robots {
-        let m = mats.for_state(StateColor::of(&status.state));
+    for (status, volume, children) in &robots {
+        let m = mats.for_state(StateColor::with_volume(&status.state, volume));
         for link in children.iter() {
             let Ok(link_children) = links.get(link) else {
                 continue;

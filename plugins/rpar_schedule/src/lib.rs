@@ -3,6 +3,12 @@
 
 use bevy::prelude::*;
 
+pub mod workflow;
+pub use workflow::{
+    Methodology, Navigate, SessionCommand, SessionStatus, Step, Workflow, WorkflowFacts,
+    WorkflowPlugin,
+};
+
 /// The phases of one frame, in order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum AppSystems {
@@ -107,6 +113,8 @@ pub struct JobProgress {
     pub phase: String,
     /// Seconds since the job started.
     pub elapsed: f64,
+    /// The job's named figures (a learner's α, β, γ).
+    pub values: Vec<(&'static str, f64)>,
 }
 
 impl JobProgress {
@@ -118,6 +126,7 @@ impl JobProgress {
             best: p.best,
             phase: p.phase.to_string(),
             elapsed,
+            values: p.values,
         }
     }
 }

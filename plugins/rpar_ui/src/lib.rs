@@ -1,7 +1,14 @@
-//! The egui panels of the AR view: tracking status (source, fps, each marker seen, stale or
-//! lost, the frozen-world warning), the robot chooser, the joints against their limits with the
-//! teaching state, the probe, and labels on the markers. Runs in `EguiPrimaryContextPass`; it
-//! also tells 3D interaction whether the pointer is over a panel.
+//! The egui panels of the AR view. Left: the workflow of Figs. 7 and 10 (steps done and
+//! missing, back and next, save and load the session), tracking status (source, fps, each
+//! marker seen, stale or lost, the frozen-world warning) and the probe. Right: the current
+//! step's tools ([`tools`], [`curves`]). Bottom: joint, torque and effort plots with a cursor at
+//! the playback time, when a path is loaded. Over the image: labels on the markers, the
+//! selected configurations and a follow failure; a right-click picks polyline points. Runs in
+//! `EguiPrimaryContextPass`; it also tells 3D interaction whether the pointer is over a panel.
+
+mod curves;
+mod plots;
+mod tools;
 
 use bevy::camera::RenderTarget;
 use bevy::camera::visibility::RenderLayers;
@@ -14,20 +21,68 @@ use rpar_camera::{ArCamera, CameraStatus, IntrinsicProjection, Intrinsics, Offsc
 use rpar_core::teach::TeachState;
 use rpar_core::tracking::MarkerStatus;
 use rpar_markers::{Marker, MarkerState, MouseProbe, ProbeState, WorldState};
-use rpar_robot::{JointState, ProbeTool, Robot, RobotLibrary, RobotStatus, SelectRobot};
-use rpar_schedule::PointerCaptured;
+use rpar_robot::JogFrame;
+use rpar_schedule::{
+    Methodology, Navigate, PointerCaptured, SessionCommand, SessionStatus, Step, Workflow,
+    WorkflowFacts,
+};
 
-/// Width of the status panel (logical px).
+/// Width of the left panel (logical px).
 pub const PANEL_WIDTH: f32 = 250.0;
+/// Width of the right panel (logical px).
+pub const TOOLS_WIDTH: f32 = 320.0;
+/// Height of the plots panel (logical px).
+pub const PLOTS_HEIGHT: f32 = 190.0;
+
+pub(crate) const GREEN: egui::Color32 = egui::Color32::from_rgb(60, 200, 90);
+pub(crate) const RED: egui::Color32 = egui::Color32::from_rgb(235, 60, 50);
+pub(crate) const AMBER: egui::Color32 = egui::Color32::from_rgb(240, 170, 30);
 
 /// Where the panels are, so the AR view can use the rest.
 #[derive(Resource, Debug, Default, Clone, Copy)]
 pub struct PanelLayout {
     /// Width the left panel took (logical px).
     pub panel_width: f32,
+    /// Width the right panel took.
+    pub tools_width: f32,
+    /// Height the bottom panel took (0 when hidden).
+    pub plots_height: f32,
 }
 
-/// The UI plugin (needs `EguiPlugin`).
+/// The panels' own state: text fields and jog steps.
+#[derive(Resource, Debug, Clone)]
+pub struct UiState {
+    /// Session scene file.
+    pub session_path: String,
+    /// CFV sphere file.
+    pub cfv_path: String,
+    /// Export folder.
+    pub export_dir: String,
+    /// Jog frame.
+    pub jog_frame: JogFrame,
+    /// Jog step (mm).
+    pub jog_mm: f64,
+    /// Jog step (degrees).
+    pub jog_deg: f64,
+    /// The learner's hidden-unit candidates as typed.
+    pub hidden_text: String,
+}
+
+impl Default for UiState {
+    fn default() -> Self {
+        Self {
+            session_path: "session.ron".into(),
+            cfv_path: "session.cfv.json".into(),
+            export_dir: "export".into(),
+            jog_frame: JogFrame::Base,
+            jog_mm: 10.0,
+            jog_deg: 5.0,
+            hidden_text: "4, 8, 12".into(),
+        }
+    }
+}
+
+/// The UI plugin (needs `EguiPlugin` and the workflow plugin).
 pub struct UiPlugin;
 
 impl Plugin for UiPlugin {
@@ -38,10 +93,20 @@ impl Plugin for UiPlugin {
         })
         .init_resource::<PointerCaptured>()
         .init_resource::<PanelLayout>()
+        .init_resource::<UiState>()
         .add_systems(Startup, spawn_ui_camera)
         .add_systems(
             EguiPrimaryContextPass,
-            (status_panel, fit_view, marker_labels).chain(),
+            (
+                workflow_panel,
+                tools_panel,
+                plots::plots_panel,
+                fit_view,
+                marker_labels,
+                overlay_labels,
+                pick_polyline,
+            )
+                .chain(),
         );
     }
 }
@@ -65,6 +130,17 @@ fn spawn_ui_camera(mut commands: Commands, offscreen: Option<Res<OffscreenTarget
     }
 }
 
+/// A root `Ui` over the whole viewport, for panels.
+pub(crate) fn root_ui(ctx: &egui::Context, id: &'static str, rect: egui::Rect) -> egui::Ui {
+    egui::Ui::new(
+        ctx.clone(),
+        id.into(),
+        egui::UiBuilder::new()
+            .layer_id(egui::LayerId::background())
+            .max_rect(rect),
+    )
+}
+
 fn status_text(s: &MarkerStatus) -> (String, egui::Color32) {
     match s {
         MarkerStatus::Seen => ("seen".into(), egui::Color32::from_rgb(60, 200, 90)),
@@ -80,7 +156,7 @@ fn status_text(s: &MarkerStatus) -> (String, egui::Color32) {
     }
 }
 
-fn teach_text(s: &TeachState) -> (String, egui::Color32) {
+pub(crate) fn teach_text(s: &TeachState) -> (String, egui::Color32) {
     match s {
         TeachState::Tracking => ("on target".into(), egui::Color32::from_rgb(60, 200, 90)),
         TeachState::AtLimit { joint } => (
@@ -111,53 +187,113 @@ fn teach_text(s: &TeachState) -> (String, egui::Color32) {
     }
 }
 
-/// The left panel.
-fn status_panel(
+/// What the left panel reads and writes.
+#[derive(bevy::ecs::system::SystemParam)]
+struct Left<'w, 's> {
+    camera: Res<'w, CameraStatus>,
+    world: Res<'w, WorldState>,
+    probe: Res<'w, ProbeState>,
+    mouse: Res<'w, MouseProbe>,
+    markers: Query<'w, 's, (&'static Marker, &'static MarkerState)>,
+    workflow: Res<'w, Workflow>,
+    step: Res<'w, State<Step>>,
+    facts: Res<'w, WorkflowFacts>,
+    navigate: MessageWriter<'w, Navigate>,
+    session: MessageWriter<'w, SessionCommand>,
+    session_status: Res<'w, SessionStatus>,
+}
+
+/// The left panel: the workflow, the session, tracking and the probe.
+fn workflow_panel(
     mut contexts: EguiContexts,
-    camera: Res<CameraStatus>,
-    world: Res<WorldState>,
-    probe: Res<ProbeState>,
-    mouse: Res<MouseProbe>,
-    mut tool: Option<ResMut<ProbeTool>>,
-    markers: Query<(&Marker, &MarkerState)>,
-    robots: Query<(&Robot, &JointState, &RobotStatus)>,
-    library: Option<Res<RobotLibrary>>,
-    mut select: MessageWriter<SelectRobot>,
+    mut l: Left,
+    mut state: ResMut<UiState>,
     mut captured: ResMut<PointerCaptured>,
     mut layout: ResMut<PanelLayout>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
-    let mut root = egui::Ui::new(
-        ctx.clone(),
-        "rpar_root".into(),
-        egui::UiBuilder::new()
-            .layer_id(egui::LayerId::background())
-            .max_rect(ctx.viewport_rect()),
-    );
-    let panel =
-        egui::Panel::left("rpar_status")
-            .resizable(false)
-            .exact_size(PANEL_WIDTH)
-            .show(&mut root, |ui| {
+    let mut root = root_ui(ctx, "rpar_left", ctx.viewport_rect());
+    let current = *l.step.get();
+    let panel = egui::Panel::left("rpar_status")
+        .resizable(false)
+        .exact_size(PANEL_WIDTH)
+        .show(&mut root, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("rpar");
+                let m = l.workflow.methodology;
+                egui::ComboBox::from_id_salt("methodology")
+                    .selected_text(m.title())
+                    .width(PANEL_WIDTH - 20.0)
+                    .show_ui(ui, |ui| {
+                        for o in [Methodology::ClassI, Methodology::ClassII] {
+                            if ui.selectable_label(o == m, o.title()).clicked() && o != m {
+                                l.navigate.write(Navigate::Follow(o));
+                            }
+                        }
+                    });
+                for (i, s) in m.steps().iter().enumerate() {
+                    let done = l.facts.done(*s);
+                    let here = *s == current;
+                    let mark = if here {
+                        "▶"
+                    } else if done {
+                        "✔"
+                    } else {
+                        "•"
+                    };
+                    let text = egui::RichText::new(format!("{mark} {}. {}", i + 1, s.title()));
+                    let text = if here { text.strong() } else { text };
+                    let r = ui.selectable_label(here, text);
+                    let r = match l.facts.missing(*s) {
+                        Some(why) => r.on_hover_text(why),
+                        None => r,
+                    };
+                    if r.clicked() && !here {
+                        l.navigate.write(Navigate::Goto(*s));
+                    }
+                }
+                ui.horizontal(|ui| {
+                    if ui.button("◀ Back").clicked() {
+                        l.navigate.write(Navigate::Back);
+                    }
+                    if ui.button("Next ▶").clicked() {
+                        l.navigate.write(Navigate::Next);
+                    }
+                });
+                if let Some(why) = &l.workflow.message {
+                    ui.colored_label(AMBER, why);
+                }
+                ui.separator();
+                ui.strong("Session");
+                ui.horizontal(|ui| {
+                    ui.add(
+                        egui::TextEdit::singleline(&mut state.session_path).desired_width(110.0),
+                    );
+                    if ui.button("Save").clicked() {
+                        l.session
+                            .write(SessionCommand::Save(state.session_path.clone().into()));
+                    }
+                    if ui.button("Load").clicked() {
+                        l.session
+                            .write(SessionCommand::Load(state.session_path.clone().into()));
+                    }
+                });
+                tools::message(ui, &l.session_status.message);
                 ui.separator();
                 ui.strong("Tracking");
                 ui.label(format!(
                     "{} · {:.0} fps · detect {:.1} ms",
-                    camera.source, camera.fps, camera.detect_ms
+                    l.camera.source, l.camera.fps, l.camera.detect_ms
                 ));
-                if let Some(e) = &camera.error {
-                    ui.colored_label(egui::Color32::from_rgb(235, 60, 50), format!("camera: {e}"));
-                } else if camera.ended {
+                if let Some(e) = &l.camera.error {
+                    ui.colored_label(RED, format!("camera: {e}"));
+                } else if l.camera.ended {
                     ui.label("the source has ended");
                 }
-                if world.base_frozen {
-                    ui.colored_label(
-                        egui::Color32::from_rgb(235, 60, 50),
-                        "Base marker B not seen: the world is frozen",
-                    );
+                if l.world.base_frozen {
+                    ui.colored_label(RED, "Base marker B not seen: the world is frozen");
                 }
-                let mut list: Vec<_> = markers.iter().collect();
+                let mut list: Vec<_> = l.markers.iter().collect();
                 list.sort_by_key(|(m, _)| m.id);
                 egui::Grid::new("markers").striped(true).show(ui, |ui| {
                     for (m, s) in list {
@@ -168,64 +304,20 @@ fn status_panel(
                     }
                 });
                 ui.separator();
-                ui.strong("Robot");
-                for (robot, joints, status) in &robots {
-                    if let Some(lib) = &library {
-                        let mut chosen = robot.model.name.clone();
-                        egui::ComboBox::from_id_salt("robot_choice")
-                            .selected_text(&robot.model.title)
-                            .show_ui(ui, |ui| {
-                                for r in &lib.robots {
-                                    ui.selectable_value(&mut chosen, r.name.clone(), &r.title);
-                                }
-                            });
-                        if chosen != robot.model.name {
-                            select.write(SelectRobot(chosen));
-                        }
-                    }
-                    let (t, c) = teach_text(&status.state);
-                    ui.colored_label(c, t);
-                    egui::Grid::new("joints").show(ui, |ui| {
-                        for (i, link) in robot.model.links.iter().enumerate() {
-                            let (lo, hi) = link.limits;
-                            let v = joints.q[i];
-                            let frac = ((v - lo) / (hi - lo)).clamp(0.0, 1.0) as f32;
-                            ui.label(format!("q{}", i + 1));
-                            ui.monospace(format!("{:7.1}°", v.to_degrees()));
-                            let near = !(0.02..=0.98).contains(&frac);
-                            ui.add(egui::ProgressBar::new(frac).desired_width(90.0).fill(
-                                if near {
-                                    egui::Color32::from_rgb(240, 170, 30)
-                                } else {
-                                    egui::Color32::from_rgb(70, 110, 170)
-                                },
-                            ))
-                            .on_hover_text(format!(
-                                "{:.0}° … {:.0}°",
-                                lo.to_degrees(),
-                                hi.to_degrees()
-                            ));
-                            ui.end_row();
-                        }
-                    });
-                }
-                ui.separator();
                 ui.strong("Probe");
-                let (t, c) = status_text(&probe.status);
+                let (t, c) = status_text(&l.probe.status);
                 ui.colored_label(c, t);
-                if let Some(tip) = probe.tip {
+                if let Some(tip) = l.probe.tip {
                     ui.monospace(format!("tip {:6.3} {:6.3} {:6.3} m", tip.x, tip.y, tip.z));
                 }
-                if let Some(tool) = tool.as_mut() {
-                    ui.checkbox(&mut tool.drive, "probe drives the robot");
-                }
-                if mouse.enabled {
+                if l.mouse.enabled {
                     ui.small(
                         "Mouse probe: left-drag moves the tip, wheel or PgUp/PgDn for depth, \
-                     Q/E W/S A/D turn it, Shift is fine, Home resets.",
+                         Q/E W/S A/D turn it, Home resets. Space paints or records.",
                     );
                 }
             });
+        });
     layout.panel_width = panel.response.rect.width();
     captured.set_if_neq(PointerCaptured {
         pointer: ctx.egui_wants_pointer_input() || ctx.is_pointer_over_egui(),
@@ -234,45 +326,86 @@ fn status_panel(
     Ok(())
 }
 
+/// The right panel: the tools of the current step.
+fn tools_panel(
+    mut contexts: EguiContexts,
+    mut t: tools::Tools,
+    mut c: curves::CurveTools,
+    step: Res<State<Step>>,
+    mut state: ResMut<UiState>,
+    mut layout: ResMut<PanelLayout>,
+    mut captured: ResMut<PointerCaptured>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let mut rect = ctx.viewport_rect();
+    rect.min.x += layout.panel_width;
+    let mut root = root_ui(ctx, "rpar_right", rect);
+    let step = *step.get();
+    let state = state.as_mut();
+    let panel = egui::Panel::right("rpar_tools")
+        .resizable(false)
+        .exact_size(TOOLS_WIDTH)
+        .show(&mut root, |ui| {
+            ui.heading(step.title());
+            ui.separator();
+            egui::ScrollArea::vertical().show(ui, |ui| match step {
+                Step::Familiarise => tools::robot_panel(ui, &mut t, state),
+                Step::PaintCfv => tools::cfv_panel(ui, &mut t, state),
+                Step::SelectConfigurations => tools::selection_panel(ui, &mut t, state),
+                Step::Plan => tools::planner_panel(ui, &mut t),
+                Step::Simulate => {
+                    let source = t.current_plan.0;
+                    tools::playback_panel(ui, &mut t, state, source);
+                }
+                Step::Demonstrate => curves::demonstrate_panel(ui, &mut c),
+                Step::LearnCurve => curves::learn_panel(ui, &mut c, &mut state.hidden_text),
+                Step::SetOrientation => curves::orient_panel(ui, &mut c),
+                Step::FollowCurve => {
+                    curves::follow_panel(ui, &mut c);
+                    ui.separator();
+                    let source = c.current.entity;
+                    tools::playback_panel(ui, &mut t, state, source);
+                }
+            });
+        });
+    layout.tools_width = panel.response.rect.width();
+    let over = ctx.egui_wants_pointer_input() || ctx.is_pointer_over_egui();
+    let keys = ctx.egui_wants_keyboard_input();
+    captured.set_if_neq(PointerCaptured {
+        pointer: over,
+        keyboard: keys,
+    });
+    Ok(())
+}
+
 /// Marker ids drawn next to the markers in the image.
 fn marker_labels(
     mut contexts: EguiContexts,
     k: Option<Res<Intrinsics>>,
-    cameras: Query<(&Projection, &GlobalTransform, &Camera), With<ArCamera>>,
+    cameras: ArCameras,
     markers: Query<(&Marker, &MarkerState, &GlobalTransform)>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
-    let Some(k) = k else { return Ok(()) };
-    let Ok((Projection::Custom(proj), cam_tf, camera)) = cameras.single() else {
-        return Ok(());
-    };
-    let Some(proj) = proj.get::<IntrinsicProjection>() else {
-        return Ok(());
-    };
-    let Some(rect) = camera.logical_viewport_rect() else {
-        return Ok(());
-    };
-    let scale = rect.width() / k.width as f32;
     let painter = ctx.layer_painter(egui::LayerId::background());
-    for (m, s, tf) in &markers {
-        if s.base_t_marker.is_none() {
-            continue;
+    with_projector(k.as_deref(), &cameras, |pr| {
+        for (m, s, tf) in &markers {
+            if s.base_t_marker.is_none() {
+                continue;
+            }
+            let corner =
+                tf.transform_point(Vec3::new(m.size as f32 / 2.0, m.size as f32 / 2.0, 0.0));
+            if let Some(pos) = pr.to_screen(corner) {
+                let (text, color) = status_text(&s.status);
+                painter.text(
+                    pos + egui::vec2(4.0, -4.0),
+                    egui::Align2::LEFT_BOTTOM,
+                    format!("{} {:?} · {text}", m.id, m.role).to_lowercase(),
+                    egui::FontId::proportional(13.0),
+                    color,
+                );
+            }
         }
-        let corner = tf.transform_point(Vec3::new(m.size as f32 / 2.0, m.size as f32 / 2.0, 0.0));
-        if let Some([u, v]) = world_to_pixel(proj, cam_tf, corner) {
-            let (text, color) = status_text(&s.status);
-            painter.text(
-                egui::pos2(
-                    rect.min.x + (u as f32 + 0.5) * scale + 4.0,
-                    rect.min.y + (v as f32 + 0.5) * scale - 4.0,
-                ),
-                egui::Align2::LEFT_BOTTOM,
-                format!("{} {:?} · {text}", m.id, m.role).to_lowercase(),
-                egui::FontId::proportional(13.0),
-                color,
-            );
-        }
-    }
+    });
     Ok(())
 }
 
@@ -287,6 +420,8 @@ fn fit_view(
     let Some(k) = k else { return Ok(()) };
     let mut rect = ctx.viewport_rect();
     rect.min.x += layout.panel_width;
+    rect.max.x -= layout.tools_width;
+    rect.max.y -= layout.plots_height;
     let ppp = ctx.pixels_per_point();
     let (w, h) = (k.width as f32, k.height as f32);
     let s = (rect.width() / w).min(rect.height() / h).max(0.01);
@@ -308,6 +443,166 @@ fn fit_view(
         if !same {
             cam.viewport = Some(viewport.clone());
         }
+    }
+    Ok(())
+}
+
+/// Projects base-frame points to the panel's screen coordinates through the AR camera.
+struct Projector<'a> {
+    proj: &'a IntrinsicProjection,
+    cam: &'a GlobalTransform,
+    rect: bevy::math::Rect,
+    scale: f32,
+}
+
+impl Projector<'_> {
+    fn to_screen(&self, p: Vec3) -> Option<egui::Pos2> {
+        let [u, v] = world_to_pixel(self.proj, self.cam, p)?;
+        let pos = egui::pos2(
+            self.rect.min.x + (u as f32 + 0.5) * self.scale,
+            self.rect.min.y + (v as f32 + 0.5) * self.scale,
+        );
+        (pos.x >= self.rect.min.x
+            && pos.x <= self.rect.max.x
+            && pos.y >= self.rect.min.y
+            && pos.y <= self.rect.max.y)
+            .then_some(pos)
+    }
+}
+
+type ArCameras<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static Projection,
+        &'static GlobalTransform,
+        &'static Camera,
+    ),
+    With<ArCamera>,
+>;
+
+fn with_projector<R>(
+    k: Option<&Intrinsics>,
+    cameras: &ArCameras,
+    f: impl FnOnce(&Projector) -> R,
+) -> Option<R> {
+    let k = k?;
+    let (Projection::Custom(proj), cam, camera) = cameras.single().ok()? else {
+        return None;
+    };
+    let proj = proj.get::<IntrinsicProjection>()?;
+    let rect = camera.logical_viewport_rect()?;
+    let scale = rect.width() / k.width as f32;
+    Some(f(&Projector {
+        proj,
+        cam,
+        rect,
+        scale,
+    }))
+}
+
+/// Labels in the image: the selected configurations, and where a follow fails.
+fn overlay_labels(
+    mut contexts: EguiContexts,
+    k: Option<Res<Intrinsics>>,
+    cameras: ArCameras,
+    selection: Res<rpar_planner::Selection>,
+    robots: Query<&rpar_robot::Robot>,
+    current: Res<rpar_curves::CurrentCurve>,
+    curves: Query<(
+        Option<&rpar_curves::FollowedPath>,
+        Option<&rpar_curves::CurveFailed>,
+    )>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let painter = ctx.layer_painter(egui::LayerId::background());
+    let font = egui::FontId::proportional(14.0);
+    with_projector(k.as_deref(), &cameras, |pr| {
+        if let Some(robot) = robots.iter().next() {
+            let mut list = Vec::new();
+            if let Some(q) = selection.start {
+                list.push(("start".to_string(), q, GREEN));
+            }
+            for (i, q) in selection.intermediates.iter().enumerate() {
+                list.push((format!("via {}", i + 1), *q, AMBER));
+            }
+            if let Some(q) = selection.goal {
+                list.push(("goal".to_string(), q, RED));
+            }
+            for (name, q, c) in list {
+                let p = rpar_camera::convert::vec3(&robot.model.fk(&q).translation.vector);
+                if let Some(pos) = pr.to_screen(p) {
+                    painter.text(
+                        pos + egui::vec2(8.0, -8.0),
+                        egui::Align2::LEFT_BOTTOM,
+                        name,
+                        font.clone(),
+                        c,
+                    );
+                }
+            }
+        }
+        let state = current.entity.and_then(|e| curves.get(e).ok());
+        if let Some((followed, failed)) = state
+            && let Some((fail, roll, fixed)) = rpar_curves::session::first_failure(followed, failed)
+            && let Some(pos) = pr.to_screen(rpar_camera::convert::vec3(&fail.point))
+        {
+            let text = match fixed {
+                Some(r) => format!(
+                    "roll {:.0}° fails here · {:.0}° fixes it",
+                    roll.to_degrees(),
+                    r.to_degrees()
+                ),
+                None => format!(
+                    "roll {:.0}° fails here · no roll fixes it",
+                    roll.to_degrees()
+                ),
+            };
+            painter.text(
+                pos + egui::vec2(10.0, 10.0),
+                egui::Align2::LEFT_TOP,
+                text,
+                font.clone(),
+                RED,
+            );
+        }
+    });
+    Ok(())
+}
+
+/// A right-click in the image near a demonstration adds that point to the polyline.
+fn pick_polyline(
+    mut contexts: EguiContexts,
+    k: Option<Res<Intrinsics>>,
+    cameras: ArCameras,
+    step: Res<State<Step>>,
+    demos: Res<rpar_curves::Demonstrations>,
+    mut add: MessageWriter<rpar_curves::PolylineCommand>,
+) -> Result {
+    if !matches!(step.get(), Step::Demonstrate | Step::LearnCurve) {
+        return Ok(());
+    }
+    let ctx = contexts.ctx_mut()?;
+    let (clicked, pos) = ctx.input(|i| (i.pointer.secondary_clicked(), i.pointer.interact_pos()));
+    let Some(pos) = pos.filter(|_| clicked && !ctx.is_pointer_over_egui()) else {
+        return Ok(());
+    };
+    let best = with_projector(k.as_deref(), &cameras, |pr| {
+        demos
+            .demos
+            .iter()
+            .flat_map(|d| d.points.iter())
+            .filter_map(|p| {
+                let s = pr.to_screen(rpar_camera::convert::vec3(p))?;
+                Some((s.distance(pos), *p))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+    })
+    .flatten();
+    if let Some((d, p)) = best
+        && d <= 20.0
+    {
+        add.write(rpar_curves::PolylineCommand::Add(p));
     }
     Ok(())
 }

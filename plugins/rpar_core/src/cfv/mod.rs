@@ -18,6 +18,7 @@ mod file;
 mod index;
 mod quality;
 mod shape;
+mod surface;
 
 use nalgebra::{Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -28,6 +29,7 @@ pub use file::{CfvFileError, to_ply};
 pub use index::SphereGrid;
 pub use quality::{CfvQuality, VolumeEstimate};
 pub use shape::Shape;
+pub use surface::{SurfaceMesh, union_surface};
 
 /// One virtual sphere of the CFV, in the base frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -343,6 +343,12 @@ fn fit(
             iteration: cycle,
             best: 2.0 * ed,
             phase: "evidence",
+            values: vec![
+                ("alpha", step.alpha),
+                ("beta", step.beta),
+                ("gamma", step.gamma),
+                ("hidden", h as f64),
+            ],
         });
         last = Some((step, ed, ew));
         if settled {
@@ -636,6 +642,11 @@ pub fn learn(
             iteration: it,
             best: r.sse,
             phase: "reparameterise",
+            values: vec![
+                ("alpha", step.alpha),
+                ("beta", step.beta),
+                ("gamma", step.gamma),
+            ],
         });
         calm = if settled { calm + 1 } else { 0 };
         if calm >= s.reparam_patience {

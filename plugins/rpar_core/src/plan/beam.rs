@@ -228,6 +228,7 @@ impl Planner for BeamSearch {
                 iteration: it,
                 best: closest.distance,
                 phase: "beam",
+                ..Default::default()
             });
             if next.is_empty() {
                 stats.iterations = it;

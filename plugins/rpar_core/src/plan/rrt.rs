@@ -213,6 +213,7 @@ impl Planner for RrtConnect {
                     iteration: it,
                     best: closest.distance,
                     phase: "rrt-connect",
+                    ..Default::default()
                 });
             }
         }

@@ -1,0 +1,632 @@
+//! The right-hand panel: the tools of the current workflow step. Robot (joint sliders with
+//! limits, Cartesian jogging in the base or tool frame, gravity torque bars), CFV (radius and
+//! margins of eq. (3), paint and erase, undo, clear, save, load, quality), selection of
+//! configurations, the planner with its live progress and cancel, and playback.
+
+use bevy::ecs::system::SystemParam;
+use bevy::prelude::*;
+use bevy_egui::egui;
+use rpar_cfv::{Brush, CfvCommand, CfvStatus, CfvVolume, PaintInput, PaintLatch};
+use rpar_core::plan::{Neighbourhood, PlannerChoice};
+use rpar_planner::{
+    CurrentPlan, JobProgress, PlanCommand, PlanFailed, PlanJob, PlannedPath, PlannerSettings, Role,
+    SelectCommand, Selection,
+};
+use rpar_robot::{
+    Jog, JogFrame, JointState, Playback, PlaybackCommand, ProbeTool, Robot, RobotLibrary,
+    RobotStatus, SelectRobot, SetJoints, Trajectory, VolumeCheck,
+};
+use rpar_schedule::{Navigate, SessionCommand, Step};
+
+use crate::{GREEN, RED, UiState, teach_text};
+
+/// What the robot, CFV, selection, planner and playback tools read and write.
+#[derive(SystemParam)]
+pub(crate) struct Tools<'w, 's> {
+    pub robots: Query<
+        'w,
+        's,
+        (
+            &'static Robot,
+            &'static JointState,
+            &'static RobotStatus,
+            &'static VolumeCheck,
+        ),
+    >,
+    pub library: Option<Res<'w, RobotLibrary>>,
+    pub tool: Option<ResMut<'w, ProbeTool>>,
+    pub select_robot: MessageWriter<'w, SelectRobot>,
+    pub set_joints: MessageWriter<'w, SetJoints>,
+    pub jog: MessageWriter<'w, Jog>,
+    pub volume: Res<'w, CfvVolume>,
+    pub brush: ResMut<'w, Brush>,
+    pub latch: ResMut<'w, PaintLatch>,
+    pub paint: Res<'w, PaintInput>,
+    pub cfv_status: Res<'w, CfvStatus>,
+    pub cfv: MessageWriter<'w, CfvCommand>,
+    pub selection: Res<'w, Selection>,
+    pub select: MessageWriter<'w, SelectCommand>,
+    pub planner: ResMut<'w, PlannerSettings>,
+    pub plan: MessageWriter<'w, PlanCommand>,
+    pub current_plan: Res<'w, CurrentPlan>,
+    pub plans: Query<
+        'w,
+        's,
+        (
+            Option<&'static JobProgress>,
+            Has<PlanJob>,
+            Option<&'static PlannedPath>,
+            Option<&'static PlanFailed>,
+        ),
+    >,
+    pub playback: ResMut<'w, Playback>,
+    pub play: MessageWriter<'w, PlaybackCommand>,
+    pub paths: Query<'w, 's, &'static Trajectory>,
+    pub navigate: MessageWriter<'w, Navigate>,
+    pub session: MessageWriter<'w, SessionCommand>,
+}
+
+pub(crate) fn message(ui: &mut egui::Ui, m: &Option<Result<String, String>>) {
+    match m {
+        Some(Ok(t)) => {
+            ui.colored_label(GREEN, t);
+        }
+        Some(Err(t)) => {
+            ui.colored_label(RED, t);
+        }
+        None => {}
+    }
+}
+
+/// Where the robot's configuration stands against the CFV.
+fn volume_line(ui: &mut egui::Ui, check: &VolumeCheck) {
+    match &check.0 {
+        None => ui.colored_label(egui::Color32::GRAY, "no CFV yet: nothing is checked"),
+        Some(Ok(())) => ui.colored_label(GREEN, "inside the CFV: valid"),
+        Some(Err(why)) => ui.colored_label(RED, format!("outside: {why}")),
+    };
+}
+
+/// The robot panel: chooser, state, sliders, jogging, gravity torques.
+pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
+    let Some((robot, joints, status, check)) = t.robots.iter().next() else {
+        ui.label("no robot");
+        return;
+    };
+    let model = &robot.model;
+    if let Some(lib) = &t.library {
+        let mut chosen = model.name.clone();
+        egui::ComboBox::from_id_salt("robot_choice")
+            .selected_text(&model.title)
+            .show_ui(ui, |ui| {
+                for r in &lib.robots {
+                    ui.selectable_value(&mut chosen, r.name.clone(), &r.title);
+                }
+            });
+        if chosen != model.name {
+            t.select_robot.write(SelectRobot(chosen));
+        }
+    }
+    let (text, c) = teach_text(&status.state);
+    ui.colored_label(c, text);
+    volume_line(ui, check);
+    if let Some(tool) = t.tool.as_mut() {
+        ui.checkbox(&mut tool.drive, "the probe drives the robot");
+    }
+    ui.separator();
+    ui.strong("Joints");
+    let mut q = joints.q;
+    let mut moved = false;
+    for (i, link) in model.links.iter().enumerate() {
+        let (lo, hi) = (link.limits.0.to_degrees(), link.limits.1.to_degrees());
+        let old = q[i].to_degrees();
+        let mut deg = old;
+        let near = (deg - lo).min(hi - deg) < 0.02 * (hi - lo);
+        let r = ui.add(
+            egui::Slider::new(&mut deg, lo..=hi)
+                .text(format!("q{}", i + 1))
+                .suffix("°")
+                .fixed_decimals(1),
+        );
+        if near {
+            r.clone().highlight();
+        }
+        // The slider also "changes" when it rounds the value it shows: only the user's moves
+        // count.
+        let touched = r.dragged() || r.clicked() || r.has_focus() || r.drag_stopped();
+        if r.changed() && touched && (deg - old).abs() > 1e-6 {
+            q[i] = deg.to_radians();
+            moved = true;
+        }
+    }
+    if moved {
+        t.set_joints.write(SetJoints(q));
+    }
+    ui.separator();
+    ui.strong("Jog the tool");
+    ui.horizontal(|ui| {
+        ui.radio_value(&mut state.jog_frame, JogFrame::Base, "base B");
+        ui.radio_value(&mut state.jog_frame, JogFrame::Tool, "tool");
+    });
+    ui.horizontal(|ui| {
+        ui.add(
+            egui::DragValue::new(&mut state.jog_mm)
+                .range(0.1..=100.0)
+                .suffix(" mm"),
+        );
+        ui.add(
+            egui::DragValue::new(&mut state.jog_deg)
+                .range(0.1..=45.0)
+                .suffix("°"),
+        );
+    });
+    for row in [0usize, 3] {
+        ui.horizontal(|ui| {
+            ui.spacing_mut().item_spacing.x = 3.0;
+            for axis in row..row + 3 {
+                let name = ["X", "Y", "Z", "RX", "RY", "RZ"][axis];
+                let amount = if axis < 3 {
+                    state.jog_mm * 1e-3
+                } else {
+                    state.jog_deg.to_radians()
+                };
+                ui.monospace(format!("{name:>2}"));
+                for sign in [-1.0, 1.0] {
+                    let label = if sign < 0.0 { "−" } else { "+" };
+                    if ui
+                        .small_button(label)
+                        .on_hover_text(format!("{name} {label}"))
+                        .clicked()
+                    {
+                        t.jog.write(Jog {
+                            frame: state.jog_frame,
+                            axis,
+                            amount: sign * amount,
+                        });
+                    }
+                }
+                ui.add_space(6.0);
+            }
+        });
+    }
+    let pose = model.fk(&joints.q);
+    let p = pose.translation.vector * 1e3;
+    let (r, pi, y) = pose.rotation.euler_angles();
+    ui.monospace(format!("xyz {:7.1} {:7.1} {:7.1} mm", p.x, p.y, p.z));
+    ui.monospace(format!(
+        "rpy {:7.1} {:7.1} {:7.1} °",
+        r.to_degrees(),
+        pi.to_degrees(),
+        y.to_degrees()
+    ));
+    ui.separator();
+    ui.strong("Gravity torque");
+    let tau = model.gravity_torque(&joints.q);
+    let max = tau.amax().max(1e-9);
+    egui::Grid::new("torque").show(ui, |ui| {
+        for (i, v) in tau.iter().enumerate() {
+            ui.label(format!("τ{}", i + 1));
+            ui.add(
+                egui::ProgressBar::new((v.abs() / max) as f32)
+                    .desired_width(140.0)
+                    .text(format!("{v:7.2} N·m")),
+            );
+            ui.end_row();
+        }
+    });
+}
+
+/// The CFV panel.
+pub(crate) fn cfv_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
+    ui.label(
+        "Drag the probe's sphere through the free space. Hold Space (or tick paint) to add \
+         spheres, X to erase. Samples are never interpolated (Fig. 9).",
+    );
+    let b = t.brush.as_mut();
+    egui::Grid::new("brush").show(ui, |ui| {
+        let row = |ui: &mut egui::Ui, label: &str, v: &mut f64, max: f64| {
+            let mut x = *v * 1e3;
+            ui.label(label);
+            if ui
+                .add(egui::DragValue::new(&mut x).range(0.0..=max).suffix(" mm"))
+                .changed()
+            {
+                *v = x * 1e-3;
+            }
+            ui.end_row();
+        };
+        row(ui, "sphere r", &mut b.radius, 500.0);
+        row(ui, "robot error", &mut b.margins.robot, 100.0);
+        row(ui, "tracking error", &mut b.margins.tracking, 100.0);
+        row(ui, "modelling error", &mut b.margins.modelling, 100.0);
+        row(ui, "eraser", &mut b.erase_radius, 500.0);
+    });
+    match b.virtual_radius() {
+        Ok(r0) => ui.label(format!("virtual radius r0 = {:.1} mm (eq. 3)", r0 * 1e3)),
+        Err(e) => ui.colored_label(RED, e),
+    };
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut t.latch.paint, "paint");
+        ui.checkbox(&mut t.latch.erase, "erase");
+        if t.paint.paint {
+            ui.colored_label(GREEN, "painting");
+        } else if t.paint.erase {
+            ui.colored_label(RED, "erasing");
+        }
+    });
+    ui.label(format!("{} spheres", t.volume.0.len()));
+    if let Some(s) = t.cfv_status.stroke {
+        ui.label(format!(
+            "stroke: {} samples, {} added, {} already covered",
+            s.samples, s.added, s.skipped
+        ));
+    } else if let Some(s) = t.cfv_status.last_stroke {
+        ui.label(format!(
+            "last stroke: {} samples, {} added, {} already covered",
+            s.samples, s.added, s.skipped
+        ));
+    }
+    ui.horizontal(|ui| {
+        if ui.button("Undo stroke").clicked() {
+            t.cfv.write(CfvCommand::Undo);
+        }
+        if ui.button("Clear").clicked() {
+            t.cfv.write(CfvCommand::Clear);
+        }
+        if ui
+            .add_enabled(!t.cfv_status.measuring, egui::Button::new("Measure"))
+            .clicked()
+        {
+            t.cfv.write(CfvCommand::Measure);
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.add(egui::TextEdit::singleline(&mut state.cfv_path).desired_width(150.0));
+        if ui.button("Save").clicked() {
+            t.cfv.write(CfvCommand::Save(state.cfv_path.clone().into()));
+        }
+        if ui.button("Load").clicked() {
+            t.cfv.write(CfvCommand::Load(state.cfv_path.clone().into()));
+        }
+    });
+    message(ui, &t.cfv_status.message);
+    if t.cfv_status.measuring {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("measuring…");
+        });
+    }
+    if let Some((n, q)) = &t.cfv_status.quality {
+        let stale = *n != t.volume.0.len();
+        ui.label(format!(
+            "quality at {n} spheres{}:",
+            if stale { " (volume changed since)" } else { "" }
+        ));
+        ui.monospace(format!(
+            "union {:.2} L (± {:.2})\nbox fill {:.0} %  hull fill {:.0} %\nsphericity {:.2}",
+            q.union_volume.estimate * 1e3,
+            q.union_volume.error_bound * 1e3,
+            q.bbox_fill * 100.0,
+            q.hull_fill * 100.0,
+            q.sphericity
+        ));
+    }
+    ui.separator();
+    ui.strong("The robot against the CFV");
+    if let Some((_, _, _, check)) = t.robots.iter().next() {
+        volume_line(ui, check);
+    }
+}
+
+/// Selecting start, intermediate and goal configurations (§3.3).
+pub(crate) fn selection_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
+    ui.label(
+        "Move the robot (probe, sliders or jog) to a configuration inside the CFV and take it. \
+         Invalid configurations are refused with the reason.",
+    );
+    if let Some((_, _, _, check)) = t.robots.iter().next() {
+        volume_line(ui, check);
+    }
+    ui.horizontal(|ui| {
+        if ui.button("Set start").clicked() {
+            t.select.write(SelectCommand::TakeCurrent(Role::Start));
+        }
+        if ui.button("Add via").clicked() {
+            t.select
+                .write(SelectCommand::TakeCurrent(Role::Intermediate));
+        }
+        if ui.button("Set goal").clicked() {
+            t.select.write(SelectCommand::TakeCurrent(Role::Goal));
+        }
+    });
+    message(ui, &t.selection.message);
+    let deg = |q: &rpar_core::Joints| {
+        q.iter()
+            .map(|v| format!("{:.0}", v.to_degrees()))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let mut go = None;
+    let mut remove = None;
+    egui::Grid::new("selection").striped(true).show(ui, |ui| {
+        let mut row = |ui: &mut egui::Ui, name: String, q: &rpar_core::Joints, i: Option<usize>| {
+            ui.label(name);
+            ui.monospace(deg(q));
+            if ui
+                .small_button("go")
+                .on_hover_text("move the robot there")
+                .clicked()
+            {
+                go = Some(*q);
+            }
+            if let Some(i) = i
+                && ui.small_button("×").clicked()
+            {
+                remove = Some(i);
+            }
+            ui.end_row();
+        };
+        if let Some(q) = &t.selection.start {
+            row(ui, "start".into(), q, None);
+        }
+        for (i, q) in t.selection.intermediates.iter().enumerate() {
+            row(ui, format!("via {}", i + 1), q, Some(i));
+        }
+        if let Some(q) = &t.selection.goal {
+            row(ui, "goal".into(), q, None);
+        }
+    });
+    if let Some(q) = go {
+        t.set_joints.write(SetJoints(q));
+    }
+    if let Some(i) = remove {
+        t.select.write(SelectCommand::RemoveIntermediate(i));
+    }
+    if t.selection.count() > 0 && ui.button("Clear selection").clicked() {
+        t.select.write(SelectCommand::Clear);
+    }
+    ui.separator();
+    egui::CollapsingHeader::new("Move the robot")
+        .default_open(true)
+        .show(ui, |ui| robot_panel(ui, t, state));
+}
+
+/// The planner: settings, run, progress, cancel, statistics.
+pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
+    let (progress, running, planned, failed) = t
+        .current_plan
+        .0
+        .and_then(|e| t.plans.get(e).ok())
+        .unwrap_or((None, false, None, None));
+    let s = &mut t.planner.0;
+    ui.add_enabled_ui(!running, |ui| {
+        let beam = matches!(s.planner, PlannerChoice::Beam { .. });
+        egui::ComboBox::from_label("planner")
+            .selected_text(if beam {
+                "beam search (§3.3)"
+            } else {
+                "RRT-Connect"
+            })
+            .show_ui(ui, |ui| {
+                if ui.selectable_label(beam, "beam search (§3.3)").clicked() && !beam {
+                    s.planner = PlannerChoice::default();
+                }
+                if ui.selectable_label(!beam, "RRT-Connect").clicked() {
+                    s.planner = PlannerChoice::RrtConnect;
+                }
+            });
+        if let PlannerChoice::Beam {
+            k,
+            eps_deg,
+            neighbourhood,
+        } = &mut s.planner
+        {
+            egui::Grid::new("beam").show(ui, |ui| {
+                ui.label("beam width k");
+                ui.add(egui::DragValue::new(k).range(1..=200));
+                ui.end_row();
+                ui.label("ε per joint");
+                if eps_deg.is_empty() {
+                    eps_deg.push(2.0);
+                }
+                ui.horizontal(|ui| {
+                    for e in eps_deg.iter_mut() {
+                        ui.add(
+                            egui::DragValue::new(e)
+                                .range(0.1..=20.0)
+                                .speed(0.1)
+                                .suffix("°"),
+                        );
+                    }
+                });
+                ui.end_row();
+                ui.label("neighbourhood");
+                egui::ComboBox::from_id_salt("nbh")
+                    .selected_text(match neighbourhood {
+                        Neighbourhood::Axis => "±ε one joint (12)",
+                        Neighbourhood::Full => "{−ε,0,ε}⁶ (728)",
+                    })
+                    .show_ui(ui, |ui| {
+                        ui.selectable_value(
+                            neighbourhood,
+                            Neighbourhood::Axis,
+                            "±ε one joint (12)",
+                        );
+                        ui.selectable_value(neighbourhood, Neighbourhood::Full, "{−ε,0,ε}⁶ (728)");
+                    });
+                ui.end_row();
+            });
+        }
+        egui::Grid::new("limits").show(ui, |ui| {
+            ui.label("iterations per leg");
+            ui.add(egui::DragValue::new(&mut s.max_iterations).range(10..=1_000_000));
+            ui.end_row();
+            ui.label("time per leg");
+            ui.add(
+                egui::DragValue::new(&mut s.max_time_s)
+                    .range(0.5..=600.0)
+                    .suffix(" s"),
+            );
+            ui.end_row();
+            ui.label("smoothing rounds");
+            ui.add(egui::DragValue::new(&mut s.smooth).range(0..=10));
+            ui.end_row();
+            ui.label("speed");
+            ui.add(
+                egui::Slider::new(&mut s.speed, 0.05..=1.0)
+                    .custom_formatter(|v, _| format!("{:.0} %", v * 100.0)),
+            );
+            ui.end_row();
+        });
+    });
+    ui.horizontal(|ui| {
+        if ui
+            .add_enabled(!running, egui::Button::new("Plan"))
+            .clicked()
+        {
+            t.plan.write(PlanCommand::Start);
+        }
+        if running && ui.button("Cancel").clicked() {
+            t.plan.write(PlanCommand::Cancel);
+        }
+    });
+    message(ui, &t.selection.message.clone().filter(|m| m.is_err()));
+    if running && let Some(p) = progress {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label(format!(
+                "{} · iteration {} · best dist-to-goal {:.2}° · {:.1} s",
+                p.phase,
+                p.iteration,
+                p.best.to_degrees(),
+                p.elapsed
+            ));
+        });
+    }
+    if let Some(f) = failed {
+        ui.colored_label(RED, format!("leg {}: {}", f.leg + 1, f.error));
+    }
+    if let Some(p) = planned {
+        let plan = &p.plan;
+        ui.colored_label(
+            GREEN,
+            format!(
+                "{}: {} legs, {} waypoints, {:.2} s of motion, effort {:.2} J",
+                plan.planner,
+                plan.legs.len(),
+                plan.waypoints.len(),
+                plan.timed.duration,
+                plan.effort.effort
+            ),
+        );
+        egui::Grid::new("legs").striped(true).show(ui, |ui| {
+            ui.label("leg");
+            ui.label("iterations");
+            ui.label("checks");
+            ui.label("ms");
+            ui.end_row();
+            for (i, l) in plan.legs.iter().enumerate() {
+                ui.label(format!("{}", i + 1));
+                ui.label(format!("{}", l.stats.iterations));
+                ui.label(format!("{}", l.stats.validity_checks));
+                ui.label(format!("{:.0}", l.stats.planning_ms));
+                ui.end_row();
+            }
+        });
+        if ui.button("Simulate ▶").clicked() {
+            t.navigate.write(Navigate::Goto(Step::Simulate));
+        }
+    }
+}
+
+/// Play, pause, step, scrub, speed; export.
+pub(crate) fn playback_panel(
+    ui: &mut egui::Ui,
+    t: &mut Tools,
+    state: &mut UiState,
+    source: Option<Entity>,
+) {
+    let Some(source) = source else {
+        ui.label("nothing to play yet");
+        return;
+    };
+    let Ok(tr) = t.paths.get(source) else {
+        ui.label("nothing to play yet");
+        return;
+    };
+    let loaded = t.playback.source == Some(source);
+    if !loaded {
+        if ui.button("Play ▶").clicked() {
+            t.play.write(PlaybackCommand::Play(source));
+        }
+        return;
+    }
+    let duration = tr.duration();
+    ui.horizontal(|ui| {
+        if ui.button("⏮").on_hover_text("to the start").clicked() {
+            t.play.write(PlaybackCommand::Seek(0.0));
+        }
+        if ui.button("◀").on_hover_text("one sample back").clicked() {
+            t.play.write(PlaybackCommand::Step(-1));
+        }
+        if t.playback.playing {
+            if ui.button("⏸").clicked() {
+                t.play.write(PlaybackCommand::Pause);
+            }
+        } else if ui.button("▶").clicked() {
+            t.play.write(PlaybackCommand::Resume);
+        }
+        if ui.button("▶|").on_hover_text("one sample on").clicked() {
+            t.play.write(PlaybackCommand::Step(1));
+        }
+        ui.checkbox(&mut t.playback.looping, "loop");
+    });
+    let mut time = t.playback.time;
+    if ui
+        .add(
+            egui::Slider::new(&mut time, 0.0..=duration.max(1e-6))
+                .text("t")
+                .suffix(" s")
+                .fixed_decimals(2),
+        )
+        .changed()
+    {
+        t.play.write(PlaybackCommand::Seek(time));
+    }
+    let mut speed = t.playback.speed;
+    if ui
+        .add(
+            egui::Slider::new(&mut speed, 0.1..=4.0)
+                .logarithmic(true)
+                .text("speed")
+                .suffix("×"),
+        )
+        .changed()
+    {
+        t.play.write(PlaybackCommand::Speed(speed));
+    }
+    let i = tr.index_at(t.playback.time);
+    ui.monospace(format!(
+        "{} · sample {}/{} · {:.2}/{:.2} s\neffort so far {:.2} J of {:.2} J",
+        tr.name,
+        i + 1,
+        tr.t.len(),
+        t.playback.time,
+        duration,
+        tr.effort[i],
+        tr.effort.last().copied().unwrap_or(0.0)
+    ));
+    ui.separator();
+    ui.strong("Export");
+    ui.horizontal(|ui| {
+        ui.add(egui::TextEdit::singleline(&mut state.export_dir).desired_width(150.0));
+        if ui
+            .button("Write programs")
+            .on_hover_text("CSV, JSON, ABB RAPID and KUKA KRL into this folder")
+            .clicked()
+        {
+            t.session
+                .write(SessionCommand::Export(state.export_dir.clone().into()));
+        }
+    });
+}

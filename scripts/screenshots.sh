@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Renders the README's screenshots of each workflow step with `rpar screenshot` on the CPU
+# (Mesa lavapipe): docs/ar_view.png and docs/steps/*.png.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+. scripts/deps.sh
+rpar_ensure_all
+export WGPU_BACKEND=vulkan VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json
+if [ -z "${RPAR:-}" ]; then
+    cargo build --release --locked --bin rpar
+    RPAR=target/release/rpar
+fi
+rpar=$RPAR
+mkdir -p docs/steps
+$rpar screenshot scenes/default.ron --out docs/ar_view.png
+$rpar screenshot scenes/default.ron --step familiarise --out docs/steps/1_familiarise.png
+for step in paint_cfv select plan simulate; do
+    $rpar screenshot scenes/pick_place_full.ron --step "$step" --out "docs/steps/class1_$step.png"
+done
+$rpar screenshot scenes/curve_ar_miniature.ron --step demonstrate --out docs/steps/class2_demonstrate.png
+for step in learn orient follow; do
+    $rpar screenshot scenes/curve_sheet_full.ron --step "$step" --out "docs/steps/class2_$step.png"
+done
