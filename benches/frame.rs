@@ -1,6 +1,8 @@
 //! The per-frame work of the AR view, excluding rendering, at 640×480 with the synthetic
 //! camera: detection and poses of the frame (the camera worker's share), and one app update of
-//! tracking, probe, IK and link transforms (the main thread's share).
+//! tracking, probe, IK and link transforms (the main thread's share); and the same update while
+//! painting into a CFV of about 10k spheres (10k sphere entities, the paint sample's coverage
+//! test and the live check of the robot against the volume).
 
 use std::hint::black_box;
 use std::path::Path;
@@ -60,6 +62,45 @@ fn frame_work(c: &mut Criterion) {
             app.update();
         });
     });
+    // A 10,648-sphere CFV (r0 = 5 cm on a 3 cm lattice around the robot) with painting on.
+    let mut spheres = Vec::new();
+    for i in 0..22 {
+        for j in 0..22 {
+            for k in 0..22 {
+                spheres.push(rpar_core::cfv::Sphere {
+                    center: nalgebra::Vector3::new(
+                        0.05 + 0.03 * f64::from(i),
+                        -0.3 + 0.03 * f64::from(j),
+                        0.05 + 0.03 * f64::from(k),
+                    ),
+                    radius: 0.05,
+                    stroke: 0,
+                });
+            }
+        }
+    }
+    app.insert_resource(rpar_cfv::CfvVolume(rpar_core::cfv::Cfv::from_spheres(
+        spheres,
+    )));
+    app.world_mut().resource_mut::<rpar_cfv::PaintInput>().paint = true;
+    app.update();
+    g.bench_function("paint_10k_spheres_update", |b| {
+        b.iter(|| {
+            t += 1.0 / 30.0;
+            i += 1;
+            app.world_mut().write_message(MarkerObservations {
+                time: t,
+                frame: i,
+                observations: obs.clone(),
+            });
+            app.update();
+        });
+    });
+    let entities = {
+        let w = app.world_mut();
+        w.query::<&rpar_cfv::CfvSphere>().iter(w).count()
+    };
+    assert!(entities >= 10_648, "{entities} sphere entities");
     g.finish();
 }
 

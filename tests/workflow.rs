@@ -736,5 +736,23 @@ fn a_saved_session_loads_back_the_same() {
         app2.world().resource::<CfvVolume>().0.len(),
         saved_cfv.len()
     );
+    // The saved session is an ordinary scene: `rpar run` replays its task headlessly.
+    let out = dir.join("run");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_rpar"))
+        .args(["run", path.to_str().expect("path"), "--out"])
+        .arg(&out)
+        .output()
+        .expect("run rpar");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("json");
+    assert_eq!(report["tasks"][0]["name"], "task", "{report}");
+    assert_eq!(report["tasks"][0]["status"], "found", "{report}");
+    assert!(out.join("path_task.csv").is_file());
     let _ = std::fs::remove_dir_all(&dir);
 }
