@@ -756,3 +756,137 @@ fn a_saved_session_loads_back_the_same() {
     assert!(out.join("path_task.csv").is_file());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An app on a scene through the session plugin, as the window opens it.
+fn scene_app(path: &str) -> (App, rpar::scene::Scene) {
+    let scene = rpar::scene::Scene::load(std::path::Path::new(path)).expect("scene");
+    let mut app = harness::unstarted(&scene.robot.name);
+    app.add_plugins((
+        rpar_schedule::WorkflowPlugin,
+        rpar_cfv::CfvPlugin,
+        rpar_planner::PlannerPlugin,
+        rpar_curves::CurvesPlugin,
+        rpar::session::SessionPlugin,
+    ));
+    app.insert_resource(rpar::session::LoadedScene(scene.clone()));
+    harness::start(&mut app);
+    app.update();
+    (app, scene)
+}
+
+#[test]
+fn the_class_ii_steps_learn_orient_follow_and_play_the_seam() {
+    let (mut app, scene) = scene_app("scenes/curve_sheet_full.ron");
+    let step = |app: &App| *app.world().resource::<State<Step>>().get();
+    assert_eq!(
+        step(&app),
+        Step::Demonstrate,
+        "a curve scene opens in Class II"
+    );
+    assert_eq!(
+        app.world()
+            .resource::<rpar_curves::Demonstrations>()
+            .demos
+            .len(),
+        scene.curves[0].1.len()
+    );
+    app.world_mut().write_message(Navigate::Next);
+    app.update();
+    app.update();
+    assert_eq!(step(&app), Step::LearnCurve);
+    // Orienting before learning is refused.
+    app.world_mut()
+        .write_message(Navigate::Goto(Step::SetOrientation));
+    app.update();
+    app.update();
+    assert_eq!(step(&app), Step::LearnCurve);
+    app.world_mut()
+        .write_message(rpar_curves::CurveCommand::Learn);
+    app.update();
+    let e = app
+        .world()
+        .resource::<rpar_curves::CurrentCurve>()
+        .entity
+        .expect("curve");
+    assert!(run_until(&mut app, |app| app
+        .world()
+        .get::<rpar_curves::CurveGeometry>(e)
+        .is_some()));
+    // The scene's follow spec gave the start orientation; the steps now open.
+    app.world_mut()
+        .write_message(Navigate::Goto(Step::SetOrientation));
+    app.update();
+    app.update();
+    assert_eq!(step(&app), Step::SetOrientation);
+    app.world_mut().write_message(Navigate::Next);
+    app.update();
+    app.update();
+    assert_eq!(step(&app), Step::FollowCurve);
+    app.world_mut()
+        .write_message(rpar_curves::CurveCommand::Follow);
+    app.update();
+    assert!(app.world().get::<rpar_curves::FollowJob>(e).is_some());
+    assert!(run_until(&mut app, |app| app
+        .world()
+        .get::<rpar_curves::FollowedPath>(e)
+        .is_some()));
+    app.update();
+    let followed = app
+        .world()
+        .get::<rpar_curves::FollowedPath>(e)
+        .expect("followed")
+        .clone();
+    let geo = app
+        .world()
+        .get::<rpar_curves::CurveGeometry>(e)
+        .expect("geometry")
+        .clone();
+    assert!(
+        followed.outcome.q.len() > 100,
+        "{} samples",
+        followed.outcome.q.len()
+    );
+    // Every sample inside the CFV, the far end of the end-effector on the learned curve.
+    let cfv = app.world().resource::<CfvVolume>().0.clone();
+    let v = rpar_core::validity::Validator::new(
+        &followed.robot,
+        &cfv,
+        &[],
+        rpar_core::validity::CheckSettings::default(),
+    );
+    let ee = &followed.robot.end_effector;
+    for (i, q) in followed.outcome.q.iter().enumerate() {
+        assert!(v.check(q).is_ok(), "sample {i} leaves the CFV");
+        let tip = followed.robot.end_effector_pose(q) * nalgebra::Point3::new(0.0, 0.0, ee.length);
+        let d = geo
+            .points
+            .iter()
+            .map(|p| (p - tip.coords).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(d < 1e-3, "sample {i}: tip {:.2} mm off the curve", d * 1e3);
+    }
+    // The failure the user sees: roll 0 fails somewhere on the curve, and the roll used fixes it.
+    let (fail, roll, fixed) =
+        rpar_curves::session::first_failure(Some(&followed), None).expect("roll 0 fails");
+    assert_eq!(roll, 0.0);
+    assert_eq!(fixed, Some(followed.outcome.roll));
+    assert!(fail.index < followed.outcome.q.len());
+    let on_curve = geo
+        .points
+        .iter()
+        .map(|p| (p - fail.point).norm())
+        .fold(f64::INFINITY, f64::min);
+    assert!(on_curve < 0.01, "the failure is marked on the curve");
+    // The follow path plays at once.
+    let pb = app.world().resource::<Playback>().clone();
+    assert_eq!(pb.source, Some(e));
+    assert!(pb.playing);
+    let tr = app
+        .world()
+        .get::<Trajectory>(e)
+        .expect("trajectory")
+        .clone();
+    assert_eq!(tr.q.len(), followed.outcome.q.len());
+    let q = harness::single::<JointState, Robot>(&mut app).q;
+    assert!((q - tr.at(pb.time)).norm() < 1e-9);
+}
