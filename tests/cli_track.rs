@@ -192,22 +192,23 @@ fn pivot_recovers_the_probe_tip_from_tracked_poses() {
 
 #[test]
 fn calibrate_recovers_the_synthetic_camera_from_charuco_views() {
-    // Twelve views of a 7×5 board of 4 cm squares, through a camera with distortion.
+    // Sixteen views of a 7×5 board of 4 cm squares, through a camera with distortion, tilted
+    // by up to 28° and moved around the field of view.
     let mut keys = String::new();
-    for i in 0..12 {
-        let a = i as f64 / 12.0 * std::f64::consts::TAU;
+    for i in 0..16 {
+        let a = i as f64 / 16.0 * std::f64::consts::TAU;
         let (rx, ry) = (180.0 + 28.0 * a.cos(), 28.0 * a.sin());
         keys.push_str(&format!(
             "(t: {}, xyz: ({}, {}, {}), rpy_deg: ({rx}, {ry}, {})),",
             i as f64,
-            0.04 * a.sin(),
-            0.03 * a.cos(),
+            0.10 * a.sin(),
+            0.07 * a.cos(),
             0.55 + 0.05 * (2.0 * a).sin(),
             8.0 * a.sin()
         ));
     }
     let scene = format!(
-        "(width: 640, height: 480, fx: 610.0, fy: 605.0, cx: 322.0, cy: 236.0, dist: [0.08, -0.15, 0.0, 0.0, 0.0], fps: 1.0, frames: 12, dictionary: \"DICT_4X4_50\", noise: 1.0, blur: 0.5, markers: [], charuco: Some((squares_x: 7, squares_y: 5, square: 0.04, marker: 0.03, keyframes: [{keys}])))"
+        "(width: 640, height: 480, fx: 610.0, fy: 605.0, cx: 322.0, cy: 236.0, dist: [0.08, -0.15, 0.0, 0.0, 0.0], fps: 1.0, frames: 16, dictionary: \"DICT_4X4_50\", noise: 1.0, blur: 0.5, markers: [], charuco: Some((squares_x: 7, squares_y: 5, square: 0.04, marker: 0.03, keyframes: [{keys}])))"
     );
     let sp = tmp("board.ron");
     std::fs::write(&sp, scene).expect("write");
@@ -233,17 +234,54 @@ fn calibrate_recovers_the_synthetic_camera_from_charuco_views() {
     ]);
     assert_eq!(code, 0, "{err}");
     let v: Value = serde_json::from_str(o.trim()).expect("json");
-    // The contract: every view used, a finite RMS, and a calibration file OpenCV reads back
-    // with the frames' size. (Accuracy against the synthetic truth is not asserted yet: on
-    // these synthetic boards the RMS is about 1 px and cy is off by up to 25 px, which points
-    // at a mismatch between the rendered board and OpenCV 4.6's board model still to find.)
-    assert_eq!(v["used"], 12, "{v}");
-    assert!(v["rms_px"].as_f64().expect("rms").is_finite());
+    // Every view used, and the synthetic camera recovered: the RMS at the level of the
+    // rendering's noise, focal lengths within 1 %, the principal point within 3 px, and the
+    // whole projection (intrinsics and distortion together) within 2.5 px over the middle of the
+    // image the board covered (±0.3 × ±0.22 in normalised coordinates; further out, distortion
+    // is extrapolated). Measured: RMS 0.17 px, fx and fy within 0.2 %, cx and cy within 1.3 px,
+    // the projections within 2.0 px. OpenCV 4.6's ChArUco corners sit +0.5 px in x and y from
+    // where the rendered image has them (an edge through a pixel centre reads half grey), which
+    // accounts for part of the principal point's offset.
+    assert_eq!(v["used"], 16, "{v}");
+    let rms = v["rms_px"].as_f64().expect("rms");
+    assert!(rms < 0.4, "rms {rms} px");
     let c = rpar_tracking::Calibration::load(&out).expect("OpenCV reads it back");
+    let t = rpar_tracking::Calibration::load(&tmp("truth_camera.yaml")).expect("truth");
     assert_eq!((c.width, c.height), (640, 480));
-    assert!(
-        (c.k[(0, 0)] - 610.0).abs() < 0.05 * 610.0,
-        "fx {}",
-        c.k[(0, 0)]
-    );
+    for (i, name) in [(0, "fx"), (1, "fy")] {
+        let (a, b) = (c.k[(i, i)], t.k[(i, i)]);
+        assert!((a - b).abs() < 0.01 * b, "{name} {a} vs {b}");
+    }
+    for (i, name) in [(0, "cx"), (1, "cy")] {
+        let (a, b) = (c.k[(i, 2)], t.k[(i, 2)]);
+        assert!((a - b).abs() < 3.0, "{name} {a} vs {b}");
+    }
+    // OpenCV's radial-tangential model, applied to normalised points across the field of view.
+    let project = |cal: &rpar_tracking::Calibration, x: f64, y: f64| {
+        let d = |i: usize| cal.dist.get(i).copied().unwrap_or(0.0);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + d(0) * r2 + d(1) * r2 * r2 + d(4) * r2 * r2 * r2;
+        let xd = x * radial + 2.0 * d(2) * x * y + d(3) * (r2 + 2.0 * x * x);
+        let yd = y * radial + d(2) * (r2 + 2.0 * y * y) + 2.0 * d(3) * x * y;
+        (
+            cal.k[(0, 0)] * xd + cal.k[(0, 2)],
+            cal.k[(1, 1)] * yd + cal.k[(1, 2)],
+        )
+    };
+    let mut worst: f64 = 0.0;
+    for i in 0..=16 {
+        for j in 0..=12 {
+            let (x, y) = (
+                -0.3 + 0.6 * f64::from(i) / 16.0,
+                -0.22 + 0.44 * f64::from(j) / 12.0,
+            );
+            let (u, w) = project(&t, x, y);
+            if !(0.0..640.0).contains(&u) || !(0.0..480.0).contains(&w) {
+                continue;
+            }
+            let (u2, w2) = project(&c, x, y);
+            worst = worst.max(((u - u2).powi(2) + (w - w2).powi(2)).sqrt());
+        }
+    }
+    assert!(worst < 2.5, "the projections differ by up to {worst} px");
 }

@@ -213,7 +213,7 @@ pub fn calibrate_charuco(
 ) -> Result<CharucoCalibration, TrackingError> {
     use opencv::aruco;
     use opencv::core::{Point2f, Size, TermCriteria, Vector};
-    let det = crate::Detector::new(dictionary)?;
+    let det = crate::Detector::for_board(dictionary)?;
     let board = aruco::CharucoBoard::create(
         squares_x as i32,
         squares_y as i32,

@@ -87,6 +87,18 @@ impl Detector {
         Ok(Self { dict, params })
     }
 
+    /// A detector for the markers of a ChArUco board: no sub-pixel refinement of the marker
+    /// corners. On a board, a marker's corner sits a few pixels from the chessboard corners
+    /// around it, and sub-pixel refinement drags it towards them (measured: 4 px on synthetic
+    /// views of a 4 cm / 3 cm board at 0.5 m); the board's own corners are refined by the
+    /// ChArUco interpolation instead.
+    pub fn for_board(dictionary_name: &str) -> Result<Self, TrackingError> {
+        let dict = dictionary(dictionary_name)?;
+        let mut params = DetectorParameters::create()?;
+        params.set_corner_refinement_method(aruco::CORNER_REFINE_NONE);
+        Ok(Self { dict, params })
+    }
+
     /// The dictionary.
     pub fn dictionary(&self) -> &Ptr<Dictionary> {
         &self.dict
