@@ -1,6 +1,7 @@
 //! The camera side against the synthetic camera's ground truth: pose accuracy at the issue's
-//! reference geometry, error growing with distance, no IPPE flips over a smooth trajectory, and
-//! calibration files in OpenCV's own format.
+//! reference geometry, error growing with distance, no IPPE flips over a smooth trajectory,
+//! calibration files in OpenCV's own format, and a video file played back through the video
+//! source.
 
 use std::path::Path;
 
@@ -177,4 +178,83 @@ fn calibration_files_in_opencv_format() {
             .to_string()
             .contains("camera_matrix")
     );
+}
+
+#[test]
+fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
+    use opencv::core::{Mat, Size};
+    use opencv::imgproc;
+    use opencv::prelude::*;
+    use opencv::videoio::{VideoWriter, VideoWriterTrait};
+    // Thirty frames of a marker sliding sideways at 0.5 m, written as MJPEG.
+    let keys = vec![
+        facing(3, 0.5, -0.06, [5.0, -5.0], 0.0),
+        facing(3, 0.5, 0.06, [-5.0, 5.0], 29.0 / 30.0),
+    ];
+    let s = scene(
+        vec![SyntheticMarker {
+            id: 3,
+            size: 0.08,
+            keyframes: keys,
+        }],
+        30,
+        1.0,
+        vec![0.0; 5],
+    );
+    let mut cam = SyntheticCamera::new(s).expect("camera");
+    let calib = cam.calibration().clone();
+    let dir = std::env::temp_dir().join(format!("rpar-video-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("sweep.avi");
+    let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').expect("fourcc");
+    let mut writer = VideoWriter::new(
+        path.to_str().expect("path"),
+        fourcc,
+        30.0,
+        Size::new(640, 480),
+        true,
+    )
+    .expect("writer");
+    assert!(
+        writer.is_opened().expect("opened"),
+        "OpenCV can write MJPEG"
+    );
+    let mut truths = Vec::new();
+    while let Some(f) = cam.next_frame().expect("render") {
+        truths.push(f.truth.expect("truth")[0].1);
+        let mut bgr = Mat::default();
+        imgproc::cvt_color_def(&f.image, &mut bgr, imgproc::COLOR_GRAY2BGR).expect("bgr");
+        writer.write(&bgr).expect("write");
+    }
+    writer.release().expect("close");
+    // Read back through the video source: every frame, in order, at the file's rate.
+    let mut src = rpar_tracking::source::CaptureSource::video(&path).expect("open video");
+    assert_eq!(src.size(), (640, 480));
+    let det = Detector::new("DICT_4X4_50").expect("detector");
+    let mut n = 0;
+    let mut worst: f64 = 0.0;
+    while let Some(f) = src.next_frame().expect("decode") {
+        assert!((f.time - n as f64 / 30.0).abs() < 1e-9);
+        let d = det.detect(&f.image).expect("detect");
+        assert_eq!(
+            d.len(),
+            1,
+            "frame {n}: the marker is found in the decoded frame"
+        );
+        let obs = marker_pose(&d[0], 0.08, &calib, None).expect("pose");
+        let (dp, _) = pose::distance(&obs.camera_t_marker, &truths[n]);
+        worst = worst.max(dp);
+        n += 1;
+    }
+    assert_eq!(n, truths.len(), "every frame comes back");
+    assert!(worst < 0.005, "worst position error {worst} m after MJPEG");
+    // A file that is not a video is refused with its name.
+    let bad = dir.join("not_a_video.avi");
+    std::fs::write(&bad, b"this is not a video").expect("write");
+    let err = rpar_tracking::source::CaptureSource::video(&bad)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("not_a_video.avi"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
