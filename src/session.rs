@@ -204,14 +204,6 @@ pub fn apply(world: &mut World, scene: &Scene, reload: bool) {
     world.resource_mut::<NextState<Step>>().set(step);
 }
 
-fn absolute(dir: &Path, p: &str) -> String {
-    if Path::new(p).is_absolute() {
-        return p.to_string();
-    }
-    let j = dir.join(p);
-    j.canonicalize().unwrap_or(j).to_string_lossy().into_owned()
-}
-
 /// Saves the session as a scene file at `path`, with `STEM.cfv.json`, `STEM.demos.csv` and
 /// `STEM.plan.csv` beside it; then reads it back.
 pub fn save(world: &mut World, path: &Path) -> Result<String, String> {
@@ -229,6 +221,7 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, String> {
         .ok_or_else(|| format!("{}: expected a file name like session.ron", path.display()))?;
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut file = scene.file.clone();
+    let absolute = rpar_camera::config::absolute;
     file.markers = absolute(&scene.dir, &file.markers);
     file.robot_files = file
         .robot_files

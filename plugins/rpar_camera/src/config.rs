@@ -72,22 +72,25 @@ pub enum CameraConfig {
     },
 }
 
+/// `p`, relative to `dir`, as an absolute path (canonical when it exists); empty and absolute
+/// paths are kept.
+pub fn absolute(dir: &std::path::Path, p: &str) -> String {
+    if p.is_empty() || std::path::Path::new(p).is_absolute() {
+        return p.to_string();
+    }
+    let joined = dir.join(p);
+    joined
+        .canonicalize()
+        .unwrap_or(joined)
+        .to_string_lossy()
+        .into_owned()
+}
+
 impl CameraConfig {
     /// The same source with its file paths (relative to `dir`) made absolute, so that the config
     /// can be written into a scene file elsewhere.
     pub fn rebased(&self, dir: &std::path::Path) -> Self {
-        let abs = |p: &String| {
-            if p.is_empty() || std::path::Path::new(p).is_absolute() {
-                p.clone()
-            } else {
-                let joined = dir.join(p);
-                joined
-                    .canonicalize()
-                    .unwrap_or(joined)
-                    .to_string_lossy()
-                    .into_owned()
-            }
-        };
+        let abs = |p: &String| absolute(dir, p);
         match self {
             Self::Synthetic(b) => Self::Synthetic(b.clone()),
             Self::Device {

@@ -274,13 +274,7 @@ fn paint(
                 if added {
                     volume.set_changed();
                 }
-                let s = status.stroke.get_or_insert_default();
-                s.samples += 1;
-                if added {
-                    s.added += 1;
-                } else {
-                    s.skipped += 1;
-                }
+                status.stroke = volume.0.open_stroke();
             }
             Err(e) => status.message = Some(Err(e)),
         }

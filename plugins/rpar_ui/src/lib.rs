@@ -208,7 +208,6 @@ fn workflow_panel(
     mut contexts: EguiContexts,
     mut l: Left,
     mut state: ResMut<UiState>,
-    mut captured: ResMut<PointerCaptured>,
     mut layout: ResMut<PanelLayout>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
@@ -319,14 +318,11 @@ fn workflow_panel(
             });
         });
     layout.panel_width = panel.response.rect.width();
-    captured.set_if_neq(PointerCaptured {
-        pointer: ctx.egui_wants_pointer_input() || ctx.is_pointer_over_egui(),
-        keyboard: ctx.egui_wants_keyboard_input(),
-    });
     Ok(())
 }
 
-/// The right panel: the tools of the current step.
+/// The right panel: the tools of the current step. Drawn after the left panel, it also tells
+/// 3D interaction whether egui wants the pointer or the keyboard.
 fn tools_panel(
     mut contexts: EguiContexts,
     mut t: tools::Tools,

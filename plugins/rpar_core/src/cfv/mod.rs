@@ -270,6 +270,11 @@ impl Cfv {
         added
     }
 
+    /// The stroke being painted, if one is open.
+    pub fn open_stroke(&self) -> Option<StrokeReport> {
+        self.open_stroke
+    }
+
     /// Closes the open stroke, recording it for undo; returns its report.
     pub fn end_stroke(&mut self) -> Option<StrokeReport> {
         let report = self.open_stroke.take()?;
