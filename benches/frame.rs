@@ -50,17 +50,19 @@ fn frame_work(c: &mut Criterion) {
     let obs = processed.observations.clone();
     let mut t = 0.0;
     let mut i = 0u64;
-    g.bench_function("track_probe_ik_fk_update", |b| {
-        b.iter(|| {
-            t += 1.0 / 30.0;
-            i += 1;
-            app.world_mut().write_message(MarkerObservations {
-                time: t,
-                frame: i,
-                observations: obs.clone(),
-            });
-            app.update();
+    // One camera frame's observations, as the worker sends them, and one update.
+    let mut frame = |app: &mut bevy::app::App| {
+        t += 1.0 / 30.0;
+        i += 1;
+        app.world_mut().write_message(MarkerObservations {
+            time: t,
+            frame: i,
+            observations: obs.clone(),
         });
+        app.update();
+    };
+    g.bench_function("track_probe_ik_fk_update", |b| {
+        b.iter(|| frame(&mut app));
     });
     // A 10,648-sphere CFV (r0 = 5 cm on a 3 cm lattice around the robot) with painting on.
     let mut spheres = Vec::new();
@@ -85,16 +87,7 @@ fn frame_work(c: &mut Criterion) {
     app.world_mut().resource_mut::<rpar_cfv::PaintInput>().paint = true;
     app.update();
     g.bench_function("paint_10k_spheres_update", |b| {
-        b.iter(|| {
-            t += 1.0 / 30.0;
-            i += 1;
-            app.world_mut().write_message(MarkerObservations {
-                time: t,
-                frame: i,
-                observations: obs.clone(),
-            });
-            app.update();
-        });
+        b.iter(|| frame(&mut app));
     });
     let entities = {
         let w = app.world_mut();

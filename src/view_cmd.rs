@@ -201,11 +201,16 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
                 *s = Some(ev.image.clone());
             }
         });
+    // The capture arrives a few frames later; on a loaded CPU renderer that can take a while.
     let mut image = None;
-    for _ in 0..30 {
+    let asked = std::time::Instant::now();
+    for i in 0.. {
         app.update();
         if let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) {
             image = Some(img);
+            break;
+        }
+        if i >= 30 && asked.elapsed() > std::time::Duration::from_secs(120) {
             break;
         }
     }

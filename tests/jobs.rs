@@ -20,17 +20,6 @@ fn app_with_reference_task() -> (App, rpar_core::Joints, rpar_core::Joints) {
     (app, a, b)
 }
 
-fn run_until<F: Fn(&mut App) -> bool>(app: &mut App, done: F) -> bool {
-    for _ in 0..3000 {
-        app.update();
-        if done(app) {
-            return true;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    false
-}
-
 #[test]
 fn a_plan_request_runs_to_a_valid_planned_path() {
     let (mut app, a, b) = app_with_reference_task();
@@ -53,7 +42,7 @@ fn a_plan_request_runs_to_a_valid_planned_path() {
         "the request became a job"
     );
     assert!(app.world().get::<JobProgress>(e).is_some());
-    assert!(run_until(&mut app, |app| app
+    assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<PlannedPath>(e)
         .is_some()));
@@ -101,7 +90,7 @@ fn cancelling_stops_the_job_and_leaves_none_behind() {
     assert!(app.world().get::<PlanJob>(e).is_some());
     app.world_mut().trigger(CancelJob { entity: e });
     let t0 = std::time::Instant::now();
-    assert!(run_until(&mut app, |app| app
+    assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<PlanJob>(e)
         .is_none()));

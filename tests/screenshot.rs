@@ -130,17 +130,7 @@ fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
         &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
     )
     .expect("json");
-    let bytes = std::fs::read(&out).expect("png");
-    let img = Image::from_buffer(
-        &bytes,
-        ImageType::Extension("png"),
-        CompressedImageFormats::NONE,
-        true,
-        ImageSampler::Default,
-        RenderAssetUsages::default(),
-    )
-    .expect("decode");
-    let (w, h) = (img.width() as usize, img.height() as usize);
+    let (w, h, data) = decode(&out);
     assert_eq!(
         [w as u64, h as u64],
         [
@@ -148,7 +138,6 @@ fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
             side["size"][1].as_u64().expect("h")
         ]
     );
-    let data = img.data.as_ref().expect("pixels");
     let pixel = |x: usize, y: usize| &data[(y * w + x) * 4..(y * w + x) * 4 + 4];
 
     // The tracked camera agrees with the synthetic camera's truth.

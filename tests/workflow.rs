@@ -54,17 +54,6 @@ fn full_app(robot: &str) -> App {
     app
 }
 
-fn run_until<F: Fn(&mut App) -> bool>(app: &mut App, done: F) -> bool {
-    for _ in 0..4000 {
-        app.update();
-        if done(app) {
-            return true;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    false
-}
-
 #[test]
 fn painting_from_the_probe_makes_sphere_entities_and_undo_removes_them() {
     let mut app = full_app("irb120");
@@ -266,7 +255,7 @@ fn planning_the_selection_runs_to_a_playable_path_and_cancel_leaves_no_job() {
     assert!(app.world().get::<PlanJob>(e).is_some());
     assert!(app.world().resource::<WorkflowFacts>().planning);
     app.world_mut().write_message(PlanCommand::Cancel);
-    assert!(run_until(&mut app, |app| app
+    assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<PlanJob>(e)
         .is_none()));
@@ -290,7 +279,7 @@ fn planning_the_selection_runs_to_a_playable_path_and_cancel_leaves_no_job() {
         .expect("plan entity");
     assert_ne!(e, e2);
     assert!(app.world().get_entity(e).is_err(), "the old plan is gone");
-    assert!(run_until(&mut app, |app| app
+    assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<PlannedPath>(e2)
         .is_some()));
@@ -553,7 +542,7 @@ fn recorded_demonstrations_learn_a_curve_with_live_evidence_figures() {
         .entity
         .expect("curve entity");
     assert!(app.world().get::<rpar_curves::LearnJob>(e).is_some());
-    assert!(run_until(&mut app, |app| app
+    assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<rpar_curves::LearnedPath>(e)
         .is_some()));
@@ -596,19 +585,7 @@ fn recorded_demonstrations_learn_a_curve_with_live_evidence_figures() {
 
 #[test]
 fn a_saved_session_loads_back_the_same() {
-    let scene = rpar::scene::Scene::load(std::path::Path::new("scenes/pick_place_full.ron"))
-        .expect("scene");
-    let mut app = harness::unstarted(&scene.robot.name);
-    app.add_plugins((
-        rpar_schedule::WorkflowPlugin,
-        rpar_cfv::CfvPlugin,
-        rpar_planner::PlannerPlugin,
-        rpar_curves::CurvesPlugin,
-        rpar::session::SessionPlugin,
-    ));
-    app.insert_resource(rpar::session::LoadedScene(scene.clone()));
-    harness::start(&mut app);
-    app.update();
+    let (mut app, scene) = scene_app("scenes/pick_place_full.ron");
     // The scene came in: its CFV and its first task's configurations.
     let cfv = app.world().resource::<CfvVolume>().0.clone();
     assert_eq!(cfv.len(), scene.cfv.len());
@@ -662,18 +639,7 @@ fn a_saved_session_loads_back_the_same() {
     }
     let saved_cfv = app.world().resource::<CfvVolume>().0.clone();
     // A new app opened on the saved file has it all back.
-    let loaded = rpar::scene::Scene::load(&path).expect("saved scene");
-    let mut app2 = harness::unstarted(&loaded.robot.name);
-    app2.add_plugins((
-        rpar_schedule::WorkflowPlugin,
-        rpar_cfv::CfvPlugin,
-        rpar_planner::PlannerPlugin,
-        rpar_curves::CurvesPlugin,
-        rpar::session::SessionPlugin,
-    ));
-    app2.insert_resource(rpar::session::LoadedScene(loaded));
-    harness::start(&mut app2);
-    app2.update();
+    let (mut app2, _) = scene_app(path.to_str().expect("path"));
     app2.update();
     let cfv2 = app2.world().resource::<CfvVolume>().0.clone();
     assert_eq!(cfv2.len(), saved_cfv.len());
@@ -808,7 +774,7 @@ fn the_class_ii_steps_learn_orient_follow_and_play_the_seam() {
         .resource::<rpar_curves::CurrentCurve>()
         .entity
         .expect("curve");
-    assert!(run_until(&mut app, |app| app
+    assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<rpar_curves::CurveGeometry>(e)
         .is_some()));
@@ -826,7 +792,7 @@ fn the_class_ii_steps_learn_orient_follow_and_play_the_seam() {
         .write_message(rpar_curves::CurveCommand::Follow);
     app.update();
     assert!(app.world().get::<rpar_curves::FollowJob>(e).is_some());
-    assert!(run_until(&mut app, |app| app
+    assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<rpar_curves::FollowedPath>(e)
         .is_some()));

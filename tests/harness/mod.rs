@@ -114,6 +114,19 @@ impl FakeCamera {
     }
 }
 
+/// Updates `app` until `done` holds (at most 4000 updates, 2 ms apart, so jobs on the task pool
+/// get time); whether it did.
+pub fn run_until<F: Fn(&mut App) -> bool>(app: &mut App, done: F) -> bool {
+    for _ in 0..4000 {
+        app.update();
+        if done(app) {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    false
+}
+
 /// `base_T_marker` from position and roll-pitch-yaw in degrees.
 pub fn at(xyz: [f64; 3], rpy_deg: [f64; 3]) -> Pose {
     pose::from_xyz_rpy(xyz, rpy_deg.map(f64::to_radians))
