@@ -12,6 +12,16 @@ use nalgebra::{Matrix4, Point3};
 use rpar_core::robot::{Joints, RobotModel};
 use serde_json::Value;
 
+/// The renders run one at a time: each uses every core of the CPU rasteriser.
+static RENDER: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn render(args: &[&str]) -> (i32, String, String) {
+    let _one = RENDER
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    common::run(args)
+}
+
 fn rows(v: &Value) -> Matrix4<f64> {
     Matrix4::from_fn(|r, c| v[r][c].as_f64().expect("number"))
 }
@@ -60,7 +70,7 @@ fn project(side: &Value, p: &Point3<f64>) -> Option<(i64, i64)> {
 #[test]
 fn the_painted_cfv_is_drawn_where_its_spheres_are() {
     let out = common::tmp("screenshot-cfv", "paint.png");
-    let (code, _, stderr) = common::run(&[
+    let (code, _, stderr) = render(&[
         "screenshot",
         "scenes/pick_place_full.ron",
         "--step",
@@ -117,7 +127,7 @@ fn is_robot(px: &[u8]) -> bool {
 #[test]
 fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
     let out = common::tmp("screenshot", "default.png");
-    let (code, _, stderr) = common::run(&[
+    let (code, _, stderr) = render(&[
         "screenshot",
         "scenes/default.ron",
         "--out",
