@@ -160,9 +160,9 @@ pub(crate) fn learn_panel(ui: &mut egui::Ui, c: &mut CurveTools, hidden_text: &m
     ));
     ui.add_enabled_ui(!learning, |ui| {
         let s = &mut c.settings.learn;
-        egui::Grid::new("learner").show(ui, |ui| {
+        ui.horizontal(|ui| {
             ui.label("hidden units tried");
-            let r = ui.add(egui::TextEdit::singleline(hidden_text).desired_width(110.0));
+            let r = ui.add(egui::TextEdit::singleline(hidden_text).desired_width(120.0));
             if !r.has_focus() {
                 *hidden_text = s
                     .hidden
@@ -181,7 +181,8 @@ pub(crate) fn learn_panel(ui: &mut egui::Ui, c: &mut CurveTools, hidden_text: &m
                     s.hidden = v;
                 }
             }
-            ui.end_row();
+        });
+        egui::Grid::new("learner").show(ui, |ui| {
             ui.label("evidence cycles");
             ui.add(egui::DragValue::new(&mut s.cycles).range(1..=100));
             ui.end_row();

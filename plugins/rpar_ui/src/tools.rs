@@ -511,9 +511,10 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
         ui.colored_label(
             GREEN,
             format!(
-                "{}: {} legs, {} waypoints, {:.2} s of motion, effort {:.2} J",
+                "{}: {} leg{}, {} waypoints, {:.2} s of motion, effort {:.2} J",
                 plan.planner,
                 plan.legs.len(),
+                if plan.legs.len() == 1 { "" } else { "s" },
                 plan.waypoints.len(),
                 plan.timed.duration,
                 plan.effort.effort
