@@ -541,7 +541,11 @@ fn recorded_demonstrations_learn_a_curve_with_live_evidence_figures() {
         .resource::<rpar_curves::CurrentCurve>()
         .entity
         .expect("curve entity");
-    assert!(app.world().get::<rpar_curves::LearnJob>(e).is_some());
+    assert!(
+        app.world().get::<rpar_curves::LearnJob>(e).is_some()
+            || app.world().get::<rpar_curves::LearnedPath>(e).is_some(),
+        "the request became a job"
+    );
     assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<rpar_curves::LearnedPath>(e)
@@ -791,7 +795,11 @@ fn the_class_ii_steps_learn_orient_follow_and_play_the_seam() {
     app.world_mut()
         .write_message(rpar_curves::CurveCommand::Follow);
     app.update();
-    assert!(app.world().get::<rpar_curves::FollowJob>(e).is_some());
+    // The request became a job (which may already have finished on the task pool).
+    assert!(
+        app.world().get::<rpar_curves::FollowJob>(e).is_some()
+            || app.world().get::<rpar_curves::FollowedPath>(e).is_some()
+    );
     assert!(harness::run_until(&mut app, |app| app
         .world()
         .get::<rpar_curves::FollowedPath>(e)
