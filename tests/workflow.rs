@@ -384,15 +384,9 @@ fn the_workflow_advances_only_when_a_step_is_ready_and_always_goes_back() {
     app.world_mut().insert_resource(CfvVolume::default());
     app.update();
     assert_eq!(step(&app), Step::Familiarise);
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::PaintCfv);
+    assert_eq!(go(&mut app, Navigate::Next), Step::PaintCfv);
     // No CFV yet: selecting is refused, with the reason.
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::PaintCfv);
+    assert_eq!(go(&mut app, Navigate::Next), Step::PaintCfv);
     let why = app
         .world()
         .resource::<Workflow>()
@@ -403,50 +397,29 @@ fn the_workflow_advances_only_when_a_step_is_ready_and_always_goes_back() {
     let (_, _, _, cfv) = rpar_core::scenario::reference_task().expect("task");
     app.world_mut().insert_resource(CfvVolume(cfv));
     app.update();
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::SelectConfigurations);
+    assert_eq!(go(&mut app, Navigate::Next), Step::SelectConfigurations);
     // Plan needs a start and a goal.
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::SelectConfigurations);
+    assert_eq!(go(&mut app, Navigate::Next), Step::SelectConfigurations);
     app.world_mut()
         .write_message(SelectCommand::Take(Role::Start, a));
     app.world_mut()
         .write_message(SelectCommand::Take(Role::Goal, b));
     app.update();
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::Plan);
+    assert_eq!(go(&mut app, Navigate::Next), Step::Plan);
     // Simulate needs a plan; back always works.
-    app.world_mut()
-        .write_message(Navigate::Goto(Step::Simulate));
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::Plan);
-    app.world_mut().write_message(Navigate::Back);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::SelectConfigurations);
-    app.world_mut()
-        .write_message(Navigate::Goto(Step::Familiarise));
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::Familiarise);
-    // Class II starts at the demonstrations.
-    app.world_mut()
-        .write_message(Navigate::Follow(Methodology::ClassII));
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::Demonstrate);
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
+    assert_eq!(go(&mut app, Navigate::Goto(Step::Simulate)), Step::Plan);
+    assert_eq!(go(&mut app, Navigate::Back), Step::SelectConfigurations);
     assert_eq!(
-        step(&app),
+        go(&mut app, Navigate::Goto(Step::Familiarise)),
+        Step::Familiarise
+    );
+    // Class II starts at the demonstrations.
+    assert_eq!(
+        go(&mut app, Navigate::Follow(Methodology::ClassII)),
+        Step::Demonstrate
+    );
+    assert_eq!(
+        go(&mut app, Navigate::Next),
         Step::Demonstrate,
         "learning needs two demonstrations"
     );
@@ -727,6 +700,14 @@ fn a_saved_session_loads_back_the_same() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Asks the workflow to move and lets the state change apply; the step it is at.
+fn go(app: &mut App, to: Navigate) -> Step {
+    app.world_mut().write_message(to);
+    app.update();
+    app.update();
+    *app.world().resource::<State<Step>>().get()
+}
+
 /// An app on a scene through the session plugin, as the window opens it.
 fn scene_app(path: &str) -> (App, rpar::scene::Scene) {
     let scene = rpar::scene::Scene::load(std::path::Path::new(path)).expect("scene");
@@ -760,16 +741,12 @@ fn the_class_ii_steps_learn_orient_follow_and_play_the_seam() {
             .len(),
         scene.curves[0].1.len()
     );
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::LearnCurve);
+    assert_eq!(go(&mut app, Navigate::Next), Step::LearnCurve);
     // Orienting before learning is refused.
-    app.world_mut()
-        .write_message(Navigate::Goto(Step::SetOrientation));
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::LearnCurve);
+    assert_eq!(
+        go(&mut app, Navigate::Goto(Step::SetOrientation)),
+        Step::LearnCurve
+    );
     app.world_mut()
         .write_message(rpar_curves::CurveCommand::Learn);
     app.update();
@@ -783,15 +760,11 @@ fn the_class_ii_steps_learn_orient_follow_and_play_the_seam() {
         .get::<rpar_curves::CurveGeometry>(e)
         .is_some()));
     // The scene's follow spec gave the start orientation; the steps now open.
-    app.world_mut()
-        .write_message(Navigate::Goto(Step::SetOrientation));
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::SetOrientation);
-    app.world_mut().write_message(Navigate::Next);
-    app.update();
-    app.update();
-    assert_eq!(step(&app), Step::FollowCurve);
+    assert_eq!(
+        go(&mut app, Navigate::Goto(Step::SetOrientation)),
+        Step::SetOrientation
+    );
+    assert_eq!(go(&mut app, Navigate::Next), Step::FollowCurve);
     app.world_mut()
         .write_message(rpar_curves::CurveCommand::Follow);
     app.update();
