@@ -10,25 +10,25 @@ use std::time::Duration;
 
 use bevy::time::TimeUpdateStrategy;
 use criterion::{Criterion, criterion_group, criterion_main};
-use rpar::scene::Scene;
-use rpar_camera::feed::Processor;
-use rpar_camera::{CameraConfig, MarkerObservations};
-use rpar_tracking::synthetic::SyntheticCamera;
-use rpar_tracking::{Detector, FrameSource};
+use rpar_camera::MarkerObservations;
+use rpar_scene::CameraConfig;
+use rpar_scene::Scene;
+use rpar_tracking::FrameSource;
+use rpar_tracking::feed::Processor;
 
 fn frame_work(c: &mut Criterion) {
     let scene = Scene::load(Path::new("scenes/default.ron")).expect("default scene");
     let CameraConfig::Synthetic(bench) = &scene.file.camera else {
         panic!("the default scene has the synthetic camera");
     };
-    let mut camera = SyntheticCamera::new(bench.scene(&scene.map).expect("scene")).expect("camera");
-    camera
-        .set_background(bench.background().expect("bg"))
-        .expect("bg");
+    let mut camera = rpar_tracking::bench::camera(bench, &scene.map).expect("camera");
     let frame = camera.next_frame().expect("render").expect("frame");
-    let detector = Detector::new(&scene.map.dictionary).expect("dict");
-    let mut processor =
-        Processor::new(bench.calibration(), detector, scene.map.clone()).expect("proc");
+    let mut processor = Processor::new(
+        rpar_tracking::bench::calibration(bench),
+        scene.map.clone(),
+        true,
+    )
+    .expect("proc");
     let processed = processor.process(0, &frame).expect("process");
     assert!(processed.observations.len() >= 2, "base and probe are seen");
 
@@ -43,7 +43,7 @@ fn frame_work(c: &mut Criterion) {
     )));
     // The headless build has no camera thread here: frames are injected as the worker sends them.
     app.world_mut()
-        .remove_resource::<rpar_camera::CameraSettings>();
+        .remove_resource::<rpar_camera::CameraSource>();
     app.finish();
     app.cleanup();
     app.update();
@@ -84,7 +84,10 @@ fn frame_work(c: &mut Criterion) {
     app.insert_resource(rpar_cfv::CfvVolume(rpar_core::cfv::Cfv::from_spheres(
         spheres,
     )));
-    app.world_mut().resource_mut::<rpar_cfv::PaintInput>().paint = true;
+    app.world_mut()
+        .write_message(rpar_markers::LatchProbeAction::<rpar_markers::Paint>::new(
+            true,
+        ));
     app.update();
     g.bench_function("paint_10k_spheres_update", |b| {
         b.iter(|| frame(&mut app));

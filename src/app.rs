@@ -12,12 +12,13 @@ use bevy::render::render_resource::TextureUsages;
 use bevy::render::settings::{Backends, RenderCreation, WgpuSettings};
 use bevy::window::{ExitCondition, WindowResolution};
 use bevy::winit::WinitPlugin;
-use rpar_camera::{CameraFeedPlugin, CameraSettings, OffscreenTarget, TrackingConfig};
-use rpar_markers::MarkersPlugin;
+use rpar_camera::{CameraFeedPlugin, CameraSource, FeedSpec, OffscreenTarget};
+use rpar_markers::{MarkersPlugin, TrackingConfig};
 use rpar_robot::{ProbeTool, RobotChoice, RobotLibrary, RobotPlugin};
 use rpar_schedule::AppSystems;
 
-use crate::scene::Scene;
+use rpar_scene::{CameraConfig, Scene};
+use rpar_tracking::feed::{TrackingFeed, calibration_for, pinhole};
 
 /// Width of the side panels together (logical px).
 pub const PANEL_WIDTH: f32 = rpar_ui::PANEL_WIDTH + rpar_ui::TOOLS_WIDTH + 20.0;
@@ -55,24 +56,54 @@ pub fn configure(app: &mut App) {
     );
 }
 
+/// The frame source of a scene's camera section: the OpenCV processor of `rpar_tracking`,
+/// opened on the camera plugin's worker thread.
+pub fn camera_source(scene: &Scene) -> CameraSource {
+    let config = scene.file.camera.clone();
+    let dir = scene.dir.clone();
+    let map = scene.map.clone();
+    CameraSource::new(
+        calibration_for(&config, &dir)
+            .map(|calib| FeedSpec {
+                description: describe(&config),
+                pinhole: pinhole(&calib),
+                synthetic_probe: match &config {
+                    CameraConfig::Synthetic(b) => Some(b.probe.pose()),
+                    _ => None,
+                },
+                open: Box::new(move || {
+                    let feed = TrackingFeed::open(&config, &dir, &map, calib)?;
+                    Ok(Box::new(feed) as Box<dyn rpar_core::camera::FrameFeed>)
+                }),
+            })
+            .map_err(Into::into),
+    )
+}
+
+fn describe(c: &CameraConfig) -> String {
+    match c {
+        CameraConfig::Synthetic(b) => format!("synthetic {}×{}", b.width, b.height),
+        CameraConfig::Device { device, .. } => format!("camera {device}"),
+        CameraConfig::Video { path, .. } => format!("video {path}"),
+        CameraConfig::Images { dir, .. } => format!("images {dir}"),
+    }
+}
+
 /// The scene's resources: camera, tracking, robot library and choice, probe tool.
 pub fn insert_scene(app: &mut App, scene: &Scene) {
-    app.insert_resource(CameraSettings {
-        config: scene.file.camera.clone(),
-        base_dir: scene.dir.clone(),
-    })
-    .insert_resource(TrackingConfig {
-        map: scene.map.clone(),
-        settings: scene.tracking,
-    })
-    .insert_resource(RobotLibrary {
-        robots: scene.robots.clone(),
-    })
-    .insert_resource(RobotChoice {
-        name: scene.robot.name.clone(),
-        mount: Some(scene.robot.mount),
-        start: Some(scene.start),
-    });
+    app.insert_resource(camera_source(scene))
+        .insert_resource(TrackingConfig {
+            map: scene.map.clone(),
+            settings: scene.tracking,
+        })
+        .insert_resource(RobotLibrary {
+            robots: scene.robots.clone(),
+        })
+        .insert_resource(RobotChoice {
+            name: scene.robot.name.clone(),
+            mount: Some(scene.robot.mount),
+            start: Some(scene.start),
+        });
     let tip = scene
         .map
         .by_role(rpar_core::tracking::MarkerRole::Probe)
@@ -109,7 +140,7 @@ pub fn window_size(width: u32, height: u32) -> (f32, f32) {
 /// Builds the app for `scene` in `mode`.
 pub fn build(scene: &Scene, mode: Mode) -> App {
     let mut app = App::new();
-    let calib = rpar_camera::feed::calibration_for(&scene.file.camera, &scene.dir).ok();
+    let calib = calibration_for(&scene.file.camera, &scene.dir).ok();
     let (cw, ch) = calib.as_ref().map_or((640, 480), |c| (c.width, c.height));
     match mode {
         Mode::Headless => {
@@ -161,13 +192,12 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     insert_scene(&mut app, scene);
     add_logic(&mut app);
     if mode != Mode::Headless {
-        app.insert_resource(crate::session::LoadedScene(scene.clone()))
-            .add_plugins((
-                crate::session::SessionPlugin,
-                bevy_egui::EguiPlugin::default(),
-                rpar_camera::ArViewPlugin,
-                rpar_ui::UiPlugin,
-            ));
+        app.insert_resource(scene.clone()).add_plugins((
+            crate::session::SessionPlugin,
+            bevy_egui::EguiPlugin::default(),
+            rpar_camera::ArViewPlugin,
+            rpar_ui::UiPlugin,
+        ));
     }
     app
 }

@@ -1,7 +1,6 @@
 //! `rpar learn`, `rpar follow` and `rpar demos`: Class II — learn a curve from traced
 //! demonstrations, follow it with a planned tool orientation, and make synthetic traces.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
@@ -17,9 +16,9 @@ use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{RobotModel, pose};
 use serde_json::json;
 
+use crate::CliError;
 use crate::cli::{parse_list, print_json};
 use crate::kin::parse_joints;
-use crate::{CliError, EXIT_NO_SOLUTION};
 
 /// Arguments of `rpar learn`.
 #[derive(Args, Debug)]
@@ -134,27 +133,7 @@ pub fn run_learn(a: LearnArgs) -> Result<(), CliError> {
             "--spacing: expected a positive length in metres",
         ));
     }
-    let rows = read_csv(&a.demos, &["demo", "x", "y", "z"])?;
-    let mut by_id: BTreeMap<i64, Vec<Vector3<f64>>> = BTreeMap::new();
-    for (line, r) in &rows {
-        if r[0].fract() != 0.0 || r[0] < 0.0 {
-            return Err(CliError::bad_input(format!(
-                "{}:{line}: column demo: expected a whole number ≥ 0",
-                a.demos.display()
-            )));
-        }
-        by_id
-            .entry(r[0] as i64)
-            .or_default()
-            .push(Vector3::new(r[1], r[2], r[3]));
-    }
-    let demos: Vec<Demo> = by_id
-        .into_iter()
-        .map(|(id, points)| Demo {
-            id: id as u32,
-            points,
-        })
-        .collect();
+    let demos = rpar_core::curve::read_demos(&a.demos)?;
     let poly = match &a.polyline {
         Some(p) => Some(
             read_csv(p, &["x", "y", "z"])?
@@ -171,10 +150,7 @@ pub fn run_learn(a: LearnArgs) -> Result<(), CliError> {
         &LearnSettings::default(),
         &JobControl::none(),
     )
-    .map_err(|e| CliError {
-        message: format!("{}: {e}", a.demos.display()),
-        code: EXIT_NO_SOLUTION,
-    })?;
+    .map_err(|e| CliError::no_solution(format!("{}: {e}", a.demos.display())))?;
     let ms = started.elapsed().as_secs_f64() * 1e3;
     let samples = curve.resample_arc_length(a.spacing);
     let csv = format_csv(
@@ -238,14 +214,7 @@ pub fn run_follow(a: FollowArgs) -> Result<(), CliError> {
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
     match follow(&v, &points, &tip, &tool, &settings, &JobControl::none()) {
         Ok(out) => {
-            let csv = format_csv(
-                &["t", "q1", "q2", "q3", "q4", "q5", "q6"],
-                out.t.iter().zip(&out.q).map(|(t, q)| {
-                    let mut r = vec![*t];
-                    r.extend(q.iter());
-                    r
-                }),
-            );
+            let csv = rpar_core::io::path_csv(&out.t, &out.q);
             let report = json!({
                 "status": "found",
                 "robot": robot.name,
@@ -273,15 +242,11 @@ pub fn run_follow(a: FollowArgs) -> Result<(), CliError> {
             };
             save_report(&a.report, &report)?;
             print_json(&report)?;
-            let code = if matches!(e, FollowError::NoRoll { .. }) {
-                EXIT_NO_SOLUTION
+            if matches!(e, FollowError::NoRoll { .. }) {
+                Err(CliError::no_solution(e.to_string()))
             } else {
-                crate::EXIT_BAD_INPUT
-            };
-            Err(CliError {
-                message: e.to_string(),
-                code,
-            })
+                Err(CliError::bad_input(e.to_string()))
+            }
         }
     }
 }

@@ -79,10 +79,7 @@ pub fn run() -> Result<(), CliError> {
     failures += class_one()?;
     failures += class_two()?;
     if failures > 0 {
-        return Err(CliError {
-            message: format!("{failures} demo checks failed"),
-            code: 1,
-        });
+        return Err(CliError::Internal(format!("{failures} demo checks failed")));
     }
     println!("\nall checks passed");
     Ok(())
@@ -174,10 +171,7 @@ fn class_two() -> Result<usize, CliError> {
         .collect();
     let started = std::time::Instant::now();
     let (curve, report) = learn(&demos, None, &LearnSettings::default(), &JobControl::none())
-        .map_err(|e| CliError {
-            message: e.to_string(),
-            code: 1,
-        })?;
+        .map_err(|e| CliError::Internal(e.to_string()))?;
     let pts: Vec<Vector3<f64>> = curve.sample(400).iter().map(|s| s.p).collect();
     let m = metrics(&pts, &truth);
     println!(

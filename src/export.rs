@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use rpar_core::io::{format_csv, write_atomic};
+use rpar_core::io::{path_csv, write_atomic};
 use rpar_core::program::{ProgramPath, to_json, to_krl, to_rapid};
 
 /// What a joint path writes: the timed path, and the programs over `waypoints` reached at
@@ -27,30 +27,34 @@ pub struct PathFiles<'a> {
     pub source: &'a str,
 }
 
+/// Why a path's files could not be written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ExportError {
+    /// A file could not be written.
+    #[error("{}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The robot program cannot express the path or the robot.
+    #[error(transparent)]
+    Program(#[from] rpar_core::program::ProgramError),
+}
+
 /// Writes `name` into `dir` atomically and records it in `written`.
 pub fn write(
     dir: &Path,
     name: &str,
     bytes: &[u8],
     written: &mut Vec<String>,
-) -> Result<(), String> {
-    let p = dir.join(name);
-    write_atomic(&p, bytes).map_err(|e| format!("{}: {e}", p.display()))?;
+) -> Result<(), ExportError> {
+    let path = dir.join(name);
+    write_atomic(&path, bytes).map_err(|source| ExportError::Write { path, source })?;
     written.push(name.to_string());
     Ok(())
-}
-
-/// The columns of a path CSV: time (s) and joints (rad).
-pub const PATH_COLUMNS: [&str; 7] = ["t", "q1", "q2", "q3", "q4", "q5", "q6"];
-
-/// A timed path as CSV.
-pub fn path_csv(t: &[f64], q: &[rpar_core::Joints]) -> String {
-    let rows = t.iter().zip(q).map(|(t, q)| {
-        let mut r = vec![*t];
-        r.extend(q.iter());
-        r
-    });
-    format_csv(&PATH_COLUMNS, rows)
 }
 
 /// Writes `path_NAME.csv`, `NAME.json`, `NAME.mod`, `NAME.src`, `NAME.dat` and
@@ -59,7 +63,7 @@ pub fn write_path_files(
     dir: &Path,
     f: &PathFiles,
     written: &mut Vec<String>,
-) -> Result<(), String> {
+) -> Result<(), ExportError> {
     write(
         dir,
         &format!("path_{}.csv", f.name),
@@ -73,20 +77,19 @@ pub fn write_path_files(
         times: f.times,
         comment: f.source,
     };
-    let e = |x: rpar_core::program::ProgramError| x.to_string();
     write(
         dir,
         &format!("{}.json", f.name),
-        to_json(&program).map_err(e)?.as_bytes(),
+        to_json(&program)?.as_bytes(),
         written,
     )?;
     write(
         dir,
         &format!("{}.mod", f.name),
-        to_rapid(&program).map_err(e)?.as_bytes(),
+        to_rapid(&program)?.as_bytes(),
         written,
     )?;
-    let (src, dat) = to_krl(&program).map_err(e)?;
+    let (src, dat) = to_krl(&program)?;
     write(dir, &format!("{}.src", f.name), src.as_bytes(), written)?;
     write(dir, &format!("{}.dat", f.name), dat.as_bytes(), written)?;
     match crate::plot::joint_profiles(&f.title, f.robot, f.t, f.q) {

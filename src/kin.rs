@@ -6,8 +6,8 @@ use rpar_core::pose;
 use rpar_core::{IkError, Joints, RobotModel};
 use serde::Serialize;
 
+use crate::CliError;
 use crate::cli::{parse_list, print_json};
-use crate::{CliError, EXIT_NO_SOLUTION};
 
 /// Arguments of `rpar kin`.
 #[derive(Args, Debug)]
@@ -140,10 +140,7 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
                         details: &[],
                         error: Some(e.to_string()),
                     })?;
-                    Err(CliError {
-                        message: e.to_string(),
-                        code: EXIT_NO_SOLUTION,
-                    })
+                    Err(CliError::no_solution(e.to_string()))
                 }
             }
         }

@@ -5,16 +5,16 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use rpar_core::cfv::Cfv;
-use rpar_core::io::{format_csv, write_atomic};
+use rpar_core::io::write_atomic;
 use rpar_core::job::JobControl;
 use rpar_core::plan::{Neighbourhood, PlanOutcome, TaskSettings, path_length, plan_task};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{Joints, RobotModel};
 use serde_json::{Value, json};
 
+use crate::CliError;
 use crate::cli::{parse_list, print_json};
 use crate::kin::parse_joints;
-use crate::{CliError, EXIT_NO_SOLUTION};
 
 /// Which planner.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -167,10 +167,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
             }
             save_report(&a.report, &report)?;
             print_json(&report)?;
-            return Err(CliError {
-                message: format!("leg {leg}: {e}"),
-                code: EXIT_NO_SOLUTION,
-            });
+            return Err(CliError::no_solution(format!("leg {leg}: {e}")));
         }
     };
     let leg_reports: Vec<Value> = plan
@@ -181,12 +178,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
         .map(|(i, (o, post))| leg_json(i, o, post))
         .collect();
     let (legs, waypoints, timed) = (&plan.legs, &plan.waypoints, &plan.timed);
-    let rows = timed.t.iter().zip(&timed.q).map(|(t, q)| {
-        let mut r = vec![*t];
-        r.extend(q.iter());
-        r
-    });
-    let csv = format_csv(&["t", "q1", "q2", "q3", "q4", "q5", "q6"], rows);
+    let csv = rpar_core::io::path_csv(&timed.t, &timed.q);
     let (effort, cost) = (&plan.effort, plan.cost);
     let report = json!({
         "status": "found",

@@ -7,17 +7,25 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 use rpar_core::robot::{Joints, RobotModel};
 
+use crate::ImageError;
+
 const FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 
-fn font() -> Result<(), String> {
-    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
+fn font() -> Result<(), ImageError> {
+    static REGISTERED: OnceLock<Result<(), ImageError>> = OnceLock::new();
     REGISTERED
         .get_or_init(|| {
-            let bytes = std::fs::read(FONT)
-                .map_err(|e| format!("{FONT}: {e} (install fonts-dejavu-core)"))?;
+            let bytes = std::fs::read(FONT).map_err(|e| ImageError::Font {
+                path: FONT,
+                message: e.to_string(),
+            })?;
             let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-                .map_err(|_| format!("{FONT}: not a usable font"))
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| {
+                ImageError::Font {
+                    path: FONT,
+                    message: "not a usable font".into(),
+                }
+            })
         })
         .clone()
 }
@@ -44,11 +52,11 @@ pub fn joint_profiles(
     robot: &RobotModel,
     t: &[f64],
     q: &[Joints],
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, ImageError> {
     font()?;
     let (w, h) = (900u32, 640u32);
     let mut buf = vec![255u8; (w * h * 3) as usize];
-    let e = |x: &dyn std::fmt::Display| x.to_string();
+    let e = |x: &dyn std::fmt::Display| ImageError::Draw(x.to_string());
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(&x))?;

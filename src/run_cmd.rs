@@ -13,16 +13,15 @@ use clap::Args;
 use nalgebra::Vector3;
 use rpar::app::{self, Mode};
 use rpar::export::{PathFiles, write_path_files};
-use rpar::scene::{Expectation, Scene};
-use rpar_cfv::CfvVolume;
+use rpar::scene_apply::{curve_requests, plan_requests};
 use rpar_core::curve::synth::metrics;
-use rpar_core::follow::{FollowSettings, default_curve_t_tool};
 use rpar_core::io::format_csv;
-use rpar_curves::{CurveFailed, FollowRequest, FollowedPath, LearnRequest, LearnedPath};
-use rpar_planner::{JobProgress, PlanFailed, PlanRequest, PlannedPath};
+use rpar_curves::{CurveFailed, FollowedPath, LearnedPath};
+use rpar_planner::{JobProgress, PlanFailed, PlannedPath};
+use rpar_scene::{Expectation, Scene, TaskSpec};
 use serde_json::{Value, json};
 
-use crate::{CliError, EXIT_NO_SOLUTION};
+use crate::CliError;
 
 /// Arguments of `rpar run`.
 #[derive(Args, Debug)]
@@ -35,7 +34,7 @@ pub struct RunArgs {
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8], written: &mut Vec<String>) -> Result<(), CliError> {
-    rpar::export::write(dir, name, bytes, written).map_err(CliError::bad_input)
+    Ok(rpar::export::write(dir, name, bytes, written)?)
 }
 
 /// One task's outcome.
@@ -44,65 +43,58 @@ enum Outcome {
     Failed(Box<PlanFailed>),
 }
 
-/// Runs `rpar run`.
-pub fn run(a: RunArgs) -> Result<(), CliError> {
-    let t0 = Instant::now();
-    let scene = Scene::load(&a.scene)?;
-    let mut app = app::build(&scene, Mode::Headless);
+/// The job entities of a run: each task's, and each curve's with whether it follows.
+struct RunJobs {
+    tasks: Vec<(String, Entity)>,
+    curves: Vec<(String, Entity, bool)>,
+}
+
+/// The headless app of a scene with its CFV, no camera, and manual time.
+fn headless_app(scene: &Scene) -> App {
+    let mut app = app::build(scene, Mode::Headless);
     // Scripted runs take their configurations from the scene, not from a camera.
     app.world_mut()
-        .remove_resource::<rpar_camera::CameraSettings>();
+        .remove_resource::<rpar_camera::CameraSource>();
     app.insert_resource(TimeUpdateStrategy::ManualDuration(
         std::time::Duration::from_secs_f64(1.0 / 30.0),
     ));
-    app.insert_resource(CfvVolume(scene.cfv.clone()));
+    app.world_mut()
+        .write_message(rpar_cfv::CfvCommand::Restore {
+            cfv: Box::new(scene.cfv.clone()),
+            brush: rpar::scene_apply::brush_of(scene),
+        });
     app.finish();
     app.cleanup();
     app.update();
-    let entities: Vec<(String, Entity)> = scene
-        .tasks
-        .iter()
-        .map(|(spec, qs)| {
-            let e = app
-                .world_mut()
-                .spawn(PlanRequest {
-                    name: spec.name.clone(),
-                    configurations: qs.clone(),
-                    settings: spec.settings.clone(),
-                })
-                .id();
-            (spec.name.clone(), e)
-        })
+    app
+}
+
+/// Spawns every task and curve of the scene as a job request.
+fn spawn_jobs(app: &mut App, scene: &Scene) -> RunJobs {
+    let world = app.world_mut();
+    let tasks = plan_requests(scene)
+        .into_iter()
+        .map(|r| (r.name.clone(), world.spawn(r).id()))
         .collect();
-    let curve_entities: Vec<(String, Entity, bool)> = scene
-        .curves
-        .iter()
-        .map(|(spec, demos, _)| {
-            let mut ec = app.world_mut().spawn(LearnRequest {
-                name: spec.name.clone(),
-                demos: demos.clone(),
-                polyline: (!spec.polyline.is_empty())
-                    .then(|| spec.polyline.iter().map(|p| Vector3::from(*p)).collect()),
-                settings: spec.learner.clone().unwrap_or_default(),
-            });
-            if let Some(f) = &spec.follow {
-                ec.insert(FollowRequest {
-                    probe_tip: Vector3::from(f.start_tip),
-                    curve_t_tool: f
-                        .tool
-                        .map_or_else(|| default_curve_t_tool(&scene.robot), |t| t.pose()),
-                    spacing: f.spacing,
-                    settings: FollowSettings {
-                        speed: f.speed,
-                        ..FollowSettings::default()
-                    },
-                });
+    let curves = curve_requests(scene)
+        .into_iter()
+        .map(|(learn, follow)| {
+            let name = learn.name.clone();
+            let mut ec = world.spawn(learn);
+            let follows = follow.is_some();
+            if let Some(f) = follow {
+                ec.insert(f);
             }
-            (spec.name.clone(), ec.id(), spec.follow.is_some())
+            (name, ec.id(), follows)
         })
         .collect();
+    RunJobs { tasks, curves }
+}
+
+/// Runs the app until every job has its outcome, with a progress line on a terminal.
+fn wait(app: &mut App, jobs: &RunJobs) -> Vec<Outcome> {
     let curve_done = |app: &App| {
-        curve_entities.iter().all(|(_, e, follows)| {
+        jobs.curves.iter().all(|(_, e, follows)| {
             let w = app.world();
             w.get::<CurveFailed>(*e).is_some()
                 || (w.get::<LearnedPath>(*e).is_some()
@@ -110,19 +102,19 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         })
     };
     let tty = std::io::stderr().is_terminal();
-    let mut outcomes: Vec<Option<Outcome>> = entities.iter().map(|_| None).collect();
-    while outcomes.iter().any(Option::is_none) || !curve_done(&app) {
+    let mut outcomes: Vec<Option<Outcome>> = jobs.tasks.iter().map(|_| None).collect();
+    while outcomes.iter().any(Option::is_none) || !curve_done(app) {
         app.update();
         let world = app.world();
         let mut line = String::new();
-        for (name, e, _) in &curve_entities {
+        for (name, e, _) in &jobs.curves {
             if let Some(p) = world.get::<JobProgress>(*e)
                 && world.get::<CurveFailed>(*e).is_none()
             {
                 line += &format!(" {name}: {} {}", p.phase, p.iteration);
             }
         }
-        for (i, (name, e)) in entities.iter().enumerate() {
+        for (i, (name, e)) in jobs.tasks.iter().enumerate() {
             if outcomes[i].is_some() {
                 continue;
             }
@@ -147,136 +139,45 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     if tty {
         eprintln!();
     }
+    outcomes.into_iter().flatten().collect()
+}
 
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
+/// Runs `rpar run`.
+pub fn run(a: RunArgs) -> Result<(), CliError> {
+    let t0 = Instant::now();
+    let scene = Scene::load(&a.scene)?;
+    let mut app = headless_app(&scene);
+    let jobs = spawn_jobs(&mut app, &scene);
+    let outcomes = wait(&mut app, &jobs);
+    std::fs::create_dir_all(&a.out).map_err(|e| CliError::write(&a.out, e))?;
     let mut written = Vec::new();
-    let mut task_reports = Vec::new();
     let source = format!("scene {}", a.scene.display());
-    for ((spec, qs), outcome) in scene.tasks.iter().zip(outcomes.iter().flatten()) {
-        match outcome {
-            Outcome::Found(p) => {
-                let plan = &p.plan;
-                write_path_files(
-                    &a.out,
-                    &PathFiles {
-                        name: &spec.name,
-                        title: format!("{} — {} ({})", spec.name, p.robot.title, plan.planner),
-                        robot: &p.robot,
-                        t: &plan.timed.t,
-                        q: &plan.timed.q,
-                        waypoints: &plan.waypoints,
-                        times: &plan.timed.waypoint_times,
-                        source: &source,
-                    },
-                    &mut written,
-                )
-                .map_err(CliError::bad_input)?;
-                task_reports.push(json!({
-                    "name": spec.name,
-                    "status": "found",
-                    "planner": plan.planner,
-                    "configurations_deg": qs.iter().map(|q| q.iter().map(|v| v.to_degrees()).collect::<Vec<_>>()).collect::<Vec<_>>(),
-                    "iterations": plan.legs.iter().map(|l| l.stats.iterations).sum::<usize>(),
-                    "validity_checks": plan.legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
-                    "planning_ms": plan.legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
-                    "waypoints": plan.waypoints.len(),
-                    "joint_path_length": plan.joint_path_length,
-                    "duration_s": plan.timed.duration,
-                    "effort": plan.effort,
-                    "cost": plan.cost,
-                }));
-            }
-            Outcome::Failed(f) => {
-                task_reports.push(json!({
-                    "name": spec.name,
-                    "status": "no_path",
-                    "failed_leg": f.leg,
-                    "message": f.error.to_string(),
-                    "error": serde_json::to_value(&f.error).unwrap_or(Value::Null),
-                }));
-            }
-        }
+    let mut task_reports = Vec::new();
+    for ((spec, qs), outcome) in scene.tasks.iter().zip(&outcomes) {
+        task_reports.push(task_report(
+            &a.out,
+            &source,
+            spec,
+            qs,
+            outcome,
+            &mut written,
+        )?);
     }
     let mut curve_reports = Vec::new();
-    for (spec, _, truth) in &scene.curves {
-        let Some((_, e, _)) = curve_entities.iter().find(|(n, _, _)| *n == spec.name) else {
-            continue;
-        };
-        let world = app.world();
-        let mut r = json!({"name": spec.name});
-        if let Some(f) = world.get::<CurveFailed>(*e) {
-            r["status"] = json!("failed");
-            r["message"] = json!(match f {
-                CurveFailed::Learn(x) => format!("learning: {x}"),
-                CurveFailed::Follow(x) => format!("following: {x}"),
-            });
-        }
-        if let Some(l) = world.get::<LearnedPath>(*e) {
-            let samples = l.curve.resample_arc_length(0.002);
-            let csv = format_csv(
-                &["t", "x", "y", "z", "sx", "sy", "sz"],
-                samples
-                    .iter()
-                    .map(|s| vec![s.t, s.p.x, s.p.y, s.p.z, s.sd.x, s.sd.y, s.sd.z]),
-            );
-            write(
-                &a.out,
-                &format!("curve_{}.csv", spec.name),
-                csv.as_bytes(),
-                &mut written,
-            )?;
-            r["learned"] = serde_json::to_value(&l.report)?;
-            r["length"] = json!(l.curve.length());
-            if let Some(t) = truth {
-                let pts: Vec<Vector3<f64>> = samples.iter().map(|s| s.p).collect();
-                let m = metrics(&pts, t);
-                r["orthogonal_error"] =
-                    json!({"rms": m.rms, "max": m.max, "end_gaps": [m.end_gaps.0, m.end_gaps.1]});
-            }
-            if r.get("status").is_none() {
-                r["status"] = json!("learned");
-            }
-        }
-        if let Some(fp) = world.get::<FollowedPath>(*e) {
-            let o = &fp.outcome;
-            write_path_files(
-                &a.out,
-                &PathFiles {
-                    name: &spec.name,
-                    title: format!(
-                        "{} — following the learned curve ({})",
-                        spec.name, fp.robot.title
-                    ),
-                    robot: &fp.robot,
-                    t: &o.t,
-                    q: &o.q,
-                    waypoints: &o.q,
-                    times: &o.t,
-                    source: &source,
-                },
-                &mut written,
-            )
-            .map_err(CliError::bad_input)?;
-            r["follow"] = json!({
-                "status": "found",
-                "samples": o.q.len(),
-                "roll_deg": o.roll.to_degrees(),
-                "duration_s": o.t.last(),
-                "first_failure_at_roll_0": o.attempts.first().and_then(|x| x.failure.clone()),
-            });
-        }
-        curve_reports.push(r);
+    for ((spec, _, truth), (_, e, _)) in scene.curves.iter().zip(&jobs.curves) {
+        curve_reports.push(curve_report(
+            &a.out,
+            &source,
+            app.world(),
+            *e,
+            &spec.name,
+            truth.as_ref(),
+            &mut written,
+        )?);
     }
     if !scene.cfv.is_empty() {
-        let cfv_path = a.out.join("cfv.json");
-        let text = scene
-            .cfv
-            .to_string_for(&cfv_path)
-            .map_err(|e| CliError::bad_input(e.to_string()))?;
+        let text = scene.cfv.to_string_for(&a.out.join("cfv.json"))?;
         write(&a.out, "cfv.json", text.as_bytes(), &mut written)?;
-    }
-    if !scene.cfv.is_empty() {
         write(
             &a.out,
             "cfv.ply",
@@ -284,51 +185,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
             &mut written,
         )?;
     }
-    let found = |name: &str| {
-        task_reports
-            .iter()
-            .find(|r| r["name"] == name)
-            .map(|r| r["status"] == "found")
-    };
-    let number = |name: &str, key: &str| {
-        task_reports
-            .iter()
-            .find(|r| r["name"] == name)
-            .and_then(|r| r.pointer(key))
-            .and_then(Value::as_f64)
-    };
-    let mut checks = Vec::new();
-    for ex in &scene.file.expect {
-        let (ok, got) = match ex {
-            Expectation::PathFound(n) => (found(n) == Some(true), json!(found(n))),
-            Expectation::NoPath(n) => (found(n) == Some(false), json!(found(n))),
-            Expectation::MaxDuration(n, m) => {
-                let d = number(n, "/duration_s");
-                (d.is_some_and(|d| d <= *m), json!(d))
-            }
-            Expectation::MaxEffort(n, m) => {
-                let d = number(n, "/effort/effort");
-                (d.is_some_and(|d| d <= *m), json!(d))
-            }
-            Expectation::MinSpheres(m) => (scene.cfv.len() >= *m, json!(scene.cfv.len())),
-            Expectation::MaxOrthogonalError(n, m) => {
-                let rms = curve_reports
-                    .iter()
-                    .find(|r| r["name"] == n.as_str())
-                    .and_then(|r| r.pointer("/orthogonal_error/rms"))
-                    .and_then(Value::as_f64);
-                (rms.is_some_and(|v| v <= *m), json!(rms))
-            }
-            Expectation::FollowFound(n) => {
-                let f = curve_reports
-                    .iter()
-                    .find(|r| r["name"] == n.as_str())
-                    .is_some_and(|r| r.pointer("/follow/status") == Some(&json!("found")));
-                (f, json!(f))
-            }
-        };
-        checks.push(json!({"expect": ex, "ok": ok, "got": got}));
-    }
+    let checks = expectations(&scene, &task_reports, &curve_reports);
     let all_ok = checks.iter().all(|c| c["ok"] == true);
     let quality = scene.cfv.quality(scene.cfv.default_quality_edge());
     let report = json!({
@@ -361,17 +218,175 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     if all_ok {
         Ok(())
     } else {
-        Err(CliError {
-            message: format!(
-                "expectations failed: {}",
-                checks
-                    .iter()
-                    .filter(|c| c["ok"] != true)
-                    .map(|c| format!("{} (got {})", c["expect"], c["got"]))
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            ),
-            code: EXIT_NO_SOLUTION,
-        })
+        Err(CliError::no_solution(format!(
+            "expectations failed: {}",
+            checks
+                .iter()
+                .filter(|c| c["ok"] != true)
+                .map(|c| format!("{} (got {})", c["expect"], c["got"]))
+                .collect::<Vec<_>>()
+                .join("; ")
+        )))
     }
+}
+
+/// A task's files and report.
+fn task_report(
+    out: &Path,
+    source: &str,
+    spec: &TaskSpec,
+    qs: &[rpar_core::Joints],
+    outcome: &Outcome,
+    written: &mut Vec<String>,
+) -> Result<Value, CliError> {
+    Ok(match outcome {
+        Outcome::Found(p) => {
+            let plan = &p.plan;
+            write_path_files(
+                out,
+                &PathFiles {
+                    name: &spec.name,
+                    title: format!("{} — {} ({})", spec.name, p.robot.title, plan.planner),
+                    robot: &p.robot,
+                    t: &plan.timed.t,
+                    q: &plan.timed.q,
+                    waypoints: &plan.waypoints,
+                    times: &plan.timed.waypoint_times,
+                    source,
+                },
+                written,
+            )?;
+            json!({
+                "name": spec.name,
+                "status": "found",
+                "planner": plan.planner,
+                "configurations_deg": qs.iter().map(|q| q.iter().map(|v| v.to_degrees()).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                "iterations": plan.legs.iter().map(|l| l.stats.iterations).sum::<usize>(),
+                "validity_checks": plan.legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
+                "planning_ms": plan.legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
+                "waypoints": plan.waypoints.len(),
+                "joint_path_length": plan.joint_path_length,
+                "duration_s": plan.timed.duration,
+                "effort": plan.effort,
+                "cost": plan.cost,
+            })
+        }
+        Outcome::Failed(f) => json!({
+            "name": spec.name,
+            "status": "no_path",
+            "failed_leg": f.leg,
+            "message": f.error.to_string(),
+            "error": serde_json::to_value(&f.error).unwrap_or(Value::Null),
+        }),
+    })
+}
+
+/// A curve's files and report: the learned curve, its error against a known seam, the
+/// followed path.
+fn curve_report(
+    out: &Path,
+    source: &str,
+    world: &World,
+    e: Entity,
+    name: &str,
+    truth: Option<&rpar_core::curve::synth::KnownCurve>,
+    written: &mut Vec<String>,
+) -> Result<Value, CliError> {
+    let mut r = json!({"name": name});
+    if let Some(f) = world.get::<CurveFailed>(e) {
+        r["status"] = json!("failed");
+        r["message"] = json!(match f {
+            CurveFailed::Learn(x) => format!("learning: {x}"),
+            CurveFailed::Follow(x) => format!("following: {x}"),
+        });
+    }
+    if let Some(l) = world.get::<LearnedPath>(e) {
+        let samples = l.curve.resample_arc_length(0.002);
+        let csv = format_csv(
+            &["t", "x", "y", "z", "sx", "sy", "sz"],
+            samples
+                .iter()
+                .map(|s| vec![s.t, s.p.x, s.p.y, s.p.z, s.sd.x, s.sd.y, s.sd.z]),
+        );
+        write(out, &format!("curve_{name}.csv"), csv.as_bytes(), written)?;
+        r["learned"] = serde_json::to_value(&l.report)?;
+        r["length"] = json!(l.curve.length());
+        if let Some(t) = truth {
+            let pts: Vec<Vector3<f64>> = samples.iter().map(|s| s.p).collect();
+            let m = metrics(&pts, t);
+            r["orthogonal_error"] =
+                json!({"rms": m.rms, "max": m.max, "end_gaps": [m.end_gaps.0, m.end_gaps.1]});
+        }
+        if r.get("status").is_none() {
+            r["status"] = json!("learned");
+        }
+    }
+    if let Some(fp) = world.get::<FollowedPath>(e) {
+        let o = &fp.outcome;
+        write_path_files(
+            out,
+            &PathFiles {
+                name,
+                title: format!("{name} — following the learned curve ({})", fp.robot.title),
+                robot: &fp.robot,
+                t: &o.t,
+                q: &o.q,
+                waypoints: &o.q,
+                times: &o.t,
+                source,
+            },
+            written,
+        )?;
+        r["follow"] = json!({
+            "status": "found",
+            "samples": o.q.len(),
+            "roll_deg": o.roll.to_degrees(),
+            "duration_s": o.t.last(),
+            "first_failure_at_roll_0": o.attempts.first().and_then(|x| x.failure.clone()),
+        });
+    }
+    Ok(r)
+}
+
+/// Each expectation of the scene with its outcome.
+fn expectations(scene: &Scene, tasks: &[Value], curves: &[Value]) -> Vec<Value> {
+    fn named<'a>(list: &'a [Value], name: &str) -> Option<&'a Value> {
+        list.iter().find(|r| r["name"] == name)
+    }
+    let found = |name: &str| named(tasks, name).map(|r| r["status"] == "found");
+    let number = |list: &[Value], name: &str, key: &str| {
+        named(list, name)
+            .and_then(|r| r.pointer(key))
+            .and_then(Value::as_f64)
+    };
+    scene
+        .file
+        .expect
+        .iter()
+        .map(|ex| {
+            let (ok, got) = match ex {
+                Expectation::PathFound(n) => (found(n) == Some(true), json!(found(n))),
+                Expectation::NoPath(n) => (found(n) == Some(false), json!(found(n))),
+                Expectation::MaxDuration(n, m) => {
+                    let d = number(tasks, n, "/duration_s");
+                    (d.is_some_and(|d| d <= *m), json!(d))
+                }
+                Expectation::MaxEffort(n, m) => {
+                    let d = number(tasks, n, "/effort/effort");
+                    (d.is_some_and(|d| d <= *m), json!(d))
+                }
+                Expectation::MinSpheres(m) => (scene.cfv.len() >= *m, json!(scene.cfv.len())),
+                Expectation::MaxOrthogonalError(n, m) => {
+                    let rms = number(curves, n, "/orthogonal_error/rms");
+                    (rms.is_some_and(|v| v <= *m), json!(rms))
+                }
+                Expectation::FollowFound(n) => {
+                    let f = named(curves, n)
+                        .is_some_and(|r| r.pointer("/follow/status") == Some(&json!("found")));
+                    (f, json!(f))
+                }
+            };
+            json!({"expect": ex, "ok": ok, "got": got})
+        })
+        .collect()
 }

@@ -10,9 +10,9 @@ use rpar_core::io::write_atomic;
 use rpar_core::pose::{self, Pose};
 use rpar_core::tracking::{
     MarkerMap, MarkerRole, MarkerSpec, TrackSettings, Tracker, pivot_calibration,
-    rotation_from_rvec,
+    rotation_from_rvec, rvec_from_rotation,
 };
-use rpar_tracking::detect::{Detector, marker_pose};
+use rpar_tracking::feed::{Processor, TrackingFeed};
 use rpar_tracking::source::{CaptureSource, ImageFolder};
 use rpar_tracking::synthetic::{SyntheticCamera, SyntheticScene};
 use rpar_tracking::{Calibration, FrameSource};
@@ -77,17 +77,13 @@ pub struct PivotArgs {
     pub id: u32,
 }
 
-fn bad(e: impl std::fmt::Display) -> CliError {
-    CliError::bad_input(e.to_string())
-}
-
 fn rows(p: &Pose) -> [[f64; 4]; 4] {
     pose::to_rows(p)
 }
 
 fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> {
     if let Some(p) = &args.markers {
-        return MarkerMap::load(p).map_err(CliError::bad_input);
+        return Ok(MarkerMap::load(p)?);
     }
     if !(args.size.is_finite() && args.size > 0.0) {
         return Err(CliError::bad_input(
@@ -134,12 +130,12 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         ));
     }
     let mut synthetic_ids = Vec::new();
-    let (mut source, calib): (Box<dyn FrameSource>, Calibration) = if let Some(s) = &a.synthetic {
-        let scene = SyntheticScene::load(s).map_err(bad)?;
-        let cam = SyntheticCamera::new(scene).map_err(bad)?;
+    let (source, calib): (Box<dyn FrameSource>, Calibration) = if let Some(s) = &a.synthetic {
+        let scene = SyntheticScene::load(s)?;
+        let cam = SyntheticCamera::new(scene)?;
         synthetic_ids = cam.markers();
         let calib = match &a.calib {
-            Some(c) => Calibration::load(c).map_err(bad)?,
+            Some(c) => Calibration::load(c)?,
             None => cam.calibration().clone(),
         };
         (Box::new(cam), calib)
@@ -147,11 +143,11 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         let calib_path = a.calib.as_ref().ok_or_else(|| {
             CliError::bad_input("--calib CAM.yaml is needed for a real camera, video or images")
         })?;
-        let calib = Calibration::load(calib_path).map_err(bad)?;
+        let calib = Calibration::load(calib_path)?;
         let src: Box<dyn FrameSource> = if let Some(d) = &a.images {
-            Box::new(ImageFolder::new(d, 30.0).map_err(bad)?)
+            Box::new(ImageFolder::new(d, 30.0)?)
         } else if let Some(v) = &a.video {
-            Box::new(CaptureSource::video(v).map_err(bad)?)
+            Box::new(CaptureSource::video(v)?)
         } else {
             let (res, fps) = a.mode.split_once('@').unwrap_or((&a.mode, "30"));
             let (w, h) = res.split_once('x').ok_or_else(|| {
@@ -163,61 +159,60 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
                 })
             };
             let dev = a.device.as_deref().unwrap_or("0");
-            Box::new(
-                CaptureSource::camera(dev, parse(w)? as u32, parse(h)? as u32, parse(fps)?)
-                    .map_err(bad)?,
-            )
+            Box::new(CaptureSource::camera(
+                dev,
+                parse(w)? as u32,
+                parse(h)? as u32,
+                parse(fps)?,
+            )?)
         };
         (src, calib)
     };
     let (w, h) = source.size();
-    calib.check_size(w, h).map_err(bad)?;
+    calib.check_size(w, h)?;
     let map = map_for(&a, &synthetic_ids)?;
-    let detector = Detector::new(&map.dictionary).map_err(bad)?;
-    let mut tracker = Tracker::new(map.clone(), TrackSettings::default());
-    let mut previous: BTreeMap<u32, Pose> = BTreeMap::new();
+    let processor = Processor::new(calib, map.clone(), false)?;
+    let mut feed = TrackingFeed::from_source(source, processor);
+    let mut tracker = Tracker::new(map, TrackSettings::default());
     let mut out = String::new();
     let (mut frames, mut detections) = (0usize, 0usize);
-    let mut busy = std::time::Duration::ZERO;
+    let mut busy_ms = 0.0;
     let mut errors: Vec<(f64, f64)> = Vec::new();
-    while let Some(frame) = source.next_frame().map_err(bad)? {
+    while let Some(frame) = feed.next_processed()? {
         frames += 1;
         let started = std::time::Instant::now();
-        let dets = detector.detect(&frame.image).map_err(bad)?;
-        let mut obs = Vec::new();
-        let mut camera_poses = BTreeMap::new();
-        for d in &dets {
-            let Some(spec) = map.by_id(d.id) else {
-                continue;
-            };
-            let o = marker_pose(d, spec.size, &calib, previous.get(&d.id)).map_err(bad)?;
-            previous.insert(d.id, o.camera_t_marker);
-            camera_poses.insert(d.id, o.camera_t_marker);
+        let camera_poses: BTreeMap<u32, Pose> = frame
+            .observations
+            .iter()
+            .map(|o| (o.id, o.camera_t_marker))
+            .collect();
+        for o in &frame.observations {
             if let Some(truth) = frame
                 .truth
                 .as_ref()
-                .and_then(|t| t.iter().find(|(id, _)| *id == d.id))
+                .and_then(|t| t.iter().find(|(id, _)| *id == o.id))
             {
                 errors.push(pose::distance(&o.camera_t_marker, &truth.1));
             }
-            obs.push(o);
         }
-        detections += obs.len();
+        detections += frame.observations.len();
         let tracked = tracker.update(&camera_poses, frame.time);
-        busy += started.elapsed();
-        let markers: Vec<Value> = obs
+        busy_ms += frame.detect_ms + started.elapsed().as_secs_f64() * 1e3;
+        let markers: Vec<Value> = frame
+            .observations
             .iter()
             .map(|o| {
                 let base_t = tracked
                     .markers
                     .iter()
-                    .find(|m| m.id == o.detection.id)
+                    .find(|m| m.id == o.id)
                     .and_then(|m| m.base_t_marker);
+                let t = o.camera_t_marker.translation.vector;
                 json!({
-                    "id": o.detection.id,
-                    "rvec": o.rvec,
-                    "tvec": o.tvec,
-                    "corners": o.detection.corners,
+                    "id": o.id,
+                    "rvec": rvec_from_rotation(&o.camera_t_marker.rotation),
+                    "tvec": [t.x, t.y, t.z],
+                    "corners": o.corners,
                     "reproj_px": o.reproj_px,
                     "base_T": base_t.as_ref().map(rows),
                 })
@@ -235,7 +230,7 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
     }
     write_atomic(&a.out, out.as_bytes())
         .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
-    let ms = busy.as_secs_f64() * 1e3 / frames.max(1) as f64;
+    let ms = busy_ms / frames.max(1) as f64;
     let mut summary = format!(
         "rpar track: {frames} frames, {detections} detections, {ms:.2} ms per frame (detection, pose and tracking)"
     );
@@ -256,15 +251,14 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
 
 /// `rpar synth`.
 pub fn run_synth(a: SynthArgs) -> Result<(), CliError> {
-    let scene = SyntheticScene::load(&a.scene).map_err(bad)?;
-    let mut cam = SyntheticCamera::new(scene).map_err(bad)?;
+    let scene = SyntheticScene::load(&a.scene)?;
+    let mut cam = SyntheticCamera::new(scene)?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
     let mut truth = String::new();
     let mut n = 0;
-    while let Some(f) = cam.next_frame().map_err(bad)? {
-        rpar_tracking::source::save_image(&a.out.join(format!("{}.png", f.name)), &f.image)
-            .map_err(bad)?;
+    while let Some(f) = cam.next_frame()? {
+        rpar_tracking::source::save_image(&a.out.join(format!("{}.png", f.name)), &f.image)?;
         let markers: Vec<Value> = f
             .truth
             .unwrap_or_default()
@@ -279,9 +273,7 @@ pub fn run_synth(a: SynthArgs) -> Result<(), CliError> {
     }
     write_atomic(&a.out.join("truth.jsonl"), truth.as_bytes())
         .map_err(|e| CliError::bad_input(e.to_string()))?;
-    cam.calibration()
-        .save(&a.out.join("camera.yaml"), None)
-        .map_err(bad)?;
+    cam.calibration().save(&a.out.join("camera.yaml"), None)?;
     print_json(&json!({ "out": a.out, "frames": n, "calibration": a.out.join("camera.yaml") }))
 }
 
@@ -387,11 +379,10 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), CliError> {
             "--square and --marker: expected 0 < marker < square (m)",
         ));
     }
-    let images = rpar_tracking::source::read_folder_grey(&a.images).map_err(bad)?;
+    let images = rpar_tracking::source::read_folder_grey(&a.images)?;
     let mats: Vec<_> = images.into_iter().map(|(_, m)| m).collect();
-    let res = rpar_tracking::calib::calibrate_charuco(&mats, sx, sy, a.square, a.marker, &a.dict)
-        .map_err(bad)?;
-    res.calibration.save(&a.out, Some(res.rms)).map_err(bad)?;
+    let res = rpar_tracking::calib::calibrate_charuco(&mats, sx, sy, a.square, a.marker, &a.dict)?;
+    res.calibration.save(&a.out, Some(res.rms))?;
     let c = &res.calibration;
     print_json(&json!({
         "out": a.out,
@@ -414,16 +405,15 @@ pub fn run_markers(a: MarkersArgs) -> Result<(), CliError> {
         include_str!("../assets/markers/default.ron"),
         std::path::Path::new("assets/markers/default.ron"),
     )
-    .map_err(CliError::bad_input)?;
+    .map_err(|e| CliError::Internal(format!("the built-in marker map: {e}")))?;
     let mut files = Vec::new();
     for m in &map.markers {
         let role = format!("{:?}", m.role).to_lowercase();
         let name = format!("{role}_id{}.png", m.id);
         save_image(
             &a.out.join(&name),
-            &marker_image(&map.dictionary, m.id, 600).map_err(bad)?,
-        )
-        .map_err(bad)?;
+            &marker_image(&map.dictionary, m.id, 600)?,
+        )?;
         files.push(
             json!({ "file": name, "id": m.id, "role": role, "print_black_square_side_m": m.size }),
         );
@@ -431,9 +421,8 @@ pub fn run_markers(a: MarkersArgs) -> Result<(), CliError> {
     let board = "charuco_7x5_40mm.png";
     save_image(
         &a.out.join(board),
-        &charuco_image(&map.dictionary, 7, 5, 0.04, 0.03, 200).map_err(bad)?,
-    )
-    .map_err(bad)?;
+        &charuco_image(&map.dictionary, 7, 5, 0.04, 0.03, 200)?,
+    )?;
     files.push(json!({ "file": board, "print_square_side_m": 0.04, "marker_side_m": 0.03, "squares": "7x5" }));
     print_json(&json!({ "out": a.out, "dictionary": map.dictionary, "files": files }))
 }

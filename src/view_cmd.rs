@@ -8,11 +8,12 @@ use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use clap::Args;
 use rpar::app::{self, Mode};
-use rpar::scene::Scene;
-use rpar_camera::{ArCamera, CameraConfig, CameraStatus, Intrinsics, OffscreenTarget};
+use rpar_camera::{ArCamera, CameraStatus, Intrinsics, OffscreenTarget};
 use rpar_core::pose;
 use rpar_markers::{Marker, MarkerState, WorldState};
 use rpar_robot::{JointState, Robot, RobotStatus};
+use rpar_scene::CameraConfig;
+use rpar_scene::Scene;
 use rpar_schedule::{Methodology, Navigate, Step, Workflow};
 use serde::Serialize;
 
@@ -141,7 +142,7 @@ struct Sidecar {
 /// Renders the scene offscreen and writes the PNG and its sidecar.
 pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
     let scene = Scene::load(&a.scene)?;
-    let calib = rpar_camera::feed::calibration_for(&scene.file.camera, &scene.dir)?;
+    let calib = rpar_tracking::feed::calibration_for(&scene.file.camera, &scene.dir)?;
     let (width, height) = match &a.size {
         Some(s) => parse_size(s)?,
         None => {

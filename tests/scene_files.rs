@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use rpar::scene::Scene;
+use rpar_scene::Scene;
 
 #[test]
 fn the_default_scene_loads() {

@@ -8,11 +8,11 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use rpar::scene::Scene;
 use rpar_core::Joints;
 use rpar_core::io::read_csv;
 use rpar_core::rng::SplitMix64;
 use rpar_core::validity::{CheckSettings, Validator};
+use rpar_scene::Scene;
 
 fn scenes() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir("scenes")

@@ -86,8 +86,8 @@ fn the_painted_cfv_is_drawn_where_its_spheres_are() {
     )
     .expect("json");
     assert_eq!(side["step"], "PaintCfv");
-    let scene = rpar::scene::Scene::load(std::path::Path::new("scenes/pick_place_full.ron"))
-        .expect("scene");
+    let scene =
+        rpar_scene::Scene::load(std::path::Path::new("scenes/pick_place_full.ron")).expect("scene");
     assert_eq!(side["spheres"].as_u64(), Some(scene.cfv.len() as u64));
     let (w, _, data) = decode(&out);
     let pixel = |x: i64, y: i64| {

@@ -9,8 +9,9 @@ mod harness;
 use bevy::prelude::*;
 use harness::{FakeCamera, at};
 use nalgebra::Vector3;
-use rpar_cfv::{CfvCommand, CfvSphere, CfvVolume, PaintInput};
+use rpar_cfv::{CfvCommand, CfvSphere, CfvVolume};
 use rpar_core::pose::Pose;
+use rpar_markers::{Erase, LatchProbeAction, Paint, ProbeAction, Record};
 use rpar_planner::{
     CurrentPlan, PlanCommand, PlanFailed, PlanJob, PlannedPath, Role, SelectCommand, Selection,
 };
@@ -64,7 +65,8 @@ fn painting_from_the_probe_makes_sphere_entities_and_undo_removes_them() {
         b.virtual_radius().expect("r0")
     };
     // A 30 cm stroke along x, one sample per frame, every 5 mm.
-    app.world_mut().resource_mut::<PaintInput>().paint = true;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Paint>::new(true));
     let moves: Vec<[f64; 3]> = (0..=60)
         .map(|i| [0.3 + 0.005 * i as f64, 0.0, 0.3])
         .collect();
@@ -79,7 +81,8 @@ fn painting_from_the_probe_makes_sphere_entities_and_undo_removes_them() {
             .expect("tip");
         samples.push([tip.x, tip.y, tip.z]);
     }
-    app.world_mut().resource_mut::<PaintInput>().paint = false;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Paint>::new(false));
     cam.frames(&mut app, 2, &sees([0.6, 0.0, 0.3]));
     let volume = app.world().resource::<CfvVolume>().0.clone();
     assert!(volume.len() >= 2, "a stroke adds spheres: {}", volume.len());
@@ -108,11 +111,13 @@ fn painting_from_the_probe_makes_sphere_entities_and_undo_removes_them() {
     assert!(last.skipped > 0, "samples already covered add nothing");
     assert_eq!(last.added, volume.len());
     // A second stroke elsewhere, then undo removes only it.
-    app.world_mut().resource_mut::<PaintInput>().paint = true;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Paint>::new(true));
     for i in 0..10 {
         cam.frame(&mut app, &sees([0.3, 0.2 + 0.01 * i as f64, 0.3]));
     }
-    app.world_mut().resource_mut::<PaintInput>().paint = false;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Paint>::new(false));
     cam.frames(&mut app, 2, &sees([0.3, 0.3, 0.3]));
     let two = app.world().resource::<CfvVolume>().0.len();
     assert!(two > volume.len());
@@ -153,7 +158,8 @@ fn painting_from_the_probe_makes_sphere_entities_and_undo_removes_them() {
         .filter(|s| (s.center - tip).norm() < s.radius + eraser)
         .count();
     assert!(hit > 0);
-    app.world_mut().resource_mut::<PaintInput>().erase = true;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Erase>::new(true));
     cam.frame(&mut app, &sees([0.45, 0.0, 0.3]));
     let tip2 = app
         .world()
@@ -161,7 +167,8 @@ fn painting_from_the_probe_makes_sphere_entities_and_undo_removes_them() {
         .tip
         .expect("tip");
     assert!((tip2 - tip).norm() < 1e-9, "the probe held still");
-    app.world_mut().resource_mut::<PaintInput>().erase = false;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Erase>::new(false));
     cam.frames(&mut app, 1, &sees([0.45, 0.0, 0.3]));
     assert_eq!(app.world().resource::<CfvVolume>().0.len(), cfv.len() - hit);
     assert_eq!(sphere_entities(&mut app), cfv.len() - hit);
@@ -448,7 +455,8 @@ fn recorded_demonstrations_learn_a_curve_with_live_evidence_figures() {
         Step::Demonstrate
     );
     for pass in 0..3 {
-        app.world_mut().resource_mut::<rpar_curves::RecordLatch>().0 = true;
+        app.world_mut()
+            .write_message(LatchProbeAction::<Record>::new(true));
         let mut pts = arc(80);
         if pass == 1 {
             pts.reverse();
@@ -458,7 +466,8 @@ fn recorded_demonstrations_learn_a_curve_with_live_evidence_figures() {
             let w = 0.0005 * ((i * (pass + 2)) as f64).sin();
             cam.frame(&mut app, &sees([p[0], p[1], p[2] + w]));
         }
-        app.world_mut().resource_mut::<rpar_curves::RecordLatch>().0 = false;
+        app.world_mut()
+            .write_message(LatchProbeAction::<Record>::new(false));
         cam.frame(&mut app, &sees([0.45, -0.05, 0.3]));
         let trace = harness::single::<rpar_curves::DemoTrace, rpar_curves::DemoTrace>(&mut app);
         assert!(!trace.recording);
@@ -468,16 +477,19 @@ fn recorded_demonstrations_learn_a_curve_with_live_evidence_figures() {
         cam.frame(&mut app, &sees([0.45, -0.05, 0.3]));
     }
     // One more trace, rejected; then leave the step with a trace open: it goes with the step.
-    app.world_mut().resource_mut::<rpar_curves::RecordLatch>().0 = true;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Record>::new(true));
     for p in arc(20) {
         cam.frame(&mut app, &sees(p));
     }
-    app.world_mut().resource_mut::<rpar_curves::RecordLatch>().0 = false;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Record>::new(false));
     cam.frame(&mut app, &sees([0.45, -0.05, 0.3]));
     app.world_mut()
         .write_message(rpar_curves::DemoCommand::Reject);
     cam.frame(&mut app, &sees([0.45, -0.05, 0.3]));
-    app.world_mut().resource_mut::<rpar_curves::RecordLatch>().0 = true;
+    app.world_mut()
+        .write_message(LatchProbeAction::<Record>::new(true));
     for p in arc(15) {
         cam.frame(&mut app, &sees(p));
     }
@@ -500,9 +512,9 @@ fn recorded_demonstrations_learn_a_curve_with_live_evidence_figures() {
             "the open trace was scoped to the demonstrate step"
         );
     }
-    assert!(!app.world().resource::<rpar_curves::RecordInput>().record);
+    assert!(!app.world().resource::<ProbeAction<Record>>().active);
     assert!(
-        !app.world().resource::<rpar_curves::RecordLatch>().0,
+        !app.world().resource::<ProbeAction<Record>>().latched,
         "recording stops with the step"
     );
     // Learn: a job, then a curve entity with its geometry and the live history.
@@ -709,8 +721,8 @@ fn go(app: &mut App, to: Navigate) -> Step {
 }
 
 /// An app on a scene through the session plugin, as the window opens it.
-fn scene_app(path: &str) -> (App, rpar::scene::Scene) {
-    let scene = rpar::scene::Scene::load(std::path::Path::new(path)).expect("scene");
+fn scene_app(path: &str) -> (App, rpar_scene::Scene) {
+    let scene = rpar_scene::Scene::load(std::path::Path::new(path)).expect("scene");
     let mut app = harness::unstarted(&scene.robot.name);
     app.add_plugins((
         rpar_schedule::WorkflowPlugin,
@@ -719,7 +731,7 @@ fn scene_app(path: &str) -> (App, rpar::scene::Scene) {
         rpar_curves::CurvesPlugin,
         rpar::session::SessionPlugin,
     ));
-    app.insert_resource(rpar::session::LoadedScene(scene.clone()));
+    app.insert_resource(scene.clone());
     harness::start(&mut app);
     app.update();
     (app, scene)

@@ -7,9 +7,10 @@ use std::time::Duration;
 use bevy::prelude::*;
 use bevy::state::app::StatesPlugin;
 use bevy::time::TimeUpdateStrategy;
-use rpar_camera::{MarkerObservations, Observation, TrackingConfig};
+use rpar_camera::{MarkerObservations, Observation};
 use rpar_core::pose::{self, Pose};
 use rpar_core::tracking::{MarkerMap, TrackSettings};
+use rpar_markers::TrackingConfig;
 use rpar_robot::{ProbeTool, RobotChoice, RobotLibrary};
 
 /// Frame period of the fake camera (s).

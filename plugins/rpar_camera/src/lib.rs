@@ -1,14 +1,22 @@
 //! The camera plugin: the frame source runs on a worker thread ([`feed`]), the newest frame
 //! becomes the view's background image and a [`MarkerObservations`] message each frame
-//! (`AppSystems::ReadCamera`), and the 3D camera is built from the calibrated intrinsics
-//! ([`projection`]) so overlays land on the right pixels.
+//! ([`CameraSystems::Read`], in `AppSystems::ReadCamera`), and the 3D camera is built from the
+//! calibrated intrinsics ([`projection`]) so overlays land on the right pixels.
+//!
+//! The plugin does not link OpenCV: the app hands it a [`CameraSource`] whose opener builds a
+//! `rpar_core::camera::FrameFeed` (the OpenCV processor of `rpar_tracking`) on the worker.
+//!
+//! | state | kind | written by |
+//! | --- | --- | --- |
+//! | [`CameraStatus`], [`Intrinsics`], [`BackgroundImage`], [`CameraFeed`] | resources | this plugin |
+//! | [`CameraSource`] | resource | the app inserts it; this plugin takes it at start-up |
+//! | [`OffscreenTarget`] | resource | the app (screenshots) |
+//! | [`MarkerObservations`] | message | this plugin; the markers plugin reads it |
+//! | [`PlaceProbe`] | message | the markers plugin (mouse probe); this plugin forwards it |
 
-pub mod config;
-pub mod convert;
 pub mod feed;
 pub mod projection;
 
-use std::path::PathBuf;
 use std::sync::Mutex;
 
 use bevy::asset::RenderAssetUsages;
@@ -18,30 +26,43 @@ use bevy::light::NotShadowCaster;
 use bevy::mesh::{Indices, PrimitiveTopology};
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use rpar_core::camera::{FeedError, Pinhole};
 use rpar_core::pose::Pose;
-use rpar_core::tracking::{MarkerMap, TrackSettings};
-use rpar_schedule::AppSystems;
+use rpar_schedule::{AppSystems, convert};
 
-pub use config::{CameraConfig, PoseSpec, SyntheticBench};
-pub use feed::{FeedCommand, Observation};
+pub use feed::{FeedCommand, OpenFeed};
 pub use projection::{IntrinsicProjection, Intrinsics};
+pub use rpar_core::camera::Observation;
 
-/// Which camera feeds the app, from the scene file.
-#[derive(Resource, Clone, Debug)]
-pub struct CameraSettings {
-    /// The source.
-    pub config: CameraConfig,
-    /// Folder that relative paths in `config` are resolved against (the scene's folder).
-    pub base_dir: PathBuf,
+/// The camera plugin's systems, inside `AppSystems::ReadCamera`.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CameraSystems {
+    /// Forward probe placements to the worker, take the newest frame, send its detections.
+    Read,
 }
 
-/// The marker map and the temporal settings of tracking, shared by camera and markers.
-#[derive(Resource, Clone, Debug)]
-pub struct TrackingConfig {
-    /// Dictionary, ids, roles, sizes, probe tip.
-    pub map: MarkerMap,
-    /// Smoothing and loss timeouts.
-    pub settings: TrackSettings,
+/// A frame source to run, as the app describes it.
+pub struct FeedSpec {
+    /// What it is, for the status panel (`synthetic 640×480`, `camera 0`, …).
+    pub description: String,
+    /// The calibrated intrinsics of its frames.
+    pub pinhole: Pinhole,
+    /// For a synthetic camera: the probe's starting `base_T_probe`; the mouse then drives it.
+    pub synthetic_probe: Option<Pose>,
+    /// Opens the source on the worker thread.
+    pub open: OpenFeed,
+}
+
+/// The frame source the app hands to the camera plugin before start-up (or why it has none).
+/// Taken once, at `PreStartup`.
+#[derive(Resource)]
+pub struct CameraSource(Mutex<Option<Result<FeedSpec, FeedError>>>);
+
+impl CameraSource {
+    /// A source to start.
+    pub fn new(spec: Result<FeedSpec, FeedError>) -> Self {
+        Self(Mutex::new(Some(spec)))
+    }
 }
 
 /// The markers seen in one camera frame, in the camera frame.
@@ -54,6 +75,10 @@ pub struct MarkerObservations {
     /// Markers of the map that were found.
     pub observations: Vec<Observation>,
 }
+
+/// Place the synthetic camera's probe marker at `base_T_probe` (ignored by real cameras).
+#[derive(Message, Clone, Copy, Debug)]
+pub struct PlaceProbe(pub Pose);
 
 /// What the feed is doing, for the status panel.
 #[derive(Resource, Clone, Debug, Default)]
@@ -72,6 +97,8 @@ pub struct CameraStatus {
     pub ended: bool,
     /// The source failed: why.
     pub error: Option<String>,
+    /// A synthetic camera's starting probe pose (`base_T_probe`): the mouse drives the probe.
+    pub synthetic_probe: Option<Pose>,
     last_arrival: Option<f64>,
 }
 
@@ -81,7 +108,7 @@ pub struct CameraFeed(Mutex<feed::FeedHandle>);
 
 impl CameraFeed {
     /// Sends a command to the worker (ignored once it has stopped).
-    pub fn send(&self, cmd: FeedCommand) {
+    fn send(&self, cmd: FeedCommand) {
         if let Ok(h) = self.0.lock() {
             let _ = h.commands.send(cmd);
         }
@@ -119,9 +146,16 @@ pub struct CameraFeedPlugin;
 impl Plugin for CameraFeedPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<MarkerObservations>()
+            .add_message::<PlaceProbe>()
             .init_resource::<CameraStatus>()
+            .configure_sets(Update, CameraSystems::Read.in_set(AppSystems::ReadCamera))
             .add_systems(PreStartup, start_feed)
-            .add_systems(Update, read_frames.in_set(AppSystems::ReadCamera));
+            .add_systems(
+                Update,
+                (place_probe, read_frames)
+                    .chain()
+                    .in_set(CameraSystems::Read),
+            );
     }
 }
 
@@ -134,46 +168,40 @@ impl Plugin for ArViewPlugin {
     }
 }
 
-/// Loads the calibration and starts the worker, when the app has camera settings.
+/// Takes the app's frame source and starts the worker on it.
 fn start_feed(
     mut commands: Commands,
-    settings: Option<Res<CameraSettings>>,
-    tracking: Option<Res<TrackingConfig>>,
+    source: Option<Res<CameraSource>>,
     mut status: ResMut<CameraStatus>,
 ) {
-    let (Some(settings), Some(tracking)) = (settings, tracking) else {
+    let Some(spec) = source.and_then(|s| s.0.lock().ok().and_then(|mut s| s.take())) else {
         return;
     };
-    let calib = match feed::calibration_for(&settings.config, &settings.base_dir) {
-        Ok(c) => c,
+    commands.remove_resource::<CameraSource>();
+    let spec = match spec {
+        Ok(s) => s,
         Err(e) => {
             error!("camera: {e}");
-            status.error = Some(e);
+            status.error = Some(e.to_string());
             return;
         }
     };
-    commands.insert_resource(Intrinsics::from_calibration(&calib));
-    status.source = describe(&settings.config);
-    match feed::start(
-        settings.config.clone(),
-        &settings.base_dir,
-        tracking.map.clone(),
-        calib,
-    ) {
+    commands.insert_resource(Intrinsics::from_pinhole(&spec.pinhole));
+    status.source = spec.description;
+    status.synthetic_probe = spec.synthetic_probe;
+    match feed::start(spec.open) {
         Ok(h) => commands.insert_resource(CameraFeed(Mutex::new(h))),
         Err(e) => {
-            error!("camera: {e}");
-            status.error = Some(e);
+            error!("camera: cannot start the camera thread: {e}");
+            status.error = Some(format!("cannot start the camera thread: {e}"));
         }
     }
 }
 
-fn describe(c: &CameraConfig) -> String {
-    match c {
-        CameraConfig::Synthetic(b) => format!("synthetic {}×{}", b.width, b.height),
-        CameraConfig::Device { device, .. } => format!("camera {device}"),
-        CameraConfig::Video { path, .. } => format!("video {path}"),
-        CameraConfig::Images { dir, .. } => format!("images {dir}"),
+/// Hands the newest probe placement to the worker.
+fn place_probe(feed: Option<Res<CameraFeed>>, mut requests: MessageReader<PlaceProbe>) {
+    if let (Some(feed), Some(p)) = (feed, requests.read().last()) {
+        feed.send(FeedCommand::PlaceProbe(p.0));
     }
 }
 
@@ -195,7 +223,7 @@ fn read_frames(
             feed::FeedEvent::Ended => status.ended = true,
             feed::FeedEvent::Failed(e) => {
                 error!("camera: {e}");
-                status.error = Some(e);
+                status.error = Some(e.to_string());
             }
         }
     }
@@ -214,10 +242,12 @@ fn read_frames(
     status.frames += 1;
     status.detect_ms = frame.detect_ms;
     status.seen = frame.observations.len();
+    let frame = *frame;
     if let (Some(bg), Some(mut images)) = (background, images)
         && let Some(mut img) = images.get_mut(&bg.0)
         && img.width() == frame.width
         && img.height() == frame.height
+        && !frame.rgba.is_empty()
     {
         img.data = Some(frame.rgba);
     }
@@ -331,9 +361,12 @@ fn spawn_view(
     });
 }
 
-/// Where the AR camera sits before base marker B is first seen: the default bench camera's.
+/// Where the AR camera sits before base marker B is first seen: 1.6 m from B, up and to the
+/// right, looking at the robot's workspace (the default synthetic bench's camera).
 pub fn default_camera_pose() -> Pose {
-    SyntheticBench::default()
-        .base_t_camera()
-        .unwrap_or_else(|_| Pose::identity())
+    rpar_core::pose::looking_at(
+        &nalgebra::Vector3::new(1.2, -0.8, 0.8),
+        &nalgebra::Vector3::new(0.0, 0.0, 0.2),
+    )
+    .unwrap_or_else(|_| Pose::identity())
 }

@@ -24,13 +24,13 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
-    /// From a calibration's camera matrix.
-    pub fn from_calibration(c: &rpar_tracking::Calibration) -> Self {
+    /// From a calibration's pinhole model.
+    pub fn from_pinhole(c: &rpar_core::camera::Pinhole) -> Self {
         Self {
-            fx: c.k[(0, 0)],
-            fy: c.k[(1, 1)],
-            cx: c.k[(0, 2)],
-            cy: c.k[(1, 2)],
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
             width: c.width,
             height: c.height,
         }

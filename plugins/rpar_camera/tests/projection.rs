@@ -7,12 +7,24 @@ use bevy::prelude::*;
 use opencv::calib3d;
 use opencv::core::{Mat, Point3d, Vector};
 use opencv::prelude::*;
-use rpar_camera::convert::camera_transform;
 use rpar_camera::projection::world_to_pixel;
-use rpar_camera::{IntrinsicProjection, Intrinsics, SyntheticBench, background_mesh};
+use rpar_camera::{IntrinsicProjection, Intrinsics, background_mesh};
 use rpar_core::pose::Pose;
 use rpar_core::rng::SplitMix64;
 use rpar_core::tracking::rvec_from_rotation;
+use rpar_scene::SyntheticBench;
+use rpar_schedule::convert::camera_transform;
+
+fn intrinsics(b: &SyntheticBench) -> Intrinsics {
+    Intrinsics {
+        fx: b.fx,
+        fy: b.fy,
+        cx: b.cx,
+        cy: b.cy,
+        width: b.width,
+        height: b.height,
+    }
+}
 
 fn bench(eye: [f64; 3], target: [f64; 3]) -> SyntheticBench {
     SyntheticBench {
@@ -64,7 +76,7 @@ fn base_frame_points_land_where_opencv_projects_them() {
         ([0.2, 0.1, 2.0], [0.0, 0.0, 0.0]),
     ] {
         let b = bench(eye, target);
-        let k = Intrinsics::from_calibration(&b.calibration());
+        let k = intrinsics(&b);
         let base_t_cam = b.base_t_camera().expect("pose");
         let cam_t_base = base_t_cam.inverse();
         let proj = IntrinsicProjection::new(k);
@@ -92,7 +104,7 @@ fn base_frame_points_land_where_opencv_projects_them() {
 #[test]
 fn the_background_quad_covers_the_image_exactly() {
     let b = bench([1.0, -1.0, 1.0], [0.0, 0.0, 0.0]);
-    let k = Intrinsics::from_calibration(&b.calibration());
+    let k = intrinsics(&b);
     let proj = IntrinsicProjection::new(k);
     let cam = Transform::from_xyz(0.3, -0.2, 0.5).looking_at(Vec3::ZERO, Vec3::Z);
     let gt = GlobalTransform::from(cam);

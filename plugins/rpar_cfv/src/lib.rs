@@ -1,23 +1,31 @@
 //! The CFV plugin: the Collision-Free Volume ([`CfvVolume`], the core's `Cfv`), painted from the
-//! probe sphere while [`PaintInput`] says so (Space in the paint step), erased with a brush,
-//! undone stroke by stroke, cleared, saved and loaded ([`CfvCommand`]). One [`CfvSphere`] entity
-//! per sphere, drawn semi-transparent (§3.2) with one shared mesh and material so Bevy batches
-//! them, and synced incrementally: painting a sphere spawns one entity, it does not rebuild the
-//! rest. Once the volume settles, a job meshes the union's boundary ([`rpar_core::cfv::union_surface`])
-//! and the spheres it covers are hidden behind that one translucent surface, so thousands of
-//! spheres cost one layer of fill, even on a CPU renderer. The robot's current configuration is checked against the volume every time either
-//! changes ([`rpar_robot::VolumeCheck`]), so the user sees whether it reaches every part
-//! (§3.2, Fig. 8b). Painting, commands, sync and the check run in `AppSystems::Volume`.
+//! probe sphere while the probe's paint action is on (Space in the paint step, or the panel's
+//! latch), erased with a brush, undone stroke by stroke, cleared, saved, loaded and restored
+//! ([`CfvCommand`]). One [`CfvSphere`] entity per sphere, drawn semi-transparent (§3.2) with one
+//! shared mesh and material so Bevy batches them, and synced incrementally: painting a sphere
+//! spawns one entity, it does not rebuild the rest. Once the volume settles, a job meshes the
+//! union's boundary ([`rpar_core::cfv::union_surface`]) and the spheres it covers are hidden
+//! behind that one translucent surface, so thousands of spheres cost one layer of fill, even on
+//! a CPU renderer. The robot's current configuration is checked against the volume every time
+//! either changes, and the verdict goes to the robot plugin ([`rpar_robot::VolumeVerdict`]), so
+//! the user sees whether it reaches every part (§3.2, Fig. 8b).
+//!
+//! | state | kind | written by |
+//! | --- | --- | --- |
+//! | [`CfvVolume`], [`Brush`], [`CfvStatus`] | resources | this plugin ([`CfvSystems::Edit`]), on [`CfvCommand`]s and the probe |
+//! | [`CfvSphere`] | components | this plugin |
+//! | `rpar_robot::VolumeVerdict` | message | written here ([`CfvSystems::Check`]) |
+//! | `rpar_schedule::Fact::Volume` | message | written here |
 
 use std::path::PathBuf;
 
 use bevy::prelude::*;
-use rpar_camera::convert::vec3;
 use rpar_core::cfv::{Cfv, CfvQuality, Margins, StrokeReport};
 use rpar_core::validity::{CheckSettings, Validator};
-use rpar_markers::ProbeState;
-use rpar_robot::{JointState, Robot, VolumeCheck};
-use rpar_schedule::{AppSystems, Job, PointerCaptured, Step, WorkflowFacts};
+use rpar_markers::{Erase, Paint, ProbeAction, ProbeState};
+use rpar_robot::{JointState, Robot, VolumeVerdict};
+use rpar_schedule::convert::vec3;
+use rpar_schedule::{AppSystems, Fact, Job, Step};
 
 /// The volume the robot must stay in.
 #[derive(Resource, Debug, Clone, Default)]
@@ -84,38 +92,30 @@ impl Default for Brush {
 
 impl Brush {
     /// `r0 = r − margins`, or why there is none.
-    pub fn virtual_radius(&self) -> Result<f64, String> {
-        self.margins.virtual_radius(self.radius).ok_or_else(|| {
-            format!(
-                "the margins ({:.1} mm) leave nothing of the {:.1} mm sphere",
-                self.margins.total() * 1e3,
-                self.radius * 1e3
-            )
+    pub fn virtual_radius(&self) -> Result<f64, NothingLeft> {
+        self.margins.virtual_radius(self.radius).ok_or(NothingLeft {
+            margins: self.margins.total(),
+            radius: self.radius,
         })
     }
 }
 
-/// What the probe does this frame: paint (add a sphere at the tip when it is not already
-/// covered) or erase. Set from the keys (Space, X) in the paint step, or by the panel's toggles.
-#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
-pub struct PaintInput {
-    /// Paint.
-    pub paint: bool,
-    /// Erase.
-    pub erase: bool,
-}
-
-/// The panel's latched toggles: paint or erase without holding a key.
-#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
-pub struct PaintLatch {
-    /// Paint continuously.
-    pub paint: bool,
-    /// Erase continuously.
-    pub erase: bool,
+/// The margins of eq. (3) leave nothing of the probe sphere.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "the margins ({:.1} mm) leave nothing of the {:.1} mm sphere",
+    margins * 1e3,
+    radius * 1e3
+)]
+pub struct NothingLeft {
+    /// The margins' total (m).
+    pub margins: f64,
+    /// The sphere's radius r (m).
+    pub radius: f64,
 }
 
 /// Edit, save or measure the volume.
-#[derive(Message, Debug, Clone, PartialEq)]
+#[derive(Message, Debug, Clone)]
 pub enum CfvCommand {
     /// Undo the last stroke, erase or clear.
     Undo,
@@ -127,6 +127,15 @@ pub enum CfvCommand {
     Load(PathBuf),
     /// Compute the quality numbers (union volume, fill, sphericity) in a job.
     Measure,
+    /// Use this brush (radius, margins, eraser).
+    SetBrush(Brush),
+    /// Replace the volume and the brush (a scene or a saved session being opened).
+    Restore {
+        /// The new volume.
+        cfv: Box<Cfv>,
+        /// The brush it was painted with.
+        brush: Brush,
+    },
 }
 
 /// What the panel shows about the volume.
@@ -155,6 +164,17 @@ struct Synced {
     last: Option<(Vec3, f32)>,
 }
 
+/// The CFV plugin's systems, each inside its `AppSystems` phase.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CfvSystems {
+    /// Painting, commands, sphere entities and the union surface (in `AppSystems::Volume`).
+    Edit,
+    /// The robot's configuration against the volume (in `AppSystems::Volume`, after `Edit`).
+    Check,
+    /// The brush gizmo (in `AppSystems::Present`).
+    Present,
+}
+
 /// The CFV plugin.
 pub struct CfvPlugin;
 
@@ -162,33 +182,40 @@ impl Plugin for CfvPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<CfvVolume>()
             .init_resource::<Brush>()
-            .init_resource::<PaintInput>()
-            .init_resource::<PaintLatch>()
             .init_resource::<CfvStatus>()
             .init_resource::<Synced>()
             .init_resource::<Surfacing>()
             .add_message::<CfvCommand>()
+            .add_message::<Fact>()
+            .configure_sets(
+                Update,
+                (
+                    (CfvSystems::Edit, CfvSystems::Check)
+                        .chain()
+                        .in_set(AppSystems::Volume),
+                    CfvSystems::Present.in_set(AppSystems::Present),
+                ),
+            )
             .add_systems(Startup, make_look)
             .add_systems(
                 Update,
                 (
-                    paint_keys.run_if(in_state(Step::PaintCfv)),
-                    paint,
-                    commands,
-                    poll_quality,
-                    sync_spheres,
-                    surface.run_if(resource_exists::<CfvLook>),
-                    check_robot,
-                    facts,
-                )
-                    .chain()
-                    .in_set(AppSystems::Volume),
+                    (
+                        paint,
+                        commands,
+                        poll_quality,
+                        sync_spheres,
+                        surface.run_if(resource_exists::<CfvLook>),
+                    )
+                        .chain()
+                        .in_set(CfvSystems::Edit),
+                    (check_robot, facts).chain().in_set(CfvSystems::Check),
+                ),
             )
-            .add_systems(OnExit(Step::PaintCfv), stop_painting)
             .add_systems(
                 Update,
                 draw_brush
-                    .in_set(AppSystems::Present)
+                    .in_set(CfvSystems::Present)
                     .run_if(in_state(Step::PaintCfv))
                     .run_if(resource_exists::<GizmoConfigStore>),
             );
@@ -235,37 +262,18 @@ fn make_look(
     });
 }
 
-/// Space paints, X erases, in the paint step (unless a panel has the keyboard).
-fn paint_keys(
-    keys: Option<Res<ButtonInput<KeyCode>>>,
-    captured: Option<Res<PointerCaptured>>,
-    latch: Res<PaintLatch>,
-    mut input: ResMut<PaintInput>,
-) {
-    let free = !captured.is_some_and(|c| c.keyboard);
-    let held = |k| free && keys.as_ref().is_some_and(|keys| keys.pressed(k));
-    input.set_if_neq(PaintInput {
-        paint: latch.paint || held(KeyCode::Space),
-        erase: latch.erase || held(KeyCode::KeyX),
-    });
-}
-
-fn stop_painting(mut input: ResMut<PaintInput>, mut latch: ResMut<PaintLatch>) {
-    *input = PaintInput::default();
-    *latch = PaintLatch::default();
-}
-
 /// One probe sample per frame into the open stroke while painting; the stroke closes (and
 /// becomes one undo step) when painting stops.
 fn paint(
-    input: Res<PaintInput>,
+    painting: Res<ProbeAction<Paint>>,
+    erasing: Res<ProbeAction<Erase>>,
     probe: Res<ProbeState>,
     brush: Res<Brush>,
     mut volume: ResMut<CfvVolume>,
     mut status: ResMut<CfvStatus>,
 ) {
     let tip = probe.tip.filter(|_| probe.live());
-    if input.paint
+    if painting.active
         && let Some(tip) = tip
     {
         match brush.virtual_radius() {
@@ -276,13 +284,13 @@ fn paint(
                 }
                 status.stroke = volume.0.open_stroke();
             }
-            Err(e) => status.message = Some(Err(e)),
+            Err(e) => status.message = Some(Err(e.to_string())),
         }
     } else if status.stroke.is_some() {
         status.last_stroke = volume.bypass_change_detection().0.end_stroke();
         status.stroke = None;
     }
-    if input.erase
+    if erasing.active
         && let Some(tip) = tip
         && volume.0.erase(tip, brush.erase_radius) > 0
     {
@@ -293,6 +301,7 @@ fn paint(
 fn commands(
     mut requests: MessageReader<CfvCommand>,
     mut volume: ResMut<CfvVolume>,
+    mut brush: ResMut<Brush>,
     mut status: ResMut<CfvStatus>,
     mut cmd: Commands,
 ) {
@@ -331,6 +340,17 @@ fn commands(
                 cmd.insert_resource(QualityJob(Job::spawn(move |_| {
                     (cfv.len(), cfv.quality(cfv.default_quality_edge()))
                 })));
+                continue;
+            }
+            CfvCommand::SetBrush(b) => {
+                brush.set_if_neq(*b);
+                continue;
+            }
+            CfvCommand::Restore { cfv, brush: b } => {
+                volume.0 = (**cfv).clone();
+                brush.set_if_neq(*b);
+                status.stroke = None;
+                status.quality = None;
                 continue;
             }
         };
@@ -478,27 +498,34 @@ fn surface(
 /// Checks the robot's configuration against the volume whenever either changes.
 fn check_robot(
     volume: Res<CfvVolume>,
-    mut robots: Query<(Ref<Robot>, Ref<JointState>, &mut VolumeCheck)>,
+    robots: Query<(Entity, Ref<Robot>, Ref<JointState>)>,
+    mut out: MessageWriter<VolumeVerdict>,
 ) {
-    for (robot, joints, mut check) in &mut robots {
+    for (entity, robot, joints) in &robots {
         if !(volume.is_changed() || robot.is_changed() || joints.is_changed()) {
             continue;
         }
-        let result = if volume.0.is_empty() {
+        let verdict = if volume.0.is_empty() {
             None
         } else {
             let v = Validator::new(&robot.model, &volume.0, &[], CheckSettings::default());
-            Some(v.check(&joints.q).map_err(|e| e.to_string()))
+            Some(v.check(&joints.q))
         };
-        check.set_if_neq(VolumeCheck(result));
+        out.write(VolumeVerdict {
+            robot: entity,
+            verdict,
+        });
     }
 }
 
-fn facts(volume: Res<CfvVolume>, facts: Option<ResMut<WorkflowFacts>>) {
-    if let Some(mut f) = facts
-        && f.spheres != volume.0.len()
-    {
-        f.spheres = volume.0.len();
+/// Tells the workflow how many spheres the volume has, when that changes.
+fn facts(volume: Res<CfvVolume>, mut last: Local<Option<Fact>>, mut out: MessageWriter<Fact>) {
+    let fact = Fact::Volume {
+        spheres: volume.0.len(),
+    };
+    if *last != Some(fact) {
+        *last = Some(fact);
+        out.write(fact);
     }
 }
 
@@ -508,7 +535,8 @@ fn draw_brush(
     mut gizmos: Gizmos,
     probe: Res<ProbeState>,
     brush: Res<Brush>,
-    input: Res<PaintInput>,
+    painting: Res<ProbeAction<Paint>>,
+    erasing: Res<ProbeAction<Erase>>,
 ) {
     let Some(tip) = probe.tip.filter(|_| probe.live()) else {
         return;
@@ -516,14 +544,14 @@ fn draw_brush(
     let p = Isometry3d::from_translation(vec3(&tip));
     gizmos.sphere(p, brush.radius as f32, Color::srgba(1.0, 1.0, 1.0, 0.25));
     if let Ok(r0) = brush.virtual_radius() {
-        let c = if input.paint {
+        let c = if painting.active {
             Color::srgb(0.3, 0.9, 1.0)
         } else {
             Color::srgba(0.3, 0.9, 1.0, 0.5)
         };
         gizmos.sphere(p, r0 as f32, c);
     }
-    if input.erase {
+    if erasing.active {
         gizmos.sphere(p, brush.erase_radius as f32, Color::srgb(1.0, 0.25, 0.2));
     }
 }

@@ -147,3 +147,78 @@ pub fn format_csv(columns: &[&str], rows: impl IntoIterator<Item = Vec<f64>>) ->
     }
     out
 }
+
+/// A RON file that does not parse: the place and what the parser wanted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}:{line}:{column}: {message} (expected {expected})", path.display())]
+pub struct RonError {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// What the parser said.
+    pub message: String,
+    /// What the file should hold, for the reader (a short example).
+    pub expected: &'static str,
+}
+
+/// Parses RON `text` read from `path` into `T`. `Some` may be left out (`tip: (0, 0, 0.1)`);
+/// an error names the file, line and column, and `expected`.
+pub fn from_ron<T: serde::de::DeserializeOwned>(
+    text: &str,
+    path: &Path,
+    expected: &'static str,
+) -> Result<T, RonError> {
+    ron::Options::default()
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+        .from_str(text)
+        .map_err(|e| RonError {
+            path: path.to_path_buf(),
+            line: e.span.start.line,
+            column: e.span.start.col,
+            message: e.code.to_string(),
+            expected,
+        })
+}
+
+/// The columns of a joint path CSV: time (s) and joints (rad).
+pub const PATH_COLUMNS: [&str; 7] = ["t", "q1", "q2", "q3", "q4", "q5", "q6"];
+
+/// A timed joint path as CSV with [`PATH_COLUMNS`].
+pub fn path_csv(t: &[f64], q: &[crate::Joints]) -> String {
+    let rows = t.iter().zip(q).map(|(t, q)| {
+        let mut r = vec![*t];
+        r.extend(q.iter());
+        r
+    });
+    format_csv(&PATH_COLUMNS, rows)
+}
+
+/// Reads a joint path CSV ([`PATH_COLUMNS`]): times (s), which must not go backwards, and
+/// joints (rad). An empty path is refused.
+pub fn read_path(path: &Path) -> Result<(Vec<f64>, Vec<crate::Joints>), CsvError> {
+    let rows = read_csv(path, &PATH_COLUMNS)?;
+    let mut t: Vec<f64> = Vec::with_capacity(rows.len());
+    let mut q = Vec::with_capacity(rows.len());
+    for (line, r) in rows {
+        if t.last().is_some_and(|l| r[0] < *l) {
+            return Err(CsvError {
+                path: path.display().to_string(),
+                line,
+                message: format!("time {} goes backwards", r[0]),
+            });
+        }
+        t.push(r[0]);
+        q.push(crate::Joints::from_iterator(r[1..7].iter().copied()));
+    }
+    if t.is_empty() {
+        return Err(CsvError {
+            path: path.display().to_string(),
+            line: 0,
+            message: "expected at least one sample".into(),
+        });
+    }
+    Ok((t, q))
+}

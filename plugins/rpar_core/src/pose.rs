@@ -61,3 +61,26 @@ pub fn distance(a: &Pose, b: &Pose) -> (f64, f64) {
 pub fn z_axis(pose: &Pose) -> Vector3<f64> {
     pose.rotation * Vector3::z()
 }
+
+/// `base_T_camera` in OpenCV camera axes (x right, y down, z forward) for a camera at `eye`
+/// looking at `target` with the image's down direction towards −z; why not, when the eye and
+/// target coincide or the view is straight up or down.
+pub fn looking_at(eye: &Vector3<f64>, target: &Vector3<f64>) -> Result<Pose, &'static str> {
+    let z = target - eye;
+    if z.norm() < 1e-6 {
+        return Err("eye and target must differ");
+    }
+    let z = z.normalize();
+    let down = -Vector3::z();
+    let y = down - z * down.dot(&z);
+    if y.norm() < 1e-6 {
+        return Err("the view must not be straight up or down");
+    }
+    let y = y.normalize();
+    let x = y.cross(&z);
+    let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    Ok(Pose::from_parts(
+        (*eye).into(),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+    ))
+}

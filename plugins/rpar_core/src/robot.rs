@@ -35,19 +35,8 @@ pub enum RobotError {
         source: std::io::Error,
     },
     /// The file is not valid RON for a robot description.
-    #[error(
-        "{path}:{line}:{column}: {message} (expected a robot description, see assets/robots/puma560.ron)"
-    )]
-    Syntax {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What the parser expected.
-        message: String,
-    },
+    #[error(transparent)]
+    Syntax(#[from] crate::io::RonError),
     /// The file parses but describes an impossible robot.
     #[error("{path}: {field}: {message}")]
     Invalid {
@@ -229,12 +218,11 @@ impl RobotModel {
 
     /// Parses a robot description from RON text; `path` names the source in errors.
     pub fn from_ron_str(text: &str, path: &Path) -> Result<Self, RobotError> {
-        let file: RobotFile = ron::from_str(text).map_err(|e| RobotError::Syntax {
-            path: path.to_path_buf(),
-            line: e.span.start.line,
-            column: e.span.start.col,
-            message: e.code.to_string(),
-        })?;
+        let file: RobotFile = crate::io::from_ron(
+            text,
+            path,
+            "a robot description, see assets/robots/puma560.ron",
+        )?;
         file.into_model(path)
     }
 

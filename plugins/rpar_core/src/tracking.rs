@@ -66,7 +66,8 @@ impl MarkerMap {
     }
 
     /// Checks the map: one base, distinct ids, positive sizes, a tip for the probe.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), MapInvalid> {
+        let invalid = |field: String, message: String| Err(MapInvalid { field, message });
         if self
             .markers
             .iter()
@@ -74,26 +75,68 @@ impl MarkerMap {
             .count()
             != 1
         {
-            return Err("markers: expected exactly one marker with role base".into());
+            return invalid(
+                "markers".into(),
+                "expected exactly one marker with role base".into(),
+            );
         }
         for (i, m) in self.markers.iter().enumerate() {
             if !(m.size.is_finite() && m.size > 0.0) {
-                return Err(format!("markers[{i}].size: expected a side length > 0 m"));
+                return invalid(
+                    format!("markers[{i}].size"),
+                    "expected a side length > 0 m".into(),
+                );
             }
             if self.markers.iter().filter(|o| o.id == m.id).count() > 1 {
-                return Err(format!(
-                    "markers[{i}].id: id {} appears more than once",
-                    m.id
-                ));
+                return invalid(
+                    format!("markers[{i}].id"),
+                    format!("id {} appears more than once", m.id),
+                );
             }
             if m.role == MarkerRole::Probe && m.tip.is_none() {
-                return Err(format!(
-                    "markers[{i}].tip: the probe needs its tip offset in the marker frame"
-                ));
+                return invalid(
+                    format!("markers[{i}].tip"),
+                    "the probe needs its tip offset in the marker frame".into(),
+                );
             }
         }
         Ok(())
     }
+}
+
+/// What is wrong with a marker map: the field and what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct MapInvalid {
+    /// The field, such as `markers[2].tip`.
+    pub field: String,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+/// A marker map file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MarkerMapError {
+    /// The file could not be read.
+    #[error("{}: cannot read the marker map: {source}", path.display())]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not RON for a marker map.
+    #[error(transparent)]
+    Syntax(#[from] crate::io::RonError),
+    /// The map parses but cannot be tracked with.
+    #[error("{}: {invalid}", path.display())]
+    Invalid {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The field and what was expected.
+        invalid: MapInvalid,
+    },
 }
 
 /// eq. (1): `base_T_x = (camera_T_base)⁻¹ · camera_T_x`.
@@ -465,26 +508,25 @@ pub fn rvec_from_rotation(r: &UnitQuaternion<f64>) -> [f64; 3] {
 impl MarkerMap {
     /// Parses a marker map (RON; `tip` may be written without `Some`); `path` names the source
     /// in errors, which give the line and column or the field.
-    pub fn from_ron_str(text: &str, path: &std::path::Path) -> Result<Self, String> {
-        let opts = ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let map: MarkerMap = opts.from_str(text).map_err(|e| {
-            format!(
-                "{}:{}:{}: {} (expected (dictionary: \"DICT_4X4_50\", markers: [(id: 0, role: base, size: 0.08), …]))",
-                path.display(),
-                e.span.start.line,
-                e.span.start.col,
-                e.code
-            )
+    pub fn from_ron_str(text: &str, path: &std::path::Path) -> Result<Self, MarkerMapError> {
+        let map: MarkerMap = crate::io::from_ron(
+            text,
+            path,
+            "(dictionary: \"DICT_4X4_50\", markers: [(id: 0, role: base, size: 0.08), …])",
+        )?;
+        map.validate().map_err(|invalid| MarkerMapError::Invalid {
+            path: path.to_path_buf(),
+            invalid,
         })?;
-        map.validate()
-            .map_err(|m| format!("{}: {m}", path.display()))?;
         Ok(map)
     }
 
     /// Loads a marker map file.
-    pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &std::path::Path) -> Result<Self, MarkerMapError> {
+        let text = std::fs::read_to_string(path).map_err(|source| MarkerMapError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_ron_str(&text, path)
     }
 }

@@ -244,16 +244,80 @@ fn ik_reports_out_of_reach_poses() {
     assert!(r.ik(&nan, &r.home).is_err());
 }
 
+/// Whether `theta` (or an equivalent a whole number of turns away) lies inside `lo..=hi`:
+/// the oracle the limit handling of IK is checked against, written without rpar's helpers.
+fn admissible(theta: f64, lo: f64, hi: f64) -> bool {
+    (-3..=3).any(|k| {
+        let v = theta + f64::from(k) * std::f64::consts::TAU;
+        v >= lo - 1e-9 && v <= hi + 1e-9
+    })
+}
+
 #[test]
-fn ik_reports_poses_reachable_only_past_the_limits() {
+fn ik_returns_exactly_the_branches_inside_the_limits() {
     let r = puma();
-    // q5 = 150° is past the ±100° limit; the flipped wrist solution has q5 = −150°, also past.
-    let q = Joints::from([0.2, 0.4, -0.5, 0.0, 150f64.to_radians(), 0.0]);
-    let t = r.fk(&q);
-    match r.ik(&t, &r.home) {
-        Err(IkError::JointLimits { worst_joint, .. }) => assert_eq!(worst_joint, 5),
-        Ok(s) => assert!(s.iter().all(|s| r.within_limits(&s.q, 1e-12))),
-        Err(e) => panic!("unexpected {e}"),
+    let limits: Vec<(f64, f64)> = r.links.iter().map(|l| l.limits).collect();
+    // q5 = 150° is past the ±100° limit; the flipped wrist has q5 = −150°, also past, so some
+    // branches are refused; the rest of the poses are ordinary.
+    let poses = [
+        Joints::from([0.2, 0.4, -0.5, 0.0, 150f64.to_radians(), 0.0]),
+        Joints::from([0.3, -0.6, 0.9, 0.4, 0.7, -0.2]),
+        Joints::from([-1.2, 0.3, 0.2, -2.0, -1.3, 2.5]),
+    ];
+    let mut refused_somewhere = false;
+    for q in poses {
+        let t = r.fk(&q);
+        let raw = r.ik_unlimited(&t, &r.home).expect("reachable");
+        let inside = raw
+            .iter()
+            .filter(|(th, _, _)| (0..6).all(|i| admissible(th[i], limits[i].0, limits[i].1)))
+            .count();
+        refused_somewhere |= inside < raw.len();
+        match r.ik(&t, &r.home) {
+            Ok(sols) => {
+                assert_eq!(
+                    sols.len(),
+                    inside,
+                    "every branch inside the limits, and only those"
+                );
+                for s in &sols {
+                    for (i, &(lo, hi)) in limits.iter().enumerate() {
+                        assert!(
+                            s.q[i] >= lo - 1e-12 && s.q[i] <= hi + 1e-12,
+                            "joint {} at {} is outside {lo}..{hi}",
+                            i + 1,
+                            s.q[i],
+                        );
+                    }
+                    let (dp, da) = pose::distance(&r.fk(&s.q), &t);
+                    assert!(dp < 1e-9 && da < 1e-9);
+                }
+            }
+            Err(IkError::JointLimits { candidates, .. }) => {
+                assert_eq!(inside, 0, "refused although {inside} branches are inside");
+                assert_eq!(candidates, raw.len());
+            }
+            Err(e) => panic!("unexpected {e}"),
+        }
+    }
+    assert!(
+        refused_somewhere,
+        "the first pose has branches past the limits"
+    );
+}
+
+#[test]
+fn within_limits_agrees_with_the_limits_joint_by_joint() {
+    let r = puma();
+    let mut rng = SplitMix64::new(11);
+    for _ in 0..2000 {
+        let q = Joints::from_fn(|_, _| rng.range(-4.0, 4.0));
+        let explicit = r
+            .links
+            .iter()
+            .enumerate()
+            .all(|(i, l)| q[i] >= l.limits.0 && q[i] <= l.limits.1);
+        assert_eq!(r.within_limits(&q, 0.0), explicit, "{q:?}");
     }
 }
 

@@ -391,11 +391,49 @@ fn time_parameterisation_respects_every_limit() {
             }
         }
     }
-    // Each joint reaches its limit on the longest moves: the profile is not needlessly slow.
-    let peak = (1..timed.t.len())
-        .map(|i| ((timed.q[i][5] - timed.q[i - 1][5]) / (timed.t[i] - timed.t[i - 1])).abs())
-        .fold(0.0, f64::max);
-    assert!(peak > 0.9 * vmax[5] || timed.duration > 0.0);
+    // The profile is not needlessly slow: on each straight joint move the path speed ṡ is
+    // bounded by min_j vmax_j/|Δq_j| and s̈ by min_j amax_j/|Δq_j|, so the fastest rest-to-rest
+    // move takes 2√(1/a) (triangle) or v/a + 1/v (trapezoid); the move must take that long, and
+    // the joint that binds the speed must reach its limit whenever the trapezoid has a cruise.
+    for (k, w) in path.windows(2).enumerate() {
+        let d = w[1] - w[0];
+        let (mut v, mut a, mut binding) = (f64::INFINITY, f64::INFINITY, 0);
+        for j in 0..6 {
+            if d[j].abs() > 0.0 {
+                if vmax[j] / d[j].abs() < v {
+                    v = vmax[j] / d[j].abs();
+                    binding = j;
+                }
+                a = a.min(amax[j] / d[j].abs());
+            }
+        }
+        let fastest = if v * v / a >= 1.0 {
+            2.0 * (1.0 / a).sqrt()
+        } else {
+            v / a + 1.0 / v
+        };
+        let (t0, t1) = (timed.waypoint_times[k], timed.waypoint_times[k + 1]);
+        assert!(
+            ((t1 - t0) - fastest).abs() < 1e-9,
+            "move {k}: {} s, the fastest is {fastest} s",
+            t1 - t0
+        );
+        if v * v / a < 1.0 {
+            let peak = (1..timed.t.len())
+                .filter(|&i| timed.t[i] > t0 && timed.t[i] <= t1)
+                .map(|i| {
+                    ((timed.q[i][binding] - timed.q[i - 1][binding])
+                        / (timed.t[i] - timed.t[i - 1]))
+                        .abs()
+                })
+                .fold(0.0, f64::max);
+            assert!(
+                peak > 0.999 * vmax[binding],
+                "move {k}: joint {binding} peaks at {peak}, its limit is {}",
+                vmax[binding]
+            );
+        }
+    }
     // Waypoints are passed exactly, at rest.
     for (w, &t) in path.iter().zip(&timed.waypoint_times) {
         let i = timed

@@ -57,11 +57,9 @@ fn syntax_errors_give_line_and_column() {
         .expect("marker")
         + 1;
     match parse(&text) {
-        Err(RobotError::Syntax {
-            line: l, column, ..
-        }) => {
-            assert_eq!(l, line);
-            assert!(column > 1);
+        Err(RobotError::Syntax(e)) => {
+            assert_eq!(e.line, line);
+            assert!(e.column > 1);
         }
         other => panic!("expected a syntax error, got {other:?}"),
     }

@@ -68,7 +68,12 @@ fn base_frame_composition_round_trips() {
     assert!(map().validate().is_ok());
     let mut bad = map();
     bad.markers[1].tip = None;
-    assert!(bad.validate().expect_err("probe tip").contains("tip"));
+    assert!(
+        bad.validate()
+            .expect_err("probe tip")
+            .to_string()
+            .contains("tip")
+    );
     bad.markers[1].role = MarkerRole::Base;
     assert!(bad.validate().is_err());
 }

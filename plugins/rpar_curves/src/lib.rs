@@ -6,14 +6,22 @@
 //! curve) that ends in a [`FollowedPath`] (with a playable [`Trajectory`]) or a
 //! [`CurveFailed`]. All in `AppSystems::Jobs`. The window's recording, picking and drawing are
 //! in [`session`].
+//!
+//! | state | kind | written by |
+//! | --- | --- | --- |
+//! | [`Demonstrations`], [`CurveSettings`], [`CurrentCurve`] | resources | this plugin, on [`DemoCommand`], [`PolylineCommand`], [`CurveCommand`], [`SetCurveSettings`], [`RestoreCurves`] |
+//! | [`DemoTrace`], [`LearnJob`], [`FollowJob`], [`LearnedPath`], [`FollowedPath`], [`CurveFailed`], [`CurveGeometry`], [`LearnHistory`] | components | this plugin |
+//! | [`LearnRequest`], [`FollowRequest`] | components | whoever asks (this plugin's commands, `rpar run`) |
+//! | `rpar_schedule::Fact::Curve` | message | written here |
 
 pub mod session;
 
 pub use session::{
     CurrentCurve, CurveCommand, CurveGeometry, CurveSettings, DemoCommand, DemoTrace,
-    Demonstrations, LearnHistory, PolylineCommand, RecordInput, RecordLatch,
+    Demonstrations, LearnHistory, PolylineCommand, RestoreCurves, SetCurveSettings,
 };
 
+use bevy::ecs::system::EntityCommands;
 use bevy::prelude::*;
 use nalgebra::Vector3;
 use rpar_cfv::CfvVolume;
@@ -23,7 +31,7 @@ use rpar_core::pose::Pose;
 use rpar_core::robot::RobotModel;
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_robot::{Robot, Trajectory};
-use rpar_schedule::{AppSystems, Job, Step};
+use rpar_schedule::{AppSystems, Fact, JobKind, Running, Step, cancel_jobs, poll_jobs};
 pub use rpar_schedule::{CancelJob, JobProgress};
 
 /// Learn a curve from demonstrations.
@@ -52,16 +60,70 @@ pub struct FollowRequest {
     pub settings: FollowSettings,
 }
 
+/// Learning as a kind of job: the outcome becomes a [`LearnedPath`] or a [`CurveFailed`].
+pub struct Learning;
+
+impl JobKind for Learning {
+    type Outcome = Result<(LearnedCurve, LearnReport), CurveError>;
+    type Context = ();
+
+    fn write_back(ec: &mut EntityCommands, _: &(), outcome: Self::Outcome) {
+        match outcome {
+            Ok((curve, report)) => ec.insert(LearnedPath { curve, report }),
+            Err(err) => ec.insert(CurveFailed::Learn(err)),
+        };
+    }
+}
+
+/// Following as a kind of job: the outcome becomes a [`FollowedPath`] with a playable
+/// [`Trajectory`], or a [`CurveFailed`].
+pub struct Following;
+
+impl JobKind for Following {
+    type Outcome = Result<FollowOutcome, FollowError>;
+    /// The curve's name and the robot that follows it.
+    type Context = (String, RobotModel);
+
+    fn write_back(ec: &mut EntityCommands, (name, robot): &Self::Context, outcome: Self::Outcome) {
+        match outcome {
+            Ok(outcome) => {
+                if let Some(tr) = Trajectory::new(name, robot, &outcome.t, &outcome.q) {
+                    ec.insert(tr);
+                }
+                ec.insert(FollowedPath {
+                    robot: robot.clone(),
+                    outcome,
+                })
+            }
+            Err(err) => ec.insert(CurveFailed::Follow(err)),
+        };
+    }
+}
+
+impl FollowRequest {
+    /// Following from the start frame the probe tip `probe_tip` sets, with the panel's (or a
+    /// scene's) settings; the tool frame defaults to the robot's.
+    pub fn from_settings(
+        probe_tip: Vector3<f64>,
+        settings: &CurveSettings,
+        robot: &RobotModel,
+    ) -> Self {
+        Self {
+            probe_tip,
+            curve_t_tool: settings
+                .curve_t_tool
+                .unwrap_or_else(|| rpar_core::follow::default_curve_t_tool(robot)),
+            spacing: settings.spacing,
+            settings: settings.follow.clone(),
+        }
+    }
+}
+
 /// A learning job.
-#[derive(Component)]
-pub struct LearnJob(Job<Result<(LearnedCurve, LearnReport), CurveError>>);
+pub type LearnJob = Running<Learning>;
 
 /// A following job.
-#[derive(Component)]
-pub struct FollowJob {
-    job: Job<Result<FollowOutcome, FollowError>>,
-    robot: RobotModel,
-}
+pub type FollowJob = Running<Following>;
 
 /// The learned curve.
 #[derive(Component, Debug, Clone)]
@@ -90,53 +152,76 @@ pub enum CurveFailed {
     Follow(FollowError),
 }
 
+/// The curves plugin's systems, each inside its `AppSystems` phase.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CurvesSystems {
+    /// Restores, recording, demonstration and curve commands (in `AppSystems::Probe`).
+    Record,
+    /// Learning and following jobs, their bookkeeping and playback (in `AppSystems::Jobs`).
+    Jobs,
+    /// The curves' gizmos (in `AppSystems::Present`).
+    Present,
+}
+
 /// The curves plugin.
 pub struct CurvesPlugin;
 
 impl Plugin for CurvesPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<RecordInput>()
-            .init_resource::<RecordLatch>()
-            .init_resource::<Demonstrations>()
-            .init_resource::<CurveSettings>()
-            .init_resource::<CurrentCurve>()
-            .add_message::<DemoCommand>()
-            .add_message::<PolylineCommand>()
-            .add_message::<CurveCommand>()
-            .add_observer(cancel_job)
-            .add_systems(
-                Update,
-                (
-                    session::record_keys.run_if(in_state(Step::Demonstrate)),
-                    session::record,
-                    session::demo_commands,
-                    session::curve_commands,
-                )
-                    .chain()
-                    .in_set(AppSystems::Probe),
+        app.configure_sets(
+            Update,
+            (
+                CurvesSystems::Record.in_set(AppSystems::Probe),
+                CurvesSystems::Jobs.in_set(AppSystems::Jobs),
+                CurvesSystems::Present.in_set(AppSystems::Present),
+            ),
+        )
+        .init_resource::<Demonstrations>()
+        .init_resource::<CurveSettings>()
+        .init_resource::<CurrentCurve>()
+        .add_message::<DemoCommand>()
+        .add_message::<PolylineCommand>()
+        .add_message::<CurveCommand>()
+        .add_message::<SetCurveSettings>()
+        .add_message::<RestoreCurves>()
+        .add_message::<Fact>()
+        .add_observer(cancel_jobs::<Learning>)
+        .add_observer(cancel_jobs::<Following>)
+        .add_systems(
+            Update,
+            (
+                session::restore,
+                session::record,
+                session::demo_commands,
+                session::curve_commands,
             )
-            .add_systems(OnExit(Step::Demonstrate), session::stop_recording)
-            .add_systems(OnExit(Step::FollowCurve), session::stop_playback)
-            .add_systems(
-                Update,
-                (
-                    spawn_learning,
-                    spawn_following,
-                    poll_learning,
-                    poll_following,
-                    session::curve_bookkeeping,
-                    session::play_followed,
-                    session::curve_facts,
-                )
-                    .chain()
-                    .in_set(AppSystems::Jobs),
+                .chain()
+                .in_set(CurvesSystems::Record),
+        )
+        .add_systems(
+            OnExit(Step::FollowCurve),
+            rpar_robot::playback::stop_playback,
+        )
+        .add_systems(
+            Update,
+            (
+                spawn_learning,
+                spawn_following,
+                poll_jobs::<Learning>,
+                poll_jobs::<Following>,
+                session::curve_bookkeeping,
+                session::play_followed,
+                session::curve_facts,
             )
-            .add_systems(
-                Update,
-                session::draw_curves
-                    .in_set(AppSystems::Present)
-                    .run_if(resource_exists::<GizmoConfigStore>),
-            );
+                .chain()
+                .in_set(CurvesSystems::Jobs),
+        )
+        .add_systems(
+            Update,
+            session::draw_curves
+                .in_set(CurvesSystems::Present)
+                .run_if(resource_exists::<GizmoConfigStore>),
+        );
     }
 }
 
@@ -157,17 +242,18 @@ fn spawn_learning(
             req.polyline.clone(),
             req.settings.clone(),
         );
-        let job = Job::spawn(move |control| learn(&demos, poly.as_deref(), &settings, control));
         commands
             .entity(e)
-            .insert((LearnJob(job), JobProgress::default()));
+            .insert(LearnJob::start((), move |control| {
+                learn(&demos, poly.as_deref(), &settings, control)
+            }));
     }
 }
 
 fn spawn_following(
     mut commands: Commands,
     requests: Query<
-        (Entity, &LearnedPath, &FollowRequest),
+        (Entity, &LearnRequest, &LearnedPath, &FollowRequest),
         (
             Without<FollowJob>,
             Without<FollowedPath>,
@@ -181,7 +267,7 @@ fn spawn_following(
         return;
     };
     let cfv = volume.map(|v| v.0.clone()).unwrap_or_default();
-    for (e, learned, req) in &requests {
+    for (e, learn_req, learned, req) in &requests {
         let points: Vec<Vector3<f64>> = learned
             .curve
             .resample_arc_length(req.spacing)
@@ -189,77 +275,19 @@ fn spawn_following(
             .map(|s| s.p)
             .collect();
         let (robot, cfv, req) = (robot.model.clone(), cfv.clone(), req.clone());
-        let job_robot = robot.clone();
-        let job = Job::spawn(move |control| {
-            let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-            follow(
-                &v,
-                &points,
-                &req.probe_tip,
-                &req.curve_t_tool,
-                &req.settings,
-                control,
-            )
-        });
-        commands.entity(e).insert((
-            FollowJob {
-                job,
-                robot: job_robot,
-            },
-            JobProgress::default(),
-        ));
-    }
-}
-
-fn poll_learning(
-    mut commands: Commands,
-    mut jobs: Query<(Entity, &mut LearnJob, &mut JobProgress)>,
-) {
-    for (e, mut job, mut progress) in &mut jobs {
-        progress.set_if_neq(JobProgress::of(&job.0));
-        let Some(result) = job.0.poll() else {
-            continue;
-        };
-        let mut ec = commands.entity(e);
-        ec.remove::<LearnJob>();
-        match result {
-            Ok((curve, report)) => ec.insert(LearnedPath { curve, report }),
-            Err(err) => ec.insert(CurveFailed::Learn(err)),
-        };
-    }
-}
-
-fn poll_following(
-    mut commands: Commands,
-    mut jobs: Query<(Entity, &LearnRequest, &mut FollowJob, &mut JobProgress)>,
-) {
-    for (e, req, mut job, mut progress) in &mut jobs {
-        progress.set_if_neq(JobProgress::of(&job.job));
-        let Some(result) = job.job.poll() else {
-            continue;
-        };
-        let mut ec = commands.entity(e);
-        ec.remove::<FollowJob>();
-        match result {
-            Ok(outcome) => {
-                if let Some(tr) = Trajectory::new(&req.name, &job.robot, &outcome.t, &outcome.q) {
-                    ec.insert(tr);
-                }
-                ec.insert(FollowedPath {
-                    robot: job.robot.clone(),
-                    outcome,
-                })
-            }
-            Err(err) => ec.insert(CurveFailed::Follow(err)),
-        };
-    }
-}
-
-fn cancel_job(ev: On<CancelJob>, learn: Query<&LearnJob>, follow: Query<&FollowJob>) {
-    if let Ok(j) = learn.get(ev.entity) {
-        j.0.cancel();
-    }
-    if let Ok(j) = follow.get(ev.entity) {
-        j.job.cancel();
+        let context = (learn_req.name.clone(), robot.clone());
+        commands
+            .entity(e)
+            .insert(FollowJob::start(context, move |control| {
+                let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+                follow(
+                    &v,
+                    &points,
+                    &req.probe_tip,
+                    &req.curve_t_tool,
+                    &req.settings,
+                    control,
+                )
+            }));
     }
 }

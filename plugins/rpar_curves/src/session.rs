@@ -1,5 +1,5 @@
 //! The Class II workflow in the window (§4): recording demonstrations from the probe tip while
-//! [`RecordInput`] says so (Space in the demonstrate step), each finished trace accepted or
+//! the probe's record action is on (Space in the demonstrate step), each finished trace accepted or
 //! rejected ([`DemoCommand`]); picking polyline points ([`PolylineCommand`]); learning, setting
 //! the start orientation from the probe and following ([`CurveCommand`]); and drawing it all:
 //! the traces, the learned curve with its ±2σ band, the start frame with the cone of the tool
@@ -8,31 +8,20 @@
 use bevy::prelude::*;
 use bevy::state::state_scoped::DespawnOnExit;
 use nalgebra::Vector3;
-use rpar_camera::convert::vec3;
 use rpar_core::curve::{Demo, LearnSettings};
 use rpar_core::follow::{
     FollowError, FollowFailure, FollowSettings, default_curve_t_tool, rotation_minimising_frames,
     start_frame, tangents,
 };
 use rpar_core::pose::Pose;
-use rpar_markers::ProbeState;
+use rpar_markers::{ProbeAction, ProbeState, Record};
 use rpar_robot::{PlaybackCommand, Robot, Trajectory};
-use rpar_schedule::{CancelJob, JobProgress, PointerCaptured, Step, WorkflowFacts};
+use rpar_schedule::convert::vec3;
+use rpar_schedule::{CancelJob, Fact, JobProgress, Step};
 
 use crate::{
     CurveFailed, FollowJob, FollowRequest, FollowedPath, LearnJob, LearnRequest, LearnedPath,
 };
-
-/// Record the probe tip this frame.
-#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
-pub struct RecordInput {
-    /// Recording.
-    pub record: bool,
-}
-
-/// The panel's latched record toggle.
-#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
-pub struct RecordLatch(pub bool);
 
 /// A trace being recorded or waiting to be accepted or rejected; it lives only in the
 /// demonstrate step.
@@ -104,8 +93,30 @@ pub enum CurveCommand {
     Cancel,
 }
 
+/// Use these learner and follower settings (the panels' edits).
+#[derive(Message, Debug, Clone)]
+pub struct SetCurveSettings(pub CurveSettings);
+
+/// Replace the Class II work: demonstrations, polyline, settings and start orientation (a scene
+/// or a saved session being opened); optionally learn the curve again, and follow it.
+#[derive(Message, Debug, Clone)]
+pub struct RestoreCurves {
+    /// Accepted demonstrations.
+    pub demos: Vec<Demo>,
+    /// Polyline picked along the curve.
+    pub polyline: Vec<Vector3<f64>>,
+    /// Learner and follower settings.
+    pub settings: CurveSettings,
+    /// The probe tip of the start frame, if it was set.
+    pub orientation: Option<Vector3<f64>>,
+    /// Learn the curve from the demonstrations now.
+    pub learn: bool,
+    /// Then follow it (needs the orientation).
+    pub follow: bool,
+}
+
 /// Learner and follower settings the panels edit.
-#[derive(Resource, Debug, Clone)]
+#[derive(Resource, Debug, Clone, PartialEq)]
 pub struct CurveSettings {
     /// The learner.
     pub learn: LearnSettings,
@@ -169,35 +180,17 @@ pub struct CurveGeometry {
     pub sd: Vec<Vector3<f64>>,
 }
 
-pub(crate) fn record_keys(
-    keys: Option<Res<ButtonInput<KeyCode>>>,
-    captured: Option<Res<PointerCaptured>>,
-    latch: Res<RecordLatch>,
-    mut input: ResMut<RecordInput>,
-) {
-    let free = !captured.is_some_and(|c| c.keyboard);
-    let held = free && keys.as_ref().is_some_and(|k| k.pressed(KeyCode::Space));
-    input.set_if_neq(RecordInput {
-        record: latch.0 || held,
-    });
-}
-
-pub(crate) fn stop_recording(mut input: ResMut<RecordInput>, mut latch: ResMut<RecordLatch>) {
-    *input = RecordInput::default();
-    latch.0 = false;
-}
-
 /// Appends the tip to the open trace (every 1 mm of motion) while recording; a new recording
 /// replaces a finished trace that was neither accepted nor rejected.
 pub(crate) fn record(
     mut commands: Commands,
-    input: Res<RecordInput>,
+    recording: Res<ProbeAction<Record>>,
     probe: Res<ProbeState>,
     mut traces: Query<(Entity, &mut DemoTrace)>,
 ) {
     let tip = probe.tip.filter(|_| probe.live());
     let open = traces.iter_mut().find(|(_, t)| t.recording);
-    match (input.record, tip, open) {
+    match (recording.active, tip, open) {
         (true, Some(tip), Some((_, mut t)))
             if t.points.last().is_none_or(|p| (p - tip).norm() >= 1e-3) =>
         {
@@ -307,20 +300,7 @@ pub(crate) fn curve_commands(
                 if let Some(old) = current.entity.take() {
                     commands.entity(old).try_despawn();
                 }
-                let polyline = (demos.polyline.len() >= 2).then(|| demos.polyline.clone());
-                let e = commands
-                    .spawn((
-                        Name::new("curve"),
-                        LearnRequest {
-                            name: "curve".into(),
-                            demos: demos.demos.clone(),
-                            polyline,
-                            settings: settings.learn.clone(),
-                        },
-                        LearnHistory::default(),
-                    ))
-                    .id();
-                current.entity = Some(e);
+                current.entity = Some(commands.spawn(curve_to_learn(&demos, &settings)).id());
             }
             CurveCommand::SetOrientation => {
                 let Some(Some(geometry)) = state.map(|s| s.0) else {
@@ -350,18 +330,10 @@ pub(crate) fn curve_commands(
                     refuse(&mut demos, "there is no robot");
                     continue;
                 };
-                let curve_t_tool = settings
-                    .curve_t_tool
-                    .unwrap_or_else(|| default_curve_t_tool(&robot.model));
                 commands
                     .entity(e)
                     .remove::<(FollowedPath, CurveFailed, Trajectory, FollowJob)>()
-                    .insert(FollowRequest {
-                        probe_tip: tip,
-                        curve_t_tool,
-                        spacing: settings.spacing,
-                        settings: settings.follow.clone(),
-                    });
+                    .insert(FollowRequest::from_settings(tip, &settings, &robot.model));
             }
             CurveCommand::Cancel => {
                 if let (Some(e), Some((_, learning, following))) = (current.entity, state)
@@ -438,20 +410,24 @@ pub(crate) fn curve_facts(
         Has<LearnJob>,
         Has<FollowJob>,
     )>,
-    facts: Option<ResMut<WorkflowFacts>>,
+    mut last: Local<Option<Fact>>,
+    mut out: MessageWriter<Fact>,
 ) {
-    let Some(mut facts) = facts else { return };
     let (learned, followed, l, f) = current
         .entity
         .and_then(|e| curves.get(e).ok())
         .unwrap_or_default();
-    let mut n = facts.clone();
-    n.demos = demos.demos.len();
-    n.learned = learned;
-    n.followed = followed;
-    n.oriented = current.orientation.is_some();
-    n.curving = l || f;
-    facts.set_if_neq(n);
+    let fact = Fact::Curve {
+        demos: demos.demos.len(),
+        learned,
+        oriented: current.orientation.is_some(),
+        followed,
+        curving: l || f,
+    };
+    if *last != Some(fact) {
+        *last = Some(fact);
+        out.write(fact);
+    }
 }
 
 /// The first failure of a follow: from the rolls that failed before the one that worked, or
@@ -631,6 +607,55 @@ pub(crate) fn play_followed(
     }
 }
 
-pub(crate) fn stop_playback(mut play: MessageWriter<PlaybackCommand>) {
-    play.write(PlaybackCommand::Stop);
+/// The window's curve entity, asking to learn the accepted demonstrations (and the polyline,
+/// when two points or more are picked).
+fn curve_to_learn(demos: &Demonstrations, settings: &CurveSettings) -> impl Bundle {
+    (
+        Name::new("curve"),
+        LearnRequest {
+            name: "curve".into(),
+            demos: demos.demos.clone(),
+            polyline: (demos.polyline.len() >= 2).then(|| demos.polyline.clone()),
+            settings: settings.learn.clone(),
+        },
+        LearnHistory::default(),
+    )
+}
+
+/// Applies [`SetCurveSettings`] and [`RestoreCurves`].
+pub(crate) fn restore(
+    mut commands: Commands,
+    mut set: MessageReader<SetCurveSettings>,
+    mut restores: MessageReader<RestoreCurves>,
+    mut demos: ResMut<Demonstrations>,
+    mut settings: ResMut<CurveSettings>,
+    mut current: ResMut<CurrentCurve>,
+    robots: Query<&Robot>,
+) {
+    for s in set.read() {
+        *settings = s.0.clone();
+    }
+    for r in restores.read() {
+        let mut d = Demonstrations::default();
+        for demo in &r.demos {
+            d.push(demo.points.clone());
+        }
+        d.polyline = r.polyline.clone();
+        *demos = d;
+        *settings = r.settings.clone();
+        if let Some(old) = current.entity.take() {
+            commands.entity(old).try_despawn();
+        }
+        current.orientation = r.orientation;
+        if !r.learn {
+            continue;
+        }
+        let mut e = commands.spawn(curve_to_learn(&demos, &settings));
+        if r.follow
+            && let (Some(tip), Some(robot)) = (r.orientation, robots.iter().next())
+        {
+            e.insert(FollowRequest::from_settings(tip, &settings, &robot.model));
+        }
+        current.entity = Some(e.id());
+    }
 }

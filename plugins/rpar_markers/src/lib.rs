@@ -2,20 +2,53 @@
 //! detections through the core tracker (smoothing, stale and lost states, base-frame poses by
 //! eq. (1)) in `AppSystems::Track`; the AR camera placed from base marker B; the probe pose; and,
 //! with the synthetic camera, the mouse and keyboard driving the probe (`AppSystems::Probe`).
+//!
+//! | state | kind | written by |
+//! | --- | --- | --- |
+//! | [`TrackingConfig`] | resource | the app, from the scene, before start-up |
+//! | [`MarkerTracker`], [`WorldState`], [`ProbeState`], [`MouseProbe`] | resources | this plugin |
+//! | [`Marker`], [`MarkerState`] | components | this plugin |
+//! | [`ProbeAction`] (paint, erase, record) | resources | this plugin, from keys and [`LatchProbeAction`] messages |
+//! | `rpar_camera::MarkerObservations` | message | read here |
+//! | `rpar_camera::PlaceProbe` | message | written here (mouse probe) |
 
+pub mod action;
 pub mod mouse;
 
 use std::collections::BTreeMap;
 
 use bevy::prelude::*;
 use nalgebra::Vector3;
-use rpar_camera::convert::{camera_transform, transform_from_pose};
-use rpar_camera::{ArCamera, MarkerObservations, TrackingConfig};
+use rpar_camera::{ArCamera, MarkerObservations};
 use rpar_core::pose::Pose;
-use rpar_core::tracking::{MarkerRole, MarkerStatus, Tracker};
+use rpar_core::tracking::{MarkerMap, MarkerRole, MarkerStatus, TrackSettings, Tracker};
 use rpar_schedule::AppSystems;
+use rpar_schedule::convert::{camera_transform, transform_from_pose};
 
+pub use action::{Erase, LatchProbeAction, Paint, ProbeAction, ProbeActionKind, Record};
 pub use mouse::MouseProbe;
+
+/// The marker map and the temporal settings of tracking, from the scene.
+#[derive(Resource, Clone, Debug)]
+pub struct TrackingConfig {
+    /// Dictionary, ids, roles, sizes, probe tip.
+    pub map: MarkerMap,
+    /// Smoothing and loss timeouts.
+    pub settings: TrackSettings,
+}
+
+/// The markers plugin's systems, each inside its `AppSystems` phase.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MarkersSystems {
+    /// Detections into marker, world and probe states (in `AppSystems::Track`).
+    Track,
+    /// The probe actions' keys and latches (in `AppSystems::Track`, after tracking).
+    Input,
+    /// The mouse and keyboard drive the synthetic probe (in `AppSystems::Probe`).
+    Probe,
+    /// Camera and marker transforms, marker gizmos (in `AppSystems::Present`).
+    Present,
+}
 
 /// A fiducial marker of the map.
 #[derive(Component, Debug, Clone, Copy)]
@@ -108,19 +141,34 @@ impl Plugin for MarkersPlugin {
             .init_resource::<WorldState>()
             .init_resource::<ProbeState>()
             .init_resource::<MouseProbe>()
+            .add_message::<rpar_camera::PlaceProbe>()
             .init_resource::<rpar_schedule::PointerCaptured>()
-            .add_systems(PreStartup, spawn_markers)
-            .add_systems(
+            .configure_sets(
                 Update,
                 (
-                    track.in_set(AppSystems::Track),
-                    mouse::drive_probe.in_set(AppSystems::Probe),
-                    (place_camera, place_markers).in_set(AppSystems::Present),
-                    draw_markers
-                        .in_set(AppSystems::Present)
-                        .run_if(resource_exists::<GizmoConfigStore>),
+                    MarkersSystems::Track.in_set(AppSystems::Track),
+                    MarkersSystems::Input
+                        .in_set(AppSystems::Track)
+                        .after(MarkersSystems::Track),
+                    MarkersSystems::Probe.in_set(AppSystems::Probe),
+                    MarkersSystems::Present.in_set(AppSystems::Present),
                 ),
-            );
+            )
+            .add_systems(PreStartup, spawn_markers);
+        action::add_probe_action::<Paint>(app);
+        action::add_probe_action::<Erase>(app);
+        action::add_probe_action::<Record>(app);
+        app.add_systems(
+            Update,
+            (
+                track.in_set(MarkersSystems::Track),
+                mouse::drive_probe.in_set(MarkersSystems::Probe),
+                (place_camera, place_markers).in_set(MarkersSystems::Present),
+                draw_markers
+                    .in_set(MarkersSystems::Present)
+                    .run_if(resource_exists::<GizmoConfigStore>),
+            ),
+        );
     }
 }
 
@@ -260,8 +308,8 @@ fn draw_markers(
         );
     }
     if let (Some(tip), Some(p)) = (probe.tip, probe.base_t_probe) {
-        let tip = rpar_camera::convert::vec3(&tip);
-        let origin = rpar_camera::convert::vec3(&p.translation.vector);
+        let tip = rpar_schedule::convert::vec3(&tip);
+        let origin = rpar_schedule::convert::vec3(&p.translation.vector);
         let c = status_color(&probe.status);
         gizmos.line(origin, tip, c);
         gizmos.sphere(Isometry3d::from_translation(tip), 0.01, c);

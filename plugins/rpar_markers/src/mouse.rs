@@ -8,7 +8,7 @@ use bevy::input::mouse::{AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
-use rpar_camera::{CameraConfig, CameraFeed, CameraSettings, FeedCommand, Intrinsics};
+use rpar_camera::{CameraStatus, Intrinsics, PlaceProbe};
 use rpar_core::pose::Pose;
 use rpar_schedule::PointerCaptured;
 
@@ -82,8 +82,8 @@ pub fn apply_input(
 /// Reads the mouse and keyboard and sends the commanded probe pose to the synthetic camera.
 pub fn drive_probe(
     mut mp: ResMut<MouseProbe>,
-    settings: Option<Res<CameraSettings>>,
-    feed: Option<Res<CameraFeed>>,
+    status: Option<Res<CameraStatus>>,
+    mut place: MessageWriter<PlaceProbe>,
     intrinsics: Option<Res<Intrinsics>>,
     world: Res<WorldState>,
     probe: Res<ProbeState>,
@@ -98,9 +98,9 @@ pub fn drive_probe(
     if !mp.started {
         mp.started = true;
         moved = true;
-        if let Some(CameraConfig::Synthetic(b)) = settings.as_ref().map(|s| &s.config) {
+        if let Some(home) = status.as_ref().and_then(|s| s.synthetic_probe) {
             mp.enabled = true;
-            mp.home = b.probe.pose();
+            mp.home = home;
             mp.base_t_probe = mp.home;
         }
     }
@@ -157,7 +157,7 @@ pub fn drive_probe(
         mp.base_t_probe = pose;
         moved = true;
     }
-    if moved && let Some(feed) = feed {
-        feed.send(FeedCommand::SetProbe(mp.base_t_probe));
+    if moved {
+        place.write(PlaceProbe(mp.base_t_probe));
     }
 }

@@ -3,21 +3,25 @@
 //! ray (same pixel), and turning keys rotate the probe about its tip (the tip stays put).
 
 use nalgebra::{Point3, Vector3};
-use rpar_camera::{Intrinsics, SyntheticBench};
+use rpar_camera::Intrinsics;
 use rpar_core::pose;
 use rpar_markers::mouse::{ProbeInput, apply_input};
 
 fn setup() -> (Intrinsics, rpar_core::pose::Pose) {
-    let b = SyntheticBench {
+    let k = Intrinsics {
+        fx: 600.0,
         fy: 580.0,
         cx: 322.0,
         cy: 241.0,
-        eye: [0.95, -0.62, 1.05],
-        target: [0.18, 0.0, 0.22],
-        ..SyntheticBench::default()
+        width: 640,
+        height: 480,
     };
-    let k = Intrinsics::from_calibration(&b.calibration());
-    (k, b.base_t_camera().expect("camera").inverse())
+    let base_t_camera = pose::looking_at(
+        &Vector3::new(0.95, -0.62, 1.05),
+        &Vector3::new(0.18, 0.0, 0.22),
+    )
+    .expect("camera");
+    (k, base_t_camera.inverse())
 }
 
 fn pixel(k: &Intrinsics, c_t_b: &rpar_core::pose::Pose, p: &Point3<f64>) -> ([f64; 2], f64) {

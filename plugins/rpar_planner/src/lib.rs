@@ -9,6 +9,13 @@
 //! and accepts it only when it is valid (inside the limits and the CFV), saying why otherwise.
 //! [`PlanCommand`] starts a plan of the selection with [`PlannerSettings`] (or cancels it); the
 //! result becomes [`CurrentPlan`] and gets a playable [`Trajectory`].
+//!
+//! | state | kind | written by |
+//! | --- | --- | --- |
+//! | [`Selection`], [`PlannerSettings`], [`CurrentPlan`] | resources | this plugin, on [`SelectCommand`], [`PlanCommand`], [`SetPlannerSettings`], [`RestoreTask`] |
+//! | [`PlanJob`], [`PlannedPath`], [`PlanFailed`] | components | this plugin |
+//! | [`PlanRequest`] | component | whoever asks (this plugin's commands, `rpar run`) |
+//! | `rpar_schedule::Fact::Plan` | message | written here |
 
 use bevy::prelude::*;
 use rpar_cfv::CfvVolume;
@@ -16,7 +23,7 @@ use rpar_core::plan::{PlanError, TaskPlan, TaskSettings, plan_task};
 use rpar_core::robot::{Joints, RobotModel};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_robot::{JointState, PlaybackCommand, Robot, Trajectory};
-use rpar_schedule::{AppSystems, Job, Step, WorkflowFacts};
+use rpar_schedule::{AppSystems, Fact, JobKind, Running, Step, cancel_jobs, poll_jobs};
 pub use rpar_schedule::{CancelJob, JobProgress};
 
 /// Plan a Class I task: start, intermediate configurations, goal.
@@ -32,12 +39,39 @@ pub struct PlanRequest {
 
 type PlanResult = Result<TaskPlan, (usize, Box<PlanError>)>;
 
-/// A running plan job.
-#[derive(Component)]
-pub struct PlanJob {
-    job: Job<PlanResult>,
-    robot: RobotModel,
+/// Planning as a kind of job: the outcome becomes a [`PlannedPath`] with a playable
+/// [`Trajectory`], or a [`PlanFailed`].
+pub struct Planning;
+
+impl JobKind for Planning {
+    type Outcome = PlanResult;
+    /// The task's name and the robot it is planned for.
+    type Context = (String, RobotModel);
+
+    fn write_back(
+        ec: &mut bevy::ecs::system::EntityCommands,
+        (name, robot): &Self::Context,
+        outcome: PlanResult,
+    ) {
+        match outcome {
+            Ok(plan) => {
+                if let Some(tr) = Trajectory::new(name, robot, &plan.timed.t, &plan.timed.q) {
+                    ec.insert(tr);
+                }
+                ec.insert(PlannedPath {
+                    robot: robot.clone(),
+                    plan,
+                });
+            }
+            Err((leg, error)) => {
+                ec.insert(PlanFailed { leg, error: *error });
+            }
+        }
+    }
 }
+
+/// A running plan job.
+pub type PlanJob = Running<Planning>;
 
 /// The planned path of a finished request.
 #[derive(Component, Debug, Clone)]
@@ -67,19 +101,36 @@ impl Plugin for PlannerPlugin {
             .init_resource::<CurrentPlan>()
             .add_message::<SelectCommand>()
             .add_message::<PlanCommand>()
-            .add_observer(cancel_job)
+            .add_message::<SetPlannerSettings>()
+            .add_message::<RestoreTask>()
+            .configure_sets(
+                Update,
+                (
+                    PlannerSystems::Poll.in_set(AppSystems::Jobs),
+                    PlannerSystems::Present.in_set(AppSystems::Present),
+                ),
+            )
+            .add_message::<Fact>()
+            .add_observer(cancel_jobs::<Planning>)
             .add_systems(
                 Update,
-                (select, plan_commands, spawn_jobs, poll_jobs, facts)
+                (
+                    restore,
+                    select,
+                    plan_commands,
+                    spawn_jobs,
+                    poll_jobs::<Planning>,
+                    facts,
+                )
                     .chain()
-                    .in_set(AppSystems::Jobs),
+                    .in_set(PlannerSystems::Poll),
             )
             .add_systems(OnEnter(Step::Simulate), play_plan)
-            .add_systems(OnExit(Step::Simulate), stop_playback)
+            .add_systems(OnExit(Step::Simulate), rpar_robot::playback::stop_playback)
             .add_systems(
                 Update,
                 draw_selection
-                    .in_set(AppSystems::Present)
+                    .in_set(PlannerSystems::Present)
                     .run_if(resource_exists::<GizmoConfigStore>),
             );
     }
@@ -101,58 +152,16 @@ fn spawn_jobs(
     let cfv = volume.map(|v| v.0.clone()).unwrap_or_default();
     for (e, req) in &requests {
         let robot = robot.model.clone();
-        let job_robot = robot.clone();
+        let context = (req.name.clone(), robot.clone());
         let cfv = cfv.clone();
         let configurations = req.configurations.clone();
         let settings = req.settings.clone();
-        let job = Job::spawn(move |control| {
-            let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-            plan_task(&robot, &v, &configurations, &settings, control)
-        });
-        commands.entity(e).insert((
-            PlanJob {
-                job,
-                robot: job_robot,
-            },
-            JobProgress::default(),
-        ));
-    }
-}
-
-/// Copies progress and turns finished jobs into their results.
-fn poll_jobs(
-    mut commands: Commands,
-    mut jobs: Query<(Entity, &PlanRequest, &mut PlanJob, &mut JobProgress)>,
-) {
-    for (e, req, mut job, mut progress) in &mut jobs {
-        progress.set_if_neq(JobProgress::of(&job.job));
-        let Some(result) = job.job.poll() else {
-            continue;
-        };
-        let mut ec = commands.entity(e);
-        ec.remove::<PlanJob>();
-        match result {
-            Ok(plan) => {
-                if let Some(tr) =
-                    Trajectory::new(&req.name, &job.robot, &plan.timed.t, &plan.timed.q)
-                {
-                    ec.insert(tr);
-                }
-                ec.insert(PlannedPath {
-                    robot: job.robot.clone(),
-                    plan,
-                });
-            }
-            Err((leg, error)) => {
-                ec.insert(PlanFailed { leg, error: *error });
-            }
-        }
-    }
-}
-
-fn cancel_job(ev: On<CancelJob>, jobs: Query<&PlanJob>) {
-    if let Ok(job) = jobs.get(ev.entity) {
-        job.job.cancel();
+        commands
+            .entity(e)
+            .insert(PlanJob::start(context, move |control| {
+                let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+                plan_task(&robot, &v, &configurations, &settings, control)
+            }));
     }
 }
 
@@ -222,9 +231,69 @@ pub enum PlanCommand {
     Cancel,
 }
 
+/// Use these planner settings (the panel's edits).
+#[derive(Message, Debug, Clone)]
+pub struct SetPlannerSettings(pub TaskSettings);
+
+/// Replace the task: its configurations, settings and an already planned path (a scene or a
+/// saved session being opened). The current plan goes.
+#[derive(Message, Debug, Clone, Default)]
+pub struct RestoreTask {
+    /// Start, intermediates and goal (rad); `None` clears the selection.
+    pub configurations: Option<Vec<Joints>>,
+    /// Planner settings; `None` keeps the current ones.
+    pub settings: Option<TaskSettings>,
+    /// A planned path to load: times (s) and joints (rad).
+    pub path: Option<(Vec<f64>, Vec<Joints>)>,
+}
+
+/// The planner plugin's systems, each inside its `AppSystems` phase.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PlannerSystems {
+    /// Restores, selection, plan commands, job start and poll (in `AppSystems::Jobs`).
+    Poll,
+    /// The selected configurations' gizmos (in `AppSystems::Present`).
+    Present,
+}
+
 /// The plan of the selection: its entity (running, planned or failed).
 #[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
 pub struct CurrentPlan(pub Option<Entity>);
+
+/// Applies [`SetPlannerSettings`] and [`RestoreTask`].
+fn restore(
+    mut commands: Commands,
+    mut set: MessageReader<SetPlannerSettings>,
+    mut restores: MessageReader<RestoreTask>,
+    mut selection: ResMut<Selection>,
+    mut settings: ResMut<PlannerSettings>,
+    mut current: ResMut<CurrentPlan>,
+    robots: Query<&Robot>,
+) {
+    for s in set.read() {
+        settings.0 = s.0.clone();
+    }
+    for r in restores.read() {
+        let mut s = Selection::default();
+        if let Some(qs) = r.configurations.as_ref().filter(|qs| qs.len() >= 2) {
+            s.start = qs.first().copied();
+            s.goal = qs.last().copied();
+            s.intermediates = qs[1..qs.len() - 1].to_vec();
+        }
+        *selection = s;
+        if let Some(t) = &r.settings {
+            settings.0 = t.clone();
+        }
+        if let Some(old) = current.0.take() {
+            commands.entity(old).try_despawn();
+        }
+        if let (Some((t, q)), Some(robot)) = (&r.path, robots.iter().next())
+            && let Some(tr) = Trajectory::new("task", &robot.model, t, q)
+        {
+            current.0 = Some(commands.spawn((Name::new("plan (loaded)"), tr)).id());
+        }
+    }
+}
 
 fn select(
     mut requests: MessageReader<SelectCommand>,
@@ -334,20 +403,23 @@ fn facts(
     selection: Res<Selection>,
     current: Res<CurrentPlan>,
     states: Query<(Has<PlanJob>, Has<PlannedPath>, Has<Trajectory>)>,
-    facts: Option<ResMut<WorkflowFacts>>,
+    mut last: Local<Option<Fact>>,
+    mut out: MessageWriter<Fact>,
 ) {
-    let Some(mut facts) = facts else { return };
     let (running, planned, loaded) = current
         .0
         .and_then(|e| states.get(e).ok())
         .unwrap_or((false, false, false));
-    let planned = planned || loaded;
-    let mut f = facts.clone();
-    f.configurations = selection.count();
-    f.has_goal = selection.configurations().is_some();
-    f.planned = planned;
-    f.planning = running;
-    facts.set_if_neq(f);
+    let fact = Fact::Plan {
+        configurations: selection.count(),
+        has_goal: selection.configurations().is_some(),
+        planned: planned || loaded,
+        planning: running,
+    };
+    if *last != Some(fact) {
+        *last = Some(fact);
+        out.write(fact);
+    }
 }
 
 /// The selected configurations' tool frames: start green, intermediates yellow, goal red,
@@ -368,7 +440,7 @@ fn draw_selection(mut gizmos: Gizmos, selection: Res<Selection>, robots: Query<&
     }
     let mut points = Vec::new();
     for (q, c) in &list {
-        let tf = rpar_camera::convert::transform_from_pose(&robot.model.fk(q));
+        let tf = rpar_schedule::convert::transform_from_pose(&robot.model.fk(q));
         gizmos.axes(tf, 0.05);
         gizmos.sphere(Isometry3d::from_translation(tf.translation), 0.015, *c);
         points.push(tf.translation);
@@ -385,9 +457,4 @@ fn play_plan(
     if let Some(e) = current.0.filter(|e| paths.contains(*e)) {
         play.write(PlaybackCommand::Play(e));
     }
-}
-
-/// Leaving a playback step unloads the path (the robot stays where it is).
-pub fn stop_playback(mut play: MessageWriter<PlaybackCommand>) {
-    play.write(PlaybackCommand::Stop);
 }

@@ -2,6 +2,14 @@
 //! table, a [`JointState`], probe-driven IK through the core's teaching step, link transforms by
 //! FK, and colours that show the state. Systems: probe → target in `AppSystems::Probe`, swap,
 //! teach and FK in `AppSystems::Robot`, colours and the target gizmo in `AppSystems::Present`.
+//!
+//! | state | kind | written by |
+//! | --- | --- | --- |
+//! | [`RobotLibrary`], [`RobotChoice`], [`TeachConfig`] | resources | the app, from the scene, before start-up |
+//! | [`ProbeTool`] | resource | the app inserts it; this plugin on [`DriveByProbe`] |
+//! | [`Playback`] | resource | this plugin, on [`PlaybackCommand`]s |
+//! | [`Robot`], [`JointState`], [`ToolTarget`], [`RobotStatus`], [`VolumeCheck`], link entities | components | this plugin, on [`SelectRobot`], [`SetJoints`], [`Jog`], [`VolumeVerdict`] |
+//! | [`Trajectory`] | component | the planner and curves plugins, on their result entities |
 
 pub mod control;
 pub mod mesh;
@@ -12,12 +20,13 @@ pub use playback::{Playback, PlaybackCommand, Trajectory};
 
 use bevy::prelude::*;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
-use rpar_camera::convert::transform_from_pose;
 use rpar_core::pose::Pose;
 use rpar_core::robot::{DOF, Joints, RobotModel, TOOL_FRAME};
 use rpar_core::teach::{TeachSettings, TeachState, teach_step};
+use rpar_core::validity::Invalid;
 use rpar_markers::ProbeState;
 use rpar_schedule::AppSystems;
+use rpar_schedule::convert::transform_from_pose;
 
 /// The robots the user can choose from.
 #[derive(Resource, Debug, Clone)]
@@ -28,10 +37,8 @@ pub struct RobotLibrary {
 
 impl RobotLibrary {
     /// The built-in robots.
-    pub fn builtins() -> Result<Self, String> {
-        rpar_core::robot::builtins()
-            .map(|robots| Self { robots })
-            .map_err(|e| e.to_string())
+    pub fn builtins() -> Result<Self, rpar_core::RobotError> {
+        rpar_core::robot::builtins().map(|robots| Self { robots })
     }
 
     /// The robot named `name`.
@@ -76,6 +83,10 @@ impl ProbeTool {
         }
     }
 }
+
+/// Let the probe drive the robot, or not.
+#[derive(Message, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DriveByProbe(pub bool);
 
 /// Teaching settings.
 #[derive(Resource, Debug, Clone, Copy, Default)]
@@ -125,10 +136,31 @@ impl Default for RobotStatus {
     }
 }
 
-/// Whether the current configuration lies inside the CFV, written by the CFV plugin: `None`
-/// when not checked (no CFV), `Some(Ok)` inside, `Some(Err(why))` outside.
+/// Whether the current configuration lies inside the CFV, as the last [`VolumeVerdict`] said:
+/// `None` when not checked (no CFV), `Some(Ok)` inside, `Some(Err(why))` outside.
 #[derive(Component, Debug, Clone, PartialEq, Default)]
-pub struct VolumeCheck(pub Option<Result<(), String>>);
+pub struct VolumeCheck(pub Option<Result<(), Invalid>>);
+
+/// The CFV plugin's verdict on a robot's current configuration; the robot plugin keeps it in
+/// the robot's [`VolumeCheck`].
+#[derive(Message, Debug, Clone, PartialEq)]
+pub struct VolumeVerdict {
+    /// The robot entity.
+    pub robot: Entity,
+    /// `None`: nothing to check against; else inside, or why not.
+    pub verdict: Option<Result<(), Invalid>>,
+}
+
+/// The robot plugin's systems, each inside its `AppSystems` phase.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RobotSystems {
+    /// The probe pose into a tool target (in `AppSystems::Probe`).
+    Target,
+    /// Swapping, direct control, playback, teaching and FK (in `AppSystems::Robot`).
+    Move,
+    /// Volume verdicts, colours, the target gizmo and the trail (in `AppSystems::Present`).
+    Present,
+}
 
 impl VolumeCheck {
     /// Checked and outside.
@@ -226,13 +258,23 @@ impl Plugin for RobotPlugin {
             .add_message::<SetJoints>()
             .add_message::<Jog>()
             .add_message::<PlaybackCommand>()
+            .add_message::<VolumeVerdict>()
+            .add_message::<DriveByProbe>()
             .init_resource::<TeachConfig>()
             .init_resource::<Playback>()
+            .configure_sets(
+                Update,
+                (
+                    RobotSystems::Target.in_set(AppSystems::Probe),
+                    RobotSystems::Move.in_set(AppSystems::Robot),
+                    RobotSystems::Present.in_set(AppSystems::Present),
+                ),
+            )
             .add_systems(Startup, spawn_initial_robot)
             .add_systems(
                 Update,
                 (
-                    probe_target.in_set(AppSystems::Probe),
+                    probe_target.in_set(RobotSystems::Target),
                     (
                         select_robot,
                         control::direct_control,
@@ -241,12 +283,15 @@ impl Plugin for RobotPlugin {
                         fk_links,
                     )
                         .chain()
-                        .in_set(AppSystems::Robot),
-                    recolor
-                        .in_set(AppSystems::Present)
-                        .run_if(resource_exists::<RobotMaterials>),
+                        .in_set(RobotSystems::Move),
+                    (
+                        take_verdicts,
+                        recolor.run_if(resource_exists::<RobotMaterials>),
+                    )
+                        .chain()
+                        .in_set(RobotSystems::Present),
                     (draw_target, playback::draw_trail)
-                        .in_set(AppSystems::Present)
+                        .in_set(RobotSystems::Present)
                         .run_if(resource_exists::<GizmoConfigStore>),
                 ),
             );
@@ -409,10 +454,17 @@ fn select_robot(
 /// The probe's tool target, when the probe drives the robot.
 fn probe_target(
     probe: Res<ProbeState>,
-    tool: Option<Res<ProbeTool>>,
+    tool: Option<ResMut<ProbeTool>>,
+    mut drive: MessageReader<DriveByProbe>,
     mut robots: Query<&mut ToolTarget, With<Robot>>,
 ) {
-    let Some(tool) = tool else { return };
+    let Some(mut tool) = tool else {
+        drive.clear();
+        return;
+    };
+    for d in drive.read() {
+        tool.drive = d.0;
+    }
     if !tool.drive || !probe.is_changed() || !probe.live() {
         return;
     }
@@ -458,6 +510,15 @@ fn fk_links(
                 };
                 *tf = transform_from_pose(&pose);
             }
+        }
+    }
+}
+
+/// Keeps the newest CFV verdict of each robot.
+fn take_verdicts(mut verdicts: MessageReader<VolumeVerdict>, mut robots: Query<&mut VolumeCheck>) {
+    for v in verdicts.read() {
+        if let Ok(mut check) = robots.get_mut(v.robot) {
+            check.set_if_neq(VolumeCheck(v.verdict.clone()));
         }
     }
 }

@@ -77,7 +77,7 @@ pub fn link_geometry(model: &RobotModel) -> Vec<Part> {
         tool: false,
     });
     let ee = &model.end_effector;
-    let c = rpar_camera::convert::transform_from_pose(&ee.tool_t_cylinder);
+    let c = rpar_schedule::convert::transform_from_pose(&ee.tool_t_cylinder);
     let len = ee.length as f32;
     parts.push(Part {
         frame: TOOL_FRAME,

@@ -5,8 +5,8 @@
 //! the current time.
 
 use bevy::prelude::*;
-use rpar_camera::convert::vec3;
 use rpar_core::robot::{Joints, RobotModel};
+use rpar_schedule::convert::vec3;
 
 use crate::{JointState, Robot, RobotStatus, ToolTarget};
 
@@ -134,8 +134,16 @@ pub enum PlaybackCommand {
     Seek(f64),
     /// Set the speed factor.
     Speed(f64),
+    /// Start again at the end (or stop there).
+    Loop(bool),
     /// Unload; the robot stays where it is.
     Stop,
+}
+
+/// Leaving a playback step unloads the path (the robot stays where it is); the planner and the
+/// curves plugins run it on leaving their playback steps.
+pub fn stop_playback(mut play: MessageWriter<PlaybackCommand>) {
+    play.write(PlaybackCommand::Stop);
 }
 
 /// Applies commands, advances time and poses the robot (in `AppSystems::Robot`, before
@@ -169,6 +177,7 @@ pub(crate) fn play(
                 pb.time = t.max(0.0);
             }
             PlaybackCommand::Speed(s) => pb.speed = s.clamp(0.05, 10.0),
+            PlaybackCommand::Loop(on) => pb.looping = on,
             PlaybackCommand::Stop => {
                 pb.source = None;
                 pb.playing = false;

@@ -60,19 +60,10 @@ impl Step {
         Self::FollowCurve,
     ];
 
-    /// Its name in files and on the command line (`paint_cfv`, …).
+    /// Its name in files and on the command line (`paint_cfv`, …), from the scene format.
     pub fn key(self) -> &'static str {
-        match self {
-            Self::Familiarise => "familiarise",
-            Self::PaintCfv => "paint_cfv",
-            Self::SelectConfigurations => "select",
-            Self::Plan => "plan",
-            Self::Simulate => "simulate",
-            Self::Demonstrate => "demonstrate",
-            Self::LearnCurve => "learn",
-            Self::SetOrientation => "orient",
-            Self::FollowCurve => "follow",
-        }
+        // The variants are declared in the order of `ALL` and of the scene format's keys.
+        rpar_scene::STEP_KEYS[self as usize]
     }
 
     /// The step named `key`.
@@ -122,8 +113,8 @@ impl Methodology {
     }
 }
 
-/// What the session has so far, kept up to date by the plugins; the entry requirements of the
-/// steps are read from it.
+/// What the session has so far, assembled by the workflow plugin from the [`Fact`] messages the
+/// other plugins send; the entry requirements of the steps are read from it.
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct WorkflowFacts {
     /// Spheres in the CFV.
@@ -148,7 +139,74 @@ pub struct WorkflowFacts {
     pub curving: bool,
 }
 
+/// What a plugin reports about its part of the session, when it changes.
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub enum Fact {
+    /// From the CFV plugin.
+    Volume {
+        /// Spheres in the CFV.
+        spheres: usize,
+    },
+    /// From the planner plugin.
+    Plan {
+        /// Configurations selected.
+        configurations: usize,
+        /// A goal is selected after the start.
+        has_goal: bool,
+        /// A planned path exists.
+        planned: bool,
+        /// A plan job is running.
+        planning: bool,
+    },
+    /// From the curves plugin.
+    Curve {
+        /// Accepted demonstrations.
+        demos: usize,
+        /// A learned curve exists.
+        learned: bool,
+        /// The start orientation is set.
+        oriented: bool,
+        /// A followed path exists.
+        followed: bool,
+        /// A learn or follow job is running.
+        curving: bool,
+    },
+}
+
 impl WorkflowFacts {
+    /// With `fact` taken in.
+    pub fn with(&self, fact: Fact) -> Self {
+        let mut f = self.clone();
+        match fact {
+            Fact::Volume { spheres } => f.spheres = spheres,
+            Fact::Plan {
+                configurations,
+                has_goal,
+                planned,
+                planning,
+            } => {
+                f.configurations = configurations;
+                f.has_goal = has_goal;
+                f.planned = planned;
+                f.planning = planning;
+            }
+            Fact::Curve {
+                demos,
+                learned,
+                oriented,
+                followed,
+                curving,
+            } => {
+                f.demos = demos;
+                f.learned = learned;
+                f.oriented = oriented;
+                f.followed = followed;
+                f.curving = curving;
+            }
+        }
+        f
+    }
+
     /// A job is running.
     pub fn busy(&self) -> bool {
         self.planning || self.curving
@@ -216,6 +274,8 @@ pub enum Navigate {
     Goto(Step),
     /// Switch methodology, starting at its first step.
     Follow(Methodology),
+    /// Resume a saved session: this methodology at this step, whatever the facts say.
+    Resume(Methodology, Step),
 }
 
 /// The workflow plugin: the [`Step`] state, [`Workflow`], [`WorkflowFacts`] and navigation.
@@ -229,8 +289,32 @@ impl Plugin for WorkflowPlugin {
             .init_resource::<WorkflowFacts>()
             .init_resource::<SessionStatus>()
             .add_message::<Navigate>()
+            .add_message::<Fact>()
             .add_message::<SessionCommand>()
-            .add_systems(Update, navigate.in_set(crate::AppSystems::Present));
+            .configure_sets(
+                Update,
+                WorkflowSystems::Navigate.in_set(crate::AppSystems::Present),
+            )
+            .add_systems(
+                Update,
+                (take_facts, navigate)
+                    .chain()
+                    .in_set(WorkflowSystems::Navigate),
+            );
+    }
+}
+
+/// The workflow plugin's systems, inside `AppSystems::Present`.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum WorkflowSystems {
+    /// Take the plugins' facts in, then move between steps.
+    Navigate,
+}
+
+fn take_facts(mut facts: MessageReader<Fact>, mut current: ResMut<WorkflowFacts>) {
+    for f in facts.read() {
+        let new = current.with(*f);
+        current.set_if_neq(new);
     }
 }
 
@@ -250,6 +334,13 @@ fn navigate(
                 workflow.methodology = m;
                 workflow.message = None;
                 current = m.steps()[0];
+                next.set(current);
+                continue;
+            }
+            Navigate::Resume(m, s) => {
+                workflow.methodology = m;
+                workflow.message = None;
+                current = s;
                 next.set(current);
                 continue;
             }

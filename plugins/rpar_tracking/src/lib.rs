@@ -4,8 +4,10 @@
 //! IPPE solutions. Everything after the pose (filtering, loss handling, base-frame composition,
 //! pivot calibration) is in `rpar_core::tracking`, which knows nothing of OpenCV.
 
+pub mod bench;
 pub mod calib;
 pub mod detect;
+pub mod feed;
 pub mod source;
 pub mod synthetic;
 
@@ -31,4 +33,7 @@ pub enum TrackingError {
     /// The frames and the calibration do not fit together, or a setting is unusable.
     #[error("{0}")]
     Invalid(String),
+    /// A scene's synthetic bench cannot be set up.
+    #[error(transparent)]
+    Bench(#[from] rpar_scene::BenchError),
 }

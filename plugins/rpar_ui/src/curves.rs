@@ -10,9 +10,9 @@ use rpar_curves::session::{MIN_TRACE_POINTS, first_failure};
 use rpar_curves::{
     CurrentCurve, CurveCommand, CurveFailed, CurveGeometry, CurveSettings, DemoCommand, DemoTrace,
     Demonstrations, FollowJob, FollowedPath, JobProgress, LearnHistory, LearnJob, LearnedPath,
-    PolylineCommand, RecordInput, RecordLatch,
+    PolylineCommand, SetCurveSettings,
 };
-use rpar_markers::ProbeState;
+use rpar_markers::{LatchProbeAction, ProbeAction, ProbeState, Record};
 
 use crate::tools::message;
 use crate::{GREEN, RED};
@@ -22,12 +22,13 @@ use crate::{GREEN, RED};
 pub(crate) struct CurveTools<'w, 's> {
     pub demos: Res<'w, Demonstrations>,
     pub traces: Query<'w, 's, &'static DemoTrace>,
-    pub record: Res<'w, RecordInput>,
-    pub latch: ResMut<'w, RecordLatch>,
+    pub record: Res<'w, ProbeAction<Record>>,
+    pub latch: MessageWriter<'w, LatchProbeAction<Record>>,
     pub demo: MessageWriter<'w, DemoCommand>,
     pub polyline: MessageWriter<'w, PolylineCommand>,
     pub command: MessageWriter<'w, CurveCommand>,
-    pub settings: ResMut<'w, CurveSettings>,
+    pub settings: Res<'w, CurveSettings>,
+    pub set_settings: MessageWriter<'w, SetCurveSettings>,
     pub current: Res<'w, CurrentCurve>,
     pub probe: Res<'w, ProbeState>,
     pub curves: Query<
@@ -70,7 +71,10 @@ pub(crate) fn demonstrate_panel(ui: &mut egui::Ui, c: &mut CurveTools) {
         "Trace the curve with the probe tip several times, each as a separate demonstration: \
          hold Space (or tick record) while tracing, then accept or reject the trace (§4.2).",
     );
-    ui.checkbox(&mut c.latch.0, "record");
+    let mut latched = c.record.latched;
+    if ui.checkbox(&mut latched, "record").changed() {
+        c.latch.write(LatchProbeAction::new(latched));
+    }
     let open = c.traces.iter().next();
     match open {
         Some(t) if t.recording => {
@@ -96,7 +100,7 @@ pub(crate) fn demonstrate_panel(ui: &mut egui::Ui, c: &mut CurveTools) {
                 }
             });
         }
-        None if c.record.record => {
+        None if c.record.active => {
             ui.colored_label(RED, "the probe is not seen: nothing is recorded");
         }
         None => {}
@@ -158,8 +162,9 @@ pub(crate) fn learn_panel(ui: &mut egui::Ui, c: &mut CurveTools, hidden_text: &m
         c.demos.demos.len(),
         c.demos.polyline.len()
     ));
+    let mut edited = c.settings.clone();
     ui.add_enabled_ui(!learning, |ui| {
-        let s = &mut c.settings.learn;
+        let s = &mut edited.learn;
         ui.horizontal(|ui| {
             ui.label("hidden units tried");
             let r = ui.add(egui::TextEdit::singleline(hidden_text).desired_width(120.0));
@@ -191,6 +196,9 @@ pub(crate) fn learn_panel(ui: &mut egui::Ui, c: &mut CurveTools, hidden_text: &m
             ui.end_row();
         });
     });
+    if edited != *c.settings {
+        c.set_settings.write(SetCurveSettings(edited));
+    }
     ui.horizontal(|ui| {
         if ui
             .add_enabled(!learning, egui::Button::new("Learn the curve"))
@@ -304,7 +312,8 @@ pub(crate) fn orient_panel(ui: &mut egui::Ui, c: &mut CurveTools) {
 }
 
 fn follow_settings(ui: &mut egui::Ui, c: &mut CurveTools) {
-    let s = c.settings.as_mut();
+    let mut edited = c.settings.clone();
+    let s = &mut edited;
     egui::Grid::new("follow").show(ui, |ui| {
         let mut spacing = s.spacing * 1e3;
         ui.label("sample spacing");
@@ -346,6 +355,9 @@ fn follow_settings(ui: &mut egui::Ui, c: &mut CurveTools) {
         }
         ui.end_row();
     });
+    if edited != *c.settings {
+        c.set_settings.write(SetCurveSettings(edited));
+    }
 }
 
 /// Following: run, progress, the result and where it failed.

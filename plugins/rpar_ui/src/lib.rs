@@ -526,7 +526,7 @@ fn overlay_labels(
                 list.push(("goal".to_string(), q, RED));
             }
             for (name, q, c) in list {
-                let p = rpar_camera::convert::vec3(&robot.model.fk(&q).translation.vector);
+                let p = rpar_schedule::convert::vec3(&robot.model.fk(&q).translation.vector);
                 if let Some(pos) = pr.to_screen(p) {
                     painter.text(
                         pos + egui::vec2(8.0, -8.0),
@@ -541,7 +541,7 @@ fn overlay_labels(
         let state = current.entity.and_then(|e| curves.get(e).ok());
         if let Some((followed, failed)) = state
             && let Some((fail, roll, fixed)) = rpar_curves::session::first_failure(followed, failed)
-            && let Some(pos) = pr.to_screen(rpar_camera::convert::vec3(&fail.point))
+            && let Some(pos) = pr.to_screen(rpar_schedule::convert::vec3(&fail.point))
         {
             let text = match fixed {
                 Some(r) => format!(
@@ -589,7 +589,7 @@ fn pick_polyline(
             .iter()
             .flat_map(|d| d.points.iter())
             .filter_map(|p| {
-                let s = pr.to_screen(rpar_camera::convert::vec3(p))?;
+                let s = pr.to_screen(rpar_schedule::convert::vec3(p))?;
                 Some((s.distance(pos), *p))
             })
             .min_by(|a, b| a.0.total_cmp(&b.0))

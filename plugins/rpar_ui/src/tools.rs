@@ -6,21 +6,23 @@
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy_egui::egui;
-use rpar_cfv::{Brush, CfvCommand, CfvStatus, CfvVolume, PaintInput, PaintLatch};
+use rpar_cfv::{Brush, CfvCommand, CfvStatus, CfvVolume};
 use rpar_core::plan::{Neighbourhood, PlannerChoice};
+use rpar_markers::{Erase, LatchProbeAction, Paint, ProbeAction};
 use rpar_planner::{
     CurrentPlan, JobProgress, PlanCommand, PlanFailed, PlanJob, PlannedPath, PlannerSettings, Role,
-    SelectCommand, Selection,
+    SelectCommand, Selection, SetPlannerSettings,
 };
 use rpar_robot::{
-    Jog, JogFrame, JointState, Playback, PlaybackCommand, ProbeTool, Robot, RobotLibrary,
-    RobotStatus, SelectRobot, SetJoints, Trajectory, VolumeCheck,
+    DriveByProbe, Jog, JogFrame, JointState, Playback, PlaybackCommand, ProbeTool, Robot,
+    RobotLibrary, RobotStatus, SelectRobot, SetJoints, Trajectory, VolumeCheck,
 };
 use rpar_schedule::{Navigate, SessionCommand, Step};
 
 use crate::{GREEN, RED, UiState, teach_text};
 
-/// What the robot, CFV, selection, planner and playback tools read and write.
+/// What the robot, CFV, selection, planner and playback tools read, and the messages they send:
+/// the panels write no other plugin's state.
 #[derive(SystemParam)]
 pub(crate) struct Tools<'w, 's> {
     pub robots: Query<
@@ -34,19 +36,23 @@ pub(crate) struct Tools<'w, 's> {
         ),
     >,
     pub library: Option<Res<'w, RobotLibrary>>,
-    pub tool: Option<ResMut<'w, ProbeTool>>,
+    pub tool: Option<Res<'w, ProbeTool>>,
+    pub drive: MessageWriter<'w, DriveByProbe>,
     pub select_robot: MessageWriter<'w, SelectRobot>,
     pub set_joints: MessageWriter<'w, SetJoints>,
     pub jog: MessageWriter<'w, Jog>,
     pub volume: Res<'w, CfvVolume>,
-    pub brush: ResMut<'w, Brush>,
-    pub latch: ResMut<'w, PaintLatch>,
-    pub paint: Res<'w, PaintInput>,
+    pub brush: Res<'w, Brush>,
+    pub painting: Res<'w, ProbeAction<Paint>>,
+    pub erasing: Res<'w, ProbeAction<Erase>>,
+    pub latch_paint: MessageWriter<'w, LatchProbeAction<Paint>>,
+    pub latch_erase: MessageWriter<'w, LatchProbeAction<Erase>>,
     pub cfv_status: Res<'w, CfvStatus>,
     pub cfv: MessageWriter<'w, CfvCommand>,
     pub selection: Res<'w, Selection>,
     pub select: MessageWriter<'w, SelectCommand>,
-    pub planner: ResMut<'w, PlannerSettings>,
+    pub planner: Res<'w, PlannerSettings>,
+    pub set_planner: MessageWriter<'w, SetPlannerSettings>,
     pub plan: MessageWriter<'w, PlanCommand>,
     pub current_plan: Res<'w, CurrentPlan>,
     pub plans: Query<
@@ -59,7 +65,7 @@ pub(crate) struct Tools<'w, 's> {
             Option<&'static PlanFailed>,
         ),
     >,
-    pub playback: ResMut<'w, Playback>,
+    pub playback: Res<'w, Playback>,
     pub play: MessageWriter<'w, PlaybackCommand>,
     pub paths: Query<'w, 's, &'static Trajectory>,
     pub navigate: MessageWriter<'w, Navigate>,
@@ -110,8 +116,14 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
     let (text, c) = teach_text(&status.state);
     ui.colored_label(c, text);
     volume_line(ui, check);
-    if let Some(tool) = t.tool.as_mut() {
-        ui.checkbox(&mut tool.drive, "the probe drives the robot");
+    if let Some(tool) = t.tool.as_ref() {
+        let mut drive = tool.drive;
+        if ui
+            .checkbox(&mut drive, "the probe drives the robot")
+            .changed()
+        {
+            t.drive.write(DriveByProbe(drive));
+        }
     }
     ui.separator();
     ui.strong("Joints");
@@ -222,7 +234,8 @@ pub(crate) fn cfv_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
         "Drag the probe's sphere through the free space. Hold Space (or tick paint) to add \
          spheres, X to erase. Samples are never interpolated (Fig. 9).",
     );
-    let b = t.brush.as_mut();
+    let mut brush = *t.brush;
+    let b = &mut brush;
     egui::Grid::new("brush").show(ui, |ui| {
         let row = |ui: &mut egui::Ui, label: &str, v: &mut f64, max: f64| {
             let mut x = *v * 1e3;
@@ -243,14 +256,22 @@ pub(crate) fn cfv_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
     });
     match b.virtual_radius() {
         Ok(r0) => ui.label(format!("virtual radius r0 = {:.1} mm (eq. 3)", r0 * 1e3)),
-        Err(e) => ui.colored_label(RED, e),
+        Err(e) => ui.colored_label(RED, e.to_string()),
     };
+    if brush != *t.brush {
+        t.cfv.write(CfvCommand::SetBrush(brush));
+    }
     ui.horizontal(|ui| {
-        ui.checkbox(&mut t.latch.paint, "paint");
-        ui.checkbox(&mut t.latch.erase, "erase");
-        if t.paint.paint {
+        let (mut paint, mut erase) = (t.painting.latched, t.erasing.latched);
+        if ui.checkbox(&mut paint, "paint").changed() {
+            t.latch_paint.write(LatchProbeAction::new(paint));
+        }
+        if ui.checkbox(&mut erase, "erase").changed() {
+            t.latch_erase.write(LatchProbeAction::new(erase));
+        }
+        if t.painting.active {
             ui.colored_label(GREEN, "painting");
-        } else if t.paint.erase {
+        } else if t.erasing.active {
             ui.colored_label(RED, "erasing");
         }
     });
@@ -398,7 +419,8 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
         .0
         .and_then(|e| t.plans.get(e).ok())
         .unwrap_or((None, false, None, None));
-    let s = &mut t.planner.0;
+    let mut settings = t.planner.0.clone();
+    let s = &mut settings;
     ui.add_enabled_ui(!running, |ui| {
         let beam = matches!(s.planner, PlannerChoice::Beam { .. });
         egui::ComboBox::from_label("planner")
@@ -479,6 +501,9 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             ui.end_row();
         });
     });
+    if settings != t.planner.0 {
+        t.set_planner.write(SetPlannerSettings(settings));
+    }
     ui.horizontal(|ui| {
         if ui
             .add_enabled(!running, egui::Button::new("Plan"))
@@ -580,7 +605,10 @@ pub(crate) fn playback_panel(
         if ui.button("▶|").on_hover_text("one sample on").clicked() {
             t.play.write(PlaybackCommand::Step(1));
         }
-        ui.checkbox(&mut t.playback.looping, "loop");
+        let mut looping = t.playback.looping;
+        if ui.checkbox(&mut looping, "loop").changed() {
+            t.play.write(PlaybackCommand::Loop(looping));
+        }
     });
     let mut time = t.playback.time;
     if ui

@@ -108,8 +108,8 @@ impl Cfv {
         let record: CfvRecord = match format_of(path)? {
             Format::Json => serde_json::from_str(text)
                 .map_err(|e| syntax(e.line(), e.column(), e.to_string()))?,
-            Format::Ron => ron::from_str(text)
-                .map_err(|e| syntax(e.span.start.line, e.span.start.col, e.code.to_string()))?,
+            Format::Ron => crate::io::from_ron(text, path, "a CFV")
+                .map_err(|e| syntax(e.line, e.column, e.message))?,
         };
         let invalid = |message: String| CfvFileError::Invalid {
             path: path.to_path_buf(),

@@ -129,3 +129,31 @@ pub fn polyline_from_demos(demos: &[Demo], n: usize) -> Option<(Vec<Vector3<f64>
     );
     Some((resample(&filtered, n), how))
 }
+
+/// The columns of a demonstrations CSV: the trace's id, then the point (m, base frame).
+pub const DEMO_COLUMNS: [&str; 4] = ["demo", "x", "y", "z"];
+
+/// Reads a demonstrations CSV ([`DEMO_COLUMNS`], one row per point in trace order) into one
+/// [`Demo`] per id, in id order.
+pub fn read_demos(path: &std::path::Path) -> Result<Vec<Demo>, crate::io::CsvError> {
+    let rows = crate::io::read_csv(path, &DEMO_COLUMNS)?;
+    let mut by_id: std::collections::BTreeMap<u32, Vec<Vector3<f64>>> =
+        std::collections::BTreeMap::new();
+    for (line, r) in &rows {
+        if r[0].fract() != 0.0 || r[0] < 0.0 || r[0] > f64::from(u32::MAX) {
+            return Err(crate::io::CsvError {
+                path: path.display().to_string(),
+                line: *line,
+                message: "column demo: expected a whole number ≥ 0".into(),
+            });
+        }
+        by_id
+            .entry(r[0] as u32)
+            .or_default()
+            .push(Vector3::new(r[1], r[2], r[3]));
+    }
+    Ok(by_id
+        .into_iter()
+        .map(|(id, points)| Demo { id, points })
+        .collect())
+}

@@ -8,7 +8,7 @@ pub mod learn;
 pub mod mlp;
 pub mod synth;
 
-pub use demo::{Demo, Rejection};
+pub use demo::{DEMO_COLUMNS, Demo, Rejection, read_demos};
 pub use evidence::{EvidenceStep, evidence_step};
 pub use learn::{CurveError, CurveSample, LearnReport, LearnSettings, LearnedCurve, learn};
 pub use mlp::Mlp;

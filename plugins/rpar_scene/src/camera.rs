@@ -1,11 +1,10 @@
-//! The camera part of a scene file: which frame source feeds the view, and its calibration.
-//! The synthetic bench is described in the base frame B, since that is what a user arranges.
+//! The camera part of a scene file: which frame source feeds the view, and its calibration
+//! file. The synthetic bench is described in the base frame B, since that is what a user
+//! arranges; `rpar_tracking` renders it.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use rpar_core::pose::{self, Pose};
 use rpar_core::tracking::{MarkerMap, MarkerRole};
-use rpar_tracking::Calibration;
-use rpar_tracking::synthetic::{Keyframe, SyntheticMarker, SyntheticScene};
 use serde::{Deserialize, Serialize};
 
 /// A pose written as position (m) and roll-pitch-yaw (degrees, `Rz·Ry·Rx`).
@@ -233,146 +232,59 @@ impl Default for SyntheticBench {
     }
 }
 
+/// Why a synthetic bench cannot be set up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BenchError {
+    /// The camera's eye and target coincide, or it looks straight up or down.
+    #[error("camera: {0}")]
+    View(&'static str),
+    /// A marker of the bench is not in the marker map.
+    #[error("camera: marker {0} is not in the marker map")]
+    UnknownMarker(u32),
+    /// The marker map has no base marker.
+    #[error("markers: the map has no base marker")]
+    NoBase,
+}
+
+/// One marker placed on the bench: id, side (m) and `base_T_marker`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Marker id.
+    pub id: u32,
+    /// Side of the black square (m), from the marker map.
+    pub size: f64,
+    /// `base_T_marker`.
+    pub base_t_marker: Pose,
+}
+
 impl SyntheticBench {
     /// `base_T_camera` (OpenCV axes) looking from `eye` at `target`, image down towards −z.
-    pub fn base_t_camera(&self) -> Result<Pose, String> {
-        let eye = Vector3::from(self.eye);
-        let z = Vector3::from(self.target) - eye;
-        if z.norm() < 1e-6 {
-            return Err("camera: eye and target must differ".into());
-        }
-        let z = z.normalize();
-        let down = -Vector3::z();
-        let y = down - z * down.dot(&z);
-        if y.norm() < 1e-6 {
-            return Err("camera: the view must not be straight up or down".into());
-        }
-        let y = y.normalize();
-        let x = y.cross(&z);
-        let r = nalgebra::Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-        Ok(Pose::from_parts(
-            eye.into(),
-            nalgebra::UnitQuaternion::from_rotation_matrix(&r),
-        ))
+    pub fn base_t_camera(&self) -> Result<Pose, BenchError> {
+        pose::looking_at(&Vector3::from(self.eye), &Vector3::from(self.target))
+            .map_err(BenchError::View)
     }
 
-    /// The calibration of the simulated camera.
-    pub fn calibration(&self) -> Calibration {
-        Calibration::from_intrinsics(
-            self.width,
-            self.height,
-            [self.fx, self.fy, self.cx, self.cy],
-            &self.dist,
-        )
-    }
-
-    /// The tracking crate's synthetic scene: every marker of the bench, posed in the camera
-    /// frame, running for ever.
-    pub fn scene(&self, map: &MarkerMap) -> Result<SyntheticScene, String> {
-        let camera_t_base = self.base_t_camera()?.inverse();
-        let key = |base_t: Pose| {
-            let p = camera_t_base * base_t;
-            let (r, pch, y) = p.rotation.euler_angles();
-            Keyframe {
-                t: 0.0,
-                xyz: p.translation.vector.into(),
-                rpy_deg: [r.to_degrees(), pch.to_degrees(), y.to_degrees()],
-            }
+    /// Every marker on the bench: base marker B at the origin, the probe at its starting pose,
+    /// the extras; each must be in `map`.
+    pub fn placements(&self, map: &MarkerMap) -> Result<Vec<Placement>, BenchError> {
+        let place = |id: u32, base_t_marker: Pose| {
+            map.by_id(id)
+                .map(|spec| Placement {
+                    id,
+                    size: spec.size,
+                    base_t_marker,
+                })
+                .ok_or(BenchError::UnknownMarker(id))
         };
-        let mut markers = Vec::new();
-        let mut place = |id: u32, base_t: Pose| -> Result<(), String> {
-            let spec = map
-                .by_id(id)
-                .ok_or_else(|| format!("camera: marker {id} is not in the marker map"))?;
-            markers.push(SyntheticMarker {
-                id,
-                size: spec.size,
-                keyframes: vec![key(base_t)],
-            });
-            Ok(())
-        };
-        let base = map
-            .by_role(MarkerRole::Base)
-            .ok_or("markers: the map has no base marker")?;
-        place(base.id, Pose::identity())?;
+        let base = map.by_role(MarkerRole::Base).ok_or(BenchError::NoBase)?;
+        let mut out = vec![place(base.id, Pose::identity())?];
         if let Some(p) = map.by_role(MarkerRole::Probe) {
-            place(p.id, self.probe.pose())?;
+            out.push(place(p.id, self.probe.pose())?);
         }
         for m in &self.extra_markers {
-            place(m.id, m.pose.pose())?;
-        }
-        Ok(SyntheticScene {
-            width: self.width,
-            height: self.height,
-            fx: self.fx,
-            fy: self.fy,
-            cx: self.cx,
-            cy: self.cy,
-            dist: self.dist.clone(),
-            fps: self.fps,
-            frames: usize::MAX,
-            dictionary: map.dictionary.clone(),
-            noise: self.noise,
-            blur: self.blur,
-            background: 110,
-            background_image: None,
-            seed: 7,
-            markers,
-            charuco: None,
-        })
-    }
-
-    /// The bench seen by the camera, grey, row-major: a cutting mat on the bench top (z = 0)
-    /// with a 10 cm grid, the floor below it, a wall behind.
-    pub fn background(&self) -> Result<Vec<u8>, String> {
-        let base_t_cam = self.base_t_camera()?;
-        let k = self.calibration();
-        let (fx, fy, cx, cy) = (k.k[(0, 0)], k.k[(1, 1)], k.k[(0, 2)], k.k[(1, 2)]);
-        let r = base_t_cam.rotation.to_rotation_matrix();
-        let o = base_t_cam.translation.vector;
-        let (w, h) = (self.width as usize, self.height as usize);
-        let mut out = vec![0u8; w * h];
-        for v in 0..h {
-            for u in 0..w {
-                let d = r * Vector3::new((u as f64 - cx) / fx, (v as f64 - cy) / fy, 1.0);
-                out[v * w + u] = shade(&o, &d);
-            }
+            out.push(place(m.id, m.pose.pose())?);
         }
         Ok(out)
     }
-}
-
-/// The grey level of the bench scene along a ray from `o` in direction `d` (base frame).
-fn shade(o: &Vector3<f64>, d: &Vector3<f64>) -> u8 {
-    const BENCH: (f64, f64, f64, f64) = (-0.45, 1.2, -0.75, 0.75);
-    if d.z < -1e-9 {
-        let s = -o.z / d.z;
-        let p = o + d * s;
-        if p.x > BENCH.0 && p.x < BENCH.1 && p.y > BENCH.2 && p.y < BENCH.3 {
-            let near_line = |c: f64| {
-                let f = (c / 0.1).rem_euclid(1.0);
-                f.min(1.0 - f) * 0.1 < 0.0015
-            };
-            let edge = (p.x - BENCH.0)
-                .min(BENCH.1 - p.x)
-                .min(p.y - BENCH.2)
-                .min(BENCH.3 - p.y);
-            return if edge < 0.02 {
-                70
-            } else if near_line(p.x) || near_line(p.y) {
-                118
-            } else {
-                150
-            };
-        }
-        let floor = -0.8;
-        if o.z > floor {
-            let s = (floor - o.z) / d.z;
-            let p = o + d * s;
-            if p.x < 3.0 {
-                return 60 + ((p.x * 4.0).floor().rem_euclid(2.0) * 8.0) as u8;
-            }
-        }
-    }
-    95
 }

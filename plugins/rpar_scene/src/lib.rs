@@ -1,21 +1,42 @@
-//! Scene files (`scenes/*.ron`): the robot and its placement, the camera source, the marker map,
-//! tracking settings and the probe tool. Versioned; relative paths are relative to the scene
-//! file. Errors name the file, line, column and what was expected.
+//! `rpar_scene`: the scene file format (`scenes/*.ron`) in one place: its serde types, reading
+//! with errors that name the file, line, column or field and what was expected, and the
+//! resolution of a scene's poses to joints and of its files to data ([`Scene`]). It knows
+//! nothing of OpenCV; with the `bevy` feature the loaded [`Scene`] is a `Resource`.
+//!
+//! The app turns a [`Scene`] into each plugin's requests in one place (`rpar::scene_apply`).
+
+pub mod camera;
 
 use std::path::{Path, PathBuf};
 
-use rpar_camera::{CameraConfig, PoseSpec};
-use rpar_core::cfv::{Cfv, Margins};
+pub use camera::{
+    BenchError, BenchMarker, CameraConfig, Placement, PoseSpec, SyntheticBench, absolute,
+};
+use rpar_core::cfv::{Cfv, CfvFileError, Margins};
 use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate};
 use rpar_core::curve::{Demo, LearnSettings};
 use rpar_core::ik::IkBranch;
-use rpar_core::io::read_csv;
+use rpar_core::io::{CsvError, RonError};
 use rpar_core::plan::TaskSettings;
 use rpar_core::pose::Pose;
 use rpar_core::rng::SplitMix64;
-use rpar_core::robot::{Joints, RobotModel};
-use rpar_core::tracking::{MarkerMap, TrackSettings};
+use rpar_core::robot::{Joints, RobotError, RobotModel};
+use rpar_core::tracking::{MarkerMap, MarkerMapError, TrackSettings};
 use serde::{Deserialize, Serialize};
+
+/// The workflow steps a saved session may be at, by their keys in files and on the command
+/// line, in the order of the paper's Figs. 7 and 10 (Class I, then Class II).
+pub const STEP_KEYS: [&str; 9] = [
+    "familiarise",
+    "paint_cfv",
+    "select",
+    "plan",
+    "simulate",
+    "demonstrate",
+    "learn",
+    "orient",
+    "follow",
+];
 
 /// The scene format version this build reads.
 pub const SCENE_VERSION: u32 = 1;
@@ -163,9 +184,14 @@ pub enum StrokeSpec {
     },
 }
 
+/// A value of a scene file outside what it may be: what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct Expected(pub String);
+
 impl StrokeSpec {
     /// The samples and the physical radius.
-    pub fn samples(&self) -> Result<(Vec<nalgebra::Vector3<f64>>, f64), String> {
+    pub fn samples(&self) -> Result<(Vec<nalgebra::Vector3<f64>>, f64), Expected> {
         use nalgebra::Vector3;
         let ok = |v: f64| v.is_finite() && v > 0.0;
         let r = match self {
@@ -175,9 +201,9 @@ impl StrokeSpec {
             | Self::AlongCurve { radius, .. } => *radius,
         };
         if !(ok(r) && r <= MAX_PROBE_RADIUS) {
-            return Err(format!(
+            return Err(Expected(format!(
                 "radius {r}: expected the probe sphere's radius, more than 0 and at most {MAX_PROBE_RADIUS} m"
-            ));
+            )));
         }
         match self {
             Self::Points { radius, points } => {
@@ -190,14 +216,14 @@ impl StrokeSpec {
                 radius,
             } => {
                 if !ok(*step) {
-                    return Err("step must be positive".into());
+                    return Err(Expected("step must be positive".into()));
                 }
                 let (a, b) = (Vector3::from(*from), Vector3::from(*to));
                 let n = ((b - a).norm() / step).ceil().max(1.0);
                 if n.is_nan() || n > MAX_STROKE_SAMPLES as f64 {
-                    return Err(format!(
+                    return Err(Expected(format!(
                         "more than {MAX_STROKE_SAMPLES} samples; use a larger step"
-                    ));
+                    )));
                 }
                 let n = n as usize;
                 Ok((
@@ -219,9 +245,9 @@ impl StrokeSpec {
                 let n = (curve.length() / step).ceil();
                 if !ok(*step) || n.is_nan() || n * offsets.len() as f64 > MAX_STROKE_SAMPLES as f64
                 {
-                    return Err(format!(
+                    return Err(Expected(format!(
                         "step must be positive and give at most {MAX_STROKE_SAMPLES} samples"
-                    ));
+                    )));
                 }
                 let n = (n as usize).max(1);
                 let mut v = Vec::new();
@@ -238,14 +264,14 @@ impl StrokeSpec {
                 radius,
             } => {
                 if !ok(*step) || (0..3).any(|i| max[i] < min[i]) {
-                    return Err("step must be positive and max ≥ min".into());
+                    return Err(Expected("step must be positive and max ≥ min".into()));
                 }
                 let count_f = |i: usize| ((max[i] - min[i]) / step).round() + 1.0;
                 let total = count_f(0) * count_f(1) * count_f(2);
                 if total.is_nan() || total > MAX_STROKE_SAMPLES as f64 {
-                    return Err(format!(
+                    return Err(Expected(format!(
                         "more than {MAX_STROKE_SAMPLES} samples; use a larger step"
-                    ));
+                    )));
                 }
                 let count = |i: usize| count_f(i) as usize;
                 let mut v = Vec::new();
@@ -417,6 +443,7 @@ pub enum Expectation {
 
 /// A scene, loaded and checked, with its files read.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "bevy", derive(bevy::prelude::Resource))]
 pub struct Scene {
     /// The file as written.
     pub file: SceneFile,
@@ -444,127 +471,146 @@ pub struct Scene {
     pub plan_path: Option<(Vec<f64>, Vec<Joints>)>,
 }
 
-/// A scene that cannot be used.
+/// A scene that cannot be used: the file, the field and what was expected.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct SceneError(pub String);
-
-fn load_robot(name: &str, dir: &Path) -> Result<RobotModel, String> {
-    let local = dir.join(name);
-    if rpar_core::robot::builtin_source(name).is_none() && local.is_file() {
-        return RobotModel::from_file(&local).map_err(|e| e.to_string());
-    }
-    RobotModel::load(name).map_err(|e| e.to_string())
+#[non_exhaustive]
+pub enum SceneError {
+    /// The file could not be read.
+    #[error("{}: cannot read the scene: {source}", path.display())]
+    Read {
+        /// The scene file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The text is not RON for a scene.
+    #[error(transparent)]
+    Syntax(#[from] RonError),
+    /// The file is of another format version.
+    #[error("{}: version {found}: this rpar reads version {SCENE_VERSION}", path.display())]
+    Version {
+        /// The scene file.
+        path: PathBuf,
+        /// The version it declares.
+        found: u32,
+    },
+    /// A robot named by the scene cannot be loaded.
+    #[error("{}: {field}: {source}", path.display())]
+    Robot {
+        /// The scene file.
+        path: PathBuf,
+        /// `robot` or `robot_files`.
+        field: &'static str,
+        /// Why.
+        source: RobotError,
+    },
+    /// The marker map cannot be loaded.
+    #[error("{}: markers: {source}", path.display())]
+    Markers {
+        /// The scene file.
+        path: PathBuf,
+        /// Why.
+        source: MarkerMapError,
+    },
+    /// The synthetic bench does not fit the marker map.
+    #[error("{}: {source}", path.display())]
+    Bench {
+        /// The scene file.
+        path: PathBuf,
+        /// Why.
+        source: BenchError,
+    },
+    /// A sphere file of the CFV cannot be loaded.
+    #[error("{}: cfv.files: {source}", path.display())]
+    CfvFile {
+        /// The scene file.
+        path: PathBuf,
+        /// Why.
+        source: CfvFileError,
+    },
+    /// A CSV file the scene names cannot be read.
+    #[error("{}: {field}: {source}", path.display())]
+    Csv {
+        /// The scene file.
+        path: PathBuf,
+        /// The field naming the file, such as `curves[0] (seam).demos`.
+        field: String,
+        /// Why.
+        source: CsvError,
+    },
+    /// A value is outside what it may be.
+    #[error("{}: {field}: {message}", path.display())]
+    Invalid {
+        /// The scene file.
+        path: PathBuf,
+        /// The field, such as `tasks[1] (weld).configurations[0]`.
+        field: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
 }
 
-/// Loads the sphere files and paints the strokes.
-fn build_cfv(spec: &CfvSpec, dir: &Path) -> Result<Cfv, String> {
-    let mut spheres = Vec::new();
-    for f in &spec.files {
-        let c = Cfv::load(&dir.join(f)).map_err(|e| format!("cfv.files: {e}"))?;
-        spheres.extend_from_slice(c.spheres());
+/// The example a malformed scene is told to look like.
+const SCENE_EXAMPLE: &str = "a scene: (version: 1, robot: (name: \"irb120\"), camera: Synthetic((eye: …, target: …)), …), see scenes/default.ron";
+
+fn load_robot(name: &str, dir: &Path) -> Result<RobotModel, RobotError> {
+    let local = dir.join(name);
+    if rpar_core::robot::builtin_source(name).is_none() && local.is_file() {
+        return RobotModel::from_file(&local);
     }
-    let mut cfv = Cfv::from_spheres(spheres);
-    let margins = spec.margins.unwrap_or_default();
-    for (i, s) in spec.strokes.iter().enumerate() {
-        let (samples, r) = s.samples().map_err(|e| format!("cfv.strokes[{i}]: {e}"))?;
-        cfv.paint_stroke(&samples, r, &margins).ok_or_else(|| {
-            format!(
-                "cfv.strokes[{i}]: radius {r} m leaves nothing after the margins of eq. (3) ({} m)",
-                margins.total()
-            )
-        })?;
-    }
-    Ok(cfv)
+    RobotModel::load(name)
 }
 
 /// A known seam placed at `origin` and turned by `yaw_deg` about the vertical there.
-fn known_curve(shape: Shape, origin: &[f64; 3], yaw_deg: f64) -> KnownCurve {
+pub fn known_curve(shape: Shape, origin: &[f64; 3], yaw_deg: f64) -> KnownCurve {
     let o = nalgebra::Vector3::from(*origin);
     KnownCurve::new(shape, o).turned(&o, yaw_deg.to_radians())
 }
 
-/// The demonstrations of a curve, and the true seam when they are synthetic.
-fn load_demos(src: &DemoSource, dir: &Path) -> Result<(Vec<Demo>, Option<KnownCurve>), String> {
-    match src {
-        DemoSource::Synthetic {
-            shape,
-            origin,
-            yaw_deg,
-            count,
-            points,
-            noise,
-            outliers,
-            seed,
-        } => {
-            if *count == 0
-                || *points < 2
-                || !(noise.is_finite() && *noise >= 0.0)
-                || !(0.0..=1.0).contains(outliers)
-                || *points > 100_000
-            {
-                return Err(
-                    "expected count ≥ 1, 2 ≤ points ≤ 100000, noise ≥ 0 and outliers in [0, 1]"
-                        .into(),
-                );
-            }
-            let curve = known_curve(*shape, origin, *yaw_deg);
-            let mut rng = SplitMix64::new(*seed);
-            let settings = DemoNoise {
-                points: *points,
-                sigma: *noise,
-                outliers: *outliers,
-                planar: *shape == Shape::LettersAr,
-                ..DemoNoise::default()
-            };
-            let demos = (1..=*count)
-                .map(|i| demonstrate(&curve, i, &settings, &mut rng))
-                .collect();
-            Ok((demos, Some(curve)))
-        }
-        DemoSource::File(f) => {
-            let rows =
-                read_csv(&dir.join(f), &["demo", "x", "y", "z"]).map_err(|e| e.to_string())?;
-            let mut by_id: std::collections::BTreeMap<u32, Vec<nalgebra::Vector3<f64>>> =
-                std::collections::BTreeMap::new();
-            for (line, r) in &rows {
-                if r[0].fract() != 0.0 || r[0] < 0.0 || r[0] > f64::from(u32::MAX) {
-                    return Err(format!(
-                        "{f}:{line}: column demo: expected a whole number ≥ 0"
-                    ));
-                }
-                by_id
-                    .entry(r[0] as u32)
-                    .or_default()
-                    .push(nalgebra::Vector3::new(r[1], r[2], r[3]));
-            }
-            Ok((
-                by_id
-                    .into_iter()
-                    .map(|(id, points)| Demo { id, points })
-                    .collect(),
-                None,
-            ))
-        }
+/// Synthetic demonstrations of a known seam, and the seam.
+fn synthetic_demos(src: &DemoSource) -> Result<(Vec<Demo>, KnownCurve), Expected> {
+    let DemoSource::Synthetic {
+        shape,
+        origin,
+        yaw_deg,
+        count,
+        points,
+        noise,
+        outliers,
+        seed,
+    } = src
+    else {
+        return Err(Expected("expected Synthetic(…) demonstrations".into()));
+    };
+    if *count == 0
+        || *points < 2
+        || !(noise.is_finite() && *noise >= 0.0)
+        || !(0.0..=1.0).contains(outliers)
+        || *points > 100_000
+    {
+        return Err(Expected(
+            "expected count ≥ 1, 2 ≤ points ≤ 100000, noise ≥ 0 and outliers in [0, 1]".into(),
+        ));
     }
+    let curve = known_curve(*shape, origin, *yaw_deg);
+    let mut rng = SplitMix64::new(*seed);
+    let settings = DemoNoise {
+        points: *points,
+        sigma: *noise,
+        outliers: *outliers,
+        planar: *shape == Shape::LettersAr,
+        ..DemoNoise::default()
+    };
+    let demos = (1..=*count)
+        .map(|i| demonstrate(&curve, i, &settings, &mut rng))
+        .collect();
+    Ok((demos, curve))
 }
 
 /// A configuration as joints.
 fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, String> {
     match c {
-        ConfigSpec::Joints(d) => {
-            if d.len() != 6 {
-                return Err(format!(
-                    "{} values, expected 6 joint angles in degrees",
-                    d.len()
-                ));
-            }
-            let q = Joints::from_iterator(d.iter().map(|v| v.to_radians()));
-            if !robot.within_limits(&q, 1e-9) {
-                return Err(format!("{d:?} is outside the limits of {}", robot.name));
-            }
-            Ok(q)
-        }
+        ConfigSpec::Joints(d) => joints_deg(robot, d),
         ConfigSpec::Pose {
             xyz,
             rpy_deg,
@@ -576,48 +622,90 @@ fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, 
             }
             .pose();
             let sols = robot.ik(&target, seed).map_err(|e| e.to_string())?;
-            let pick = match branch {
+            match branch {
                 Some(b) => sols.into_iter().find(|s| s.branch == *b).ok_or_else(|| {
                     format!("pose reachable, but not on the {b:?} branch inside the limits")
-                })?,
+                }),
                 None => sols
                     .into_iter()
                     .next()
-                    .ok_or_else(|| "no IK solution".to_string())?,
-            };
-            Ok(pick.q)
+                    .ok_or_else(|| "no IK solution".to_string()),
+            }
+            .map(|s| s.q)
         }
     }
+}
+
+/// Joint angles in degrees as joints, inside the robot's limits.
+fn joints_deg(robot: &RobotModel, d: &[f64]) -> Result<Joints, String> {
+    if d.len() != 6 {
+        return Err(format!(
+            "{} values, expected 6 joint angles in degrees",
+            d.len()
+        ));
+    }
+    let q = Joints::from_iterator(d.iter().map(|v| v.to_radians()));
+    if !robot.within_limits(&q, 1e-9) {
+        return Err(format!("{d:?} is outside the limits of {}", robot.name));
+    }
+    Ok(q)
 }
 
 impl Scene {
     /// Parses scene text; `path` names the file in errors and anchors relative paths.
     pub fn from_str(text: &str, path: &Path) -> Result<Self, SceneError> {
-        let opts = ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let file: SceneFile = opts.from_str(text).map_err(|e| {
-            SceneError(format!(
-                "{}:{}:{}: {} (expected a scene: (version: 1, robot: (name: \"irb120\"), camera: Synthetic((eye: …, target: …)), …), see scenes/default.ron)",
-                path.display(),
-                e.span.start.line,
-                e.span.start.col,
-                e.code
-            ))
-        })?;
-        let bad = |m: String| SceneError(format!("{}: {m}", path.display()));
+        let file: SceneFile = rpar_core::io::from_ron(text, path, SCENE_EXAMPLE)?;
         if file.version != SCENE_VERSION {
-            return Err(bad(format!(
-                "version {}: this rpar reads version {SCENE_VERSION}",
-                file.version
-            )));
+            return Err(SceneError::Version {
+                path: path.to_path_buf(),
+                found: file.version,
+            });
         }
         let dir = path
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-        let mut robots = rpar_core::robot::builtins().map_err(|e| bad(e.to_string()))?;
+        let mut reader = Reader {
+            path: path.to_path_buf(),
+            dir,
+        };
+        reader.read(file)
+    }
+
+    /// Loads a scene file.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_str(&text, path)
+    }
+}
+
+/// Reads one scene file's parts, each with errors that name its field.
+struct Reader {
+    path: PathBuf,
+    dir: PathBuf,
+}
+
+impl Reader {
+    fn invalid(&self, field: impl Into<String>, message: impl std::fmt::Display) -> SceneError {
+        SceneError::Invalid {
+            path: self.path.clone(),
+            field: field.into(),
+            message: message.to_string(),
+        }
+    }
+
+    fn read(&mut self, file: SceneFile) -> Result<Scene, SceneError> {
+        let robot_error = |field, source| SceneError::Robot {
+            path: self.path.clone(),
+            field,
+            source,
+        };
+        let mut robots = rpar_core::robot::builtins().map_err(|e| robot_error("robot", e))?;
         for f in &file.robot_files {
-            let r = load_robot(f, &dir).map_err(|e| bad(format!("robot_files: {e}")))?;
+            let r = load_robot(f, &self.dir).map_err(|e| robot_error("robot_files", e))?;
             robots.retain(|x| x.name != r.name);
             robots.push(r);
         }
@@ -625,7 +713,7 @@ impl Scene {
             Some(r) => r.clone(),
             None => {
                 let r =
-                    load_robot(&file.robot.name, &dir).map_err(|e| bad(format!("robot: {e}")))?;
+                    load_robot(&file.robot.name, &self.dir).map_err(|e| robot_error("robot", e))?;
                 robots.push(r.clone());
                 r
             }
@@ -634,57 +722,50 @@ impl Scene {
             robot.mount = m.pose();
         }
         let start = match &file.robot.start_deg {
-            Some(d) => {
-                if d.len() != 6 {
-                    return Err(bad(format!(
-                        "robot.start_deg: {} values, expected 6 joint angles in degrees",
-                        d.len()
-                    )));
-                }
-                let q = Joints::from_iterator(d.iter().map(|v| v.to_radians()));
-                if !robot.within_limits(&q, 1e-9) {
-                    return Err(bad(format!(
-                        "robot.start_deg: {:?} is outside the limits of {}",
-                        d, robot.name
-                    )));
-                }
-                q
-            }
+            Some(d) => joints_deg(&robot, d).map_err(|m| self.invalid("robot.start_deg", m))?,
             None => robot.home,
         };
-        let map =
-            MarkerMap::load(&dir.join(&file.markers)).map_err(|e| bad(format!("markers: {e}")))?;
+        let map = MarkerMap::load(&self.dir.join(&file.markers)).map_err(|source| {
+            SceneError::Markers {
+                path: self.path.clone(),
+                source,
+            }
+        })?;
         if let CameraConfig::Synthetic(b) = &file.camera {
-            b.scene(&map).map_err(bad)?;
+            b.base_t_camera()
+                .and_then(|_| b.placements(&map))
+                .map_err(|source| SceneError::Bench {
+                    path: self.path.clone(),
+                    source,
+                })?;
         }
         let cfv = match &file.cfv {
-            Some(spec) => build_cfv(spec, &dir).map_err(bad)?,
+            Some(spec) => self.cfv(spec)?,
             None => Cfv::new(),
         };
-        let mut tasks = Vec::new();
         let mut names = std::collections::BTreeSet::new();
+        let mut tasks = Vec::new();
         for (i, t) in file.tasks.iter().enumerate() {
             if !names.insert(t.name.clone()) {
-                return Err(bad(format!(
-                    "tasks[{i}]: the name '{}' is used twice",
-                    t.name
-                )));
+                return Err(self.invalid(
+                    format!("tasks[{i}]"),
+                    format!("the name '{}' is used twice", t.name),
+                ));
             }
+            let field = format!("tasks[{i}] ({})", t.name);
             if t.configurations.len() < 2 {
-                return Err(bad(format!(
-                    "tasks[{i}] ({}): expected a start and a goal configuration at least",
-                    t.name
-                )));
+                return Err(
+                    self.invalid(field, "expected a start and a goal configuration at least")
+                );
             }
             t.settings
                 .check()
-                .map_err(|e| bad(format!("tasks[{i}] ({}).settings: {e}", t.name)))?;
+                .map_err(|e| self.invalid(format!("{field}.settings"), e))?;
             let mut qs: Vec<Joints> = Vec::new();
             for (j, c) in t.configurations.iter().enumerate() {
                 let seed = qs.last().copied().unwrap_or(start);
-                let q = resolve(&robot, c, &seed).map_err(|e| {
-                    bad(format!("tasks[{i}] ({}).configurations[{j}]: {e}", t.name))
-                })?;
+                let q = resolve(&robot, c, &seed)
+                    .map_err(|e| self.invalid(format!("{field}.configurations[{j}]"), e))?;
                 qs.push(q);
             }
             tasks.push((t.clone(), qs));
@@ -692,23 +773,39 @@ impl Scene {
         let mut curves = Vec::new();
         for (i, c) in file.curves.iter().enumerate() {
             if !names.insert(c.name.clone()) {
-                return Err(bad(format!(
-                    "curves[{i}]: the name '{}' is used twice",
-                    c.name
-                )));
+                return Err(self.invalid(
+                    format!("curves[{i}]"),
+                    format!("the name '{}' is used twice", c.name),
+                ));
             }
-            let (demos, truth) = load_demos(&c.demos, &dir)
-                .map_err(|e| bad(format!("curves[{i}] ({}).demos: {e}", c.name)))?;
+            let field = format!("curves[{i}] ({})", c.name);
+            let (demos, truth) = match &c.demos {
+                DemoSource::Synthetic { .. } => {
+                    let (d, t) = synthetic_demos(&c.demos)
+                        .map_err(|e| self.invalid(format!("{field}.demos"), e))?;
+                    (d, Some(t))
+                }
+                DemoSource::File(f) => {
+                    let d = rpar_core::curve::read_demos(&self.dir.join(f)).map_err(|source| {
+                        SceneError::Csv {
+                            path: self.path.clone(),
+                            field: format!("{field}.demos"),
+                            source,
+                        }
+                    })?;
+                    (d, None)
+                }
+            };
             if let Some(f) = &c.follow
                 && !(f.spacing.is_finite()
                     && f.spacing > 0.0
                     && f.speed.is_finite()
                     && f.speed > 0.0)
             {
-                return Err(bad(format!(
-                    "curves[{i}] ({}).follow: spacing and speed must be positive",
-                    c.name
-                )));
+                return Err(self.invalid(
+                    format!("{field}.follow"),
+                    "spacing and speed must be positive",
+                ));
             }
             curves.push((c.clone(), demos, truth));
         }
@@ -725,58 +822,31 @@ impl Scene {
             if let Some(n) = name
                 && !names.contains(n)
             {
-                return Err(bad(format!("expect[{i}]: no task or curve named '{n}'")));
+                return Err(self.invalid(
+                    format!("expect[{i}]"),
+                    format!("no task or curve named '{n}'"),
+                ));
             }
             if let Expectation::MaxOrthogonalError(n, _) = e
                 && !curves.iter().any(|(c, _, t)| &c.name == n && t.is_some())
             {
-                return Err(bad(format!(
-                    "expect[{i}]: MaxOrthogonalError needs '{n}' to be a curve with synthetic demonstrations"
-                )));
+                return Err(self.invalid(
+                    format!("expect[{i}]"),
+                    format!(
+                        "MaxOrthogonalError needs '{n}' to be a curve with synthetic demonstrations"
+                    ),
+                ));
             }
         }
-        let mut plan_path = None;
-        if let Some(sess) = &file.session {
-            if rpar_schedule::Step::from_key(&sess.step).is_none() {
-                return Err(bad(format!(
-                    "session.step: '{}' is not a step; expected one of {}",
-                    sess.step,
-                    rpar_schedule::Step::ALL.map(|s| s.key()).join(", ")
-                )));
-            }
-            if let Some(r) = sess.brush_radius
-                && !(r.is_finite() && r > 0.0 && r <= MAX_PROBE_RADIUS)
-            {
-                return Err(bad(format!(
-                    "session.brush_radius: {r} m, expected a radius in (0, {MAX_PROBE_RADIUS}] m"
-                )));
-            }
-            if let Some(f) = &sess.plan_path {
-                let rows = rpar_core::io::read_csv(&dir.join(f), &crate::export::PATH_COLUMNS)
-                    .map_err(|e| bad(format!("session.plan_path: {e}")))?;
-                let mut t = Vec::new();
-                let mut q = Vec::new();
-                for (line, r) in rows {
-                    if t.last().is_some_and(|l| r[0] < *l) {
-                        return Err(bad(format!(
-                            "session.plan_path: {f}:{line}: time {} goes backwards",
-                            r[0]
-                        )));
-                    }
-                    t.push(r[0]);
-                    q.push(Joints::from_iterator(r[1..7].iter().copied()));
-                }
-                if t.is_empty() {
-                    return Err(bad(format!("session.plan_path: {f} has no samples")));
-                }
-                plan_path = Some((t, q));
-            }
-        }
-        Ok(Self {
+        let plan_path = match &file.session {
+            Some(sess) => self.session(sess)?,
+            None => None,
+        };
+        Ok(Scene {
             plan_path,
             tracking: file.tracking.unwrap_or_default(),
             probe_tool: file.probe_tool.map(|p| p.pose()),
-            dir,
+            dir: self.dir.clone(),
             robots,
             robot,
             start,
@@ -788,10 +858,63 @@ impl Scene {
         })
     }
 
-    /// Loads a scene file.
-    pub fn load(path: &Path) -> Result<Self, SceneError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| SceneError(format!("{}: cannot read the scene: {e}", path.display())))?;
-        Self::from_str(&text, path)
+    /// Loads the sphere files and paints the strokes.
+    fn cfv(&self, spec: &CfvSpec) -> Result<Cfv, SceneError> {
+        let mut spheres = Vec::new();
+        for f in &spec.files {
+            let c = Cfv::load(&self.dir.join(f)).map_err(|source| SceneError::CfvFile {
+                path: self.path.clone(),
+                source,
+            })?;
+            spheres.extend_from_slice(c.spheres());
+        }
+        let mut cfv = Cfv::from_spheres(spheres);
+        let margins = spec.margins.unwrap_or_default();
+        for (i, s) in spec.strokes.iter().enumerate() {
+            let field = format!("cfv.strokes[{i}]");
+            let (samples, r) = s.samples().map_err(|e| self.invalid(&field, e))?;
+            cfv.paint_stroke(&samples, r, &margins).ok_or_else(|| {
+                self.invalid(
+                    &field,
+                    format!(
+                        "radius {r} m leaves nothing after the margins of eq. (3) ({} m)",
+                        margins.total()
+                    ),
+                )
+            })?;
+        }
+        Ok(cfv)
+    }
+
+    /// Checks a saved session and reads its planned path.
+    fn session(&self, sess: &SessionSpec) -> Result<Option<(Vec<f64>, Vec<Joints>)>, SceneError> {
+        if !STEP_KEYS.contains(&sess.step.as_str()) {
+            return Err(self.invalid(
+                "session.step",
+                format!(
+                    "'{}' is not a step; expected one of {}",
+                    sess.step,
+                    STEP_KEYS.join(", ")
+                ),
+            ));
+        }
+        if let Some(r) = sess.brush_radius
+            && !(r.is_finite() && r > 0.0 && r <= MAX_PROBE_RADIUS)
+        {
+            return Err(self.invalid(
+                "session.brush_radius",
+                format!("{r} m, expected a radius in (0, {MAX_PROBE_RADIUS}] m"),
+            ));
+        }
+        let Some(f) = &sess.plan_path else {
+            return Ok(None);
+        };
+        rpar_core::io::read_path(&self.dir.join(f))
+            .map(Some)
+            .map_err(|source| SceneError::Csv {
+                path: self.path.clone(),
+                field: "session.plan_path".into(),
+                source,
+            })
     }
 }

@@ -1,5 +1,5 @@
 //! Conversions between the core's nalgebra poses (f64, OpenCV camera axes) and Bevy's glam
-//! transforms (f32, Bevy camera axes). The only place the camera plugin converts.
+//! transforms (f32, Bevy camera axes): the one bridge every plugin uses, free of OpenCV.
 
 use bevy::math::{DQuat, DVec3, Quat, Vec3};
 use bevy::prelude::Transform;
