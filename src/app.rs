@@ -15,7 +15,6 @@ use bevy::winit::WinitPlugin;
 use rpar_camera::{CameraFeedPlugin, CameraSource, FeedSpec, OffscreenTarget};
 use rpar_markers::{MarkersPlugin, TrackingConfig};
 use rpar_robot::{ProbeTool, RobotChoice, RobotLibrary, RobotPlugin};
-use rpar_schedule::AppSystems;
 
 use rpar_scene::{CameraConfig, Scene};
 use rpar_tracking::feed::{TrackingFeed, calibration_for, pinhole};
@@ -41,19 +40,7 @@ pub enum Mode {
 
 /// The one app-wide order of the frame's phases.
 pub fn configure(app: &mut App) {
-    app.configure_sets(
-        Update,
-        (
-            AppSystems::ReadCamera,
-            AppSystems::Track,
-            AppSystems::Probe,
-            AppSystems::Robot,
-            AppSystems::Volume,
-            AppSystems::Jobs,
-            AppSystems::Present,
-        )
-            .chain(),
-    );
+    rpar_schedule::configure(app);
 }
 
 /// The frame source of a scene's camera section: the OpenCV processor of `rpar_tracking`,

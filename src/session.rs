@@ -7,7 +7,7 @@
 //! | state | kind | written by |
 //! | --- | --- | --- |
 //! | `rpar_scene::Scene` | resource | this plugin (the scene opened or last loaded) |
-//! | `rpar_schedule::SessionStatus` | resource | this plugin, on `SessionCommand`s |
+//! | `rpar_schedule::SessionOutcome` | message | written here, for each `SessionCommand` |
 
 use std::path::{Path, PathBuf};
 
@@ -21,7 +21,9 @@ use rpar_scene::{
     CfvSpec, ConfigSpec, CurveSpec, DemoSource, FollowSpec, MethodologySpec, PoseSpec, Scene,
     SessionSpec, TaskSpec,
 };
-use rpar_schedule::{AppSystems, Methodology, SessionCommand, SessionStatus, Step, Workflow};
+use rpar_schedule::{
+    AppSystems, Methodology, SessionCommand, SessionOutcome, Step, Workflow, WorkflowSystems,
+};
 
 use crate::scene_apply::SceneRequests;
 
@@ -83,8 +85,12 @@ pub struct SessionPlugin;
 
 impl Plugin for SessionPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(PostStartup, apply_loaded)
-            .add_systems(Update, session_commands.in_set(AppSystems::Present));
+        app.add_systems(PostStartup, apply_loaded).add_systems(
+            Update,
+            session_commands
+                .in_set(AppSystems::Present)
+                .before(WorkflowSystems::Navigate),
+        );
     }
 }
 
@@ -122,7 +128,7 @@ fn session_commands(world: &mut World) {
             },
             SessionCommand::Export(dir) => export(world, dir).map_err(|e| e.to_string()),
         };
-        world.resource_mut::<SessionStatus>().message = Some(result);
+        world.write_message(SessionOutcome(result));
     }
 }
 

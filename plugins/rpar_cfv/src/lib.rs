@@ -201,8 +201,8 @@ impl Plugin for CfvPlugin {
                 Update,
                 (
                     (
-                        paint,
                         commands,
+                        paint,
                         poll_quality,
                         sync_spheres,
                         surface.run_if(resource_exists::<CfvLook>),

@@ -126,30 +126,48 @@ pub enum IkError {
     },
     /// The robot does not have the structure this solver handles.
     #[error("no analytic IK for this robot: {0}")]
-    Structure(String),
+    Structure(StructureError),
     /// The target contains NaN or infinity.
     #[error("the target pose is not finite")]
     NotFinite,
 }
 
+/// A robot outside the structure the closed-form solver handles: the field and what it must be.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} must be {expected}")]
+pub struct StructureError {
+    /// The robot file's field, such as `joints[1].alpha_deg`.
+    pub field: String,
+    /// What it must be for the solver.
+    pub expected: &'static str,
+}
+
 /// Checks that a robot has the spherical-wrist structure handled by [`RobotModel::ik`].
-pub fn check_ik_structure(robot: &RobotModel) -> Result<(), String> {
+pub fn check_ik_structure(robot: &RobotModel) -> Result<(), StructureError> {
     let l = &robot.links;
     let right = |x: f64| (x.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9;
+    let err = |field: String, expected| Err(StructureError { field, expected });
     if l[1].dh.alpha.abs() > 1e-9 {
-        return Err("joints[1].alpha_deg must be 0 (parallel shoulder and elbow axes)".into());
+        return err(
+            "joints[1].alpha_deg".into(),
+            "0 (parallel shoulder and elbow axes)",
+        );
     }
     for i in [0, 2, 3, 4] {
         if !right(l[i].dh.alpha) {
-            return Err(format!("joints[{i}].alpha_deg must be ±90"));
+            return err(format!("joints[{i}].alpha_deg"), "±90");
         }
     }
     if l[3].dh.a.abs() > 1e-12 || l[4].dh.a.abs() > 1e-12 || l[4].dh.d.abs() > 1e-12 {
-        return Err("joints[3].a, joints[4].a and joints[4].d must be 0 (spherical wrist)".into());
+        return err(
+            "joints[3].a, joints[4].a and joints[4].d".into(),
+            "0 (spherical wrist)",
+        );
     }
     if l[1].dh.a.abs() < 1e-9 || (l[2].dh.a.hypot(l[3].dh.d)) < 1e-9 {
-        return Err(
-            "joints[1].a and the forearm (joints[2].a, joints[3].d) must be non-zero".into(),
+        return err(
+            "joints[1].a and the forearm (joints[2].a, joints[3].d)".into(),
+            "non-zero",
         );
     }
     Ok(())

@@ -544,7 +544,8 @@ impl RobotFile {
             home,
             critical_parts,
         };
-        crate::ik::check_ik_structure(&model).map_err(|m| invalid("joints".into(), m))?;
+        crate::ik::check_ik_structure(&model)
+            .map_err(|e| invalid("joints".into(), e.to_string()))?;
         if !model.within_limits(&model.home, 1e-9) {
             return Err(invalid(
                 "home_deg".into(),

@@ -6,7 +6,9 @@
 use std::marker::PhantomData;
 
 use bevy::prelude::*;
-use rpar_schedule::{PointerCaptured, Step};
+use rpar_schedule::Step;
+
+use crate::PointerCaptured;
 
 /// A kind of probe action: its key and the workflow step it belongs to.
 pub trait ProbeActionKind: Send + Sync + 'static {

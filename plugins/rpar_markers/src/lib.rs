@@ -6,6 +6,7 @@
 //! | state | kind | written by |
 //! | --- | --- | --- |
 //! | [`TrackingConfig`] | resource | the app, from the scene, before start-up |
+//! | [`PointerCaptured`] | resource | this plugin, from the UI's [`PanelCapture`] messages |
 //! | [`MarkerTracker`], [`WorldState`], [`ProbeState`], [`MouseProbe`] | resources | this plugin |
 //! | [`Marker`], [`MarkerState`] | components | this plugin |
 //! | [`ProbeAction`] (paint, erase, record) | resources | this plugin, from keys and [`LatchProbeAction`] messages |
@@ -35,6 +36,26 @@ pub struct TrackingConfig {
     pub map: MarkerMap,
     /// Smoothing and loss timeouts.
     pub settings: TrackSettings,
+}
+
+/// A panel has the pointer or the keyboard: the mouse probe and the probe actions' keys must
+/// ignore them. Kept from the UI's [`PanelCapture`] messages.
+#[derive(Resource, Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct PointerCaptured {
+    /// A panel wants the pointer.
+    pub pointer: bool,
+    /// A panel wants the keyboard.
+    pub keyboard: bool,
+}
+
+/// What the panels want this frame, sent by the UI plugin.
+#[derive(Message, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PanelCapture(pub PointerCaptured);
+
+fn take_capture(mut captures: MessageReader<PanelCapture>, mut captured: ResMut<PointerCaptured>) {
+    if let Some(c) = captures.read().last() {
+        captured.set_if_neq(c.0);
+    }
 }
 
 /// The markers plugin's systems, each inside its `AppSystems` phase.
@@ -142,7 +163,8 @@ impl Plugin for MarkersPlugin {
             .init_resource::<ProbeState>()
             .init_resource::<MouseProbe>()
             .add_message::<rpar_camera::PlaceProbe>()
-            .init_resource::<rpar_schedule::PointerCaptured>()
+            .init_resource::<PointerCaptured>()
+            .add_message::<PanelCapture>()
             .configure_sets(
                 Update,
                 (
@@ -161,7 +183,7 @@ impl Plugin for MarkersPlugin {
         app.add_systems(
             Update,
             (
-                track.in_set(MarkersSystems::Track),
+                (track, take_capture).in_set(MarkersSystems::Track),
                 mouse::drive_probe.in_set(MarkersSystems::Probe),
                 (place_camera, place_markers).in_set(MarkersSystems::Present),
                 draw_markers

@@ -4,13 +4,13 @@
 //! Shift for fine steps; Home resets). The new pose goes to the synthetic camera, which renders
 //! the probe marker there; it then comes back through detection and tracking like a real probe.
 
+use crate::PointerCaptured;
 use bevy::input::mouse::{AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rpar_camera::{CameraStatus, Intrinsics, PlaceProbe};
 use rpar_core::pose::Pose;
-use rpar_schedule::PointerCaptured;
 
 use crate::{ProbeState, WorldState};
 

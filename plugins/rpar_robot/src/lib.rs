@@ -47,6 +47,19 @@ impl RobotLibrary {
     }
 }
 
+/// Adds the markers and robot plugins to `app` with the built-in robot `name` at the base
+/// (tests and tools that need a robot without a scene).
+pub fn add_builtin_robot(app: &mut App, name: &str) -> Result<(), rpar_core::RobotError> {
+    app.insert_resource(RobotLibrary::builtins()?)
+        .insert_resource(RobotChoice {
+            name: name.into(),
+            mount: None,
+            start: None,
+        })
+        .add_plugins((rpar_markers::MarkersPlugin, RobotPlugin));
+    Ok(())
+}
+
 /// Which robot stands at the base, and where (`world_T_base`, overriding the robot file's).
 #[derive(Resource, Debug, Clone)]
 pub struct RobotChoice {

@@ -6,6 +6,7 @@
 //! The app turns a [`Scene`] into each plugin's requests in one place (`rpar::scene_apply`).
 
 pub mod camera;
+pub mod synthetic;
 
 use std::path::{Path, PathBuf};
 
@@ -607,8 +608,34 @@ fn synthetic_demos(src: &DemoSource) -> Result<(Vec<Demo>, KnownCurve), Expected
     Ok((demos, curve))
 }
 
+/// Why a configuration of a scene cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// Not one angle per joint.
+    #[error("{0} values, expected 6 joint angles in degrees")]
+    Count(usize),
+    /// Past a joint limit.
+    #[error("{values:?} is outside the limits of {robot}")]
+    Limits {
+        /// The angles (degrees).
+        values: Vec<f64>,
+        /// The robot.
+        robot: String,
+    },
+    /// The pose has no IK solution.
+    #[error(transparent)]
+    Ik(#[from] rpar_core::IkError),
+    /// IK found no solution.
+    #[error("no IK solution")]
+    NoSolution,
+    /// The pose is reachable, but not on the branch asked for.
+    #[error("pose reachable, but not on the {0:?} branch inside the limits")]
+    Branch(IkBranch),
+}
+
 /// A configuration as joints.
-fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, String> {
+fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, ConfigError> {
     match c {
         ConfigSpec::Joints(d) => joints_deg(robot, d),
         ConfigSpec::Pose {
@@ -621,32 +648,34 @@ fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, 
                 rpy_deg: *rpy_deg,
             }
             .pose();
-            let sols = robot.ik(&target, seed).map_err(|e| e.to_string())?;
+            let sols = robot.ik(&target, seed)?;
             match branch {
-                Some(b) => sols.into_iter().find(|s| s.branch == *b).ok_or_else(|| {
-                    format!("pose reachable, but not on the {b:?} branch inside the limits")
-                }),
+                Some(b) => sols
+                    .into_iter()
+                    .find(|s| s.branch == *b)
+                    .map(|s| s.q)
+                    .ok_or(ConfigError::Branch(*b)),
                 None => sols
                     .into_iter()
                     .next()
-                    .ok_or_else(|| "no IK solution".to_string()),
+                    .map(|s| s.q)
+                    .ok_or(ConfigError::NoSolution),
             }
-            .map(|s| s.q)
         }
     }
 }
 
 /// Joint angles in degrees as joints, inside the robot's limits.
-fn joints_deg(robot: &RobotModel, d: &[f64]) -> Result<Joints, String> {
+fn joints_deg(robot: &RobotModel, d: &[f64]) -> Result<Joints, ConfigError> {
     if d.len() != 6 {
-        return Err(format!(
-            "{} values, expected 6 joint angles in degrees",
-            d.len()
-        ));
+        return Err(ConfigError::Count(d.len()));
     }
     let q = Joints::from_iterator(d.iter().map(|v| v.to_radians()));
     if !robot.within_limits(&q, 1e-9) {
-        return Err(format!("{d:?} is outside the limits of {}", robot.name));
+        return Err(ConfigError::Limits {
+            values: d.to_vec(),
+            robot: robot.name.clone(),
+        });
     }
     Ok(q)
 }
@@ -665,7 +694,7 @@ impl Scene {
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-        let mut reader = Reader {
+        let reader = Reader {
             path: path.to_path_buf(),
             dir,
         };
@@ -697,7 +726,56 @@ impl Reader {
         }
     }
 
-    fn read(&mut self, file: SceneFile) -> Result<Scene, SceneError> {
+    fn read(&self, file: SceneFile) -> Result<Scene, SceneError> {
+        let (robots, robot, start) = self.robots(&file)?;
+        let map = MarkerMap::load(&self.dir.join(&file.markers)).map_err(|source| {
+            SceneError::Markers {
+                path: self.path.clone(),
+                source,
+            }
+        })?;
+        if let CameraConfig::Synthetic(b) = &file.camera {
+            b.base_t_camera()
+                .and_then(|_| b.placements(&map))
+                .map_err(|source| SceneError::Bench {
+                    path: self.path.clone(),
+                    source,
+                })?;
+        }
+        let cfv = match &file.cfv {
+            Some(spec) => self.cfv(spec)?,
+            None => Cfv::new(),
+        };
+        let mut names = std::collections::BTreeSet::new();
+        let tasks = self.tasks(&file.tasks, &robot, &start, &mut names)?;
+        let curves = self.curves(&file.curves, &mut names)?;
+        self.expectations(&file.expect, &names, &curves)?;
+        let plan_path = match &file.session {
+            Some(sess) => self.session(sess)?,
+            None => None,
+        };
+        Ok(Scene {
+            plan_path,
+            tracking: file.tracking.unwrap_or_default(),
+            probe_tool: file.probe_tool.map(|p| p.pose()),
+            dir: self.dir.clone(),
+            robots,
+            robot,
+            start,
+            map,
+            cfv,
+            tasks,
+            curves,
+            file,
+        })
+    }
+
+    /// The robot library (built-ins and the scene's files), the robot at the base on its mount,
+    /// and its starting joints.
+    fn robots(
+        &self,
+        file: &SceneFile,
+    ) -> Result<(Vec<RobotModel>, RobotModel, Joints), SceneError> {
         let robot_error = |field, source| SceneError::Robot {
             path: self.path.clone(),
             field,
@@ -725,33 +803,35 @@ impl Reader {
             Some(d) => joints_deg(&robot, d).map_err(|m| self.invalid("robot.start_deg", m))?,
             None => robot.home,
         };
-        let map = MarkerMap::load(&self.dir.join(&file.markers)).map_err(|source| {
-            SceneError::Markers {
-                path: self.path.clone(),
-                source,
-            }
-        })?;
-        if let CameraConfig::Synthetic(b) = &file.camera {
-            b.base_t_camera()
-                .and_then(|_| b.placements(&map))
-                .map_err(|source| SceneError::Bench {
-                    path: self.path.clone(),
-                    source,
-                })?;
+        Ok((robots, robot, start))
+    }
+
+    /// A task or curve name, refused when it is used twice.
+    fn name(
+        &self,
+        field: String,
+        name: &str,
+        names: &mut std::collections::BTreeSet<String>,
+    ) -> Result<(), SceneError> {
+        if names.insert(name.to_string()) {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("the name '{name}' is used twice")))
         }
-        let cfv = match &file.cfv {
-            Some(spec) => self.cfv(spec)?,
-            None => Cfv::new(),
-        };
-        let mut names = std::collections::BTreeSet::new();
+    }
+
+    /// Each Class I task with its configurations resolved to joints, each seeded by the one
+    /// before (the first by the start joints).
+    fn tasks(
+        &self,
+        specs: &[TaskSpec],
+        robot: &RobotModel,
+        start: &Joints,
+        names: &mut std::collections::BTreeSet<String>,
+    ) -> Result<Vec<(TaskSpec, Vec<Joints>)>, SceneError> {
         let mut tasks = Vec::new();
-        for (i, t) in file.tasks.iter().enumerate() {
-            if !names.insert(t.name.clone()) {
-                return Err(self.invalid(
-                    format!("tasks[{i}]"),
-                    format!("the name '{}' is used twice", t.name),
-                ));
-            }
+        for (i, t) in specs.iter().enumerate() {
+            self.name(format!("tasks[{i}]"), &t.name, names)?;
             let field = format!("tasks[{i}] ({})", t.name);
             if t.configurations.len() < 2 {
                 return Err(
@@ -763,21 +843,25 @@ impl Reader {
                 .map_err(|e| self.invalid(format!("{field}.settings"), e))?;
             let mut qs: Vec<Joints> = Vec::new();
             for (j, c) in t.configurations.iter().enumerate() {
-                let seed = qs.last().copied().unwrap_or(start);
-                let q = resolve(&robot, c, &seed)
+                let seed = qs.last().copied().unwrap_or(*start);
+                let q = resolve(robot, c, &seed)
                     .map_err(|e| self.invalid(format!("{field}.configurations[{j}]"), e))?;
                 qs.push(q);
             }
             tasks.push((t.clone(), qs));
         }
+        Ok(tasks)
+    }
+
+    /// Each Class II task with its demonstrations and, for synthetic ones, the true seam.
+    fn curves(
+        &self,
+        specs: &[CurveSpec],
+        names: &mut std::collections::BTreeSet<String>,
+    ) -> Result<Vec<(CurveSpec, Vec<Demo>, Option<KnownCurve>)>, SceneError> {
         let mut curves = Vec::new();
-        for (i, c) in file.curves.iter().enumerate() {
-            if !names.insert(c.name.clone()) {
-                return Err(self.invalid(
-                    format!("curves[{i}]"),
-                    format!("the name '{}' is used twice", c.name),
-                ));
-            }
+        for (i, c) in specs.iter().enumerate() {
+            self.name(format!("curves[{i}]"), &c.name, names)?;
             let field = format!("curves[{i}] ({})", c.name);
             let (demos, truth) = match &c.demos {
                 DemoSource::Synthetic { .. } => {
@@ -809,7 +893,17 @@ impl Reader {
             }
             curves.push((c.clone(), demos, truth));
         }
-        for (i, e) in file.expect.iter().enumerate() {
+        Ok(curves)
+    }
+
+    /// Checks that every expectation names a task or curve it can be checked on.
+    fn expectations(
+        &self,
+        expect: &[Expectation],
+        names: &std::collections::BTreeSet<String>,
+        curves: &[(CurveSpec, Vec<Demo>, Option<KnownCurve>)],
+    ) -> Result<(), SceneError> {
+        for (i, e) in expect.iter().enumerate() {
             let name = match e {
                 Expectation::PathFound(n)
                 | Expectation::NoPath(n)
@@ -838,24 +932,7 @@ impl Reader {
                 ));
             }
         }
-        let plan_path = match &file.session {
-            Some(sess) => self.session(sess)?,
-            None => None,
-        };
-        Ok(Scene {
-            plan_path,
-            tracking: file.tracking.unwrap_or_default(),
-            probe_tool: file.probe_tool.map(|p| p.pose()),
-            dir: self.dir.clone(),
-            robots,
-            robot,
-            start,
-            map,
-            cfv,
-            tasks,
-            curves,
-            file,
-        })
+        Ok(())
     }
 
     /// Loads the sphere files and paints the strokes.

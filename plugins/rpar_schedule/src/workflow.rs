@@ -291,13 +291,14 @@ impl Plugin for WorkflowPlugin {
             .add_message::<Navigate>()
             .add_message::<Fact>()
             .add_message::<SessionCommand>()
+            .add_message::<SessionOutcome>()
             .configure_sets(
                 Update,
                 WorkflowSystems::Navigate.in_set(crate::AppSystems::Present),
             )
             .add_systems(
                 Update,
-                (take_facts, navigate)
+                (take_facts, take_session_outcomes, navigate)
                     .chain()
                     .in_set(WorkflowSystems::Navigate),
             );
@@ -315,6 +316,15 @@ fn take_facts(mut facts: MessageReader<Fact>, mut current: ResMut<WorkflowFacts>
     for f in facts.read() {
         let new = current.with(*f);
         current.set_if_neq(new);
+    }
+}
+
+fn take_session_outcomes(
+    mut outcomes: MessageReader<SessionOutcome>,
+    mut status: ResMut<SessionStatus>,
+) {
+    if let Some(o) = outcomes.read().last() {
+        status.message = Some(o.0.clone());
     }
 }
 
@@ -385,7 +395,12 @@ pub enum SessionCommand {
     Export(std::path::PathBuf),
 }
 
-/// The outcome of the last [`SessionCommand`].
+/// How a [`SessionCommand`] went, sent by the app that carried it out: Ok with what was written
+/// or read, Err with what went wrong.
+#[derive(Message, Debug, Clone, PartialEq)]
+pub struct SessionOutcome(pub Result<String, String>);
+
+/// The outcome of the last [`SessionCommand`], kept by the workflow plugin.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct SessionStatus {
     /// Ok: what was written or read; Err: what went wrong.

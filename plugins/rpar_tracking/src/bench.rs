@@ -1,13 +1,12 @@
 //! The synthetic bench of a scene file (`rpar_scene::SyntheticBench`) as a synthetic camera:
-//! its calibration, the markers of the bench posed in the camera frame, and the bench, floor
-//! and wall behind them as the background image.
+//! its calibration, and the bench, floor and wall behind the markers as the background image.
 
 use nalgebra::Vector3;
 use rpar_core::pose::Pose;
 use rpar_core::tracking::MarkerMap;
 use rpar_scene::SyntheticBench;
 
-use crate::synthetic::{Keyframe, SyntheticCamera, SyntheticMarker, SyntheticScene};
+use crate::synthetic::{SyntheticCamera, SyntheticScene};
 use crate::{Calibration, TrackingError};
 
 /// The calibration of the bench's simulated camera.
@@ -20,50 +19,9 @@ pub fn calibration(bench: &SyntheticBench) -> Calibration {
     )
 }
 
-/// The synthetic scene of a bench: every marker, posed in the camera frame, running for ever.
-pub fn scene(bench: &SyntheticBench, map: &MarkerMap) -> Result<SyntheticScene, TrackingError> {
-    let camera_t_base = bench.base_t_camera()?.inverse();
-    let markers = bench
-        .placements(map)?
-        .into_iter()
-        .map(|m| {
-            let p = camera_t_base * m.base_t_marker;
-            let (r, pch, y) = p.rotation.euler_angles();
-            SyntheticMarker {
-                id: m.id,
-                size: m.size,
-                keyframes: vec![Keyframe {
-                    t: 0.0,
-                    xyz: p.translation.vector.into(),
-                    rpy_deg: [r.to_degrees(), pch.to_degrees(), y.to_degrees()],
-                }],
-            }
-        })
-        .collect();
-    Ok(SyntheticScene {
-        width: bench.width,
-        height: bench.height,
-        fx: bench.fx,
-        fy: bench.fy,
-        cx: bench.cx,
-        cy: bench.cy,
-        dist: bench.dist.clone(),
-        fps: bench.fps,
-        frames: usize::MAX,
-        dictionary: map.dictionary.clone(),
-        noise: bench.noise,
-        blur: bench.blur,
-        background: 110,
-        background_image: None,
-        seed: 7,
-        markers,
-        charuco: None,
-    })
-}
-
 /// The bench's synthetic camera, with the bench as its background.
 pub fn camera(bench: &SyntheticBench, map: &MarkerMap) -> Result<SyntheticCamera, TrackingError> {
-    let mut camera = SyntheticCamera::new(scene(bench, map)?)?;
+    let mut camera = SyntheticCamera::new(SyntheticScene::from_bench(bench, map)?)?;
     camera.set_background(background(bench)?)?;
     Ok(camera)
 }

@@ -1,7 +1,9 @@
-//! `rpar_tracking`: the camera side of rpar, over OpenCV 4.6 (`opencv::aruco` from contrib).
-//! Frame sources behind one trait (V4L2 camera, video file, image folder, synthetic camera),
-//! camera calibration files, ArUco detection with sub-pixel corners, and marker poses from both
-//! IPPE solutions. Everything after the pose (filtering, loss handling, base-frame composition,
+//! `rpar_tracking`: the camera side of rpar, over OpenCV 4.6 (`opencv::aruco` from contrib), and
+//! the only crate besides the app that links OpenCV. Frame sources behind one trait (V4L2
+//! camera, video file, image folder, synthetic camera), camera calibration files, ArUco
+//! detection with sub-pixel corners, marker poses from both IPPE solutions, and the whole frame
+//! processor ([`feed`]: grab, detect, pose, undistort, image out) that `rpar track` and the
+//! window's camera plugin share, behind the core's `FrameFeed`. Everything after the pose (filtering, loss handling, base-frame composition,
 //! pivot calibration) is in `rpar_core::tracking`, which knows nothing of OpenCV.
 
 pub mod bench;
@@ -36,4 +38,7 @@ pub enum TrackingError {
     /// A scene's synthetic bench cannot be set up.
     #[error(transparent)]
     Bench(#[from] rpar_scene::BenchError),
+    /// A synthetic camera file cannot be used.
+    #[error(transparent)]
+    Synthetic(#[from] rpar_scene::synthetic::SyntheticError),
 }

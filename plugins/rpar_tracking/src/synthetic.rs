@@ -7,198 +7,30 @@
 //! `undistortPoints`, iterated to convergence, so the distortion model is exactly OpenCV's), and each ray is intersected
 //! with every marker plane; the nearest hit's cell of the marker bitmap gives the grey level.
 
-use std::path::Path;
-
 use nalgebra::{Matrix3, Vector3};
 use opencv::aruco;
 use opencv::calib3d;
 use opencv::core::{self, Mat, Point2d, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rpar_core::pose::{self, Pose};
+use rpar_core::pose::Pose;
 use rpar_core::rng::SplitMix64;
-use serde::{Deserialize, Serialize};
 
 use crate::source::{Frame, FrameSource};
 use crate::{Calibration, TrackingError};
 
-/// A pose at a time: `camera_T_marker` keyframe.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Keyframe {
-    /// Time (s).
-    pub t: f64,
-    /// Translation in the camera frame (m; x right, y down, z forward).
-    pub xyz: [f64; 3],
-    /// Roll, pitch, yaw (degrees), `R = Rz·Ry·Rx`.
-    pub rpy_deg: [f64; 3],
-}
+pub use rpar_scene::synthetic::{
+    Keyframe, SyntheticBoard, SyntheticError, SyntheticMarker, SyntheticScene, pose_at,
+};
 
-/// A marker of the synthetic scene.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SyntheticMarker {
-    /// Dictionary id.
-    pub id: u32,
-    /// Side of the black square (m).
-    pub size: f64,
-    /// Trajectory; interpolated linearly (slerp for rotation), held before the first and after
-    /// the last keyframe.
-    pub keyframes: Vec<Keyframe>,
-}
-
-/// A synthetic camera scene file (RON).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SyntheticScene {
-    /// Image width (px).
-    pub width: u32,
-    /// Image height (px).
-    pub height: u32,
-    /// Focal lengths and principal point (px).
-    pub fx: f64,
-    /// See `fx`.
-    pub fy: f64,
-    /// See `fx`.
-    pub cx: f64,
-    /// See `fx`.
-    pub cy: f64,
-    /// Distortion `(k1, k2, p1, p2, k3)`.
-    #[serde(default)]
-    pub dist: Vec<f64>,
-    /// Frames per second.
-    pub fps: f64,
-    /// Number of frames.
-    pub frames: usize,
-    /// ArUco dictionary.
-    pub dictionary: String,
-    /// Sensor noise (grey levels, standard deviation).
-    #[serde(default)]
-    pub noise: f64,
-    /// Gaussian blur (px, standard deviation; 0 for none).
-    #[serde(default)]
-    pub blur: f64,
-    /// Background grey level (0–255).
-    #[serde(default = "default_background")]
-    pub background: u8,
-    /// An optional background image, resized to the frame.
-    #[serde(default)]
-    pub background_image: Option<String>,
-    /// Random seed for the noise.
-    #[serde(default)]
-    pub seed: u64,
-    /// The markers.
-    pub markers: Vec<SyntheticMarker>,
-    /// An optional ChArUco board, for calibration images.
-    #[serde(default)]
-    pub charuco: Option<SyntheticBoard>,
-}
-
-/// A ChArUco board in the synthetic scene (OpenCV's layout for its dictionary).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SyntheticBoard {
-    /// Squares along x.
-    pub squares_x: u32,
-    /// Squares along y.
-    pub squares_y: u32,
-    /// Square side (m).
-    pub square: f64,
-    /// Marker side (m).
-    pub marker: f64,
-    /// Trajectory of the board's centre (`camera_T_board`, board face along its z).
-    pub keyframes: Vec<Keyframe>,
-}
-
-fn default_background() -> u8 {
-    128
-}
-
-impl SyntheticScene {
-    /// Parses a scene; `path` names the source in errors.
-    pub fn from_ron_str(text: &str, path: &Path) -> Result<Self, TrackingError> {
-        let s: Self = ron::from_str(text).map_err(|e| TrackingError::File {
-            path: format!(
-                "{}:{}:{}",
-                path.display(),
-                e.span.start.line,
-                e.span.start.col
-            ),
-            message: format!("{} (expected a synthetic camera scene)", e.code),
-        })?;
-        let bad = |m: String| TrackingError::File {
-            path: path.display().to_string(),
-            message: m,
-        };
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        if s.width < 16 || s.height < 16 || !(positive(s.fx) && positive(s.fy) && positive(s.fps)) {
-            return Err(bad("width, height, fx, fy and fps must be positive".into()));
-        }
-        for (i, m) in s.markers.iter().enumerate() {
-            if !positive(m.size) || m.keyframes.is_empty() {
-                return Err(bad(format!(
-                    "markers[{i}]: expected a size > 0 m and at least one keyframe"
-                )));
-            }
-        }
-        if let Some(b) = &s.charuco
-            && (b.squares_x < 2
-                || b.squares_y < 2
-                || !positive(b.square)
-                || !(positive(b.marker) && b.marker < b.square)
-                || b.keyframes.is_empty())
-        {
-            return Err(bad(
-                "charuco: expected at least 2×2 squares, 0 < marker < square, and a keyframe"
-                    .into(),
-            ));
-        }
-        if s.markers.is_empty() && s.charuco.is_none() {
-            return Err(bad(
-                "markers: expected at least one marker or a charuco board".into(),
-            ));
-        }
-        Ok(s)
-    }
-
-    /// Loads a scene file.
-    pub fn load(path: &Path) -> Result<Self, TrackingError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrackingError::File {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        Self::from_ron_str(&text, path)
-    }
-
-    /// The calibration of the simulated camera.
-    pub fn calibration(&self) -> Calibration {
-        Calibration::from_intrinsics(
-            self.width,
-            self.height,
-            [self.fx, self.fy, self.cx, self.cy],
-            &self.dist,
-        )
-    }
-}
-
-/// `camera_T_marker` at time `t` from keyframes.
-pub fn pose_at(keys: &[Keyframe], t: f64) -> Pose {
-    let pose_of = |k: &Keyframe| pose::from_xyz_rpy(k.xyz, k.rpy_deg.map(f64::to_radians));
-    let Some(first) = keys.first() else {
-        return Pose::identity();
-    };
-    if t <= first.t || keys.len() == 1 {
-        return pose_of(first);
-    }
-    for w in keys.windows(2) {
-        if t <= w[1].t {
-            let f = ((t - w[0].t) / (w[1].t - w[0].t).max(1e-12)).clamp(0.0, 1.0);
-            let (a, b) = (pose_of(&w[0]), pose_of(&w[1]));
-            let p = a.translation.vector.lerp(&b.translation.vector, f);
-            return Pose::from_parts(p.into(), a.rotation.slerp(&b.rotation, f));
-        }
-    }
-    pose_of(&keys[keys.len() - 1])
+/// The calibration of a synthetic scene's simulated camera.
+pub fn calibration(scene: &SyntheticScene) -> Calibration {
+    Calibration::from_intrinsics(
+        scene.width,
+        scene.height,
+        [scene.fx, scene.fy, scene.cx, scene.cy],
+        &scene.dist,
+    )
 }
 
 struct Texture {
@@ -244,7 +76,7 @@ pub struct SyntheticCamera {
 impl SyntheticCamera {
     /// A camera for `scene`.
     pub fn new(scene: SyntheticScene) -> Result<Self, TrackingError> {
-        let calib = scene.calibration();
+        let calib = calibration(&scene);
         let (w, h) = (scene.width as usize, scene.height as usize);
         // Four rays per pixel, undistorted by OpenCV.
         let offs = [0.25, 0.75];

@@ -5,6 +5,14 @@
 //! the playback time, when a path is loaded. Over the image: labels on the markers, the
 //! selected configurations and a follow failure; a right-click picks polyline points. Runs in
 //! `EguiPrimaryContextPass`; it also tells 3D interaction whether the pointer is over a panel.
+//!
+//! The panels read the other plugins' state and change it only by messages:
+//!
+//! | state | kind | written by |
+//! | --- | --- | --- |
+//! | [`UiState`], [`PanelLayout`] | resources | this plugin |
+//! | `rpar_markers::PanelCapture` | message | written here when the panels take or free the pointer or the keyboard |
+//! | `SelectRobot`, `SetJoints`, `Jog`, `DriveByProbe`, `PlaybackCommand`; `CfvCommand`; `LatchProbeAction`; `SelectCommand`, `PlanCommand`, `SetPlannerSettings`; `DemoCommand`, `PolylineCommand`, `CurveCommand`, `SetCurveSettings`; `Navigate`, `SessionCommand` | messages | written here, each carried out by the plugin that defines it |
 
 mod curves;
 mod plots;
@@ -20,11 +28,12 @@ use rpar_camera::projection::world_to_pixel;
 use rpar_camera::{ArCamera, CameraStatus, IntrinsicProjection, Intrinsics, OffscreenTarget};
 use rpar_core::teach::TeachState;
 use rpar_core::tracking::MarkerStatus;
-use rpar_markers::{Marker, MarkerState, MouseProbe, ProbeState, WorldState};
+use rpar_markers::{
+    Marker, MarkerState, MouseProbe, PanelCapture, PointerCaptured, ProbeState, WorldState,
+};
 use rpar_robot::JogFrame;
 use rpar_schedule::{
-    Methodology, Navigate, PointerCaptured, SessionCommand, SessionStatus, Step, Workflow,
-    WorkflowFacts,
+    Methodology, Navigate, SessionCommand, SessionStatus, Step, Workflow, WorkflowFacts,
 };
 
 /// Width of the left panel (logical px).
@@ -91,7 +100,6 @@ impl Plugin for UiPlugin {
             auto_create_primary_context: false,
             ..default()
         })
-        .init_resource::<PointerCaptured>()
         .init_resource::<PanelLayout>()
         .init_resource::<UiState>()
         .add_systems(Startup, spawn_ui_camera)
@@ -330,7 +338,8 @@ fn tools_panel(
     step: Res<State<Step>>,
     mut state: ResMut<UiState>,
     mut layout: ResMut<PanelLayout>,
-    mut captured: ResMut<PointerCaptured>,
+    captured: Option<Res<PointerCaptured>>,
+    mut capture: MessageWriter<PanelCapture>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let mut rect = ctx.viewport_rect();
@@ -367,10 +376,13 @@ fn tools_panel(
     layout.tools_width = panel.response.rect.width();
     let over = ctx.egui_wants_pointer_input() || ctx.is_pointer_over_egui();
     let keys = ctx.egui_wants_keyboard_input();
-    captured.set_if_neq(PointerCaptured {
+    let now = PointerCaptured {
         pointer: over,
         keyboard: keys,
-    });
+    };
+    if captured.is_none_or(|c| *c != now) {
+        capture.write(PanelCapture(now));
+    }
     Ok(())
 }
 
