@@ -51,6 +51,12 @@ pub fn camera_source(scene: &Scene) -> CameraSource {
     let map = scene.map.clone();
     CameraSource::new(
         calibration_for(&config, &dir)
+            .map(|(calib, from_frames)| {
+                if from_frames {
+                    eprintln!("{}", size_note(&config, &calib));
+                }
+                calib
+            })
             .map(|calib| FeedSpec {
                 description: describe(&config),
                 pinhole: pinhole(&calib),
@@ -64,6 +70,20 @@ pub fn camera_source(scene: &Scene) -> CameraSource {
                 }),
             })
             .map_err(Into::into),
+    )
+}
+
+/// What the user is told when a calibration file has no image size.
+pub fn size_note(config: &CameraConfig, calib: &rpar_tracking::Calibration) -> String {
+    let file = match config {
+        CameraConfig::Device { calibration, .. }
+        | CameraConfig::Video { calibration, .. }
+        | CameraConfig::Images { calibration, .. } => calibration.as_str(),
+        CameraConfig::Synthetic(_) => "the synthetic camera",
+    };
+    format!(
+        "rpar: {file} gives no image size; using the frames' {}×{}",
+        calib.width, calib.height
     )
 }
 
@@ -127,7 +147,9 @@ pub fn window_size(width: u32, height: u32) -> (f32, f32) {
 /// Builds the app for `scene` in `mode`.
 pub fn build(scene: &Scene, mode: Mode) -> App {
     let mut app = App::new();
-    let calib = calibration_for(&scene.file.camera, &scene.dir).ok();
+    let calib = calibration_for(&scene.file.camera, &scene.dir)
+        .ok()
+        .map(|(c, _)| c);
     let (cw, ch) = calib.as_ref().map_or((640, 480), |c| (c.width, c.height));
     match mode {
         Mode::Headless => {

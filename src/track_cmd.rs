@@ -12,10 +12,11 @@ use rpar_core::tracking::{
     MarkerMap, MarkerRole, MarkerSpec, TrackSettings, Tracker, pivot_calibration,
     rotation_from_rvec, rvec_from_rotation,
 };
+use rpar_tracking::FrameSource;
+use rpar_tracking::calib::{Board, CalibrationFile};
 use rpar_tracking::feed::{Processor, TrackingFeed};
 use rpar_tracking::source::{CaptureSource, ImageFolder};
 use rpar_tracking::synthetic::{SyntheticCamera, SyntheticScene};
-use rpar_tracking::{Calibration, FrameSource};
 use serde_json::{Value, json};
 
 use crate::CliError;
@@ -90,7 +91,9 @@ fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> 
             "--size: expected the marker side in metres",
         ));
     }
-    let mut markers: Vec<MarkerSpec> = (0..50)
+    // Every id of the dictionary, marker 0 as the base.
+    let n = rpar_tracking::detect::dictionary_size(&args.dict)?;
+    let mut markers: Vec<MarkerSpec> = (0..n)
         .map(|id| MarkerSpec {
             id,
             role: if id == 0 {
@@ -130,20 +133,28 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         ));
     }
     let mut synthetic_ids = Vec::new();
-    let (source, calib): (Box<dyn FrameSource>, Calibration) = if let Some(s) = &a.synthetic {
+    let (source, file): (Box<dyn FrameSource>, CalibrationFile) = if let Some(s) = &a.synthetic {
         let scene = SyntheticScene::load(s)?;
         let cam = SyntheticCamera::new(scene)?;
         synthetic_ids = cam.markers();
-        let calib = match &a.calib {
-            Some(c) => Calibration::load(c)?,
-            None => cam.calibration().clone(),
+        let file = match &a.calib {
+            Some(c) => CalibrationFile::load(c)?,
+            None => {
+                let c = cam.calibration();
+                CalibrationFile {
+                    path: s.clone(),
+                    k: c.k,
+                    dist: c.dist.clone(),
+                    size: Some((c.width, c.height)),
+                }
+            }
         };
-        (Box::new(cam), calib)
+        (Box::new(cam), file)
     } else {
         let calib_path = a.calib.as_ref().ok_or_else(|| {
             CliError::bad_input("--calib CAM.yaml is needed for a real camera, video or images")
         })?;
-        let calib = Calibration::load(calib_path)?;
+        let file = CalibrationFile::load(calib_path)?;
         let src: Box<dyn FrameSource> = if let Some(d) = &a.images {
             Box::new(ImageFolder::new(d, 30.0)?)
         } else if let Some(v) = &a.video {
@@ -166,10 +177,16 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
                 parse(fps)?,
             )?)
         };
-        (src, calib)
+        (src, file)
     };
     let (w, h) = source.size();
-    calib.check_size(w, h)?;
+    if file.size.is_none() {
+        eprintln!(
+            "rpar track: {} gives no image size; using the frames' {w}×{h}",
+            file.path.display()
+        );
+    }
+    let calib = file.sized(w, h)?;
     let map = map_for(&a, &synthetic_ids)?;
     let processor = Processor::new(calib, map.clone(), false)?;
     let mut feed = TrackingFeed::from_source(source, processor);
@@ -178,6 +195,7 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
     let (mut frames, mut detections) = (0usize, 0usize);
     let mut busy_ms = 0.0;
     let mut errors: Vec<(f64, f64)> = Vec::new();
+    let mut unmapped: BTreeMap<u32, usize> = BTreeMap::new();
     while let Some(frame) = feed.next_processed()? {
         frames += 1;
         let started = std::time::Instant::now();
@@ -198,7 +216,10 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         detections += frame.observations.len();
         let tracked = tracker.update(&camera_poses, frame.time);
         busy_ms += frame.detect_ms + started.elapsed().as_secs_f64() * 1e3;
-        let markers: Vec<Value> = frame
+        for (id, _) in &frame.unmapped {
+            *unmapped.entry(*id).or_insert(0usize) += 1;
+        }
+        let mut markers: Vec<Value> = frame
             .observations
             .iter()
             .map(|o| {
@@ -215,9 +236,16 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
                     "corners": o.corners,
                     "reproj_px": o.reproj_px,
                     "base_T": base_t.as_ref().map(rows),
+                    "in_map": true,
                 })
             })
             .collect();
+        markers.extend(
+            frame
+                .unmapped
+                .iter()
+                .map(|(id, corners)| json!({"id": id, "corners": corners, "in_map": false})),
+        );
         let line = json!({
             "frame": frame.name,
             "time": frame.time,
@@ -243,6 +271,17 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
             "; against the synthetic truth: median {:.2} mm, {:.2}°",
             t[t.len() / 2] * 1e3,
             r[r.len() / 2]
+        ));
+    }
+    if !unmapped.is_empty() {
+        summary.push_str(&format!(
+            "; {} marker(s) seen that are not in the marker map, not tracked: {}",
+            unmapped.len(),
+            unmapped
+                .iter()
+                .map(|(id, n)| format!("id {id} in {n} frame(s)"))
+                .collect::<Vec<_>>()
+                .join(", ")
         ));
     }
     eprintln!("{summary}");
@@ -327,16 +366,19 @@ pub fn run_pivot(a: PivotArgs) -> Result<(), CliError> {
 /// Arguments of `rpar calibrate`.
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
-    /// A folder of images of the ChArUco board from different angles.
+    /// A folder of images of the board from different angles.
     #[arg(long)]
     pub images: PathBuf,
+    /// The board: `charuco` or a plain `chessboard`.
+    #[arg(long, default_value = "charuco", value_parser = ["charuco", "chessboard"])]
+    pub pattern: String,
     /// Squares across and down, such as `7x5`.
     #[arg(long, default_value = "7x5")]
     pub squares: String,
     /// Square side (m).
     #[arg(long, default_value_t = 0.04)]
     pub square: f64,
-    /// Marker side (m).
+    /// Marker side (m), for a ChArUco board.
     #[arg(long, default_value_t = 0.03)]
     pub marker: f64,
     /// Dictionary.
@@ -374,21 +416,48 @@ fn squares(text: &str) -> Result<(u32, u32), CliError> {
 /// `rpar calibrate`.
 pub fn run_calibrate(a: CalibrateArgs) -> Result<(), CliError> {
     let (sx, sy) = squares(&a.squares)?;
-    if !(a.square > 0.0 && a.marker > 0.0 && a.marker < a.square) {
-        return Err(CliError::bad_input(
-            "--square and --marker: expected 0 < marker < square (m)",
-        ));
-    }
+    let board = if a.pattern == "chessboard" {
+        if !(a.square.is_finite() && a.square > 0.0) {
+            return Err(CliError::bad_input("--square: expected a side > 0 m"));
+        }
+        Board::Chessboard {
+            squares_x: sx,
+            squares_y: sy,
+            square: a.square,
+        }
+    } else {
+        if !(a.square > 0.0 && a.marker > 0.0 && a.marker < a.square) {
+            return Err(CliError::bad_input(
+                "--square and --marker: expected 0 < marker < square (m)",
+            ));
+        }
+        Board::Charuco {
+            squares_x: sx,
+            squares_y: sy,
+            square: a.square,
+            marker: a.marker,
+            dictionary: a.dict.clone(),
+        }
+    };
     let images = rpar_tracking::source::read_folder_grey(&a.images)?;
-    let mats: Vec<_> = images.into_iter().map(|(_, m)| m).collect();
-    let res = rpar_tracking::calib::calibrate_charuco(&mats, sx, sy, a.square, a.marker, &a.dict)?;
+    let res = rpar_tracking::calib::calibrate(&images, &board).map_err(|e| match e {
+        rpar_tracking::TrackingError::CalibrationRefused(r) => {
+            CliError::no_solution(format!("{}: {r}; nothing written", a.images.display()))
+        }
+        other => other.into(),
+    })?;
+    for (name, rms) in &res.dropped {
+        eprintln!("rpar calibrate: dropped {name}: {rms:.2} px RMS, far off the other views");
+    }
     res.calibration.save(&a.out, Some(res.rms))?;
     let c = &res.calibration;
     print_json(&json!({
         "out": a.out,
         "rms_px": res.rms,
-        "images": mats.len(),
+        "images": images.len(),
         "used": res.used,
+        "views": res.views.iter().map(|(n, r)| json!({"image": n, "rms_px": r})).collect::<Vec<_>>(),
+        "dropped": res.dropped.iter().map(|(n, r)| json!({"image": n, "rms_px": r})).collect::<Vec<_>>(),
         "width": c.width,
         "height": c.height,
         "fx": c.k[(0, 0)], "fy": c.k[(1, 1)], "cx": c.k[(0, 2)], "cy": c.k[(1, 2)],

@@ -142,7 +142,7 @@ struct Sidecar {
 /// Renders the scene offscreen and writes the PNG and its sidecar.
 pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
     let scene = Scene::load(&a.scene)?;
-    let calib = rpar_tracking::feed::calibration_for(&scene.file.camera, &scene.dir)?;
+    let (calib, _) = rpar_tracking::feed::calibration_for(&scene.file.camera, &scene.dir)?;
     let (width, height) = match &a.size {
         Some(s) => parse_size(s)?,
         None => {

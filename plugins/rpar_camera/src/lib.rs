@@ -91,8 +91,10 @@ pub struct CameraStatus {
     pub fps: f64,
     /// Detection and pose time of the last frame (ms).
     pub detect_ms: f64,
-    /// Markers in the last frame.
+    /// Markers of the map in the last frame.
     pub seen: usize,
+    /// Ids of markers in the last frame that are not in the marker map.
+    pub unmapped: Vec<u32>,
     /// The source reached its end.
     pub ended: bool,
     /// The source failed: why.
@@ -242,6 +244,7 @@ fn read_frames(
     status.frames += 1;
     status.detect_ms = frame.detect_ms;
     status.seen = frame.observations.len();
+    status.unmapped = frame.unmapped.iter().map(|(id, _)| *id).collect();
     let frame = *frame;
     if let (Some(bg), Some(mut images)) = (background, images)
         && let Some(mut img) = images.get_mut(&bg.0)

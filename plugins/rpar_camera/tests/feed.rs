@@ -62,6 +62,7 @@ impl FrameFeed for Scripted {
             width: PINHOLE.width,
             height: PINHOLE.height,
             observations: vec![truth(i)],
+            unmapped: vec![],
             detect_ms: 0.5,
             truth: None,
         }))

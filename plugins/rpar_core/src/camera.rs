@@ -50,8 +50,11 @@ pub struct CameraFrame {
     pub width: u32,
     /// Height (px).
     pub height: u32,
-    /// The markers found, in detection order.
+    /// The markers of the map found, in detection order.
     pub observations: Vec<Observation>,
+    /// Markers of the dictionary seen that are not in the marker map: id and corner pixels.
+    /// They are not tracked, but reported.
+    pub unmapped: Vec<(u32, [[f64; 2]; 4])>,
     /// Time spent detecting and posing (ms).
     pub detect_ms: f64,
     /// For synthetic frames, every marker's true `camera_T_marker`.

@@ -45,6 +45,12 @@ pub fn dictionary(name: &str) -> Result<Ptr<Dictionary>, TrackingError> {
     Ok(aruco::get_predefined_dictionary(*d)?)
 }
 
+/// The number of markers in a predefined dictionary (its ids are `0..n`).
+pub fn dictionary_size(name: &str) -> Result<u32, TrackingError> {
+    let d = dictionary(name)?;
+    Ok(d.bytes_list().rows().max(0) as u32)
+}
+
 /// One detected marker: id and corners (px) in OpenCV's order (top-left, top-right,
 /// bottom-right, bottom-left of the marker image).
 #[derive(Clone, Debug, PartialEq, Serialize)]

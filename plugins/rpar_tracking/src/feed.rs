@@ -16,22 +16,44 @@ use rpar_core::pose::Pose;
 use rpar_core::tracking::{MarkerMap, MarkerRole};
 use rpar_scene::CameraConfig;
 
+use crate::calib::CalibrationFile;
 use crate::source::{CaptureSource, ImageFolder};
 use crate::synthetic::SyntheticCamera;
 use crate::{Calibration, Detector, Frame, FrameSource, TrackingError};
 
 /// The calibration that frames from `config` will have; `base_dir` resolves relative paths.
+/// A calibration file without an image size takes the size of the source's frames (the
+/// requested size of a camera); the second value says so, for the caller to tell the user.
 pub fn calibration_for(
     config: &CameraConfig,
     base_dir: &Path,
-) -> Result<Calibration, TrackingError> {
+) -> Result<(Calibration, bool), TrackingError> {
+    let sized = |file: &str, frames: &dyn Fn() -> Result<(u32, u32), TrackingError>| {
+        let f = CalibrationFile::load(&base_dir.join(file))?;
+        let (size, from_frames) = match f.size {
+            Some(s) => (s, false),
+            None => (frames()?, true),
+        };
+        Ok((f.sized(size.0, size.1)?, from_frames))
+    };
     match config {
-        CameraConfig::Synthetic(b) => Ok(crate::bench::calibration(b)),
-        CameraConfig::Device { calibration, .. }
-        | CameraConfig::Video { calibration, .. }
-        | CameraConfig::Images { calibration, .. } => {
-            Calibration::load(&base_dir.join(calibration))
-        }
+        CameraConfig::Synthetic(b) => Ok((crate::bench::calibration(b), false)),
+        CameraConfig::Device {
+            calibration,
+            width,
+            height,
+            ..
+        } => sized(calibration, &|| Ok((*width, *height))),
+        CameraConfig::Video { path, calibration } => sized(calibration, &|| {
+            Ok(CaptureSource::video(&base_dir.join(path))?.size())
+        }),
+        CameraConfig::Images {
+            dir,
+            fps,
+            calibration,
+        } => sized(calibration, &|| {
+            Ok(ImageFolder::new(&base_dir.join(dir), *fps)?.size())
+        }),
     }
 }
 
@@ -102,8 +124,10 @@ impl Processor {
             .check_size(size.width as u32, size.height as u32)?;
         let t0 = Instant::now();
         let mut observations = Vec::new();
+        let mut unmapped = Vec::new();
         for det in self.detector.detect(&frame.image)? {
             let Some(spec) = self.map.by_id(det.id) else {
+                unmapped.push((det.id, det.corners));
                 continue;
             };
             let obs = crate::detect::marker_pose(
@@ -134,6 +158,7 @@ impl Processor {
             width: size.width as u32,
             height: size.height as u32,
             observations,
+            unmapped,
             detect_ms,
             truth: frame.truth.clone(),
         })

@@ -35,6 +35,9 @@ pub enum TrackingError {
     /// The frames and the calibration do not fit together, or a setting is unusable.
     #[error("{0}")]
     Invalid(String),
+    /// A calibration fit that cannot be right, refused with its likely cause.
+    #[error(transparent)]
+    CalibrationRefused(#[from] calib::CalibrationRefused),
     /// A scene's synthetic bench cannot be set up.
     #[error(transparent)]
     Bench(#[from] rpar_scene::BenchError),

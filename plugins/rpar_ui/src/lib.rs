@@ -292,6 +292,13 @@ fn workflow_panel(
                     "{} · {:.0} fps · detect {:.1} ms",
                     l.camera.source, l.camera.fps, l.camera.detect_ms
                 ));
+                if !l.camera.unmapped.is_empty() {
+                    let ids: Vec<String> = l.camera.unmapped.iter().map(u32::to_string).collect();
+                    ui.colored_label(
+                        egui::Color32::from_rgb(255, 180, 30),
+                        format!("seen, not in the marker map: {}", ids.join(", ")),
+                    );
+                }
                 if let Some(e) = &l.camera.error {
                     ui.colored_label(RED, format!("camera: {e}"));
                 } else if l.camera.ended {
