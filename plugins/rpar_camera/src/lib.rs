@@ -11,6 +11,7 @@
 //! | [`CameraStatus`], [`Intrinsics`], [`BackgroundImage`], [`CameraFeed`] | resources | this plugin |
 //! | [`CameraSource`] | resource | the app inserts it; this plugin takes it at start-up |
 //! | [`OffscreenTarget`] | resource | the app (screenshots) |
+//! | [`ArViewRect`], the AR camera's viewport | resource, component | this plugin, from the UI's [`ViewArea`] messages |
 //! | [`MarkerObservations`] | message | this plugin; the markers plugin reads it |
 //! | [`PlaceProbe`] | message | the markers plugin (mouse probe); this plugin forwards it |
 
@@ -34,12 +35,30 @@ pub use feed::{FeedCommand, OpenFeed};
 pub use projection::{IntrinsicProjection, Intrinsics};
 pub use rpar_core::camera::Observation;
 
-/// The camera plugin's systems, inside `AppSystems::ReadCamera`.
+/// The camera plugin's systems, each inside its `AppSystems` phase.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum CameraSystems {
-    /// Forward probe placements to the worker, take the newest frame, send its detections.
+    /// Forward probe placements to the worker, take the newest frame, send its detections (in
+    /// `AppSystems::ReadCamera`).
     Read,
+    /// Fit the view into the area the panels leave (in `AppSystems::Present`).
+    View,
 }
+
+/// The window area (logical px) the panels leave for the AR view, sent by the UI when it
+/// changes; the camera plugin fits the image into it, keeping its aspect ratio.
+#[derive(Message, Clone, Copy, Debug, PartialEq)]
+pub struct ViewArea {
+    /// The area.
+    pub rect: Rect,
+    /// Physical pixels per logical pixel.
+    pub scale_factor: f32,
+}
+
+/// Where the AR view's image is in the window (logical px), once fitted; the mouse probe
+/// scales drags by it.
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
+pub struct ArViewRect(pub Option<Rect>);
 
 /// A frame source to run, as the app describes it.
 pub struct FeedSpec {
@@ -149,14 +168,25 @@ impl Plugin for CameraFeedPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<MarkerObservations>()
             .add_message::<PlaceProbe>()
+            .add_message::<ViewArea>()
             .init_resource::<CameraStatus>()
-            .configure_sets(Update, CameraSystems::Read.in_set(AppSystems::ReadCamera))
+            .init_resource::<ArViewRect>()
+            .configure_sets(
+                Update,
+                (
+                    CameraSystems::Read.in_set(AppSystems::ReadCamera),
+                    CameraSystems::View.in_set(AppSystems::Present),
+                ),
+            )
             .add_systems(PreStartup, start_feed)
             .add_systems(
                 Update,
-                (place_probe, read_frames)
-                    .chain()
-                    .in_set(CameraSystems::Read),
+                (
+                    (place_probe, read_frames)
+                        .chain()
+                        .in_set(CameraSystems::Read),
+                    fit_view.in_set(CameraSystems::View),
+                ),
             );
     }
 }
@@ -196,6 +226,46 @@ fn start_feed(
         Err(e) => {
             error!("camera: cannot start the camera thread: {e}");
             status.error = Some(format!("cannot start the camera thread: {e}"));
+        }
+    }
+}
+
+/// Fits the image into the area the panels leave, keeping its aspect ratio, and puts the AR
+/// camera's viewport there.
+fn fit_view(
+    mut areas: MessageReader<ViewArea>,
+    k: Option<Res<Intrinsics>>,
+    mut fitted: ResMut<ArViewRect>,
+    mut cameras: Query<&mut Camera, With<ArCamera>>,
+) {
+    let (Some(area), Some(k)) = (areas.read().last(), k) else {
+        return;
+    };
+    let (w, h) = (k.width as f32, k.height as f32);
+    let rect = area.rect;
+    let s = (rect.width() / w).min(rect.height() / h).max(0.01);
+    let size = Vec2::new(w * s, h * s);
+    let view = Rect::from_center_size(rect.center(), size);
+    fitted.set_if_neq(ArViewRect(Some(view)));
+    let ppp = area.scale_factor;
+    let viewport = bevy::camera::Viewport {
+        physical_position: UVec2::new(
+            (view.min.x * ppp).round().max(0.0) as u32,
+            (view.min.y * ppp).round().max(0.0) as u32,
+        ),
+        physical_size: UVec2::new(
+            ((size.x * ppp).round() as u32).max(1),
+            ((size.y * ppp).round() as u32).max(1),
+        ),
+        ..default()
+    };
+    for mut cam in &mut cameras {
+        let same = cam.viewport.as_ref().is_some_and(|v| {
+            v.physical_position == viewport.physical_position
+                && v.physical_size == viewport.physical_size
+        });
+        if !same {
+            cam.viewport = Some(viewport.clone());
         }
     }
 }

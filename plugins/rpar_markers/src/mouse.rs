@@ -1,5 +1,5 @@
-//! The mouse and keyboard as the probe, for the synthetic camera: left-drag moves the probe tip
-//! in the view plane, the wheel (or PageUp/PageDown) moves it along the view ray, and keys turn
+//! The mouse and keyboard as the probe, for the synthetic camera: left-drag (from where the
+//! button went down in the view) moves the probe tip in the view plane under the cursor, the wheel (or PageUp/PageDown) moves it along the view ray, and keys turn
 //! it about its tip (Q/E roll about the view axis, W/S tilt, A/D turn about the base z axis;
 //! Shift for fine steps; Home resets). The new pose goes to the synthetic camera, which renders
 //! the probe marker there; it then comes back through detection and tracking like a real probe.
@@ -9,7 +9,7 @@ use bevy::input::mouse::{AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
-use rpar_camera::{CameraStatus, Intrinsics, PlaceProbe};
+use rpar_camera::{ArViewRect, CameraStatus, Intrinsics, PlaceProbe};
 use rpar_core::pose::Pose;
 
 use crate::{ProbeState, WorldState};
@@ -23,7 +23,9 @@ pub struct MouseProbe {
     pub base_t_probe: Pose,
     /// Where it started (Home resets to it).
     pub home: Pose,
-    last_cursor: Option<Vec2>,
+    /// The cursor where the drag has got to: set where the left button went down in the view,
+    /// then moved with each step; `None` when not dragging.
+    drag_from: Option<Vec2>,
     started: bool,
 }
 
@@ -85,6 +87,7 @@ pub fn drive_probe(
     status: Option<Res<CameraStatus>>,
     mut place: MessageWriter<PlaceProbe>,
     intrinsics: Option<Res<Intrinsics>>,
+    view: Option<Res<ArViewRect>>,
     world: Res<WorldState>,
     probe: Res<ProbeState>,
     captured: Res<PointerCaptured>,
@@ -113,17 +116,32 @@ pub fn drive_probe(
     let mut input = ProbeInput::default();
     let window = windows.single().ok();
     let cursor = window.and_then(Window::cursor_position);
-    let dragging = buttons
+    // The drag starts where the button went down (not where the cursor was a frame before,
+    // which at a low frame rate can be anywhere), and only in the view.
+    let pressed = buttons
         .as_ref()
-        .is_some_and(|b| b.pressed(MouseButton::Left))
-        && !captured.pointer;
-    if let (true, Some(c), Some(last), Some(w)) = (dragging, cursor, mp.last_cursor, window) {
-        let scale = f64::from(k.width) / f64::from(w.width().max(1.0));
-        let d = c - last;
-        input.drag_px = [f64::from(d.x) * scale, f64::from(d.y) * scale];
+        .is_some_and(|b| b.pressed(MouseButton::Left));
+    let just_pressed = buttons
+        .as_ref()
+        .is_some_and(|b| b.just_pressed(MouseButton::Left));
+    if just_pressed {
+        mp.drag_from = cursor.filter(|_| !captured.pointer);
+    } else if !pressed {
+        mp.drag_from = None;
     }
-    if mp.last_cursor != cursor {
-        mp.last_cursor = cursor;
+    if let (false, Some(c), Some(from)) = (just_pressed, cursor, mp.drag_from) {
+        // Image pixels per logical pixel of the view's own rectangle, so the tip stays under the
+        // cursor in the view plane.
+        let view_width = view
+            .and_then(|v| v.0)
+            .map(|r| r.width())
+            .or_else(|| window.map(Window::width))
+            .unwrap_or(1.0)
+            .max(1.0);
+        let scale = f64::from(k.width) / f64::from(view_width);
+        let d = c - from;
+        input.drag_px = [f64::from(d.x) * scale, f64::from(d.y) * scale];
+        mp.drag_from = Some(c);
     }
     if let Some(s) = scroll
         && !captured.pointer

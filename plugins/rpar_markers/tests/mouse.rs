@@ -84,3 +84,110 @@ fn drags_move_the_tip_by_the_dragged_pixels() {
     assert!((tip_of(&turned) - tip_of(&probe)).norm() < 1e-12);
     assert!(turned.rotation.angle_to(&probe.rotation) > 0.3);
 }
+
+/// The mouse probe in a headless app at 2 frames a second: the cursor wanders over a panel,
+/// then the button goes down in the view and the cursor moves. Nothing moves at the press, and
+/// after it the tip's pixel moves with the cursor, scaled by the view's own rectangle, so the
+/// tip stays under the cursor.
+#[test]
+fn a_drag_starts_where_the_button_went_down_and_keeps_the_tip_under_the_cursor() {
+    use bevy::prelude::*;
+    use bevy::window::PrimaryWindow;
+    use rpar_camera::{CameraFeedPlugin, CameraStatus, ViewArea};
+    use rpar_markers::{MarkersPlugin, MouseProbe, TrackingConfig, WorldState};
+    use rpar_schedule::Step;
+
+    let (k, c_t_b) = setup();
+    let tip = [0.0, 0.0, -0.10];
+    let map = rpar_core::tracking::MarkerMap {
+        dictionary: "DICT_4X4_50".into(),
+        markers: vec![
+            rpar_core::tracking::MarkerSpec {
+                id: 0,
+                role: rpar_core::tracking::MarkerRole::Base,
+                size: 0.08,
+                tip: None,
+            },
+            rpar_core::tracking::MarkerSpec {
+                id: 1,
+                role: rpar_core::tracking::MarkerRole::Probe,
+                size: 0.05,
+                tip: Some(tip),
+            },
+        ],
+    };
+    let home = pose::from_xyz_rpy([0.3, 0.05, 0.4], [0.0, 0.0, 0.3]);
+    let mut app = rpar_schedule::testing::headless();
+    app.insert_resource(bevy::time::TimeUpdateStrategy::ManualDuration(
+        std::time::Duration::from_millis(500),
+    ))
+    .init_state::<Step>()
+    .init_resource::<ButtonInput<MouseButton>>()
+    .insert_resource(TrackingConfig {
+        map,
+        settings: rpar_core::tracking::TrackSettings::default(),
+    })
+    .add_plugins((CameraFeedPlugin, MarkersPlugin));
+    app.insert_resource(k);
+    app.world_mut()
+        .resource_mut::<CameraStatus>()
+        .synthetic_probe = Some(home);
+    app.world_mut().resource_mut::<WorldState>().camera_t_base = Some(c_t_b);
+    let window = app
+        .world_mut()
+        .spawn((Window::default(), PrimaryWindow))
+        .id();
+    // The panels leave 960×720 logical px at x = 250 for the view: the 640×480 image is fitted
+    // at 1.5×, 960 px wide.
+    app.world_mut().write_message(ViewArea {
+        rect: Rect::new(250.0, 0.0, 1210.0, 720.0),
+        scale_factor: 1.0,
+    });
+    let cursor = |app: &mut App, at: Vec2| {
+        app.world_mut()
+            .get_mut::<Window>(window)
+            .expect("window")
+            .set_cursor_position(Some(at));
+    };
+    let press = |app: &mut App, down: bool| {
+        let mut b = app.world_mut().resource_mut::<ButtonInput<MouseButton>>();
+        b.clear();
+        if down {
+            b.press(MouseButton::Left);
+        } else {
+            b.release(MouseButton::Left);
+        }
+    };
+    let commanded = |app: &App| app.world().resource::<MouseProbe>().base_t_probe;
+    let tip_px = |p: &rpar_core::pose::Pose| {
+        let t = p * Point3::from(Vector3::from(tip));
+        pixel(&k, &c_t_b, &t).0
+    };
+    cursor(&mut app, Vec2::new(100.0, 300.0)); // over the left panel
+    app.update();
+    app.update();
+    assert_eq!(commanded(&app), home);
+    // Half a second later the button goes down in the view, far from where the cursor was.
+    cursor(&mut app, Vec2::new(700.0, 400.0));
+    press(&mut app, true);
+    app.update();
+    assert_eq!(commanded(&app), home, "no jump at the press");
+    // The drag: 60 logical px right and 30 up, at 1.5 logical px per image px.
+    cursor(&mut app, Vec2::new(760.0, 370.0));
+    app.world_mut()
+        .resource_mut::<ButtonInput<MouseButton>>()
+        .clear_just_pressed(MouseButton::Left);
+    app.update();
+    let (before, after) = (tip_px(&home), tip_px(&commanded(&app)));
+    let moved = [after[0] - before[0], after[1] - before[1]];
+    assert!(
+        (moved[0] - 40.0).abs() < 1e-6 && (moved[1] + 20.0).abs() < 1e-6,
+        "the tip moved {moved:?} image px, the cursor 40, −20"
+    );
+    // Released: further motion does nothing.
+    press(&mut app, false);
+    cursor(&mut app, Vec2::new(900.0, 100.0));
+    let held = commanded(&app);
+    app.update();
+    assert_eq!(commanded(&app), held);
+}

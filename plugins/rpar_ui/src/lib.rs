@@ -12,6 +12,7 @@
 //! | --- | --- | --- |
 //! | [`UiState`], [`PanelLayout`] | resources | this plugin |
 //! | `rpar_markers::PanelCapture` | message | written here when the panels take or free the pointer or the keyboard |
+//! | `rpar_camera::ViewArea` | message | written here when the space the panels leave for the view changes |
 //! | `SelectRobot`, `SetJoints`, `Jog`, `DriveByProbe`, `PlaybackCommand`; `CfvCommand`; `LatchProbeAction`; `SelectCommand`, `PlanCommand`, `SetPlannerSettings`; `DemoCommand`, `PolylineCommand`, `CurveCommand`, `SetCurveSettings`; `Navigate`, `SessionCommand` | messages | written here, each carried out by the plugin that defines it |
 
 mod curves;
@@ -25,7 +26,9 @@ use bevy_egui::{
     EguiContexts, EguiGlobalSettings, EguiPrimaryContextPass, PrimaryEguiContext, egui,
 };
 use rpar_camera::projection::world_to_pixel;
-use rpar_camera::{ArCamera, CameraStatus, IntrinsicProjection, Intrinsics, OffscreenTarget};
+use rpar_camera::{
+    ArCamera, CameraStatus, IntrinsicProjection, Intrinsics, OffscreenTarget, ViewArea,
+};
 use rpar_core::teach::TeachState;
 use rpar_core::tracking::MarkerStatus;
 use rpar_markers::{
@@ -424,40 +427,25 @@ fn marker_labels(
     Ok(())
 }
 
-/// Fits the AR view into the space the panels leave, keeping the image's aspect ratio.
+/// Tells the camera plugin the space the panels leave for the AR view, when it changes.
 fn fit_view(
     mut contexts: EguiContexts,
-    k: Option<Res<Intrinsics>>,
     layout: Res<PanelLayout>,
-    mut cameras: Query<&mut Camera, With<ArCamera>>,
+    mut last: Local<Option<ViewArea>>,
+    mut out: MessageWriter<ViewArea>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
-    let Some(k) = k else { return Ok(()) };
     let mut rect = ctx.viewport_rect();
     rect.min.x += layout.panel_width;
     rect.max.x -= layout.tools_width;
     rect.max.y -= layout.plots_height;
-    let ppp = ctx.pixels_per_point();
-    let (w, h) = (k.width as f32, k.height as f32);
-    let s = (rect.width() / w).min(rect.height() / h).max(0.01);
-    let size = egui::vec2(w * s, h * s);
-    let min = rect.center() - size / 2.0;
-    let viewport = bevy::camera::Viewport {
-        physical_position: UVec2::new((min.x * ppp).round() as u32, (min.y * ppp).round() as u32),
-        physical_size: UVec2::new(
-            ((size.x * ppp).round() as u32).max(1),
-            ((size.y * ppp).round() as u32).max(1),
-        ),
-        ..default()
+    let area = ViewArea {
+        rect: Rect::new(rect.min.x, rect.min.y, rect.max.x, rect.max.y),
+        scale_factor: ctx.pixels_per_point(),
     };
-    for mut cam in &mut cameras {
-        let same = cam.viewport.as_ref().is_some_and(|v| {
-            v.physical_position == viewport.physical_position
-                && v.physical_size == viewport.physical_size
-        });
-        if !same {
-            cam.viewport = Some(viewport.clone());
-        }
+    if *last != Some(area) {
+        *last = Some(area);
+        out.write(area);
     }
     Ok(())
 }
