@@ -212,6 +212,14 @@ struct Left<'w, 's> {
     navigate: MessageWriter<'w, Navigate>,
     session: MessageWriter<'w, SessionCommand>,
     session_status: Res<'w, SessionStatus>,
+    adapter: Option<Res<'w, bevy::render::renderer::RenderAdapterInfo>>,
+    time: Res<'w, Time<Real>>,
+}
+
+/// Whether the renderer runs on the CPU (Mesa's lavapipe or llvmpipe, SwiftShader): wgpu
+/// reports the device type `Cpu` (its type is not re-exported by Bevy, so it is read by name).
+fn cpu_renderer(info: &bevy::render::render_resource::WgpuAdapterInfo) -> bool {
+    format!("{:?}", info.device_type) == "Cpu"
 }
 
 /// The left panel: the workflow, the session, tracking and the probe.
@@ -220,8 +228,32 @@ fn workflow_panel(
     mut l: Left,
     mut state: ResMut<UiState>,
     mut layout: ResMut<PanelLayout>,
+    mut view_fps: Local<f64>,
+    mut told: Local<bool>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
+    // The view's frame rate, smoothed like the camera's.
+    let dt = l.time.delta_secs_f64();
+    if dt > 0.0 {
+        *view_fps = if *view_fps == 0.0 {
+            1.0 / dt
+        } else {
+            0.9 * *view_fps + 0.1 / dt
+        };
+    }
+    let cpu = l
+        .adapter
+        .as_ref()
+        .filter(|a| cpu_renderer(a))
+        .map(|a| a.name.clone());
+    if let Some(name) = &cpu
+        && !*told
+    {
+        *told = true;
+        warn!(
+            "rendering on the CPU ({name}): expect a few frames a second; a GPU gives full speed"
+        );
+    }
     let mut root = root_ui(ctx, "rpar_left", ctx.viewport_rect());
     let current = *l.step.get();
     let panel = egui::Panel::left("rpar_status")
@@ -292,9 +324,17 @@ fn workflow_panel(
                 ui.separator();
                 ui.strong("Tracking");
                 ui.label(format!(
-                    "{} · {:.0} fps · detect {:.1} ms",
-                    l.camera.source, l.camera.fps, l.camera.detect_ms
+                    "{} · {:.0} fps · detect {:.1} ms · view {:.0} fps",
+                    l.camera.source, l.camera.fps, l.camera.detect_ms, *view_fps
                 ));
+                if let Some(name) = &cpu {
+                    ui.colored_label(
+                        egui::Color32::from_rgb(255, 180, 30),
+                        format!(
+                            "rendering on the CPU ({name}); use a GPU for full speed and quality"
+                        ),
+                    );
+                }
                 if !l.camera.unmapped.is_empty() {
                     let ids: Vec<String> = l.camera.unmapped.iter().map(u32::to_string).collect();
                     ui.colored_label(
