@@ -676,6 +676,18 @@ struct Views {
     corners_found: f64,
 }
 
+impl Views {
+    fn new(size: (i32, i32)) -> Self {
+        Self {
+            names: Vec::new(),
+            object: opencv::core::Vector::new(),
+            image: opencv::core::Vector::new(),
+            size,
+            corners_found: 0.0,
+        }
+    }
+}
+
 /// Every image must have the size of the first.
 fn common_size(images: &[(String, Mat)]) -> Result<(i32, i32), TrackingError> {
     let mut size = None;
@@ -711,13 +723,7 @@ fn charuco_views(
     )?;
     let board_corners: Vector<Point3f> = board.chessboard_corners();
     let inner = board_corners.len().max(1);
-    let mut views = Views {
-        names: Vec::new(),
-        object: Vector::new(),
-        image: Vector::new(),
-        size,
-        corners_found: 0.0,
-    };
+    let mut views = Views::new(size);
     for (name, img) in images {
         let dets = det.detect(img)?;
         if dets.len() < 2 {
@@ -777,13 +783,7 @@ fn chessboard_views(
             })
         })
         .collect();
-    let mut views = Views {
-        names: Vec::new(),
-        object: Vector::new(),
-        image: Vector::new(),
-        size,
-        corners_found: 0.0,
-    };
+    let mut views = Views::new(size);
     let criteria = TermCriteria::new(
         opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS,
         30,
