@@ -434,12 +434,10 @@ fn spawn_view(
     });
 }
 
-/// Where the AR camera sits before base marker B is first seen: 1.6 m from B, up and to the
-/// right, looking at the robot's workspace (the default synthetic bench's camera).
+/// Where the AR camera sits before base marker B is first seen: the default synthetic bench's
+/// camera.
 pub fn default_camera_pose() -> Pose {
-    rpar_core::pose::looking_at(
-        &nalgebra::Vector3::new(1.2, -0.8, 0.8),
-        &nalgebra::Vector3::new(0.0, 0.0, 0.2),
-    )
-    .unwrap_or_else(|_| Pose::identity())
+    rpar_scene::SyntheticBench::default()
+        .base_t_camera()
+        .unwrap_or_else(|_| Pose::identity())
 }
