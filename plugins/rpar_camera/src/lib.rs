@@ -142,6 +142,37 @@ impl Drop for CameraFeed {
     }
 }
 
+/// How the view renders: `Auto` picks the CPU path when wgpu reports a CPU adapter (Mesa's
+/// lavapipe or llvmpipe), `Full` keeps full quality anyway, `Cpu` forces the CPU path. The CPU
+/// path turns multisampling off (measured at 1550×720 on the default scene with lavapipe:
+/// 0.51 s a frame with 4× MSAA, 0.31 s without).
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RenderPath {
+    /// The CPU path on a CPU adapter, full quality otherwise.
+    #[default]
+    Auto,
+    /// Full quality (4× MSAA) on any adapter.
+    Full,
+    /// The CPU path on any adapter.
+    Cpu,
+}
+
+impl RenderPath {
+    /// The multisampling of the AR camera on an adapter that is (or is not) a CPU.
+    pub fn msaa(self, cpu_adapter: bool) -> Msaa {
+        match (self, cpu_adapter) {
+            (Self::Cpu, _) | (Self::Auto, true) => Msaa::Off,
+            _ => Msaa::Sample4,
+        }
+    }
+}
+
+/// Whether wgpu reports the adapter as a CPU (its device type is not re-exported by Bevy, so
+/// it is read by name).
+pub fn cpu_adapter(info: &bevy::render::render_resource::WgpuAdapterInfo) -> bool {
+    format!("{:?}", info.device_type) == "Cpu"
+}
+
 /// The image the background quad shows.
 #[derive(Resource, Clone, Debug)]
 pub struct BackgroundImage(pub Handle<Image>);
@@ -376,6 +407,8 @@ fn spawn_view(
     mut commands: Commands,
     intrinsics: Option<Res<Intrinsics>>,
     offscreen: Option<Res<OffscreenTarget>>,
+    path: Option<Res<RenderPath>>,
+    adapter: Option<Res<bevy::render::renderer::RenderAdapterInfo>>,
     mut images: ResMut<Assets<Image>>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
@@ -410,7 +443,8 @@ fn spawn_view(
         Camera3d::default(),
         Projection::custom(IntrinsicProjection::new(k)),
         Tonemapping::None,
-        Msaa::Sample4,
+        path.map_or(RenderPath::Auto, |p| *p)
+            .msaa(adapter.as_deref().is_some_and(|a| cpu_adapter(a))),
         convert::camera_transform(&default_camera_pose()),
     ));
     if let Some(t) = offscreen {

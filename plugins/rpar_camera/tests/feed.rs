@@ -1,7 +1,7 @@
 //! The camera plugin headless, over a scripted frame source (no OpenCV): every frame that
 //! reaches the app carries the source's own observations in order, the intrinsics and the
 //! description come from the source, probe placements reach the source, the end of the source
-//! and a failing source are reported.
+//! and a failing source are reported; the CPU render path turns multisampling off.
 
 use std::sync::{Arc, Mutex};
 
@@ -160,4 +160,14 @@ fn a_failing_source_is_reported_and_a_missing_one_too() {
     let status = app.world().resource::<CameraStatus>();
     assert_eq!(status.error.as_deref(), Some("cam.yaml: no such file"));
     assert!(app.world().get_resource::<Intrinsics>().is_none());
+}
+
+#[test]
+fn the_cpu_path_turns_multisampling_off_only_where_it_applies() {
+    use bevy::render::view::Msaa;
+    use rpar_camera::RenderPath;
+    assert_eq!(RenderPath::Auto.msaa(true), Msaa::Off);
+    assert_eq!(RenderPath::Auto.msaa(false), Msaa::Sample4);
+    assert_eq!(RenderPath::Full.msaa(true), Msaa::Sample4);
+    assert_eq!(RenderPath::Cpu.msaa(false), Msaa::Off);
 }

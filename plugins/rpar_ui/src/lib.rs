@@ -216,12 +216,6 @@ struct Left<'w, 's> {
     time: Res<'w, Time<Real>>,
 }
 
-/// Whether the renderer runs on the CPU (Mesa's lavapipe or llvmpipe, SwiftShader): wgpu
-/// reports the device type `Cpu` (its type is not re-exported by Bevy, so it is read by name).
-fn cpu_renderer(info: &bevy::render::render_resource::WgpuAdapterInfo) -> bool {
-    format!("{:?}", info.device_type) == "Cpu"
-}
-
 /// The left panel: the workflow, the session, tracking and the probe.
 fn workflow_panel(
     mut contexts: EguiContexts,
@@ -244,7 +238,7 @@ fn workflow_panel(
     let cpu = l
         .adapter
         .as_ref()
-        .filter(|a| cpu_renderer(a))
+        .filter(|a| rpar_camera::cpu_adapter(a))
         .map(|a| a.name.clone());
     if let Some(name) = &cpu
         && !*told
