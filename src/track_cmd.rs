@@ -13,7 +13,7 @@ use rpar_core::tracking::{
     rotation_from_rvec, rvec_from_rotation,
 };
 use rpar_tracking::FrameSource;
-use rpar_tracking::calib::{Board, CalibrationFile};
+use rpar_tracking::calib::{Board, CalibrationFile, Pattern};
 use rpar_tracking::feed::{Processor, TrackingFeed};
 use rpar_tracking::source::{CaptureSource, ImageFolder};
 use rpar_tracking::synthetic::{SyntheticCamera, SyntheticScene};
@@ -416,28 +416,27 @@ fn squares(text: &str) -> Result<(u32, u32), CliError> {
 /// `rpar calibrate`.
 pub fn run_calibrate(a: CalibrateArgs) -> Result<(), CliError> {
     let (sx, sy) = squares(&a.squares)?;
-    let board = if a.pattern == "chessboard" {
+    let pattern = if a.pattern == "chessboard" {
         if !(a.square.is_finite() && a.square > 0.0) {
             return Err(CliError::bad_input("--square: expected a side > 0 m"));
         }
-        Board::Chessboard {
-            squares_x: sx,
-            squares_y: sy,
-            square: a.square,
-        }
+        Pattern::Chessboard
     } else {
         if !(a.square > 0.0 && a.marker > 0.0 && a.marker < a.square) {
             return Err(CliError::bad_input(
                 "--square and --marker: expected 0 < marker < square (m)",
             ));
         }
-        Board::Charuco {
-            squares_x: sx,
-            squares_y: sy,
-            square: a.square,
+        Pattern::Charuco {
             marker: a.marker,
             dictionary: a.dict.clone(),
         }
+    };
+    let board = Board {
+        squares_x: sx,
+        squares_y: sy,
+        square: a.square,
+        pattern,
     };
     let images = rpar_tracking::source::read_folder_grey(&a.images)?;
     let res = rpar_tracking::calib::calibrate(&images, &board).map_err(|e| match e {

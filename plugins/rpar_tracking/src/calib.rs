@@ -466,64 +466,39 @@ pub struct CalibrationRefused {
 
 /// A calibration target: a ChArUco board or a plain chessboard, by its squares.
 #[derive(Clone, Debug, PartialEq)]
-pub enum Board {
-    /// A ChArUco board (OpenCV's layout for its dictionary).
+pub struct Board {
+    /// Squares along x.
+    pub squares_x: u32,
+    /// Squares along y.
+    pub squares_y: u32,
+    /// Square side (m).
+    pub square: f64,
+    /// What is printed on it.
+    pub pattern: Pattern,
+}
+
+/// What a calibration board carries.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Pattern {
+    /// ArUco markers in the white squares (OpenCV's ChArUco layout for the dictionary).
     Charuco {
-        /// Squares along x.
-        squares_x: u32,
-        /// Squares along y.
-        squares_y: u32,
-        /// Square side (m).
-        square: f64,
         /// Marker side (m).
         marker: f64,
         /// ArUco dictionary.
         dictionary: String,
     },
-    /// A chessboard of `squares_x × squares_y` squares (so one fewer inner corners each way).
-    Chessboard {
-        /// Squares along x.
-        squares_x: u32,
-        /// Squares along y.
-        squares_y: u32,
-        /// Square side (m).
-        square: f64,
-    },
+    /// A plain chessboard (one fewer inner corners than squares each way).
+    Chessboard,
 }
 
 impl Board {
-    /// Squares along x and y.
-    pub fn squares(&self) -> (u32, u32) {
-        match self {
-            Self::Charuco {
-                squares_x,
-                squares_y,
-                ..
-            }
-            | Self::Chessboard {
-                squares_x,
-                squares_y,
-                ..
-            } => (*squares_x, *squares_y),
-        }
-    }
-
     /// The same board with x and y swapped.
     pub fn swapped(&self) -> Self {
-        let mut b = self.clone();
-        match &mut b {
-            Self::Charuco {
-                squares_x,
-                squares_y,
-                ..
-            }
-            | Self::Chessboard {
-                squares_x,
-                squares_y,
-                ..
-            } => std::mem::swap(squares_x, squares_y),
+        Self {
+            squares_x: self.squares_y,
+            squares_y: self.squares_x,
+            ..self.clone()
         }
-        b
     }
 }
 
@@ -547,12 +522,14 @@ pub fn calibrate_charuco(
 ) -> Result<CharucoCalibration, TrackingError> {
     calibrate(
         images,
-        &Board::Charuco {
+        &Board {
             squares_x,
             squares_y,
             square,
-            marker,
-            dictionary: dictionary.into(),
+            pattern: Pattern::Charuco {
+                marker,
+                dictionary: dictionary.into(),
+            },
         },
     )
 }
@@ -591,7 +568,7 @@ pub fn calibrate(
     } else {
         vec![]
     };
-    let (sx, sy) = board.squares();
+    let (sx, sy) = (board.squares_x, board.squares_y);
     if let Some(refused) = check(&fitted, sx, sy) {
         // Name the likely cause: the board's squares given the other way round fit well.
         let swapped = board.swapped();
@@ -599,15 +576,15 @@ pub fn calibrate(
             .then(|| fit(images, &swapped).ok())
             .flatten()
             .filter(|f| check(f, sy, sx).is_none());
-        let hint = match (fits_swapped, board) {
+        let hint = match (fits_swapped, &board.pattern) {
             (Some(f), _) => format!(
                 "the board's squares are the other way round: --squares {sy}x{sx} fits with an RMS of {:.2} px",
                 f.rms
             ),
-            (None, Board::Charuco { .. }) => format!(
+            (None, Pattern::Charuco { .. }) => format!(
                 "likely causes: --squares swapped (try {sy}x{sx}), a wrong --dict, or --square and --marker swapped"
             ),
-            (None, Board::Chessboard { .. }) => format!(
+            (None, Pattern::Chessboard) => format!(
                 "likely causes: --squares swapped (try {sy}x{sx}) or counted as inner corners (a chessboard of N×M squares has (N−1)×(M−1) inner corners)"
             ),
         };
@@ -818,19 +795,12 @@ fn chessboard_views(
 
 /// Fits a camera to the views of `board` in `images`.
 fn fit(images: &[(String, Mat)], board: &Board) -> Result<Fit, TrackingError> {
-    let views = match board {
-        Board::Charuco {
-            squares_x,
-            squares_y,
-            square,
-            marker,
-            dictionary,
-        } => charuco_views(images, *squares_x, *squares_y, *square, *marker, dictionary)?,
-        Board::Chessboard {
-            squares_x,
-            squares_y,
-            square,
-        } => chessboard_views(images, *squares_x, *squares_y, *square)?,
+    let (sx, sy, square) = (board.squares_x, board.squares_y, board.square);
+    let views = match &board.pattern {
+        Pattern::Charuco { marker, dictionary } => {
+            charuco_views(images, sx, sy, square, *marker, dictionary)?
+        }
+        Pattern::Chessboard => chessboard_views(images, sx, sy, square)?,
     };
     solve(views)
 }
