@@ -146,7 +146,7 @@ pub fn run(args: CfvArgs) -> Result<(), CliError> {
         } => {
             let cfv = Cfv::load(&cfv)?;
             let robot = RobotModel::load(&robot)?;
-            let q = parse_joints("--q", &q)?;
+            let q = parse_joints("--q", &q, robot.dof())?;
             if !(resolution.is_finite() && resolution > 0.0) {
                 return Err(CliError::bad_input(
                     "--resolution: expected a positive length in metres",

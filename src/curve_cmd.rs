@@ -207,7 +207,7 @@ pub fn run_follow(a: FollowArgs) -> Result<(), CliError> {
         seed: a
             .seed
             .as_deref()
-            .map(|s| parse_joints("--seed", s))
+            .map(|s| parse_joints("--seed", s, robot.dof()))
             .transpose()?,
         ..FollowSettings::default()
     };

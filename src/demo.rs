@@ -26,7 +26,7 @@ pub fn run() -> Result<(), CliError> {
             "   tool position (m) = [{:.4}, {:.4}, {:.4}]",
             p.x, p.y, p.z
         );
-        match robot.ik(&tool, &Joints::zeros()) {
+        match robot.ik(&tool, &Joints::zeros(6)) {
             Ok(sols) => {
                 let worst = sols
                     .iter()

@@ -20,9 +20,34 @@ pub struct KinArgs {
 /// Options every `kin` operation shares.
 #[derive(Args, Debug, Clone)]
 pub struct RobotArg {
-    /// A built-in robot name (see `rpar robots`) or a robot RON file.
+    /// A built-in robot name (see `rpar robots`), a robot RON file or a `.urdf` file.
     #[arg(long, default_value = "puma560")]
     pub robot: String,
+    /// The tip link of a URDF robot (default: `tool0`, else the deepest link).
+    #[arg(long)]
+    pub tip: Option<String>,
+    /// Where a URDF's `package://NAME/…` meshes are: `NAME=DIR`, repeatable (also searched:
+    /// `RPAR_PACKAGE_PATH`, `ROS_PACKAGE_PATH` and the URDF's folders).
+    #[arg(long = "package-path", value_name = "NAME=DIR")]
+    pub package_path: Vec<String>,
+}
+
+impl RobotArg {
+    /// Loads the robot with the tip and package paths given.
+    pub fn load(&self) -> Result<RobotModel, CliError> {
+        let mut opts = rpar_core::robot::urdf::LoadOptions::from_env();
+        opts.tip = self.tip.clone();
+        for p in &self.package_path {
+            let pair = rpar_core::robot::urdf::PackagePaths::parse_pair(p)
+                .map_err(|e| CliError::bad_input(format!("--package-path: {e}")))?;
+            opts.packages.explicit.push(pair);
+        }
+        let r = RobotModel::load_with(&self.robot, &opts)?;
+        for w in &r.warnings {
+            eprintln!("warning: {}: {w}", r.name);
+        }
+        Ok(r)
+    }
 }
 
 /// The `kin` operations.
@@ -32,7 +57,7 @@ pub enum KinOp {
     Fk {
         #[command(flatten)]
         robot: RobotArg,
-        /// Joint angles "q1,…,q6" in radians.
+        /// Joint angles "q1,…,qn" in radians.
         #[arg(long, allow_hyphen_values = true)]
         q: String,
     },
@@ -43,7 +68,7 @@ pub enum KinOp {
         /// Tool pose "x,y,z,qw,qx,qy,qz" in the world frame (m, unit quaternion).
         #[arg(long, allow_hyphen_values = true)]
         pose: String,
-        /// Seed configuration "q1,…,q6" (rad); the robot's home when omitted.
+        /// Seed configuration "q1,…,qn" (rad); the robot's home when omitted.
         #[arg(long, allow_hyphen_values = true)]
         seed: Option<String>,
     },
@@ -51,7 +76,7 @@ pub enum KinOp {
     Gravity {
         #[command(flatten)]
         robot: RobotArg,
-        /// Joint angles "q1,…,q6" in radians.
+        /// Joint angles "q1,…,qn" in radians.
         #[arg(long, allow_hyphen_values = true)]
         q: String,
     },
@@ -59,20 +84,20 @@ pub enum KinOp {
     Jacobian {
         #[command(flatten)]
         robot: RobotArg,
-        /// Joint angles "q1,…,q6" in radians.
+        /// Joint angles "q1,…,qn" in radians.
         #[arg(long, allow_hyphen_values = true)]
         q: String,
     },
 }
 
-/// Parses `--q`-style joint lists.
-pub fn parse_joints(option: &str, text: &str) -> Result<Joints, CliError> {
-    let v = parse_list(option, text, 6)?;
-    Ok(Joints::from_column_slice(&v))
+/// Parses `--q`-style joint lists of `n` values.
+pub fn parse_joints(option: &str, text: &str, n: usize) -> Result<Joints, CliError> {
+    let v = parse_list(option, text, n)?;
+    Ok(Joints::from_slice(&v))
 }
 
 fn load(robot: &RobotArg) -> Result<RobotModel, CliError> {
-    Ok(RobotModel::load(&robot.robot)?)
+    robot.load()
 }
 
 #[derive(Serialize)]
@@ -86,7 +111,7 @@ struct FkOut {
 #[derive(Serialize)]
 struct IkOut<'a> {
     status: &'static str,
-    solutions: Vec<[f64; 6]>,
+    solutions: Vec<Joints>,
     details: &'a [rpar_core::IkSolution],
     #[serde(skip_serializing_if = "Option::is_none")]
     error: Option<String>,
@@ -97,7 +122,7 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
     match args.op {
         KinOp::Fk { robot, q } => {
             let r = load(&robot)?;
-            let q = parse_joints("--q", &q)?;
+            let q = parse_joints("--q", &q, r.dof())?;
             let f = r.fk_frames(&q);
             print_json(&FkOut {
                 pose: pose::to_rows(&f.tool),
@@ -118,13 +143,13 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
                     CliError::bad_input("--pose: the quaternion (qw,qx,qy,qz) must not be zero")
                 })?;
             let seed = match seed {
-                Some(s) => parse_joints("--seed", &s)?,
+                Some(s) => parse_joints("--seed", &s, r.dof())?,
                 None => r.home,
             };
             match r.ik(&target, &seed) {
                 Ok(sols) => print_json(&IkOut {
                     status: "ok",
-                    solutions: sols.iter().map(|s| s.q.into()).collect(),
+                    solutions: sols.iter().map(|s| s.q).collect(),
                     details: &sols,
                     error: None,
                 }),
@@ -132,6 +157,7 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
                     let status = match e {
                         IkError::OutOfReach { .. } => "out_of_reach",
                         IkError::JointLimits { .. } => "joint_limits",
+                        IkError::NotFound { .. } => "not_found",
                         _ => "error",
                     };
                     print_json(&IkOut {
@@ -146,15 +172,17 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
         }
         KinOp::Gravity { robot, q } => {
             let r = load(&robot)?;
-            let q = parse_joints("--q", &q)?;
-            let tau: [f64; 6] = r.gravity_torque(&q).into();
+            let q = parse_joints("--q", &q, r.dof())?;
+            let tau = r.gravity_torque(&q);
             print_json(&serde_json::json!({ "tau": tau }))
         }
         KinOp::Jacobian { robot, q } => {
             let r = load(&robot)?;
-            let q = parse_joints("--q", &q)?;
+            let q = parse_joints("--q", &q, r.dof())?;
             let j = r.jacobian(&q);
-            let rows: Vec<[f64; 6]> = (0..6).map(|i| std::array::from_fn(|c| j[(i, c)])).collect();
+            let rows: Vec<Vec<f64>> = (0..6)
+                .map(|i| (0..j.ncols()).map(|c| j[(i, c)]).collect())
+                .collect();
             print_json(&serde_json::json!({
                 "jacobian": rows,
                 "manipulability": r.manipulability(&q),
@@ -163,7 +191,7 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
     }
 }
 
-/// `rpar robots`: the built-in robots with their key numbers.
+/// `rpar robots`: the built-in robots with their joints, IK solver and source.
 pub fn robots() -> Result<(), CliError> {
     let list = rpar_core::robot::builtins()?;
     let items: Vec<_> = list
@@ -174,9 +202,15 @@ pub fn robots() -> Result<(), CliError> {
                 "title": r.title,
                 "manufacturer": r.manufacturer,
                 "source": r.source,
+                "dof": r.dof(),
+                "solver": r.solver.label(),
+                "joints": r.joint_names(),
+                "tip": r.tip,
+                "meshes": r.visuals.iter().filter(|v| matches!(v.geometry, rpar_core::robot::Geometry::Mesh { .. })).count(),
+                "warnings": r.warnings,
                 "limits_deg": r.links.iter().map(|l| [l.limits.0.to_degrees(), l.limits.1.to_degrees()]).collect::<Vec<_>>(),
                 "mass_kg": r.links.iter().map(|l| l.mass).sum::<f64>(),
-                "home": <[f64; 6]>::from(r.home),
+                "home": r.home,
             })
         })
         .collect();

@@ -121,11 +121,11 @@ fn save_report(path: &Option<PathBuf>, report: &Value) -> Result<(), CliError> {
 pub fn run(a: PlanArgs) -> Result<(), CliError> {
     let robot = RobotModel::load(&a.robot)?;
     let cfv = Cfv::load(&a.cfv)?;
-    let mut configs = vec![parse_joints("--start", &a.start)?];
+    let mut configs = vec![parse_joints("--start", &a.start, robot.dof())?];
     for v in &a.via {
-        configs.push(parse_joints("--via", v)?);
+        configs.push(parse_joints("--via", v, robot.dof())?);
     }
-    configs.push(parse_joints("--goal", &a.goal)?);
+    configs.push(parse_joints("--goal", &a.goal, robot.dof())?);
     let eps_values = parse_list("--eps", &a.eps, a.eps.split(',').count())?;
     rpar_core::plan::eps_from(&eps_values)
         .map_err(|e| CliError::bad_input(format!("--eps: {e}")))?;
@@ -188,7 +188,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
         "expanded": legs.iter().map(|l| l.stats.expanded).sum::<usize>(),
         "validity_checks": legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
         "planning_ms": legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
-        "waypoints": waypoints.iter().map(|q| <[f64; 6]>::from(*q)).collect::<Vec<_>>(),
+        "waypoints": waypoints,
         "joint_path_length": plan.joint_path_length,
         "cost": cost,
         "effort": effort,

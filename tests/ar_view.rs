@@ -142,7 +142,7 @@ fn probe_poses_move_the_robot_through_ik() {
     let mut q = world.query::<(&RobotLink, &Transform)>();
     let mut n = 0;
     for (link, tf) in q.iter(world) {
-        let p = if link.frame == rpar_core::robot::TOOL_FRAME {
+        let p = if link.frame == robot.model.tool_frame() {
             frames.tool
         } else {
             frames.links[link.frame]

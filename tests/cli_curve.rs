@@ -154,7 +154,7 @@ fn demos_learn_follow() {
     assert_eq!(q_rows.len(), pts.len());
     let ee = &robot.end_effector;
     for (r, p) in q_rows.iter().zip(&pts) {
-        let q = Joints::from_column_slice(&r[1..]);
+        let q = Joints::from_slice(&r[1..]);
         let tip = robot.end_effector_pose(&q) * Point3::new(0.0, 0.0, ee.length);
         assert!((tip.coords - p).norm() < 1e-6);
         assert!(

@@ -33,21 +33,34 @@ fn floats(v: &Value) -> Vec<f64> {
 fn kin_contract_holds_for_every_builtin() {
     let (code, list, _) = rpar(&["robots"]);
     assert_eq!(code, 0);
-    let names: Vec<String> = list["robots"]
+    let robots: Vec<(String, usize)> = list["robots"]
         .as_array()
         .expect("robots")
         .iter()
-        .map(|r| r["name"].as_str().expect("name").to_string())
+        .map(|r| {
+            (
+                r["name"].as_str().expect("name").to_string(),
+                r["dof"].as_u64().expect("dof") as usize,
+            )
+        })
         .collect();
-    assert!(names.len() >= 3, "{names:?}");
-    for name in &names {
-        let q = "0.1,0.3,-0.4,0.2,0.5,-0.3";
+    assert!(robots.len() >= 5, "{robots:?}");
+    assert!(robots.iter().any(|(n, d)| n == "panda" && *d == 7));
+    for (name, n) in &robots {
+        let n = *n;
+        // Inside every built-in's limits (the Panda's elbow only bends one way).
+        let q = if n == 7 {
+            "0.1,0.3,-0.4,-1.5,0.5,1.3,0.25".to_string()
+        } else {
+            "0.1,0.3,-0.4,0.2,0.5,-0.3".to_string()
+        };
+        let q = q.as_str();
         let (code, fk, err) = rpar(&["kin", "fk", "--robot", name, "--q", q]);
         assert_eq!(code, 0, "{err}");
         let rows = fk["pose"].as_array().expect("pose");
         assert_eq!(rows.len(), 4);
         assert_eq!(floats(&rows[3]), vec![0.0, 0.0, 0.0, 1.0]);
-        assert_eq!(fk["frames"].as_array().expect("frames").len(), 7);
+        assert_eq!(fk["frames"].as_array().expect("frames").len(), n + 1);
         let p = floats(&fk["xyz_wxyz"]);
         let pose = p
             .iter()
@@ -66,12 +79,12 @@ fn kin_contract_holds_for_every_builtin() {
         }
         let (code, g, _) = rpar(&["kin", "gravity", "--robot", name, "--q", q]);
         assert_eq!(code, 0);
-        assert_eq!(floats(&g["tau"]).len(), 6);
+        assert_eq!(floats(&g["tau"]).len(), n);
         let (code, j, _) = rpar(&["kin", "jacobian", "--robot", name, "--q", q]);
         assert_eq!(code, 0);
         let rows = j["jacobian"].as_array().expect("rows");
         assert_eq!(rows.len(), 6);
-        assert!(rows.iter().all(|r| floats(r).len() == 6));
+        assert!(rows.iter().all(|r| floats(r).len() == n));
     }
 }
 

@@ -73,8 +73,8 @@ fn plans_the_reference_task_with_both_planners() {
             .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
             .collect();
         assert!(rows.len() > 10);
-        let first = Joints::from_column_slice(&rows[0][1..]);
-        let last = Joints::from_column_slice(&rows[rows.len() - 1][1..]);
+        let first = Joints::from_slice(&rows[0][1..]);
+        let last = Joints::from_slice(&rows[rows.len() - 1][1..]);
         assert!(
             (first - a).norm() < 1e-12 && (last - b).norm() < 1e-12,
             "exact start and goal"
@@ -85,7 +85,7 @@ fn plans_the_reference_task_with_both_planners() {
             if i > 0 {
                 assert!(r[0] > rows[i - 1][0], "time increases");
             }
-            let q = Joints::from_column_slice(&r[1..]);
+            let q = Joints::from_slice(&r[1..]);
             assert!(robot.within_limits(&q, 1e-12));
             let c = loaded.contains_cylinder(
                 &robot.end_effector_pose(&q),

@@ -58,10 +58,7 @@ fn every_scene_runs_with_its_expectations() {
             .into_iter()
             .map(|(_, r)| r)
             .collect();
-            let q: Vec<Joints> = rows
-                .iter()
-                .map(|r| Joints::from_column_slice(&r[1..]))
-                .collect();
+            let q: Vec<Joints> = rows.iter().map(|r| Joints::from_slice(&r[1..])).collect();
             assert!(
                 (q[0] - qs[0]).norm() < 1e-9,
                 "{}: starts at the start",
@@ -131,7 +128,7 @@ fn every_scene_runs_with_its_expectations() {
                 .map(|r| nalgebra::Vector3::new(r[1], r[2], r[3]))
                 .collect();
             for (i, r) in rows.iter().enumerate() {
-                let q = Joints::from_column_slice(&r[1..]);
+                let q = Joints::from_slice(&r[1..]);
                 assert!(
                     v.check(&q).is_ok(),
                     "{}: follow sample {i} leaves the CFV",

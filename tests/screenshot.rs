@@ -196,7 +196,7 @@ fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
         .iter()
         .map(|v| v.as_f64().expect("q"))
         .collect();
-    let frames = robot.fk_frames(&Joints::from_column_slice(&q));
+    let frames = robot.fk_frames(&Joints::from_slice(&q));
     let k: Vec<f64> = (0..4)
         .map(|i| side["intrinsics"][i].as_f64().expect("k"))
         .collect();
@@ -204,14 +204,22 @@ fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
     let scale = vp[2] as f64 / img_w;
     let mut tested = 0;
     let mut hits = 0;
-    for i in 1..=6 {
-        let dh = robot.links[i - 1].dh;
-        let o_prev = frames.links[i - 1].translation.vector;
-        let o = frames.links[i].translation.vector;
-        let x_i = frames.links[i].rotation * nalgebra::Vector3::x();
-        let p = o - x_i * dh.a;
-        for (a, b) in [(o_prev, p), (p, o)] {
-            if (b - a).norm() < 0.08 {
+    // Each link is drawn from its joint along the joint axis, then across to the next joint.
+    let n = robot.dof();
+    for i in 1..=n {
+        let link = &robot.links[i - 1];
+        let next = if i < n {
+            robot.links[i].origin.translation.vector
+        } else {
+            robot.flange.translation.vector
+        };
+        let foot_local = link.axis * link.axis.dot(&next);
+        let f = frames.links[i];
+        let o = f.translation.vector;
+        let p = (f * Point3::from(foot_local)).coords;
+        let e = (f * Point3::from(next)).coords;
+        for (a, b) in [(o, p), (p, e)] {
+            if (b - a).norm() < 0.05 {
                 continue;
             }
             let mid = Point3::from((a + b) / 2.0);

@@ -11,7 +11,9 @@ fn configurations(robot: &RobotModel, n: usize) -> Vec<Joints> {
     let mut rng = SplitMix64::new(9);
     (0..n)
         .map(|_| {
-            Joints::from_fn(|i, _| rng.range(robot.links[i].limits.0, robot.links[i].limits.1))
+            Joints::from_fn(6, |i| {
+                rng.range(robot.links[i].limits.0, robot.links[i].limits.1)
+            })
         })
         .collect()
 }

@@ -2,66 +2,85 @@
 //! holds the arm still (RNE with zero velocity and acceleration), potential and kinetic energy,
 //! and the gravity effort of a joint-space path — the beam search's path cost in the paper.
 //!
-//! Link `i` is rigidly attached to DH frame `i` and rotates about the z axis of frame `i − 1`.
-//! Its centre of mass and inertia (about the centre of mass) are given in frame `i`, as in the
-//! Robotics Toolbox. Motor (armature) inertia and friction are not modelled.
+//! Link `i` moves with joint `i` about (or along) that joint's axis, which passes through the
+//! origin of link frame `i`. Its centre of mass and inertia (about the centre of mass) are given
+//! in link frame `i` (for DH robot files they are converted from the DH frame, the Robotics
+//! Toolbox convention). Motor (armature) inertia and friction are not modelled.
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
-use crate::robot::{DOF, Joints, RobotModel};
+use crate::robot::{JointKind, Joints, MAX_DOF, RobotModel};
 
 impl RobotModel {
-    /// Inverse dynamics by recursive Newton–Euler in the world frame: the joint torques (N·m)
-    /// that produce `qdd` at `(q, qd)` under gravity.
+    /// Inverse dynamics by recursive Newton–Euler in the world frame: the joint torques (N·m,
+    /// or N for prismatic joints) that produce `qdd` at `(q, qd)` under gravity.
     pub fn rne(&self, q: &Joints, qd: &Joints, qdd: &Joints) -> Joints {
+        let n = self.dof();
         let f = self.chain(q);
-        let mut w = [Vector3::zeros(); DOF];
-        let mut wd = [Vector3::zeros(); DOF];
-        let mut acom = [Vector3::zeros(); DOF];
-        let mut com = [Vector3::zeros(); DOF];
-        // Base acceleration −g accounts for gravity on every link.
+        let mut w = [Vector3::zeros(); MAX_DOF];
+        let mut wd = [Vector3::zeros(); MAX_DOF];
+        let mut acom = [Vector3::zeros(); MAX_DOF];
+        let mut com = [Vector3::zeros(); MAX_DOF];
+        let mut axes = [(Vector3::zeros(), Vector3::zeros()); MAX_DOF];
+        // Base acceleration −g accounts for gravity on every link; `a_prev` is the acceleration
+        // of the previous joint's axis point `o_prev`, a point of the previous body.
         let mut a_prev = -self.gravity;
-        let (mut w_prev, mut wd_prev) = (Vector3::zeros(), Vector3::zeros());
-        for i in 0..DOF {
-            let z = f[i].z();
-            let wi = w_prev + z * qd[i];
-            let wdi = wd_prev + z * qdd[i] + w_prev.cross(&(z * qd[i]));
-            let d = f[i + 1].p - f[i].p;
-            let c = f[i + 1].p + f[i + 1].r * self.links[i].com;
-            let oc = c - f[i + 1].p;
-            let ai = a_prev + wdi.cross(&d) + wi.cross(&wi.cross(&d));
+        let mut o_prev = f[0].p;
+        let (mut w_prev, mut wd_prev) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
+        for i in 0..n {
+            let (o, z) = self.joint_axis(&f, i);
+            axes[i] = (o, z);
+            let d = o - o_prev;
+            // The joint's point as a point of the previous body.
+            let mut ai = a_prev + wd_prev.cross(&d) + w_prev.cross(&w_prev.cross(&d));
+            let (wi, wdi) = match self.links[i].kind {
+                JointKind::Revolute => (
+                    w_prev + z * qd[i],
+                    wd_prev + z * qdd[i] + w_prev.cross(&(z * qd[i])),
+                ),
+                JointKind::Prismatic => {
+                    ai += z * qdd[i] + 2.0 * w_prev.cross(&(z * qd[i]));
+                    (w_prev, wd_prev)
+                }
+            };
+            let c = f[i + 1].point(&self.links[i].com);
+            let oc = c - o;
             acom[i] = ai + wdi.cross(&oc) + wi.cross(&wi.cross(&oc));
             com[i] = c;
             w[i] = wi;
             wd[i] = wdi;
             a_prev = ai;
+            o_prev = o;
             w_prev = wi;
             wd_prev = wdi;
         }
-        let mut tau = Joints::zeros();
+        let still = qd.iter().all(|v| *v == 0.0) && qdd.iter().all(|v| *v == 0.0);
+        let mut tau = Joints::zeros(n);
         let mut f_next = Vector3::zeros();
-        // Moment about the origin of frame i, where the next joint's axis passes.
+        // Moment about the next joint's axis point `o_next`.
         let mut n_next = Vector3::zeros();
-        for i in (0..DOF).rev() {
+        let mut o_next = Vector3::zeros();
+        for i in (0..n).rev() {
             let link = &self.links[i];
+            let (o, z) = axes[i];
             let r = f[i + 1].r;
             let force = acom[i] * link.mass;
-            let moment = if qd.iter().all(|v| *v == 0.0) && qdd.iter().all(|v| *v == 0.0) {
+            let moment = if still {
                 Vector3::zeros()
             } else {
                 let inertia: Matrix3<f64> = r * link.inertia * r.transpose();
                 inertia * wd[i] + w[i].cross(&(inertia * w[i]))
             };
-            let o_prev = f[i].p;
             let fi = f_next + force;
-            let ni = moment
-                + (com[i] - o_prev).cross(&force)
-                + n_next
-                + (f[i + 1].p - o_prev).cross(&f_next);
-            tau[i] = f[i].z().dot(&ni);
+            let ni = moment + (com[i] - o).cross(&force) + n_next + (o_next - o).cross(&f_next);
+            tau[i] = match link.kind {
+                JointKind::Revolute => z.dot(&ni),
+                JointKind::Prismatic => z.dot(&fi),
+            };
             f_next = fi;
             n_next = ni;
+            o_next = o;
         }
         tau
     }
@@ -69,18 +88,17 @@ impl RobotModel {
     /// Gravity torque `τ_g(q)` (N·m): what each joint must exert to hold the arm still, i.e.
     /// `rne(q, 0, 0)`. Equals `∂V/∂q` for the potential energy `V`.
     pub fn gravity_torque(&self, q: &Joints) -> Joints {
-        let z = Joints::zeros();
+        let z = self.zeros();
         self.rne(q, &z, &z)
     }
 
     /// Potential energy `V(q) = −Σ m_i·gᵀ·c_i` (J), zero at the world origin.
     pub fn potential_energy(&self, q: &Joints) -> f64 {
         let f = self.chain(q);
-        (0..DOF)
-            .map(|i| {
-                let c = f[i + 1].p + f[i + 1].r * self.links[i].com;
-                -self.links[i].mass * self.gravity.dot(&c)
-            })
+        self.links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| -l.mass * self.gravity.dot(&f[i + 1].point(&l.com)))
             .sum()
     }
 }
@@ -95,15 +113,18 @@ pub struct Effort {
     /// energy from the first to the last configuration.
     pub net_work: f64,
     /// Peak `|τ_g,j|` over the path's configurations and segment midpoints, per joint (N·m).
-    pub peak_torque: [f64; DOF],
+    pub peak_torque: Vec<f64>,
 }
 
 /// The gravity effort of the path through `waypoints`.
 pub fn path_effort(robot: &RobotModel, waypoints: &[Joints]) -> Effort {
-    let mut e = Effort::default();
-    let peak = |tau: &Joints, peak: &mut [f64; DOF]| {
-        for j in 0..DOF {
-            peak[j] = peak[j].max(tau[j].abs());
+    let mut e = Effort {
+        peak_torque: vec![0.0; robot.dof()],
+        ..Effort::default()
+    };
+    let peak = |tau: &Joints, peak: &mut [f64]| {
+        for (p, t) in peak.iter_mut().zip(tau.iter()) {
+            *p = p.max(t.abs());
         }
     };
     for q in waypoints {

@@ -110,8 +110,8 @@ pub struct FollowOutcome {
     pub roll: f64,
     /// Every roll tried, in order.
     pub attempts: Vec<RollAttempt>,
-    /// The IK branch followed.
-    pub branch: IkBranch,
+    /// The IK branch followed (`None` for the numerical solvers, which follow by continuity).
+    pub branch: Option<IkBranch>,
 }
 
 /// Why no follow path exists.
@@ -312,7 +312,7 @@ fn follow_one(
     frames: &[CurveFrame],
     seed: &Joints,
     settings: &FollowSettings,
-) -> Result<(Vec<Joints>, IkBranch), FollowFailure> {
+) -> Result<(Vec<Joints>, Option<IkBranch>), FollowFailure> {
     let robot = v.robot();
     let fail = |i: usize, reason: FollowFailReason| FollowFailure {
         index: i,
@@ -346,8 +346,10 @@ fn follow_one(
         let mut failure = None;
         for i in 1..targets.len() {
             let prev = q[i - 1];
-            let sol = match robot.ik(&targets[i], &prev) {
-                Ok(s) => s.into_iter().next(),
+            // The nearest solution: for the numerical solvers, a solve from the previous
+            // sample, which follows the curve by continuity.
+            let sol = match robot.ik_nearest(&targets[i], &prev) {
+                Ok(s) => Some(s),
                 Err(e) => {
                     failure = Some(fail(
                         i,

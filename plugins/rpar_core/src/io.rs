@@ -183,35 +183,57 @@ pub fn from_ron<T: serde::de::DeserializeOwned>(
         })
 }
 
-/// The columns of a joint path CSV: time (s) and joints (rad).
-pub const PATH_COLUMNS: [&str; 7] = ["t", "q1", "q2", "q3", "q4", "q5", "q6"];
+/// The columns of a joint path CSV for an `n`-joint robot: `t` (s) and `q1..qn` (rad).
+pub fn path_columns(n: usize) -> Vec<String> {
+    std::iter::once("t".to_string())
+        .chain((1..=n).map(|i| format!("q{i}")))
+        .collect()
+}
 
-/// A timed joint path as CSV with [`PATH_COLUMNS`].
+/// A timed joint path as CSV with [`path_columns`].
 pub fn path_csv(t: &[f64], q: &[crate::Joints]) -> String {
+    let n = q.first().map_or(6, |q| q.len());
+    let cols = path_columns(n);
+    let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
     let rows = t.iter().zip(q).map(|(t, q)| {
         let mut r = vec![*t];
         r.extend(q.iter());
         r
     });
-    format_csv(&PATH_COLUMNS, rows)
+    format_csv(&cols, rows)
 }
 
-/// Reads a joint path CSV ([`PATH_COLUMNS`]): times (s), which must not go backwards, and
-/// joints (rad). An empty path is refused.
+/// Reads a joint path CSV ([`path_columns`] for 6 or 7 joints, told by the header): times (s),
+/// which must not go backwards, and joints (rad). An empty path is refused.
 pub fn read_path(path: &Path) -> Result<(Vec<f64>, Vec<crate::Joints>), CsvError> {
-    let rows = read_csv(path, &PATH_COLUMNS)?;
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| CsvError {
+        path: name.clone(),
+        line: 0,
+        message: e.to_string(),
+    })?;
+    let header = text.lines().next().unwrap_or("");
+    let n = header.split(',').count().saturating_sub(1);
+    let n = if n == crate::joints::MAX_DOF {
+        n
+    } else {
+        crate::joints::MIN_DOF
+    };
+    let cols = path_columns(n);
+    let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
+    let rows = parse_csv(&text, &name, &cols)?;
     let mut t: Vec<f64> = Vec::with_capacity(rows.len());
     let mut q = Vec::with_capacity(rows.len());
     for (line, r) in rows {
         if t.last().is_some_and(|l| r[0] < *l) {
             return Err(CsvError {
-                path: path.display().to_string(),
+                path: name.clone(),
                 line,
                 message: format!("time {} goes backwards", r[0]),
             });
         }
         t.push(r[0]);
-        q.push(crate::Joints::from_iterator(r[1..7].iter().copied()));
+        q.push(crate::Joints::from_slice(&r[1..=n]));
     }
     if t.is_empty() {
         return Err(CsvError {

@@ -3,18 +3,49 @@
 //! The chain is composed with plain rotation matrices (`LinkFrame`) for speed and converted to
 //! [`Pose`] at the boundary.
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix6xX, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::pose::Pose;
-use crate::robot::{DOF, Dh, Joints, RobotModel};
+use crate::robot::{Dh, JointKind, Joints, Link, MAX_DOF, RobotModel};
 
 /// Every frame of the chain at one configuration, in the world frame (marker B).
 #[derive(Clone, Debug)]
 pub struct ChainFrames {
-    /// `world_T_i` for `i = 0..=6`: the base frame 0 (the mount) and the six link frames.
-    pub links: [Pose; DOF + 1],
+    /// `world_T_i` for `i = 0..=n`: the base frame 0 (the mount) and the link frames.
+    pub links: Vec<Pose>,
+    /// `world_T_flange`.
+    pub flange: Pose,
     /// `world_T_tool`.
     pub tool: Pose,
+}
+
+impl ChainFrames {
+    /// The pose of frame `i` in the numbering of critical parts: `0..=n` the base and links,
+    /// `n + 1` the tool.
+    pub fn frame(&self, i: usize) -> Pose {
+        self.links.get(i).copied().unwrap_or(self.tool)
+    }
+}
+
+/// The world frames `0..=n` of the chain at one configuration, stored inline.
+#[derive(Clone, Copy, Debug)]
+pub struct Frames {
+    f: [LinkFrame; MAX_DOF + 1],
+    len: u8,
+}
+
+impl std::ops::Deref for Frames {
+    type Target = [LinkFrame];
+    fn deref(&self) -> &[LinkFrame] {
+        &self.f[..self.len as usize]
+    }
+}
+
+impl Frames {
+    /// The last link frame `n`.
+    pub fn last(&self) -> &LinkFrame {
+        &self.f[self.len as usize - 1]
+    }
 }
 
 /// A rigid frame as a rotation matrix and an origin, the fast form used inside the chain.
@@ -44,6 +75,15 @@ impl LinkFrame {
         )
     }
 
+    /// The inverse frame.
+    pub fn inverse(&self) -> LinkFrame {
+        let rt = self.r.transpose();
+        LinkFrame {
+            p: -(rt * self.p),
+            r: rt,
+        }
+    }
+
     /// `self · other`.
     pub fn compose(&self, other: &LinkFrame) -> LinkFrame {
         LinkFrame {
@@ -55,6 +95,49 @@ impl LinkFrame {
     /// The z axis (a joint axis for DH frames).
     pub fn z(&self) -> Vector3<f64> {
         self.r.column(2).into_owned()
+    }
+
+    /// A point given in this frame, in world coordinates.
+    pub fn point(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.p + self.r * p
+    }
+
+    /// This frame moved by joint `link` at `q`: `self · origin · motion(q)`, where `self` is the
+    /// previous link frame.
+    pub fn joint(&self, origin: &LinkFrame, link: &Link, q: f64) -> LinkFrame {
+        let j = self.compose(origin);
+        match link.kind {
+            JointKind::Revolute => LinkFrame {
+                r: rotate_about(&j.r, &link.axis, q),
+                p: j.p,
+            },
+            JointKind::Prismatic => LinkFrame {
+                r: j.r,
+                p: j.p + j.r * (link.axis * q),
+            },
+        }
+    }
+}
+
+/// `r · Rot(axis, q)`, with fast forms for the coordinate axes.
+fn rotate_about(r: &Matrix3<f64>, axis: &Vector3<f64>, q: f64) -> Matrix3<f64> {
+    let (s, c) = q.sin_cos();
+    let unit = |i: usize| {
+        let others = [(i + 1) % 3, (i + 2) % 3];
+        (axis[i].abs() == 1.0 && axis[others[0]] == 0.0 && axis[others[1]] == 0.0)
+            .then(|| (others, axis[i]))
+    };
+    if let Some(([a, b], sign)) = unit(2).or_else(|| unit(0)).or_else(|| unit(1)) {
+        // Rotation about axis i: columns a and b turn in their plane.
+        let s = s * sign;
+        let (ca, cb) = (r.column(a).into_owned(), r.column(b).into_owned());
+        let mut out = *r;
+        out.set_column(a, &(ca * c + cb * s));
+        out.set_column(b, &(cb * c - ca * s));
+        out
+    } else {
+        let rot = Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q);
+        r * rot.matrix()
     }
 }
 
@@ -75,9 +158,15 @@ pub fn alpha_sin_cos(alpha: f64) -> (f64, f64) {
     }
 }
 
-/// The DH transform `A = Rz(θ)·Tz(d)·Tx(a)·Rx(α)` for `θ = q + offset`, as a [`LinkFrame`].
+/// The DH transform `A = Rz(θ)·Tz(d)·Tx(a)·Rx(α)` for `θ = sign·q + offset`, as a
+/// [`LinkFrame`].
 pub fn dh_frame(dh: &Dh, q: f64) -> LinkFrame {
-    let (st, ct) = (q + dh.offset).sin_cos();
+    dh_frame_theta(dh, dh.theta(q))
+}
+
+/// The DH transform at the DH angle `θ`.
+pub fn dh_frame_theta(dh: &Dh, theta: f64) -> LinkFrame {
+    let (st, ct) = theta.sin_cos();
     let (sa, ca) = alpha_sin_cos(dh.alpha);
     #[rustfmt::skip]
     let r = Matrix3::new(
@@ -97,32 +186,53 @@ pub fn dh_transform(dh: &Dh, q: f64) -> Pose {
 }
 
 impl RobotModel {
-    /// World frames `0..=6` of the chain as [`LinkFrame`]s (the fast form).
-    pub fn chain(&self, q: &Joints) -> [LinkFrame; DOF + 1] {
-        let mut f = [LinkFrame::from_pose(&self.mount); DOF + 1];
-        for i in 0..DOF {
-            f[i + 1] = f[i].compose(&dh_frame(&self.links[i].dh, q[i]));
+    /// World frames `0..=n` of the chain as [`LinkFrame`]s (the fast form).
+    pub fn chain(&self, q: &Joints) -> Frames {
+        debug_assert_eq!(q.len(), self.dof(), "joint vector of the wrong length");
+        let base = LinkFrame::from_pose(&self.mount);
+        let mut f = Frames {
+            f: [base; MAX_DOF + 1],
+            len: (self.dof() + 1) as u8,
+        };
+        for (i, link) in self.links.iter().enumerate() {
+            let origin = LinkFrame::from_pose(&link.origin);
+            f.f[i + 1] = f.f[i].joint(&origin, link, q[i]);
         }
         f
     }
 
-    /// All link frames and the tool frame at `q`.
+    /// The world flange frame from the chain frames.
+    pub fn flange_frame(&self, frames: &Frames) -> LinkFrame {
+        frames.last().compose(&LinkFrame::from_pose(&self.flange))
+    }
+
+    /// The world tool frame from the chain frames.
+    pub fn tool_frame_of(&self, frames: &Frames) -> LinkFrame {
+        self.flange_frame(frames)
+            .compose(&LinkFrame::from_pose(&self.tool))
+    }
+
+    /// The world axis of joint `j` (0-based) from the chain frames: a point on it and its unit
+    /// direction.
+    pub fn joint_axis(&self, frames: &Frames, j: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let f = &frames[j + 1];
+        (f.p, f.r * self.links[j].axis)
+    }
+
+    /// All link frames, the flange and the tool frame at `q`.
     pub fn fk_frames(&self, q: &Joints) -> ChainFrames {
         let f = self.chain(q);
-        let links = f.map(|x| x.to_pose());
+        let flange = self.flange_frame(&f);
         ChainFrames {
-            tool: links[DOF] * self.tool,
-            links,
+            links: f.iter().map(LinkFrame::to_pose).collect(),
+            flange: flange.to_pose(),
+            tool: flange.compose(&LinkFrame::from_pose(&self.tool)).to_pose(),
         }
     }
 
     /// `world_T_tool` at `q`.
     pub fn fk(&self, q: &Joints) -> Pose {
-        let mut t = LinkFrame::from_pose(&self.mount);
-        for i in 0..DOF {
-            t = t.compose(&dh_frame(&self.links[i].dh, q[i]));
-        }
-        t.compose(&LinkFrame::from_pose(&self.tool)).to_pose()
+        self.tool_frame_of(&self.chain(q)).to_pose()
     }
 
     /// `world_T_cylinder`: the end-effector bounding cylinder's base frame at `q` (axis = its z).
@@ -130,29 +240,32 @@ impl RobotModel {
         self.fk(q) * self.end_effector.tool_t_cylinder
     }
 
-    /// The geometric Jacobian at the tool point in the world frame: rows `vx vy vz wx wy wz`,
-    /// so that `[v; ω] = J · q̇`.
-    pub fn jacobian(&self, q: &Joints) -> Matrix6<f64> {
+    /// The geometric Jacobian (6×n) at the tool point in the world frame: rows
+    /// `vx vy vz wx wy wz`, so that `[v; ω] = J · q̇`.
+    pub fn jacobian(&self, q: &Joints) -> Matrix6xX<f64> {
         let f = self.chain(q);
-        let tool = f[DOF].compose(&LinkFrame::from_pose(&self.tool));
-        jacobian_at(&f, &tool.p)
+        let tool = self.tool_frame_of(&f);
+        self.jacobian_at(&f, &tool.p)
     }
 
-    /// Yoshikawa's manipulability `√det(J·Jᵀ)`, which for a square Jacobian is `|det J|`
-    /// (zero at singularities).
+    /// The geometric Jacobian of the point `pe` (world) from the chain frames.
+    pub fn jacobian_at(&self, frames: &Frames, pe: &Vector3<f64>) -> Matrix6xX<f64> {
+        let mut j = Matrix6xX::zeros(self.dof());
+        for (i, link) in self.links.iter().enumerate() {
+            let (o, z) = self.joint_axis(frames, i);
+            let (v, w) = match link.kind {
+                JointKind::Revolute => (z.cross(&(pe - o)), z),
+                JointKind::Prismatic => (z, Vector3::zeros()),
+            };
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
+            j.fixed_view_mut::<3, 1>(3, i).copy_from(&w);
+        }
+        j
+    }
+
+    /// Yoshikawa's manipulability `√det(J·Jᵀ)` (zero at singularities).
     pub fn manipulability(&self, q: &Joints) -> f64 {
-        self.jacobian(q).determinant().abs()
+        let j = self.jacobian(q);
+        (&j * j.transpose()).determinant().max(0.0).sqrt()
     }
-}
-
-/// The geometric Jacobian of the point `pe` (world) from the chain frames.
-pub fn jacobian_at(frames: &[LinkFrame; DOF + 1], pe: &Vector3<f64>) -> Matrix6<f64> {
-    let mut j = Matrix6::zeros();
-    for (i, frame) in frames.iter().take(DOF).enumerate() {
-        let z = frame.z();
-        let v = z.cross(&(pe - frame.p));
-        j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
-        j.fixed_view_mut::<3, 1>(3, i).copy_from(&z);
-    }
-    j
 }

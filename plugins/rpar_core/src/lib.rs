@@ -12,6 +12,7 @@ pub mod follow;
 pub mod ik;
 pub mod io;
 pub mod job;
+pub mod joints;
 pub mod kinematics;
 pub mod plan;
 pub mod pose;

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::robot::{DOF, Joints, RobotModel};
+use crate::robot::{Joints, RobotModel};
 
 /// A path as waypoints with the time at which each is reached.
 #[derive(Clone, Debug, PartialEq)]
@@ -45,6 +45,17 @@ pub enum ProgramError {
         /// The first bad waypoint.
         index: usize,
     },
+    /// The format cannot express this robot (RAPID's `jointtarget` and KRL's `E6AXIS` hold six
+    /// revolute robot axes here).
+    #[error("{format} cannot express {robot}: {reason}")]
+    Unsupported {
+        /// The format.
+        format: &'static str,
+        /// The robot.
+        robot: String,
+        /// Why.
+        reason: String,
+    },
     /// A waypoint is outside the robot's joint limits.
     #[error("waypoint {index}: joint {joint} is {excess_deg:.2}° past the limits of {robot}")]
     Limits {
@@ -77,6 +88,12 @@ impl ProgramPath<'_> {
             }
         }
         for (index, q) in self.waypoints.iter().enumerate() {
+            if q.len() != self.robot.dof() {
+                return Err(ProgramError::Shape {
+                    waypoints: self.waypoints.len(),
+                    times: self.times.len(),
+                });
+            }
             if let Some(&(j, v)) = self.robot.limit_violations(q).first() {
                 return Err(ProgramError::Limits {
                     index,
@@ -87,6 +104,25 @@ impl ProgramPath<'_> {
             }
         }
         Ok(())
+    }
+}
+
+impl ProgramPath<'_> {
+    /// Refuses robots a six-axis vendor format cannot express.
+    pub fn six_revolute(&self, format: &'static str) -> Result<(), ProgramError> {
+        let r = self.robot;
+        let reason = if r.dof() != 6 {
+            format!("it has {} joints; the format holds six robot axes", r.dof())
+        } else if !r.all_revolute() {
+            "it has a prismatic joint; the format holds six rotary axes".to_string()
+        } else {
+            return Ok(());
+        };
+        Err(ProgramError::Unsupported {
+            format,
+            robot: r.name.clone(),
+            reason,
+        })
     }
 }
 
@@ -104,14 +140,15 @@ pub fn identifier(name: &str, max: usize) -> String {
     s
 }
 
-fn deg(q: &Joints) -> [f64; DOF] {
-    std::array::from_fn(|i| q[i].to_degrees())
+fn deg(q: &Joints) -> Vec<f64> {
+    q.to_degrees()
 }
 
 /// The generic CSV: `t,q1..q6` in seconds and radians, one waypoint per line.
 pub fn to_csv(p: &ProgramPath) -> Result<String, ProgramError> {
     p.check()?;
-    let mut s = String::from("t,q1,q2,q3,q4,q5,q6\n");
+    let mut s = crate::io::path_columns(p.robot.dof()).join(",");
+    s.push('\n');
     for (t, q) in p.times.iter().zip(p.waypoints) {
         let _ = write!(s, "{t:.6}");
         for v in q.iter() {
@@ -134,7 +171,7 @@ struct JsonProgram<'a> {
 #[derive(Serialize)]
 struct JsonWaypoint {
     t: f64,
-    q_deg: [f64; DOF],
+    q_deg: Vec<f64>,
 }
 
 /// The generic JSON: robot, units and waypoints with times.
@@ -168,6 +205,7 @@ fn fixed4(v: f64) -> String {
 /// moves, each lasting its segment's time (`\T`), blending (`z10`) through the intermediate
 /// waypoints and stopping exactly (`fine`) at the last.
 pub fn to_rapid(p: &ProgramPath) -> Result<String, ProgramError> {
+    p.six_revolute("ABB RAPID")?;
     p.check()?;
     let module = identifier(&format!("rpar_{}", p.name), 32);
     let mut s = String::new();
@@ -185,7 +223,7 @@ pub fn to_rapid(p: &ProgramPath) -> Result<String, ProgramError> {
         p.times.last().copied().unwrap_or(0.0)
     );
     for (i, q) in p.waypoints.iter().enumerate() {
-        let d = deg(q).map(fixed4).join(",");
+        let d = deg(q).into_iter().map(fixed4).collect::<Vec<_>>().join(",");
         let _ = writeln!(
             s,
             "    CONST jointtarget jt{i} := [[{d}],[9E9,9E9,9E9,9E9,9E9,9E9]];"
@@ -212,7 +250,7 @@ pub fn to_rapid(p: &ProgramPath) -> Result<String, ProgramError> {
 /// The share (1–100 %) of the joints' top speeds a segment needs to take `dt` seconds.
 fn velocity_percent(robot: &RobotModel, a: &Joints, b: &Joints, dt: f64) -> u32 {
     let v = robot.vmax();
-    let need = (0..DOF)
+    let need = (0..robot.dof())
         .map(|i| (b[i] - a[i]).abs() / dt.max(1e-6) / v[i])
         .fold(0.0, f64::max);
     ((need * 100.0).ceil() as u32).clamp(1, 100)
@@ -221,10 +259,11 @@ fn velocity_percent(robot: &RobotModel, a: &Joints, b: &Joints, dt: f64) -> u32 
 /// A KUKA KRL program: the `.src` (PTP axis moves, each at the axis speed its segment needs,
 /// approximated with `C_PTP` except the last) and its `.dat`.
 pub fn to_krl(p: &ProgramPath) -> Result<(String, String), ProgramError> {
+    p.six_revolute("KUKA KRL")?;
     p.check()?;
     let name = identifier(&format!("rpar_{}", p.name), 24).to_lowercase();
     let axis = |q: &Joints| {
-        let d = deg(q).map(fixed4);
+        let d: Vec<String> = deg(q).into_iter().map(fixed4).collect();
         format!(
             "{{A1 {},A2 {},A3 {},A4 {},A5 {},A6 {}}}",
             d[0], d[1], d[2], d[3], d[4], d[5]

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::ik::IkError;
 use crate::pose::Pose;
-use crate::robot::{DOF, Joints, RobotModel};
+use crate::robot::{Joints, RobotModel};
 
 /// Settings of probe-driven teaching.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -99,17 +99,18 @@ fn pose_error(current: &Pose, target: &Pose) -> Vector6<f64> {
 fn dls_step(robot: &RobotModel, q: &Joints, target: &Pose, s: &TeachSettings) -> Joints {
     let j = robot.jacobian(q);
     let e = pose_error(&robot.fk(q), target);
-    let w = j.determinant().abs();
+    let jjt0 = &j * j.transpose();
+    let w = jjt0.determinant().max(0.0).sqrt();
     let w0 = s.manipulability_threshold * robot.reach().powi(3);
     let lambda2 = if w < w0 {
         s.damping * s.damping * (1.0 - (w / w0).powi(2))
     } else {
         0.0
     };
-    let jjt = j * j.transpose() + Matrix6::identity() * lambda2.max(1e-9);
+    let jjt = jjt0 + Matrix6::identity() * lambda2.max(1e-9);
     match jjt.cholesky() {
-        Some(c) => j.transpose() * c.solve(&e),
-        None => Joints::zeros(),
+        Some(c) => Joints::from_dvector(&(j.transpose() * c.solve(&e))),
+        None => robot.zeros(),
     }
 }
 
@@ -118,7 +119,7 @@ fn clamp_speed(robot: &RobotModel, dq: &Joints, dt: f64, s: &TeachSettings) -> (
     let v = robot.vmax();
     let mut out = *dq;
     let mut clamped = false;
-    for i in 0..DOF {
+    for i in 0..robot.dof() {
         let m = v[i] * s.speed_scale * dt;
         if out[i].abs() > m {
             out[i] = out[i].signum() * m;
@@ -129,7 +130,7 @@ fn clamp_speed(robot: &RobotModel, dq: &Joints, dt: f64, s: &TeachSettings) -> (
 }
 
 fn near_limit(robot: &RobotModel, q: &Joints, margin: f64) -> Option<usize> {
-    (0..DOF).find(|&i| {
+    (0..robot.dof()).find(|&i| {
         let (lo, hi) = robot.links[i].limits;
         q[i] - lo < margin || hi - q[i] < margin
     })
@@ -172,7 +173,7 @@ pub fn teach_step(
     let (step, clamped) = clamp_speed(robot, &step, dt.max(0.0), s);
     let mut qn = q + step;
     let (lo, hi) = robot.limits();
-    for i in 0..DOF {
+    for i in 0..robot.dof() {
         qn[i] = qn[i].clamp(lo[i], hi[i]);
     }
     if !clamped && !jump {

@@ -15,7 +15,7 @@ use serde::Serialize;
 use crate::cfv::{Cfv, ContainSettings, Containment};
 use crate::kinematics::LinkFrame;
 use crate::pose::Pose;
-use crate::robot::{CriticalPart, DOF, Joints, RobotModel, TOOL_FRAME};
+use crate::robot::{CriticalPart, Joints, MAX_DOF, RobotModel};
 
 /// Settings of the validity check.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
@@ -51,6 +51,13 @@ pub enum Invalid {
         /// The limit it passed (rad).
         limit: f64,
     },
+    /// The configuration has the wrong number of joints for the robot.
+    JointCount {
+        /// The robot's joints.
+        expected: usize,
+        /// The configuration's.
+        found: usize,
+    },
     /// A part leaves the workspace box.
     OutsideWorkspace {
         /// The part.
@@ -77,6 +84,10 @@ impl std::fmt::Display for Invalid {
                 "joint {joint} at {:.2}° is past its limit {:.2}°",
                 value.to_degrees(),
                 limit.to_degrees()
+            ),
+            Invalid::JointCount { expected, found } => write!(
+                f,
+                "the configuration has {found} joint values, the robot {expected}"
             ),
             Invalid::OutsideWorkspace { part } => write!(f, "the {part} leaves the workspace box"),
             Invalid::OutsideCfv { part, containment } => {
@@ -119,7 +130,7 @@ pub struct Validator<'a> {
     robot: &'a RobotModel,
     cfv: &'a Cfv,
     parts: Vec<CriticalPart>,
-    rho: Vec<[f64; DOF]>,
+    rho: Vec<[f64; MAX_DOF]>,
     /// The settings.
     pub settings: CheckSettings,
 }
@@ -168,6 +179,12 @@ impl<'a> Validator<'a> {
     }
 
     fn check_limits(&self, q: &Joints) -> Result<(), Invalid> {
+        if q.len() != self.robot.dof() {
+            return Err(Invalid::JointCount {
+                expected: self.robot.dof(),
+                found: q.len(),
+            });
+        }
         for (i, l) in self.robot.links.iter().enumerate() {
             if q[i] < l.limits.0 {
                 return Err(Invalid::JointLimit {
@@ -208,15 +225,16 @@ impl<'a> Validator<'a> {
     fn check_parts(&self, q: &Joints, grow: f64) -> Result<(), Invalid> {
         self.checks.set(self.checks.get() + 1);
         let chain = self.robot.chain(q);
-        let tool = LinkFrame::from_pose(&self.robot.tool);
+        let n = self.robot.dof();
+        let tool = self.robot.tool_frame_of(&chain);
         for part in &self.parts {
             let (shape, dz) = if grow > 0.0 {
                 part.shape.dilated(grow)
             } else {
                 (part.shape, 0.0)
             };
-            let frame = if part.frame >= TOOL_FRAME {
-                chain[DOF].compose(&tool)
+            let frame = if part.frame > n {
+                tool
             } else {
                 chain[part.frame]
             };
@@ -275,7 +293,7 @@ impl<'a> Validator<'a> {
         let motion = self
             .rho
             .iter()
-            .map(|rho| (0..DOF).map(|j| d[j] * rho[j]).sum::<f64>())
+            .map(|rho| d.iter().zip(rho).map(|(d, r)| d * r).sum::<f64>())
             .fold(0.0, f64::max);
         let tol = self.settings.sweep_tolerance.max(1e-5);
         ((motion / (2.0 * tol)).ceil() as usize).max(1)
@@ -322,35 +340,37 @@ impl<'a> Validator<'a> {
 
 /// `base_T_shape` of a part from the chain frames.
 pub fn part_pose(frames: &crate::ChainFrames, part: &CriticalPart) -> Pose {
-    let f = if part.frame >= TOOL_FRAME {
-        frames.tool
-    } else {
-        frames.links[part.frame]
-    };
-    f * part.offset
+    frames.frame(part.frame) * part.offset
 }
 
-/// `ρ_j`: a configuration-independent bound on the distance from joint `j`'s axis to any point
-/// of `part` (zero for joints that do not move it).
-pub fn sweep_radii(robot: &RobotModel, part: &CriticalPart) -> [f64; DOF] {
-    let last = part.frame.min(DOF);
+/// `ρ_j`: a configuration-independent bound on how far any point of `part` moves per unit of
+/// joint `j` (its distance from a revolute joint's axis; 1 for a prismatic joint), zero for
+/// joints that do not move it.
+pub fn sweep_radii(robot: &RobotModel, part: &CriticalPart) -> [f64; MAX_DOF] {
+    let n = robot.dof();
+    let last = part.frame.min(n);
     let mut tail = part.offset.translation.vector.norm() + part.shape.extent();
-    if part.frame >= TOOL_FRAME {
-        tail += robot.tool.translation.vector.norm();
+    if part.frame > n {
+        tail += robot.flange.translation.vector.norm() + robot.tool.translation.vector.norm();
     }
-    // Joint j (0-based) turns about frame j's z axis and moves frames j+1..; frame k+1's origin
-    // is d_k along frame k's z axis plus a_k along its own x axis from frame k's. For k = j the
-    // d_j part runs along the axis of joint j itself, so only |a_j| adds distance from it.
+    // Joint j (0-based) turns about an axis through the origin of link frame j + 1 and moves
+    // frames j + 1..; frame k + 1 sits at `links[k].origin` (plus a prismatic extension) in
+    // frame k.
+    let reach = |k: usize| {
+        let l = &robot.links[k];
+        let slide = match l.kind {
+            crate::robot::JointKind::Prismatic => l.limits.0.abs().max(l.limits.1.abs()),
+            crate::robot::JointKind::Revolute => 0.0,
+        };
+        l.origin.translation.vector.norm() + slide
+    };
     std::array::from_fn(|j| {
-        if j < last {
-            let l = &robot.links;
-            l[j].dh.a.abs()
-                + (j + 1..last)
-                    .map(|k| l[k].dh.a.hypot(l[k].dh.d))
-                    .sum::<f64>()
-                + tail
-        } else {
+        if j >= last {
             0.0
+        } else if !robot.is_revolute(j) {
+            1.0
+        } else {
+            (j + 1..last).map(reach).sum::<f64>() + tail
         }
     })
 }

@@ -535,7 +535,7 @@ fn swept_segment_check_is_conservative() {
         // Segments that wander off the straight line by a random amount.
         let s0 = rng.unit();
         let s1 = rng.unit();
-        let off = Joints::from_fn(|_, _| rng.range(-0.25, 0.25));
+        let off = Joints::from_fn(6, |_| rng.range(-0.25, 0.25));
         let qa = a + (b - a) * s0;
         let qb = a + (b - a) * s1 + off;
         if v.check_segment(&qa, &qb).is_err() {

@@ -39,7 +39,7 @@ fn gravity_torque_is_the_gradient_of_potential_energy() {
         for _ in 0..300 {
             let q = random_q(&r, &mut rng);
             let tau = r.gravity_torque(&q);
-            for j in 0..6 {
+            for j in 0..r.dof() {
                 let mut qp = q;
                 let mut qm = q;
                 qp[j] += h;
@@ -64,7 +64,7 @@ fn kinetic_energy(r: &RobotModel, q: &dyn Fn(f64) -> Joints, t: f64) -> f64 {
     let (fp, fm) = (r.fk_frames(&q(t + h)), r.fk_frames(&q(t - h)));
     let f0 = r.fk_frames(&q(t));
     let mut ke = 0.0;
-    for i in 0..6 {
+    for i in 0..r.dof() {
         let l = &r.links[i];
         let cp = fp.links[i + 1] * Point3::from(l.com);
         let cm = fm.links[i + 1] * Point3::from(l.com);
@@ -84,8 +84,8 @@ fn newton_euler_torques_balance_the_rate_of_energy() {
     for r in robots() {
         let mut rng = SplitMix64::new(5);
         let q0 = random_q(&r, &mut rng);
-        let amp = Joints::from_fn(|_, _| rng.range(0.2, 0.6));
-        let om = Joints::from_fn(|_, _| rng.range(0.5, 2.0));
+        let amp = Joints::from_fn(r.dof(), |_| rng.range(0.2, 0.6));
+        let om = Joints::from_fn(r.dof(), |_| rng.range(0.5, 2.0));
         let q = |t: f64| q0 + amp.component_mul(&om.map(|w| (w * t).sin()));
         let qd = |t: f64| amp.component_mul(&om.component_mul(&om.map(|w| (w * t).cos())));
         let qdd = |t: f64| {
@@ -112,7 +112,7 @@ fn newton_euler_torques_balance_the_rate_of_energy() {
 fn rne_at_rest_is_the_gravity_torque_and_scales_with_gravity() {
     let mut r = RobotModel::load("kr6r900").expect("kr6");
     let q = Joints::from([0.1, 0.2, -0.3, 0.4, 0.5, 0.6]);
-    let z = Joints::zeros();
+    let z = Joints::zeros(6);
     assert!((r.rne(&q, &z, &z) - r.gravity_torque(&q)).norm() < 1e-12);
     let g1 = r.gravity_torque(&q);
     r.gravity = Vector3::new(0.0, 0.0, -2.0 * 9.81);

@@ -52,7 +52,7 @@ fn puma_fk_matches_the_toolbox_table_everywhere() {
     let mut rng = SplitMix64::new(1);
     for _ in 0..2000 {
         // Any configuration, not only inside the limits.
-        let q = Joints::from_fn(|_, _| rng.range(-PI, PI));
+        let q = Joints::from_fn(6, |_| rng.range(-PI, PI));
         let ours = r.fk(&q).to_homogeneous();
         let truth = textbook_fk(&q);
         assert!((ours - truth).abs().max() < 1e-12, "q = {q:?}");
@@ -64,7 +64,7 @@ fn puma_fk_matches_hand_derived_poses() {
     let r = puma();
     // qz: upper arm along x, forearm up (L shape). The wrist centre is a2 + a3 forward, d3 to
     // the right (−y), and d1 + d4 up; every frame is aligned with the base.
-    let t = r.fk(&Joints::zeros());
+    let t = r.fk(&Joints::zeros(6));
     let p = t.translation.vector;
     assert!((p - Vector3::new(0.4318 + 0.0203, -0.15005, 0.67183 + 0.4318)).norm() < 1e-12);
     assert!(t.rotation.angle() < 1e-12);
@@ -84,13 +84,13 @@ fn puma_fk_matches_hand_derived_poses() {
 fn irb120_and_kr6_zero_pose_match_the_makers_drawings() {
     // ABB: flange at 374 mm forward and 630 mm up, pointing along +x, tool0 x axis down.
     let r = RobotModel::load("irb120").expect("irb120");
-    let t = r.fk(&Joints::zeros());
+    let t = r.fk(&Joints::zeros(6));
     assert!((t.translation.vector - Vector3::new(0.374, 0.0, 0.630)).norm() < 1e-12);
     assert!((pose::z_axis(&t) - Vector3::x()).norm() < 1e-12);
     assert!((t.rotation * Vector3::x() - -Vector3::z()).norm() < 1e-12);
     // KUKA: mechanical zero, flange at 25 + 420 + 80 mm forward and 400 + 455 + 35 mm up.
     let r = RobotModel::load("kr6r900").expect("kr6r900");
-    let t = r.fk(&Joints::zeros());
+    let t = r.fk(&Joints::zeros(6));
     assert!((t.translation.vector - Vector3::new(0.525, 0.0, 0.890)).norm() < 1e-12);
     assert!((pose::z_axis(&t) - Vector3::x()).norm() < 1e-12);
 }
@@ -120,7 +120,7 @@ fn jacobian_matches_finite_differences_of_fk() {
             let q = random_q(&r, &mut rng);
             let j = r.jacobian(&q);
             let t0 = r.fk(&q);
-            for c in 0..6 {
+            for c in 0..r.dof() {
                 let mut qp = q;
                 let mut qm = q;
                 qp[c] += h;
@@ -149,12 +149,13 @@ fn manipulability_vanishes_at_the_wrist_singularity() {
 }
 
 fn same_angles(a: &Joints, b: &Joints, tol: f64) -> bool {
-    (0..6).all(|i| wrap(a[i] - b[i]).abs() < tol)
+    a.len() == b.len() && (0..a.len()).all(|i| wrap(a[i] - b[i]).abs() < tol)
 }
 
 #[test]
 fn ik_round_trips_thousands_of_configurations_on_every_branch() {
-    for r in robots() {
+    // Every closed-form robot: the DH built-ins and the UR5e from its URDF.
+    for r in robots().into_iter().filter(|r| r.solver.dh().is_some()) {
         let mut rng = SplitMix64::new(42);
         let mut branches = HashSet::new();
         let mut found_self = 0;
@@ -180,9 +181,9 @@ fn ik_round_trips_thousands_of_configurations_on_every_branch() {
                 );
                 assert!(r.within_limits(&s.q, 1e-12));
                 branches.insert((
-                    s.branch.shoulder as u8,
-                    s.branch.elbow as u8,
-                    s.branch.wrist as u8,
+                    s.branch.expect("closed form").shoulder as u8,
+                    s.branch.expect("closed form").elbow as u8,
+                    s.branch.expect("closed form").wrist as u8,
                 ));
             }
             for (i, a) in sols.iter().enumerate() {
@@ -218,7 +219,7 @@ fn unlimited_ik_returns_eight_distinct_solutions_for_a_generic_pose() {
         .collect();
     assert_eq!(set.len(), 8);
     for (s, _, _) in &raw {
-        let (dp, da) = pose::distance(&r.fk(s), &r.fk(&q));
+        let (dp, da) = pose::distance(&r.fk(&Joints::from(*s)), &r.fk(&q));
         assert!(dp < 1e-9 && da < 1e-9);
     }
 }
@@ -311,7 +312,7 @@ fn within_limits_agrees_with_the_limits_joint_by_joint() {
     let r = puma();
     let mut rng = SplitMix64::new(11);
     for _ in 0..2000 {
-        let q = Joints::from_fn(|_, _| rng.range(-4.0, 4.0));
+        let q = Joints::from_fn(6, |_| rng.range(-4.0, 4.0));
         let explicit = r
             .links
             .iter()
@@ -362,19 +363,18 @@ fn ik_branch_labels_match_the_geometry() {
         .iter()
         .find(|s| same_angles(&s.q, &q, 1e-7))
         .expect("found");
-    assert_eq!(me.branch.shoulder, Shoulder::Front);
-    // The elbow (frame 2 origin) is above the line from frame 1 to the wrist centre.
+    assert_eq!(me.branch.expect("closed form").shoulder, Shoulder::Front);
+    // The elbow (DH frame 2 origin) is above the line from DH frame 1 to the wrist centre;
+    // DH frame i is link frame i followed by Tx(a_i)·Rx(α_i).
     let f = r.fk_frames(&q);
-    let (o1, o2, pw) = (
-        f.links[1].translation.vector,
-        f.links[2].translation.vector,
-        f.links[5].translation.vector,
-    );
+    let dh = r.solver.dh().expect("closed form").dh;
+    let origin = |i: usize| (f.links[i] * dh[i - 1].after_joint()).translation.vector;
+    let (o1, o2, pw) = (origin(1), origin(2), origin(5));
     let line = (pw - o1).normalize();
     let off = (o2 - o1) - line * (o2 - o1).dot(&line);
     assert_eq!(
-        me.branch.elbow,
+        me.branch.expect("closed form").elbow,
         if off.z > 0.0 { Elbow::Up } else { Elbow::Down }
     );
-    assert_eq!(me.branch.wrist, Wrist::Positive);
+    assert_eq!(me.branch.expect("closed form").wrist, Wrist::Positive);
 }

@@ -234,7 +234,7 @@ impl PathCost for Asymmetric {
         } else {
             1.0
         };
-        d[0] + j2_weight * d[1] + d.rows(2, 4).sum()
+        d[0] + j2_weight * d[1] + d.as_slice()[2..6].iter().sum::<f64>()
     }
 }
 
@@ -258,7 +258,7 @@ fn where_two_branches_meet_the_cheaper_is_kept() {
     let cost = Asymmetric { q1_start: start[0] };
     let beam = BeamSearch {
         k: 4,
-        eps: Joints::repeat(eps),
+        eps: Joints::repeat(6, eps),
         neighbourhood: Neighbourhood::Axis,
     };
     let out = beam
@@ -307,7 +307,7 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
     let beam = BeamSearch {
         k: 4,
-        eps: Joints::repeat(0.08),
+        eps: Joints::repeat(6, 0.08),
         neighbourhood: Neighbourhood::Full,
     };
     let one = beam
@@ -355,7 +355,7 @@ fn sequential_tasks_chain_legs_and_cancel_stops() {
 fn time_parameterisation_respects_every_limit() {
     let robot = RobotModel::load("kr6r900").expect("kr6");
     let path = vec![
-        Joints::zeros(),
+        Joints::zeros(6),
         Joints::from([0.5, -0.3, 0.4, 1.0, 0.2, -2.0]),
         Joints::from([0.52, -0.3, 0.4, 1.0, 0.2, -2.0]),
         Joints::from([-1.0, 0.4, -0.6, 0.0, 0.8, 1.0]),

@@ -1,4 +1,4 @@
-//! Robot files: the built-ins load, round-trip through the file format, and bad files give
+//! Robot files: the built-ins load, DH files become the same chain, and bad files give
 //! errors that name the file, the position or field, and what was expected.
 
 use std::path::Path;
@@ -14,17 +14,35 @@ fn puma_text() -> &'static str {
 }
 
 #[test]
-fn builtins_load_and_round_trip() {
-    for r in rpar_core::robot::builtins().expect("load") {
-        let text = r.to_ron_string().expect("serialise");
-        let back = RobotModel::from_ron_str(&text, Path::new("roundtrip.ron")).expect("parse back");
-        assert_eq!(back.name, r.name);
-        for (a, b) in r.links.iter().zip(back.links.iter()) {
-            assert!((a.dh.d - b.dh.d).abs() < 1e-12 && (a.dh.alpha - b.dh.alpha).abs() < 1e-12);
-            assert!((a.limits.0 - b.limits.0).abs() < 1e-12 && (a.mass - b.mass).abs() < 1e-12);
-            assert!((a.inertia - b.inertia).abs().max() < 1e-15);
+fn dh_files_become_the_same_chain() {
+    // The DH product A_1···A_6 of the file's parameters, composed by hand, against the general
+    // chain the file is turned into: every link frame followed by Tx(a_i)·Rx(α_i) is DH frame i.
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    let mut rng = rpar_core::rng::SplitMix64::new(3);
+    for name in ["puma560", "irb120", "kr6r900"] {
+        let r = RobotModel::load(name).expect("built-in");
+        let chain = *r.solver.dh().expect("DH robots keep their DH chain");
+        assert!(chain.exact);
+        for _ in 0..200 {
+            let q = rpar_core::Joints::from_fn(6, |_| rng.range(-3.0, 3.0));
+            let f = r.fk_frames(&q);
+            let mut t = r.mount;
+            for (i, dh) in chain.dh.iter().enumerate() {
+                t =
+                    t * Isometry3::from_parts(
+                        Translation3::new(0.0, 0.0, dh.d),
+                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q[i] + dh.offset),
+                    ) * Isometry3::from_parts(
+                        Translation3::new(dh.a, 0.0, 0.0),
+                        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), dh.alpha),
+                    );
+                let frame = f.links[i + 1] * dh.after_joint();
+                let (dp, da) = rpar_core::pose::distance(&frame, &t);
+                assert!(dp < 1e-12 && da < 1e-12, "{name}: DH frame {}", i + 1);
+            }
+            let (dp, da) = rpar_core::pose::distance(&(t * r.tool), &r.fk(&q));
+            assert!(dp < 1e-12 && da < 1e-12, "{name}: tool");
         }
-        assert!((r.home - back.home).norm() < 1e-12);
     }
 }
 
@@ -102,9 +120,19 @@ fn impossible_robots_are_rejected_with_the_field() {
             "home_deg: [0.0, 45.0, -175.0, 0.0, -45.0, 0.0]",
             "home_deg",
         ),
-        // A non-spherical wrist: a4 ≠ 0.
-        ("(d: 0.4318,  a: 0.0,", "(d: 0.4318,  a: 0.05,", "joints"),
     ];
+    // A non-spherical wrist (a4 ≠ 0) is no longer refused: it gets the numerical solver, which
+    // reaches poses of its own FK.
+    let text = puma_text().replacen("(d: 0.4318,  a: 0.0,", "(d: 0.4318,  a: 0.05,", 1);
+    let odd = parse(&text).expect("loads");
+    assert_eq!(odd.solver, rpar_core::robot::Solver::Numerical);
+    let q = rpar_core::Joints::from([0.3, 0.5, -1.0, 0.4, 0.7, -0.2]);
+    let t = odd.fk(&q);
+    let sols = odd.ik(&t, &odd.home).expect("reachable");
+    for s in &sols {
+        let (dp, da) = rpar_core::pose::distance(&odd.fk(&s.q), &t);
+        assert!(dp < 1e-9 && da < 1e-9, "{dp:e} {da:e}");
+    }
     for (from, to, field) in cases {
         let text = puma_text().replacen(from, to, 1);
         assert_ne!(text, puma_text(), "{from} must occur in the file");

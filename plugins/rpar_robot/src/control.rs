@@ -84,8 +84,17 @@ pub(crate) fn direct_control(
     }
     for (robot, mut joints, mut target, mut status) in &mut robots {
         if let Some(SetJoints(q)) = last_set {
+            if q.len() != robot.model.dof() {
+                warn!(
+                    "robot: {} joint values for {}, which has {}",
+                    q.len(),
+                    robot.model.name,
+                    robot.model.dof()
+                );
+                continue;
+            }
             let (lo, hi) = robot.model.limits();
-            let q = q.zip_zip_map(&lo, &hi, |v, l, h| v.clamp(l, h));
+            let q = Joints::from_fn(q.len(), |i| q[i].clamp(lo[i], hi[i]));
             joints.set_if_neq(JointState { q });
             target.set_if_neq(ToolTarget { base_t_tool: None });
             status.set_if_neq(RobotStatus::default());

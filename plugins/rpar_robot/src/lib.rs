@@ -21,7 +21,7 @@ pub use playback::{Playback, PlaybackCommand, Trajectory};
 use bevy::prelude::*;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rpar_core::pose::Pose;
-use rpar_core::robot::{DOF, Joints, RobotModel, TOOL_FRAME};
+use rpar_core::robot::{Joints, RobotModel};
 use rpar_core::teach::{TeachSettings, TeachState, teach_step};
 use rpar_core::validity::Invalid;
 use rpar_markers::ProbeState;
@@ -229,16 +229,20 @@ impl StateColor {
     }
 }
 
-/// One frame of the chain: `0..=6` for the DH frames, [`TOOL_FRAME`] for the tool.
+/// One frame of the chain: `0` the base, `1..=n` the links, `n + 1` the tool.
 #[derive(Component, Debug, Clone, Copy)]
 pub struct RobotLink {
     /// Frame index.
     pub frame: usize,
 }
 
-/// A visible piece of a link, recoloured by state.
-#[derive(Component, Debug, Clone, Copy)]
-pub struct RobotPart;
+/// A visible piece of a link, recoloured by state: its own material (URDF colour) while the
+/// robot is valid, the state's colour otherwise.
+#[derive(Component, Debug, Clone)]
+pub struct RobotPart {
+    /// The part's own material, when the robot description gives it a colour.
+    pub own: Option<Handle<StandardMaterial>>,
+}
 
 /// Materials by state class.
 #[derive(Resource, Debug, Clone)]
@@ -316,10 +320,21 @@ fn spawn_robot(
     commands: &mut Commands,
     model: RobotModel,
     q: Joints,
-    assets: Option<(&mut Assets<Mesh>, &RobotMaterials)>,
+    assets: Option<(
+        &mut Assets<Mesh>,
+        &mut Assets<StandardMaterial>,
+        &RobotMaterials,
+    )>,
 ) -> Entity {
     let frames = model.fk_frames(&q);
-    let geometry = mesh::link_geometry(&model);
+    let (geometry, warnings) = if assets.is_some() {
+        mesh::link_geometry(&model)
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    for w in model.warnings.iter().chain(&warnings) {
+        warn!("robot {}: {w}", model.name);
+    }
     let robot = commands
         .spawn((
             Name::new(format!("robot {}", model.name)),
@@ -330,12 +345,8 @@ fn spawn_robot(
         ))
         .id();
     let mut assets = assets;
-    for frame in (0..=DOF).chain([TOOL_FRAME]) {
-        let pose = if frame == TOOL_FRAME {
-            frames.tool
-        } else {
-            frames.links[frame]
-        };
+    for frame in 0..=model.tool_frame() {
+        let pose = frames.frame(frame);
         let link = commands
             .spawn((
                 RobotLink { frame },
@@ -344,16 +355,25 @@ fn spawn_robot(
             ))
             .id();
         commands.entity(robot).add_child(link);
-        if let Some((meshes, mats)) = assets.as_mut() {
+        if let Some((meshes, materials, mats)) = assets.as_mut() {
             for part in geometry.iter().filter(|p| p.frame == frame) {
+                let own = part.rgba.map(|c| {
+                    materials.add(StandardMaterial {
+                        base_color: Color::srgba(c[0], c[1], c[2], c[3]),
+                        perceptual_roughness: 0.6,
+                        metallic: 0.1,
+                        ..default()
+                    })
+                });
                 let material = if part.tool {
                     mats.tool.clone()
                 } else {
-                    mats.for_state(StateColor::Valid)
+                    own.clone()
+                        .unwrap_or_else(|| mats.for_state(StateColor::Valid))
                 };
                 let child = commands
                     .spawn((
-                        RobotPart,
+                        RobotPart { own },
                         Mesh3d(meshes.add(part.mesh.clone())),
                         MeshMaterial3d(material),
                         part.transform,
@@ -384,8 +404,9 @@ fn spawn_initial_robot(
         model.mount = m;
     }
     let q = choice.start.unwrap_or(model.home);
-    let mats = match materials {
-        Some(mut materials) => {
+    let mut materials = materials;
+    let mats = match materials.as_mut() {
+        Some(materials) => {
             let mk = |c: StateColor| StandardMaterial {
                 base_color: c.color(),
                 perceptual_roughness: 0.5,
@@ -412,9 +433,14 @@ fn spawn_initial_robot(
         }
         None => None,
     };
-    match (meshes, mats) {
-        (Some(mut meshes), Some(mats)) => {
-            spawn_robot(&mut commands, model, q, Some((&mut meshes, &mats)));
+    match (meshes, materials, mats) {
+        (Some(mut meshes), Some(mut materials), Some(mats)) => {
+            spawn_robot(
+                &mut commands,
+                model,
+                q,
+                Some((&mut meshes, &mut materials, &mats)),
+            );
         }
         _ => {
             spawn_robot(&mut commands, model, q, None);
@@ -430,6 +456,7 @@ fn select_robot(
     mut choice: Option<ResMut<RobotChoice>>,
     robots: Query<(Entity, &Robot, &ToolTarget)>,
     meshes: Option<ResMut<Assets<Mesh>>>,
+    materials: Option<ResMut<Assets<StandardMaterial>>>,
     mats: Option<Res<RobotMaterials>>,
 ) {
     let Some(req) = requests.read().last().cloned() else {
@@ -453,10 +480,13 @@ fn select_robot(
         c.name = req.0.clone();
     }
     let q = model.home;
-    let e = match (meshes, mats) {
-        (Some(mut meshes), Some(mats)) => {
-            spawn_robot(&mut commands, model, q, Some((&mut meshes, &mats)))
-        }
+    let e = match (meshes, materials, mats) {
+        (Some(mut meshes), Some(mut materials), Some(mats)) => spawn_robot(
+            &mut commands,
+            model,
+            q,
+            Some((&mut meshes, &mut materials, &mats)),
+        ),
         _ => spawn_robot(&mut commands, model, q, None),
     };
     commands.entity(e).insert(ToolTarget {
@@ -516,7 +546,7 @@ fn fk_links(
         let frames = robot.model.fk_frames(&joints.q);
         for child in children.iter() {
             if let Ok((link, mut tf)) = links.get_mut(child) {
-                let pose = if link.frame == TOOL_FRAME {
+                let pose = if link.frame == robot.model.tool_frame() {
                     frames.tool
                 } else {
                     frames.links[link.frame]
@@ -544,19 +574,23 @@ fn recolor(
         Or<(Changed<RobotStatus>, Changed<VolumeCheck>)>,
     >,
     links: Query<&Children, With<RobotLink>>,
-    mut parts: Query<&mut MeshMaterial3d<StandardMaterial>, With<RobotPart>>,
+    mut parts: Query<(&mut MeshMaterial3d<StandardMaterial>, &RobotPart)>,
 ) {
     for (status, volume, children) in &robots {
-        let m = mats.for_state(StateColor::with_volume(&status.state, volume));
+        let state = StateColor::with_volume(&status.state, volume);
+        let m = mats.for_state(state);
         for link in children.iter() {
             let Ok(link_children) = links.get(link) else {
                 continue;
             };
             for part in link_children.iter() {
-                if let Ok(mut mm) = parts.get_mut(part)
+                if let Ok((mut mm, p)) = parts.get_mut(part)
                     && mm.0 != mats.tool
                 {
-                    mm.0 = m.clone();
+                    mm.0 = match (&p.own, state) {
+                        (Some(own), StateColor::Valid) => own.clone(),
+                        _ => m.clone(),
+                    };
                 }
             }
         }

@@ -1,15 +1,17 @@
-//! Link meshes generated from the DH table: for joint `i`, a cylinder along the previous z axis
-//! (offset `d`) and one along the new x axis (length `a`), both fixed in frame `i`, with a
-//! sphere at each joint and a housing on each joint axis; the end-effector's bounding cylinder
-//! on the tool frame.
+//! The robot's visible parts. A URDF robot is drawn with its visual meshes and primitives at
+//! their visual origins, scales and colours; a DH robot (no visuals) from its chain: for each
+//! link a cylinder along its joint axis and one to the next joint, a housing on the joint axis,
+//! and a flange. The end-effector's bounding cylinder is drawn on the tool frame.
 
+use bevy::asset::RenderAssetUsages;
+use bevy::mesh::{Indices, PrimitiveTopology};
 use bevy::prelude::*;
-use rpar_core::robot::{DOF, RobotModel, TOOL_FRAME};
+use rpar_core::robot::{Geometry, RobotModel};
 
 /// One visible piece of the robot.
 #[derive(Debug, Clone)]
 pub struct Part {
-    /// The frame it is fixed to (`0..=6`, or [`TOOL_FRAME`]).
+    /// The frame it is fixed to (`0..=n`, or [`RobotModel::tool_frame`]).
     pub frame: usize,
     /// Its mesh, in its own frame.
     pub mesh: Mesh,
@@ -17,6 +19,8 @@ pub struct Part {
     pub transform: Transform,
     /// It is the end-effector cylinder.
     pub tool: bool,
+    /// Its own colour (URDF material or mesh colour), shown while the robot is valid.
+    pub rgba: Option<[f32; 4]>,
 }
 
 fn segment(frame: usize, a: Vec3, b: Vec3, radius: f32) -> Option<Part> {
@@ -28,63 +32,134 @@ fn segment(frame: usize, a: Vec3, b: Vec3, radius: f32) -> Option<Part> {
         transform: Transform::from_translation((a + b) / 2.0)
             .with_rotation(Quat::from_rotation_arc(Vec3::Y, d / len)),
         tool: false,
+        rgba: None,
     })
 }
 
-/// The robot's parts at the size of its reach.
-pub fn link_geometry(model: &RobotModel) -> Vec<Part> {
-    let s = (model.reach() as f32 / 0.86).clamp(0.3, 3.0);
-    let radius = [0.085, 0.07, 0.055, 0.045, 0.038, 0.032].map(|r| r * s);
+fn v3(v: &nalgebra::Vector3<f64>) -> Vec3 {
+    Vec3::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+/// A Bevy mesh from triangles read from a file.
+pub fn triangle_mesh(t: &rpar_core::robot::collision::Triangles) -> Mesh {
+    Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD,
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, t.positions.clone())
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, t.normals.clone())
+    .with_inserted_indices(Indices::U32(t.indices.clone()))
+}
+
+/// The parts from a URDF robot's visuals, and the warnings of meshes that could not be read.
+fn visual_parts(model: &RobotModel) -> (Vec<Part>, Vec<String>) {
     let mut parts = Vec::new();
-    // The plinth on frame 0.
-    parts.push(Part {
+    let mut warnings = Vec::new();
+    for v in &model.visuals {
+        let place = rpar_schedule::convert::transform_from_pose(&v.origin);
+        // URDF cylinders are about z; Bevy's about y.
+        let z_up = Transform::from_rotation(Quat::from_rotation_x(std::f32::consts::FRAC_PI_2));
+        let (mesh, transform, rgba): (Mesh, Transform, Option<[f32; 4]>) = match &v.geometry {
+            Geometry::Box(s) => (
+                Cuboid::new(s[0] as f32, s[1] as f32, s[2] as f32).into(),
+                place,
+                v.rgba,
+            ),
+            Geometry::Cylinder { radius, length } => (
+                Cylinder::new(*radius as f32, *length as f32).into(),
+                place * z_up,
+                v.rgba,
+            ),
+            Geometry::Sphere(r) => (Sphere::new(*r as f32).into(), place, v.rgba),
+            Geometry::Mesh {
+                path: Some(path),
+                scale,
+                ..
+            } => match rpar_core::robot::collision::triangles(path, *scale) {
+                Ok(t) => (triangle_mesh(&t), place, v.rgba.or(t.rgba)),
+                Err(e) => {
+                    warnings.push(format!("{e}; drawn as a primitive"));
+                    (Sphere::new(0.03).into(), place, v.rgba)
+                }
+            },
+            Geometry::Mesh { path: None, .. } => (Sphere::new(0.03).into(), place, v.rgba),
+        };
+        parts.push(Part {
+            frame: v.frame,
+            mesh,
+            transform,
+            tool: false,
+            rgba,
+        });
+    }
+    (parts, warnings)
+}
+
+/// Parts drawn from the chain of a robot without visuals, at the size of its reach.
+fn chain_parts(model: &RobotModel) -> Vec<Part> {
+    let n = model.dof();
+    let s = (model.reach() as f32 / 0.86).clamp(0.3, 3.0);
+    let radius = |i: usize| [0.085, 0.07, 0.055, 0.045, 0.038, 0.032, 0.03][i.min(6)] * s;
+    let mut parts = vec![Part {
         frame: 0,
-        mesh: Cylinder::new(radius[0] * 1.5, 0.02 * s).into(),
+        mesh: Cylinder::new(radius(0) * 1.5, 0.02 * s).into(),
         transform: Transform::from_xyz(0.0, 0.0, 0.01 * s)
             .with_rotation(Quat::from_rotation_x(std::f32::consts::FRAC_PI_2)),
         tool: false,
-    });
-    for (i, link) in model.links.iter().enumerate().take(DOF) {
+        rgba: None,
+    }];
+    for (i, link) in model.links.iter().enumerate() {
         let frame = i + 1;
-        let dh = link.dh;
-        let (sa, ca) = (dh.alpha.sin() as f32, dh.alpha.cos() as f32);
-        let (a, d) = (dh.a as f32, dh.d as f32);
-        let p = Vec3::new(-a, 0.0, 0.0);
-        let z_prev = Vec3::new(0.0, sa, ca);
-        let o_prev = p - d * z_prev;
-        let r = radius[i];
-        parts.extend(segment(frame, o_prev, p, r));
-        parts.extend(segment(frame, p, Vec3::ZERO, r));
-        // The housing of joint i on its axis, and a ball where segments meet.
-        parts.extend(segment(
-            frame,
-            o_prev - z_prev * r * 1.2,
-            o_prev + z_prev * r * 1.2,
-            r * 1.15,
-        ));
+        let r = radius(i);
+        let axis = v3(&link.axis);
+        // To the next joint (or the flange): first along this joint's axis, then across.
+        let next = if i + 1 < n {
+            v3(&model.links[i + 1].origin.translation.vector)
+        } else {
+            v3(&model.flange.translation.vector)
+        };
+        let foot = axis * next.dot(axis);
+        parts.extend(segment(frame, Vec3::ZERO, foot, r));
+        parts.extend(segment(frame, foot, next, r));
+        parts.extend(segment(frame, -axis * r * 1.2, axis * r * 1.2, r * 1.15));
         parts.push(Part {
             frame,
             mesh: Sphere::new(r * 1.05).into(),
-            transform: Transform::from_translation(p),
+            transform: Transform::from_translation(foot),
             tool: false,
+            rgba: None,
         });
     }
-    // A flange on the last frame.
+    // A flange on the last link.
+    let flange = rpar_schedule::convert::transform_from_pose(&model.flange);
     parts.push(Part {
-        frame: DOF,
-        mesh: Cylinder::new(radius[5] * 1.2, 0.012 * s).into(),
-        transform: Transform::from_rotation(Quat::from_rotation_x(std::f32::consts::FRAC_PI_2)),
+        frame: n,
+        mesh: Cylinder::new(radius(n - 1) * 1.2, 0.012 * s).into(),
+        transform: flange
+            * Transform::from_rotation(Quat::from_rotation_x(std::f32::consts::FRAC_PI_2)),
         tool: false,
+        rgba: None,
     });
+    parts
+}
+
+/// The robot's parts, and warnings of meshes that could not be drawn.
+pub fn link_geometry(model: &RobotModel) -> (Vec<Part>, Vec<String>) {
+    let (mut parts, warnings) = if model.visuals.is_empty() {
+        (chain_parts(model), Vec::new())
+    } else {
+        visual_parts(model)
+    };
     let ee = &model.end_effector;
     let c = rpar_schedule::convert::transform_from_pose(&ee.tool_t_cylinder);
     let len = ee.length as f32;
     parts.push(Part {
-        frame: TOOL_FRAME,
+        frame: model.tool_frame(),
         mesh: Cylinder::new(ee.radius as f32, len).into(),
         transform: c * Transform::from_xyz(0.0, 0.0, len / 2.0)
             .with_rotation(Quat::from_rotation_x(std::f32::consts::FRAC_PI_2)),
         tool: true,
+        rgba: None,
     });
-    parts
+    (parts, warnings)
 }

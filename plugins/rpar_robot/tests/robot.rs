@@ -42,7 +42,7 @@ fn link_frames_are_the_cores_forward_kinematics() {
     let w = app.world_mut();
     let mut checked = 0;
     for (link, tf) in w.query::<(&RobotLink, &GlobalTransform)>().iter(w) {
-        let f = if link.frame == rpar_core::robot::TOOL_FRAME {
+        let f = if link.frame == model.tool_frame() {
             model.fk(&q)
         } else {
             frames.links[link.frame]

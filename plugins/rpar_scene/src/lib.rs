@@ -46,8 +46,12 @@ pub const SCENE_VERSION: u32 = 1;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
-    /// A built-in name (`puma560`, `irb120`, `kr6r900`) or a robot file.
+    /// A built-in name (`puma560`, `irb120`, `kr6r900`, `ur5e`, `panda`) or a robot file: a
+    /// DH or URDF-wrapping `.ron`, or a `.urdf`, relative to the scene.
     pub name: String,
+    /// The tip link of a URDF robot (default: `tool0`, else the deepest link).
+    #[serde(default)]
+    pub tip: Option<String>,
     /// `base_T_robot`: where the robot's base frame sits on marker B (default: the robot file's).
     #[serde(default)]
     pub mount: Option<PoseSpec>,
@@ -554,12 +558,14 @@ pub enum SceneError {
 /// The example a malformed scene is told to look like.
 const SCENE_EXAMPLE: &str = "a scene: (version: 1, robot: (name: \"irb120\"), camera: Synthetic((eye: …, target: …)), …), see scenes/default.ron";
 
-fn load_robot(name: &str, dir: &Path) -> Result<RobotModel, RobotError> {
+fn load_robot(name: &str, tip: Option<&str>, dir: &Path) -> Result<RobotModel, RobotError> {
+    let mut opts = rpar_core::robot::urdf::LoadOptions::from_env();
+    opts.tip = tip.map(str::to_string);
     let local = dir.join(name);
-    if rpar_core::robot::builtin_source(name).is_none() && local.is_file() {
-        return RobotModel::from_file(&local);
+    if !rpar_core::robot::is_builtin(name) && local.is_file() {
+        return RobotModel::from_file_with(&local, &opts);
     }
-    RobotModel::load(name)
+    RobotModel::load_with(name, &opts)
 }
 
 /// A known seam placed at `origin` and turned by `yaw_deg` about the vertical there.
@@ -613,8 +619,13 @@ fn synthetic_demos(src: &DemoSource) -> Result<(Vec<Demo>, KnownCurve), Expected
 #[non_exhaustive]
 pub enum ConfigError {
     /// Not one angle per joint.
-    #[error("{0} values, expected 6 joint angles in degrees")]
-    Count(usize),
+    #[error("{found} values, expected {expected} joint angles in degrees")]
+    Count {
+        /// Values given.
+        found: usize,
+        /// The robot's joints.
+        expected: usize,
+    },
     /// Past a joint limit.
     #[error("{values:?} is outside the limits of {robot}")]
     Limits {
@@ -652,7 +663,7 @@ fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, 
             match branch {
                 Some(b) => sols
                     .into_iter()
-                    .find(|s| s.branch == *b)
+                    .find(|s| s.branch == Some(*b))
                     .map(|s| s.q)
                     .ok_or(ConfigError::Branch(*b)),
                 None => sols
@@ -667,10 +678,13 @@ fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, 
 
 /// Joint angles in degrees as joints, inside the robot's limits.
 fn joints_deg(robot: &RobotModel, d: &[f64]) -> Result<Joints, ConfigError> {
-    if d.len() != 6 {
-        return Err(ConfigError::Count(d.len()));
+    if d.len() != robot.dof() {
+        return Err(ConfigError::Count {
+            found: d.len(),
+            expected: robot.dof(),
+        });
     }
-    let q = Joints::from_iterator(d.iter().map(|v| v.to_radians()));
+    let q = Joints::from_fn(d.len(), |i| d[i].to_radians());
     if !robot.within_limits(&q, 1e-9) {
         return Err(ConfigError::Limits {
             values: d.to_vec(),
@@ -783,15 +797,18 @@ impl Reader {
         };
         let mut robots = rpar_core::robot::builtins().map_err(|e| robot_error("robot", e))?;
         for f in &file.robot_files {
-            let r = load_robot(f, &self.dir).map_err(|e| robot_error("robot_files", e))?;
+            let r = load_robot(f, None, &self.dir).map_err(|e| robot_error("robot_files", e))?;
             robots.retain(|x| x.name != r.name);
             robots.push(r);
         }
-        let mut robot = match robots.iter().find(|r| r.name == file.robot.name) {
+        let listed = robots
+            .iter()
+            .find(|r| r.name == file.robot.name && file.robot.tip.is_none());
+        let mut robot = match listed {
             Some(r) => r.clone(),
             None => {
-                let r =
-                    load_robot(&file.robot.name, &self.dir).map_err(|e| robot_error("robot", e))?;
+                let r = load_robot(&file.robot.name, file.robot.tip.as_deref(), &self.dir)
+                    .map_err(|e| robot_error("robot", e))?;
                 robots.push(r.clone());
                 r
             }

@@ -21,7 +21,7 @@ use super::{
     dist_to_goal, outcome,
 };
 use crate::job::{JobControl, Progress};
-use crate::robot::{DOF, Joints};
+use crate::robot::{Joints, MAX_DOF};
 
 /// Which perturbations form a node's neighbourhood.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -50,13 +50,13 @@ impl Default for BeamSearch {
     fn default() -> Self {
         Self {
             k: 8,
-            eps: Joints::repeat(0.05),
+            eps: Joints::repeat(6, 0.05),
             neighbourhood: Neighbourhood::Axis,
         }
     }
 }
 
-type Key = [i32; DOF];
+type Key = [i32; MAX_DOF];
 
 struct Node {
     key: Key,
@@ -66,13 +66,29 @@ struct Node {
 }
 
 impl BeamSearch {
-    fn offsets(&self) -> Vec<Key> {
+    /// `ε` for an `n`-joint robot: as given, or one value for every joint.
+    fn eps_for(&self, n: usize) -> Result<Joints, PlanError> {
+        if self.eps.len() == n {
+            Ok(self.eps)
+        } else if !self.eps.is_empty() && self.eps.iter().all(|e| *e == self.eps[0]) {
+            Ok(Joints::repeat(n, self.eps[0]))
+        } else {
+            Err(PlanError::Settings {
+                message: format!(
+                    "ε has {} values but the robot has {n} joints",
+                    self.eps.len()
+                ),
+            })
+        }
+    }
+
+    fn offsets(&self, n: usize) -> Vec<Key> {
         match self.neighbourhood {
             Neighbourhood::Axis => {
-                let mut v = Vec::with_capacity(2 * DOF);
-                for j in 0..DOF {
+                let mut v = Vec::with_capacity(2 * n);
+                for j in 0..n {
                     for s in [1, -1] {
-                        let mut k = [0; DOF];
+                        let mut k = [0; MAX_DOF];
                         k[j] = s;
                         v.push(k);
                     }
@@ -80,15 +96,15 @@ impl BeamSearch {
                 v
             }
             Neighbourhood::Full => {
-                let mut v = Vec::with_capacity(3usize.pow(DOF as u32) - 1);
-                for code in 0..3usize.pow(DOF as u32) {
-                    let mut k = [0; DOF];
+                let mut v = Vec::with_capacity(3usize.pow(n as u32) - 1);
+                for code in 0..3usize.pow(n as u32) {
+                    let mut k = [0; MAX_DOF];
                     let mut c = code;
-                    for x in &mut k {
+                    for x in k.iter_mut().take(n) {
                         *x = (c % 3) as i32 - 1;
                         c /= 3;
                     }
-                    if k != [0; DOF] {
+                    if k != [0; MAX_DOF] {
                         v.push(k);
                     }
                 }
@@ -109,7 +125,7 @@ impl Planner for BeamSearch {
                 message: "the beam width k must be at least 1".into(),
             });
         }
-        if self.eps.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
+        if self.eps.is_empty() || self.eps.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
             return Err(PlanError::Settings {
                 message: "every ε_j must be a positive angle in radians".into(),
             });
@@ -120,16 +136,18 @@ impl Planner for BeamSearch {
         let budget = Budget::new(problem.limits);
         check_ends(problem)?;
         let (start, goal) = (problem.start, problem.goal);
-        let offsets = self.offsets();
-        let q_of = |k: &Key| Joints::from_fn(|j, _| start[j] + f64::from(k[j]) * self.eps[j]);
+        let n = robot.dof();
+        let eps = self.eps_for(n)?;
+        let offsets = self.offsets(n);
+        let q_of = |k: &Key| Joints::from_fn(n, |j| start[j] + f64::from(k[j]) * eps[j]);
         let mut nodes = vec![Node {
-            key: [0; DOF],
+            key: [0; MAX_DOF],
             q: start,
             parent: None,
             cost: 0.0,
         }];
         let mut visited: HashMap<Key, f64> = HashMap::new();
-        visited.insert([0; DOF], 0.0);
+        visited.insert([0; MAX_DOF], 0.0);
         let mut beam = vec![0usize];
         let mut closest = Closest {
             q: start,
@@ -147,9 +165,9 @@ impl Planner for BeamSearch {
         loop {
             // eq. (5), then the exact connection to the goal.
             for &b in &beam {
-                let n = &nodes[b];
-                let near = (0..DOF).all(|j| (n.q[j] - goal[j]).abs() <= self.eps[j] + 1e-12);
-                if near && v.check_segment(&n.q, &goal).is_ok() {
+                let nd = &nodes[b];
+                let near = (0..n).all(|j| (nd.q[j] - goal[j]).abs() <= eps[j] + 1e-12);
+                if near && v.check_segment(&nd.q, &goal).is_ok() {
                     let mut path = vec![goal];
                     let mut at = Some(b);
                     while let Some(i) = at {

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::dynamics::{Effort, path_effort, segment_effort};
 use crate::job::JobControl;
-use crate::robot::{DOF, Joints, RobotModel};
+use crate::robot::{Joints, MAX_DOF, MIN_DOF, RobotModel};
 use crate::validity::{Invalid, Validator};
 
 pub use beam::{BeamSearch, Neighbourhood};
@@ -306,14 +306,16 @@ pub fn plan_sequence(
     Ok(legs)
 }
 
-/// Per-joint step sizes `ε_j` from one value or six.
+/// Per-joint step sizes `ε_j` from one value (for every joint) or one per joint.
 pub fn eps_from(values: &[f64]) -> Result<Joints, PlanError> {
     let e = match values.len() {
-        1 => Joints::repeat(values[0]),
-        DOF => Joints::from_column_slice(values),
+        1 => Joints::repeat(1, values[0]),
+        n if (MIN_DOF..=MAX_DOF).contains(&n) => Joints::from_slice(values),
         n => {
             return Err(PlanError::Settings {
-                message: format!("ε needs 1 or {DOF} values, found {n}"),
+                message: format!(
+                    "ε needs 1 value or one per joint ({MIN_DOF} or {MAX_DOF}), found {n}"
+                ),
             });
         }
     };

@@ -136,8 +136,12 @@ impl Planner for RrtConnect {
         check_ends(problem)?;
         let (lo, hi) = robot.limits();
         let m = self.margin.max(0.0);
-        let blo = Joints::from_fn(|j, _| (problem.start[j].min(problem.goal[j]) - m).max(lo[j]));
-        let bhi = Joints::from_fn(|j, _| (problem.start[j].max(problem.goal[j]) + m).min(hi[j]));
+        let blo = Joints::from_fn(robot.dof(), |j| {
+            (problem.start[j].min(problem.goal[j]) - m).max(lo[j])
+        });
+        let bhi = Joints::from_fn(robot.dof(), |j| {
+            (problem.start[j].max(problem.goal[j]) + m).min(hi[j])
+        });
         let mut rng = SplitMix64::new(self.seed);
         let mut a = Tree::new(problem.start);
         let mut b = Tree::new(problem.goal);
@@ -168,9 +172,9 @@ impl Planner for RrtConnect {
             }
             it += 1;
             let sample = if rng.unit() < self.uniform_fraction {
-                Joints::from_fn(|j, _| rng.range(lo[j], hi[j]))
+                Joints::from_fn(robot.dof(), |j| rng.range(lo[j], hi[j]))
             } else {
-                Joints::from_fn(|j, _| rng.range(blo[j], bhi[j]))
+                Joints::from_fn(robot.dof(), |j| rng.range(blo[j], bhi[j]))
             };
             if let Extend::Advanced(i) | Extend::Reached(i) =
                 self.extend(v, &mut a, &sample, &mut stats.expanded)

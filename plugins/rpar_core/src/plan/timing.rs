@@ -9,7 +9,7 @@
 
 use serde::Serialize;
 
-use crate::robot::{DOF, Joints, RobotModel};
+use crate::robot::{Joints, RobotModel};
 
 /// A sampled trajectory.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -38,7 +38,7 @@ fn profile(dq: &Joints, vmax: &Joints, amax: &Joints) -> Profile {
     // Scalar limits on ds/dt and d²s/dt² from every joint.
     let mut vs = f64::INFINITY;
     let mut as_ = f64::INFINITY;
-    for j in 0..DOF {
+    for j in 0..dq.len() {
         let d = dq[j].abs();
         if d > 0.0 {
             vs = vs.min(vmax[j] / d);

@@ -6,7 +6,7 @@ use rpar_core::{Joints, RobotModel};
 
 /// A uniform random configuration inside the joint limits.
 pub fn random_q(robot: &RobotModel, rng: &mut SplitMix64) -> Joints {
-    Joints::from_fn(|i, _| {
+    Joints::from_fn(robot.dof(), |i| {
         let (lo, hi) = robot.links[i].limits;
         rng.range(lo, hi)
     })

@@ -1,0 +1,207 @@
+//! The closed-form solver for 6R arms with a spherical wrist (PUMA 560, ABB IRB 120, KUKA KR 6
+//! and their kin), on the robot's DH chain. See the module documentation of [`super`] for the
+//! derivation.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::{
+    Elbow, IkBranch, IkError, Raw, SINGULAR_TOL, Shoulder, Singularity, Wrist, rx_sign, rz_cs, sgn,
+    wrap_pi,
+};
+use crate::kinematics::{LinkFrame, alpha_sin_cos};
+use crate::robot::DhChain;
+
+/// Whether a DH chain has the structure this solver handles: `α2 = 0`,
+/// `|α1| = |α3| = |α4| = |α5| = 90°`, `a4 = a5 = d5 = 0` and a non-zero upper arm and forearm.
+pub(crate) fn fits(c: &DhChain) -> bool {
+    let l = &c.dh;
+    let right = |x: f64| (x.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9;
+    l[1].alpha.abs() < 1e-9
+        && [0, 2, 3, 4].iter().all(|&i| right(l[i].alpha))
+        && l[3].a.abs() < 1e-12
+        && l[4].a.abs() < 1e-12
+        && l[4].d.abs() < 1e-12
+        && l[1].a.abs() > 1e-9
+        && l[2].a.hypot(l[3].d) > 1e-9
+}
+
+/// Every closed-form solution as DH angles `θ` for the frame-6 pose `t06` (in DH frame 0);
+/// `seed` holds the seed's `θ`, used where a singularity leaves an angle free.
+pub(crate) fn solve(
+    chain: &DhChain,
+    t06: &LinkFrame,
+    seed: &[f64; 6],
+) -> Result<Vec<Raw>, IkError> {
+    let l = &chain.dh;
+    let (d1, a1) = (l[0].d, l[0].a);
+    let a2 = l[1].a;
+    let a3 = l[2].a;
+    let d4 = l[3].d;
+    let big_d = l[1].d + l[2].d;
+    let (s1, s3, s4, s5) = (
+        sgn(l[0].alpha),
+        sgn(l[2].alpha),
+        sgn(l[3].alpha),
+        sgn(l[4].alpha),
+    );
+    let (a6, d6) = (l[5].a, l[5].d);
+    let (sa6, ca6) = alpha_sin_cos(l[5].alpha);
+    let r06 = t06.r;
+    let p = t06.p + r06 * Vector3::new(-a6, -d6 * sa6, -d6 * ca6);
+
+    let rho2 = p.x * p.x + p.y * p.y;
+    let mut r2 = rho2 - big_d * big_d;
+    if r2 < 0.0 {
+        if r2 > -1e-10 {
+            r2 = 0.0;
+        } else {
+            return Err(IkError::OutOfReach {
+                reason: "the wrist centre lies inside the shoulder-offset cylinder about axis 1",
+                shortfall: big_d.abs() - rho2.sqrt(),
+            });
+        }
+    }
+    let r_abs = r2.sqrt();
+    let shoulder_sing = r_abs < SINGULAR_TOL;
+    let big_l2 = a3 * a3 + d4 * d4;
+    let big_l = big_l2.sqrt();
+    // ψ = atan2(s3·d4, a3) by its cosine and sine.
+    let (cpsi, spsi) = (a3 / big_l, s3 * d4 / big_l);
+    let psi = spsi.atan2(cpsi);
+    // M = R03ᵀ · R06 · Rx(α6)ᵀ.
+    #[rustfmt::skip]
+    let rx6t = Matrix3::new(1.0, 0.0, 0.0, 0.0, ca6, sa6, 0.0, -sa6, ca6);
+    let m_base = r06 * rx6t;
+
+    let mut out = Vec::with_capacity(8);
+    let mut shortfall = f64::INFINITY;
+    let n_shoulders = if r_abs > 0.0 { 2 } else { 1 };
+    for k in 0..n_shoulders {
+        let (sr, shoulder) = if k == 0 {
+            (1.0, Shoulder::Front)
+        } else {
+            (-1.0, Shoulder::Back)
+        };
+        let r = sr * r_abs;
+        // p_xy = Rz(θ1)·(r, −s1·D): solve for cos θ1 and sin θ1 directly.
+        let n1 = r * r + big_d * big_d;
+        let (c1, sn1) = if n1 > 0.0 {
+            (
+                (p.x * r - p.y * s1 * big_d) / n1,
+                (p.y * r + p.x * s1 * big_d) / n1,
+            )
+        } else {
+            let t = seed[0];
+            (t.cos(), t.sin())
+        };
+        let th1 = sn1.atan2(c1);
+        let x = r - a1;
+        let y = s1 * (p.z - d1);
+        let w2 = x * x + y * y;
+        let mut c = (w2 - a2 * a2 - big_l2) / (2.0 * a2 * big_l);
+        if c.abs() > 1.0 {
+            if c.abs() < 1.0 + 1e-10 {
+                c = c.signum();
+            } else {
+                let w = w2.sqrt();
+                let s = if c > 0.0 {
+                    w - (a2.abs() + big_l)
+                } else {
+                    (a2.abs() - big_l).abs() - w
+                };
+                shortfall = shortfall.min(s);
+                continue;
+            }
+        }
+        let sabs = (1.0 - c * c).max(0.0).sqrt();
+        let elbow_sing = sabs < SINGULAR_TOL;
+        let ac = c.acos();
+        let n_elbows = if sabs > 0.0 { 2 } else { 1 };
+        for e in [1.0, -1.0].into_iter().take(n_elbows) {
+            // θ3 = ψ + e·acos(c): cosine and sine by angle addition.
+            let (cd, sd) = (c, e * sabs);
+            let cs3 = cpsi * cd - spsi * sd;
+            let sn3 = spsi * cd + cpsi * sd;
+            let th3 = wrap_pi(psi + e * ac);
+            let big_a = a2 + a3 * cs3 + s3 * d4 * sn3;
+            let big_b = a3 * sn3 - s3 * d4 * cs3;
+            // θ2 = atan2(Y, X) − atan2(B, A); |(A, B)| = |(X, Y)|.
+            let (c2, sn2) = if w2 > 0.0 {
+                ((x * big_a + y * big_b) / w2, (y * big_a - x * big_b) / w2)
+            } else {
+                (1.0, 0.0)
+            };
+            let th2 = sn2.atan2(c2);
+            // Elbow up/down: the side of the shoulder–wrist line the elbow is on, "up"
+            // meaning world +z (the arm plane's +s1·Y direction).
+            let side = sgn(s1 * x) * (x * sn2 - y * c2);
+            let elbow = if side >= 0.0 { Elbow::Up } else { Elbow::Down };
+
+            let (c23, s23) = (c2 * cs3 - sn2 * sn3, sn2 * cs3 + c2 * sn3);
+            let r03 = rz_cs(c1, sn1) * rx_sign(s1) * rz_cs(c23, s23) * rx_sign(s3);
+            let mm = r03.transpose() * m_base;
+            let c5 = -s4 * s5 * mm[(2, 2)];
+            let s5abs = (mm[(0, 2)] * mm[(0, 2)] + mm[(1, 2)] * mm[(1, 2)]).sqrt();
+            let wrist_sing = s5abs < SINGULAR_TOL;
+            let singular = Singularity {
+                shoulder: shoulder_sing,
+                elbow: elbow_sing,
+                wrist: wrist_sing,
+                jacobian: false,
+            };
+            let to_q = |th: [f64; 6]| th;
+            if s5abs > 1e-12 {
+                let th5 = s5abs.atan2(c5);
+                let th4 = (s5 * mm[(1, 2)]).atan2(s5 * mm[(0, 2)]);
+                // Third row of M: s4·sin θ5·(cos θ6, −sin θ6).
+                let th6 = (-s4 * mm[(2, 1)]).atan2(s4 * mm[(2, 0)]);
+                out.push((
+                    to_q([th1, th2, th3, th4, th5, th6]),
+                    IkBranch {
+                        shoulder,
+                        elbow,
+                        wrist: Wrist::Positive,
+                    },
+                    singular,
+                ));
+                // The flipped wrist: θ4 + π, −θ5, θ6 + π.
+                let pi = std::f64::consts::PI;
+                out.push((
+                    to_q([th1, th2, th3, wrap_pi(th4 + pi), -th5, wrap_pi(th6 + pi)]),
+                    IkBranch {
+                        shoulder,
+                        elbow,
+                        wrist: Wrist::Negative,
+                    },
+                    singular,
+                ));
+            } else {
+                // Axes 4 and 6 aligned: keep θ4 at the seed, θ6 takes the rest.
+                let th5 = if c5 >= 0.0 { 0.0 } else { std::f64::consts::PI };
+                let th4 = seed[3];
+                let (sn5, cs5) = (th5.sin(), th5.cos());
+                let rest =
+                    (rz_cs(th4.cos(), th4.sin()) * rx_sign(s4) * rz_cs(cs5, sn5) * rx_sign(s5))
+                        .transpose()
+                        * mm;
+                let th6 = rest[(1, 0)].atan2(rest[(0, 0)]);
+                out.push((
+                    to_q([th1, th2, th3, th4, th5, th6]),
+                    IkBranch {
+                        shoulder,
+                        elbow,
+                        wrist: Wrist::Positive,
+                    },
+                    singular,
+                ));
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(IkError::OutOfReach {
+            reason: "the wrist centre is farther than the stretched arm or nearer than the folded arm",
+            shortfall,
+        });
+    }
+    Ok(out)
+}

@@ -1,0 +1,159 @@
+//! The closed-form solver for 6R arms whose axes 2, 3 and 4 are parallel (Universal Robots and
+//! their kin), on the robot's DH chain: `α2 = α3 = 0`, `|α1| = |α4| = |α5| = 90°`, `a5 = 0`, with
+//! any `d1..d6`, `a1`, `a2`, `a3`, `a4`, `a6` and `α6`.
+//!
+//! Derivation (standard DH, `s1, s4, s5` the signs of `sin α`). Fold `Tx(a6)·Rx(α6)` into the
+//! target, so that frame 6′ has `z6′ = z5`; the origin of frame 5 is `p5 = p6′ − d6·z5`.
+//! - `θ1`: axes 2–4 are parallel to `z1 = Rz(θ1)·(0, −s1, 0)`, and every offset from frame 1 to
+//!   frame 5 along them adds up to `D = d2 + d3 + d4`, so `(p5 − o1)·z1 = D`, that is
+//!   `ρ·sin(θ1 − φ) = s1·D` with `(ρ, φ)` the polar form of `p5`'s `x, y`: two shoulder branches.
+//! - `θ5`: `z5·z1 = −s4·s5·cos θ5`: two wrist branches.
+//! - `θ6`: `z1` in frame 6′ is `s4·sin θ5·(cos θ6, −sin θ6, ·)`.
+//! - `θ2, θ3, θ4`: `T14 = A1⁻¹·T06′·A6′⁻¹·A5⁻¹` is a planar 3R chain: `θ2 + θ3 + θ4` from its
+//!   rotation, then a two-link problem for the origin of frame 3: two elbow branches.
+
+use super::{Elbow, IkBranch, IkError, Raw, SINGULAR_TOL, Shoulder, Singularity, Wrist, wrap_pi};
+use crate::kinematics::{LinkFrame, dh_frame_theta};
+use crate::robot::DhChain;
+
+/// Whether a DH chain has the structure this solver handles.
+pub(crate) fn fits(c: &DhChain) -> bool {
+    let l = &c.dh;
+    let right = |x: f64| (x.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9;
+    l[1].alpha.abs() < 1e-9
+        && l[2].alpha.abs() < 1e-9
+        && [0, 3, 4].iter().all(|&i| right(l[i].alpha))
+        && l[4].a.abs() < 1e-12
+        && l[1].a.abs() > 1e-9
+        && l[2].a.abs() > 1e-9
+}
+
+/// Every closed-form solution as DH angles `θ` for the frame-6 pose `t06` (in DH frame 0);
+/// `seed` holds the seed's `θ`, used where a singularity leaves an angle free.
+pub(crate) fn solve(
+    chain: &DhChain,
+    t06: &LinkFrame,
+    seed: &[f64; 6],
+) -> Result<Vec<Raw>, IkError> {
+    let l = &chain.dh;
+    let sg = |x: f64| if x >= 0.0 { 1.0 } else { -1.0 };
+    let (s1, s4, s5) = (sg(l[0].alpha), sg(l[3].alpha), sg(l[4].alpha));
+    let (a2, a3, a4) = (l[1].a, l[2].a, l[3].a);
+    let big_d = l[1].d + l[2].d + l[3].d;
+    let d6 = l[5].d;
+    // Frame 6′ = frame 6 · (Tx(a6)·Rx(α6))⁻¹.
+    let x6 = LinkFrame::from_pose(&l[5].after_joint());
+    let t6p = t06.compose(&x6.inverse());
+    let z5 = t6p.z();
+    let p5 = t6p.p - z5 * d6;
+
+    let rho2 = p5.x * p5.x + p5.y * p5.y;
+    let mut r2 = rho2 - big_d * big_d;
+    if r2 < 0.0 {
+        if r2 > -1e-10 {
+            r2 = 0.0;
+        } else {
+            return Err(IkError::OutOfReach {
+                reason: "the wrist lies inside the shoulder-offset cylinder about axis 1",
+                shortfall: big_d.abs() - rho2.sqrt(),
+            });
+        }
+    }
+    let phi = p5.y.atan2(p5.x);
+    let asin = (s1 * big_d).atan2(r2.sqrt());
+    let shoulder_sing = r2.sqrt() < SINGULAR_TOL;
+    let mut out = Vec::with_capacity(8);
+    let mut shortfall = f64::INFINITY;
+    let shoulders: &[(f64, Shoulder)] = if r2 > 0.0 {
+        &[(0.0, Shoulder::Front), (1.0, Shoulder::Back)]
+    } else {
+        &[(0.0, Shoulder::Front)]
+    };
+    for &(k, shoulder) in shoulders {
+        let th1 = wrap_pi(phi + asin + k * (std::f64::consts::PI - 2.0 * asin));
+        let (sn1, c1) = th1.sin_cos();
+        let z1 = nalgebra::Vector3::new(s1 * sn1, -s1 * c1, 0.0);
+        let c5 = (-s4 * s5 * z5.dot(&z1)).clamp(-1.0, 1.0);
+        let s5abs = (1.0 - c5 * c5).max(0.0).sqrt();
+        let wrist_sing = s5abs < SINGULAR_TOL;
+        let w = t6p.r.transpose() * z1;
+        let wrists: &[(f64, Wrist)] = if s5abs > 1e-12 {
+            &[(1.0, Wrist::Positive), (-1.0, Wrist::Negative)]
+        } else {
+            &[(1.0, Wrist::Positive)]
+        };
+        let a1f = dh_frame_theta(&l[0], th1);
+        for &(ws, wrist) in wrists {
+            let th5 = ws * s5abs.atan2(c5);
+            let th6 = if s5abs > 1e-12 {
+                let k6 = s4 * ws;
+                (-w.y * k6).atan2(w.x * k6)
+            } else {
+                seed[5]
+            };
+            let a5 = dh_frame_theta(&l[4], th5);
+            let a6p = LinkFrame {
+                r: crate::ik::rz_cs(th6.cos(), th6.sin()),
+                p: nalgebra::Vector3::new(0.0, 0.0, d6),
+            };
+            let t14 = a1f
+                .inverse()
+                .compose(&t6p)
+                .compose(&a6p.inverse())
+                .compose(&a5.inverse());
+            let th234 = t14.r[(1, 0)].atan2(t14.r[(0, 0)]);
+            let (s234, c234) = th234.sin_cos();
+            let x = t14.p.x - a4 * c234;
+            let y = t14.p.y - a4 * s234;
+            let w2 = x * x + y * y;
+            let mut c3 = (w2 - a2 * a2 - a3 * a3) / (2.0 * a2 * a3);
+            if c3.abs() > 1.0 {
+                if c3.abs() < 1.0 + 1e-10 {
+                    c3 = c3.signum();
+                } else {
+                    let wn = w2.sqrt();
+                    let s = if c3 > 0.0 {
+                        wn - (a2.abs() + a3.abs())
+                    } else {
+                        (a2.abs() - a3.abs()).abs() - wn
+                    };
+                    shortfall = shortfall.min(s);
+                    continue;
+                }
+            }
+            let s3abs = (1.0 - c3 * c3).max(0.0).sqrt();
+            let elbow_sing = s3abs < SINGULAR_TOL;
+            let elbows: &[(f64, Elbow)] = if s3abs > 0.0 {
+                &[(1.0, Elbow::Up), (-1.0, Elbow::Down)]
+            } else {
+                &[(1.0, Elbow::Up)]
+            };
+            for &(e, elbow) in elbows {
+                let th3 = e * s3abs.atan2(c3);
+                let th2 = y.atan2(x) - (a3 * th3.sin()).atan2(a2 + a3 * c3);
+                let th4 = wrap_pi(th234 - th2 - th3);
+                out.push((
+                    [th1, wrap_pi(th2), th3, th4, th5, wrap_pi(th6)],
+                    IkBranch {
+                        shoulder,
+                        elbow,
+                        wrist,
+                    },
+                    Singularity {
+                        shoulder: shoulder_sing,
+                        elbow: elbow_sing,
+                        wrist: wrist_sing,
+                        jacobian: false,
+                    },
+                ));
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(IkError::OutOfReach {
+            reason: "the wrist is farther than the stretched arm or nearer than the folded arm",
+            shortfall,
+        });
+    }
+    Ok(out)
+}
