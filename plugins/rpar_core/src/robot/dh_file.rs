@@ -139,22 +139,22 @@ struct JointFile {
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
-struct PoseFile {
+pub(super) struct PoseFile {
     #[serde(default)]
-    xyz: [f64; 3],
+    pub(super) xyz: [f64; 3],
     #[serde(default)]
-    rpy_deg: [f64; 3],
+    pub(super) rpy_deg: [f64; 3],
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct CylinderFile {
-    radius: f64,
-    length: f64,
+pub(super) struct CylinderFile {
+    pub(super) radius: f64,
+    pub(super) length: f64,
     #[serde(default)]
-    xyz: [f64; 3],
+    pub(super) xyz: [f64; 3],
     #[serde(default)]
-    rpy_deg: [f64; 3],
+    pub(super) rpy_deg: [f64; 3],
 }
 
 fn default_gravity() -> [f64; 3] {
@@ -162,7 +162,7 @@ fn default_gravity() -> [f64; 3] {
 }
 
 impl PoseFile {
-    fn to_pose(&self) -> Pose {
+    pub(super) fn to_pose(&self) -> Pose {
         pose::from_xyz_rpy(self.xyz, self.rpy_deg.map(f64::to_radians))
     }
 }

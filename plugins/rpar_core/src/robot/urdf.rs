@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
+use super::dh_file::{CylinderFile, PoseFile};
 use super::{
     BoundingCylinder, CriticalPart, Geometry, JointKind, Joints, Link, MAX_DOF, MIN_DOF, OffChain,
     RobotError, RobotModel, Visual,
@@ -843,32 +844,6 @@ struct WrapperFile {
     /// Links whose URDF collision geometry become critical parts.
     #[serde(default)]
     collision_parts: Vec<String>,
-}
-
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-struct PoseFile {
-    #[serde(default)]
-    xyz: [f64; 3],
-    #[serde(default)]
-    rpy_deg: [f64; 3],
-}
-
-impl PoseFile {
-    fn to_pose(&self) -> Pose {
-        pose::from_xyz_rpy(self.xyz, self.rpy_deg.map(f64::to_radians))
-    }
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CylinderFile {
-    radius: f64,
-    length: f64,
-    #[serde(default)]
-    xyz: [f64; 3],
-    #[serde(default)]
-    rpy_deg: [f64; 3],
 }
 
 #[derive(Deserialize)]
