@@ -125,14 +125,20 @@ fn first_content_line(text: &str) -> usize {
         .map_or(0, |i| i + 1)
 }
 
-/// Reads and parses a numeric CSV file (see [`parse_csv`]).
-pub fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<f64>)>, CsvError> {
+/// The text of a CSV file and its name for errors.
+fn read_text(path: &Path) -> Result<(String, String), CsvError> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| CsvError {
         path: name.clone(),
         line: 0,
         message: e.to_string(),
     })?;
+    Ok((name, text))
+}
+
+/// Reads and parses a numeric CSV file (see [`parse_csv`]).
+pub fn read_csv(path: &Path, columns: &[&str]) -> Result<Vec<(usize, Vec<f64>)>, CsvError> {
+    let (name, text) = read_text(path)?;
     parse_csv(&text, &name, columns)
 }
 
@@ -206,12 +212,7 @@ pub fn path_csv(t: &[f64], q: &[crate::Joints]) -> String {
 /// Reads a joint path CSV ([`path_columns`] for 6 or 7 joints, told by the header): times (s),
 /// which must not go backwards, and joints (rad). An empty path is refused.
 pub fn read_path(path: &Path) -> Result<(Vec<f64>, Vec<crate::Joints>), CsvError> {
-    let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| CsvError {
-        path: name.clone(),
-        line: 0,
-        message: e.to_string(),
-    })?;
+    let (name, text) = read_text(path)?;
     let header = text.lines().next().unwrap_or("");
     let n = header.split(',').count().saturating_sub(1);
     let n = if n == crate::joints::MAX_DOF {

@@ -163,6 +163,27 @@ pub enum IkError {
     NotFinite,
 }
 
+/// `r² = ρ² − D²`: the squared horizontal reach of a wrist at squared distance `ρ²` from axis 1
+/// past the shoulder offset `D`, zero when within rounding of the offset cylinder, and out of
+/// reach (`reason`) when inside it.
+pub(crate) fn reach_past_offset(
+    rho2: f64,
+    big_d: f64,
+    reason: &'static str,
+) -> Result<f64, IkError> {
+    let r2 = rho2 - big_d * big_d;
+    if r2 >= 0.0 {
+        Ok(r2)
+    } else if r2 > -1e-10 {
+        Ok(0.0)
+    } else {
+        Err(IkError::OutOfReach {
+            reason,
+            shortfall: big_d.abs() - rho2.sqrt(),
+        })
+    }
+}
+
 /// `Rz(θ)` from its cosine and sine.
 pub(crate) fn rz_cs(c: f64, s: f64) -> Matrix3<f64> {
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)

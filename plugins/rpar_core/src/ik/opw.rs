@@ -50,17 +50,11 @@ pub(crate) fn solve(
     let p = t06.p + r06 * Vector3::new(-a6, -d6 * sa6, -d6 * ca6);
 
     let rho2 = p.x * p.x + p.y * p.y;
-    let mut r2 = rho2 - big_d * big_d;
-    if r2 < 0.0 {
-        if r2 > -1e-10 {
-            r2 = 0.0;
-        } else {
-            return Err(IkError::OutOfReach {
-                reason: "the wrist centre lies inside the shoulder-offset cylinder about axis 1",
-                shortfall: big_d.abs() - rho2.sqrt(),
-            });
-        }
-    }
+    let r2 = super::reach_past_offset(
+        rho2,
+        big_d,
+        "the wrist centre lies inside the shoulder-offset cylinder about axis 1",
+    )?;
     let r_abs = r2.sqrt();
     let shoulder_sing = r_abs < SINGULAR_TOL;
     let big_l2 = a3 * a3 + d4 * d4;

@@ -48,17 +48,11 @@ pub(crate) fn solve(
     let p5 = t6p.p - z5 * d6;
 
     let rho2 = p5.x * p5.x + p5.y * p5.y;
-    let mut r2 = rho2 - big_d * big_d;
-    if r2 < 0.0 {
-        if r2 > -1e-10 {
-            r2 = 0.0;
-        } else {
-            return Err(IkError::OutOfReach {
-                reason: "the wrist lies inside the shoulder-offset cylinder about axis 1",
-                shortfall: big_d.abs() - rho2.sqrt(),
-            });
-        }
-    }
+    let r2 = super::reach_past_offset(
+        rho2,
+        big_d,
+        "the wrist lies inside the shoulder-offset cylinder about axis 1",
+    )?;
     let phi = p5.y.atan2(p5.x);
     let asin = (s1 * big_d).atan2(r2.sqrt());
     let shoulder_sing = r2.sqrt() < SINGULAR_TOL;
