@@ -377,7 +377,7 @@ mod tests {
         let b = Joints::repeat(7, 1.0);
         assert_eq!(a.len(), 7);
         assert_eq!((a - b)[6], 6.0);
-        assert_eq!((&a + &b).sum(), 35.0);
+        assert_eq!((a + b).sum(), 35.0);
         assert_eq!((a * 2.0).dot(&b), 56.0);
         assert!((Joints::from([3.0, 4.0]).norm() - 5.0).abs() < 1e-15);
         assert_eq!(Joints::zeros(6), Joints::from([0.0; 6]));

@@ -1,6 +1,6 @@
 //! URDF robots against independent truth: a URDF of the PUMA 560 against the Robotics
 //! Toolbox's published `gravload` and the textbook DH chain; finite differences for the
-//! Jacobian and the potential energy of the shipped UR5e and Panda; IK round trips on every
+//! Jacobian and the potential energy of the shipped `ur5e` and `panda`; IK round trips on every
 //! solver family; and each bad URDF's own error.
 
 mod common;

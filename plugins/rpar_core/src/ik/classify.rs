@@ -47,8 +47,8 @@ pub fn classify(robot: &RobotModel) -> Solver {
     }
 }
 
-/// The joint swept across the redundancy of a 7-joint arm: the third (the upper-arm roll of
-/// the Panda and iiwa), as IKFast and IK-Geo choose for those arms.
+/// The joint swept across the redundancy of a 7-joint arm: the third, the upper-arm roll of the
+/// Panda and the iiwa.
 fn redundant_joint(_robot: &RobotModel) -> usize {
     2
 }

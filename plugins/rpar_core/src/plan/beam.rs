@@ -154,7 +154,7 @@ impl Planner for BeamSearch {
             distance: dist_to_goal(&start, &goal),
         };
         let mut stats = PlanStats {
-            planner: self.name().into(),
+            planner: self.name(),
             ..Default::default()
         };
         let finish = |stats: &mut PlanStats| {
@@ -251,7 +251,10 @@ impl Planner for BeamSearch {
             if next.is_empty() {
                 stats.iterations = it;
                 finish(&mut stats);
-                return Err(PlanError::BeamExhausted { closest, stats });
+                return Err(PlanError::BeamExhausted {
+                    closest,
+                    stats: Box::new(stats),
+                });
             }
             beam = next;
         }

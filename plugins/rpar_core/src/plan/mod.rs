@@ -86,7 +86,7 @@ pub struct PlanProblem<'a> {
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct PlanStats {
     /// The planner's name.
-    pub planner: String,
+    pub planner: &'static str,
     /// Iterations run.
     pub iterations: usize,
     /// Nodes expanded (beam: nodes whose neighbourhood was built; RRT: extensions tried).
@@ -135,7 +135,7 @@ pub enum PlanError {
         /// The closest approach.
         closest: Closest,
         /// Statistics.
-        stats: PlanStats,
+        stats: Box<PlanStats>,
     },
     /// The iteration limit was hit.
     #[error("iteration limit reached; closest approach {:.4} rad from the goal", closest.distance)]
@@ -143,7 +143,7 @@ pub enum PlanError {
         /// The closest approach.
         closest: Closest,
         /// Statistics.
-        stats: PlanStats,
+        stats: Box<PlanStats>,
     },
     /// The time limit was hit.
     #[error("time limit reached; closest approach {:.4} rad from the goal", closest.distance)]
@@ -151,7 +151,7 @@ pub enum PlanError {
         /// The closest approach.
         closest: Closest,
         /// Statistics.
-        stats: PlanStats,
+        stats: Box<PlanStats>,
     },
     /// The caller cancelled.
     #[error("cancelled; closest approach {:.4} rad from the goal", closest.distance)]
@@ -159,7 +159,7 @@ pub enum PlanError {
         /// The closest approach.
         closest: Closest,
         /// Statistics.
-        stats: PlanStats,
+        stats: Box<PlanStats>,
     },
     /// A setting is unusable.
     #[error("bad planner setting: {message}")]
@@ -256,11 +256,20 @@ impl Budget {
         control: &JobControl,
     ) -> Option<fn(Closest, PlanStats) -> PlanError> {
         if control.cancelled() {
-            Some(|closest, stats| PlanError::Cancelled { closest, stats })
+            Some(|closest, stats| PlanError::Cancelled {
+                closest,
+                stats: Box::new(stats),
+            })
         } else if it >= self.limits.max_iterations {
-            Some(|closest, stats| PlanError::IterationLimit { closest, stats })
+            Some(|closest, stats| PlanError::IterationLimit {
+                closest,
+                stats: Box::new(stats),
+            })
         } else if self.started.elapsed() >= self.limits.max_time {
-            Some(|closest, stats| PlanError::TimeLimit { closest, stats })
+            Some(|closest, stats| PlanError::TimeLimit {
+                closest,
+                stats: Box::new(stats),
+            })
         } else {
             None
         }

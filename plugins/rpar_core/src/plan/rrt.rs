@@ -147,7 +147,7 @@ impl Planner for RrtConnect {
         let mut b = Tree::new(problem.goal);
         let mut a_is_start = true;
         let mut stats = PlanStats {
-            planner: self.name().into(),
+            planner: self.name(),
             ..Default::default()
         };
         let mut closest = Closest {

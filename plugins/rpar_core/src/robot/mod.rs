@@ -59,7 +59,13 @@ pub enum RobotError {
     },
     /// A URDF file that cannot be used.
     #[error(transparent)]
-    Urdf(#[from] urdf::UrdfError),
+    Urdf(Box<urdf::UrdfError>),
+}
+
+impl From<urdf::UrdfError> for RobotError {
+    fn from(e: urdf::UrdfError) -> Self {
+        RobotError::Urdf(Box::new(e))
+    }
 }
 
 /// Standard Denavit–Hartenberg parameters of one revolute joint:
