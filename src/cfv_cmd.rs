@@ -50,7 +50,7 @@ pub enum CfvOp {
         /// Built-in robot name or robot file.
         #[arg(long, default_value = "puma560")]
         robot: String,
-        /// Joint angles "q1,…,q6" (rad).
+        /// Joint angles "q1,…,qn" (rad).
         #[arg(long, allow_hyphen_values = true)]
         q: String,
         /// Containment resolution (m).

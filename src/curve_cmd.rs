@@ -65,10 +65,10 @@ pub struct FollowArgs {
     /// Largest joint change between consecutive samples (rad) before it counts as a flip.
     #[arg(long, default_value_t = 0.3)]
     pub max_joint_step: f64,
-    /// Seed configuration for the first sample "q1,…,q6" (rad); the robot's home by default.
+    /// Seed configuration for the first sample "q1,…,qn" (rad); the robot's home by default.
     #[arg(long, allow_hyphen_values = true)]
     pub seed: Option<String>,
-    /// The joint path, CSV `t,q1,…,q6`.
+    /// The joint path, CSV `t,q1,…,qn`.
     #[arg(long)]
     pub out: PathBuf,
     /// The JSON report (also printed on stdout).

@@ -57,8 +57,8 @@ pub fn write(
     Ok(())
 }
 
-/// Writes `path_NAME.csv`, `NAME.json`, `NAME.mod`, `NAME.src`, `NAME.dat` and
-/// `joints_NAME.png` into `dir`.
+/// Writes `path_NAME.csv`, `NAME.json`, `joints_NAME.png` and, for six-axis rotary robots,
+/// `NAME.mod`, `NAME.src` and `NAME.dat` into `dir`.
 pub fn write_path_files(
     dir: &Path,
     f: &PathFiles,
@@ -83,15 +83,24 @@ pub fn write_path_files(
         to_json(&program)?.as_bytes(),
         written,
     )?;
-    write(
-        dir,
-        &format!("{}.mod", f.name),
-        to_rapid(&program)?.as_bytes(),
-        written,
-    )?;
-    let (src, dat) = to_krl(&program)?;
-    write(dir, &format!("{}.src", f.name), src.as_bytes(), written)?;
-    write(dir, &format!("{}.dat", f.name), dat.as_bytes(), written)?;
+    // The vendor programs the robot can be expressed in; the others are skipped with the reason.
+    match program.six_revolute("ABB RAPID") {
+        Ok(()) => write(
+            dir,
+            &format!("{}.mod", f.name),
+            to_rapid(&program)?.as_bytes(),
+            written,
+        )?,
+        Err(e) => eprintln!("rpar: {}.mod not written: {e}", f.name),
+    }
+    match program.six_revolute("KUKA KRL") {
+        Ok(()) => {
+            let (src, dat) = to_krl(&program)?;
+            write(dir, &format!("{}.src", f.name), src.as_bytes(), written)?;
+            write(dir, &format!("{}.dat", f.name), dat.as_bytes(), written)?;
+        }
+        Err(e) => eprintln!("rpar: {}.src and .dat not written: {e}", f.name),
+    }
     match crate::plot::joint_profiles(&f.title, f.robot, f.t, f.q) {
         Ok(png) => write(dir, &format!("joints_{}.png", f.name), &png, written)?,
         Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", f.name),

@@ -1,5 +1,5 @@
 //! `rpar plan`: a Class I path through the CFV from start through intermediate goals to the
-//! goal, post-processed and timed, written as `t,q1..q6` CSV with a JSON report.
+//! goal, post-processed and timed, written as `t,q1..qn` CSV with a JSON report.
 
 use std::path::PathBuf;
 
@@ -43,10 +43,10 @@ pub struct PlanArgs {
     /// The CFV file (.json or .ron).
     #[arg(long)]
     pub cfv: PathBuf,
-    /// Start configuration "q1,…,q6" (rad).
+    /// Start configuration "q1,…,qn" (rad).
     #[arg(long, allow_hyphen_values = true)]
     pub start: String,
-    /// Goal configuration "q1,…,q6" (rad).
+    /// Goal configuration "q1,…,qn" (rad).
     #[arg(long, allow_hyphen_values = true)]
     pub goal: String,
     /// Intermediate goals in order (repeat the option).
@@ -79,7 +79,7 @@ pub struct PlanArgs {
     /// Fraction of the robot's speed limits to use (0–1].
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
-    /// The timed path, CSV `t,q1,…,q6`.
+    /// The timed path, CSV `t,q1,…,qn`.
     #[arg(long)]
     pub out: PathBuf,
     /// The JSON report (also printed on stdout).

@@ -38,7 +38,7 @@ pub fn cumulative_effort(robot: &RobotModel, q: &[Joints]) -> Vec<f64> {
     for w in q.windows(2) {
         let mid = (w[0] + w[1]) / 2.0;
         let tau = robot.gravity_torque(&mid);
-        acc += (0..6)
+        acc += (0..robot.dof())
             .map(|j| (tau[j] * (w[1][j] - w[0][j])).abs())
             .sum::<f64>();
         out.push(acc);
@@ -94,8 +94,9 @@ pub fn joint_profiles(
             RGBColor(255, 127, 14),
             RGBColor(148, 103, 189),
             RGBColor(23, 190, 207),
+            RGBColor(140, 86, 75),
         ];
-        for (j, &c) in colors.iter().enumerate() {
+        for (j, &c) in colors.iter().enumerate().take(robot.dof()) {
             chart
                 .draw_series(LineSeries::new(
                     t.iter().zip(q).map(|(ti, qi)| (*ti, qi[j].to_degrees())),

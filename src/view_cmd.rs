@@ -181,7 +181,13 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
             .query::<&RobotStatus>()
             .iter(world)
             .any(|s| matches!(s.state, rpar_core::teach::TeachState::Approaching { .. }));
-        if i + 1 >= a.frames && tracked > 0 && !moving {
+        // Mesh files are read on the compute pool: wait for them too.
+        let loading = world
+            .query::<&rpar_robot::MeshLoading>()
+            .iter(world)
+            .next()
+            .is_some();
+        if i + 1 >= a.frames && tracked > 0 && !moving && !loading {
             settled = true;
             break;
         }

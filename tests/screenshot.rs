@@ -2,7 +2,7 @@
 //! where FK plus the calibrated projection put them: the camera image is in the background, the
 //! tracked camera pose agrees with the synthetic camera's truth, and the link midpoints of the
 //! robot land on robot-coloured pixels. A workflow step renders too: the painted CFV of the
-//! Fig. 14 scene is drawn where its spheres are.
+//! Fig. 14 scene is drawn where its spheres are; and a URDF robot is drawn with its meshes.
 
 mod common;
 
@@ -246,5 +246,83 @@ fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
     assert_eq!(
         hits, tested,
         "{hits} of {tested} link midpoints on robot pixels"
+    );
+}
+
+#[test]
+fn a_urdf_robot_is_drawn_with_its_meshes_where_fk_puts_its_joints() {
+    // The UR5e from its URDF: its visual meshes are read on the compute pool and drawn at FK.
+    // Truth is the camera image without any robot (the synthetic bench's background): pixels at
+    // the joint centres, which lie inside the joint housings, must differ from it; pixels far
+    // from the robot must match it (so the comparison is registered).
+    let out = common::tmp("screenshot-urdf", "ur5e.png");
+    let (code, _, stderr) = render(&[
+        "screenshot",
+        "scenes/ur5e.ron",
+        "--out",
+        out.to_str().expect("path"),
+        "--frames",
+        "8",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("not settled"), "{stderr}");
+    let side: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
+    )
+    .expect("json");
+    assert_eq!(side["robot"], "ur5e");
+    let scene = rpar_scene::Scene::load(std::path::Path::new("scenes/ur5e.ron")).expect("scene");
+    let rpar_scene::CameraConfig::Synthetic(bench) = &scene.file.camera else {
+        panic!("a synthetic camera")
+    };
+    let grey = rpar_tracking::bench::background(bench).expect("background");
+    let (w, _, data) = decode(&out);
+    let vp: Vec<f64> = (0..4)
+        .map(|i| side["viewport"][i].as_f64().expect("vp"))
+        .collect();
+    let scale = vp[2] / f64::from(bench.width);
+    // The view pixel and the background grey at the same camera pixel.
+    let compare = |p: &Point3<f64>| -> Option<f64> {
+        let (x, y) = project(&side, p)?;
+        let u = ((x as f64 + 0.5 - vp[0]) / scale - 0.5).round() as usize;
+        let v = ((y as f64 + 0.5 - vp[1]) / scale - 0.5).round() as usize;
+        let i = (y as usize * w + x as usize) * 4;
+        let view = (f64::from(data[i]) + f64::from(data[i + 1]) + f64::from(data[i + 2])) / 3.0;
+        let bg = f64::from(*grey.get(v * bench.width as usize + u)?);
+        Some((view - bg).abs())
+    };
+    let robot = RobotModel::load("ur5e").expect("ur5e");
+    let q: Vec<f64> = side["q"]
+        .as_array()
+        .expect("q")
+        .iter()
+        .map(|v| v.as_f64().expect("q"))
+        .collect();
+    let frames = robot.fk_frames(&Joints::from_slice(&q));
+    // The shoulder, upper-arm, elbow and first wrist housings: each joint's centre is inside
+    // its housing (the tubes between them are offset along the joint axes, as on the real arm;
+    // the last wrist joints are beside the probe marker, which differs from the bench too).
+    let on_robot: Vec<Point3<f64>> = (1..=4)
+        .map(|i| Point3::from(frames.links[i].translation.vector))
+        .collect();
+    let diffs: Vec<f64> = on_robot.iter().filter_map(&compare).collect();
+    assert_eq!(diffs.len(), on_robot.len(), "every joint is in view");
+    assert!(
+        diffs.iter().all(|d| *d > 20.0),
+        "robot pixels differ from the empty bench: {diffs:?}"
+    );
+    // Points of the mat between its 10 cm grid lines.
+    let away = [
+        Point3::new(0.85, 0.55, 0.0),
+        Point3::new(0.55, 0.65, 0.0),
+        Point3::new(0.65, -0.35, 0.0),
+        Point3::new(0.15, -0.45, 0.0),
+        Point3::new(1.05, 0.15, 0.0),
+    ];
+    let diffs: Vec<f64> = away.iter().filter_map(&compare).collect();
+    assert!(diffs.len() >= 4, "{diffs:?}");
+    assert!(
+        diffs.iter().all(|d| *d < 12.0),
+        "the empty bench matches away from the robot: {diffs:?}"
     );
 }

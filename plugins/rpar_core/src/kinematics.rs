@@ -49,7 +49,7 @@ impl Frames {
 }
 
 /// A rigid frame as a rotation matrix and an origin, the fast form used inside the chain.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkFrame {
     /// Rotation (columns are the frame's axes in world coordinates).
     pub r: Matrix3<f64>,
@@ -108,7 +108,7 @@ impl LinkFrame {
         let j = self.compose(origin);
         match link.kind {
             JointKind::Revolute => LinkFrame {
-                r: rotate_about(&j.r, &link.axis, q),
+                r: rotate_about(&j.r, link.axis_kind, &link.axis, q),
                 p: j.p,
             },
             JointKind::Prismatic => LinkFrame {
@@ -119,25 +119,56 @@ impl LinkFrame {
     }
 }
 
-/// `r · Rot(axis, q)`, with fast forms for the coordinate axes.
-fn rotate_about(r: &Matrix3<f64>, axis: &Vector3<f64>, q: f64) -> Matrix3<f64> {
+/// How a joint axis is stored for the chain's products: a coordinate axis (with its sign), whose
+/// rotation only turns two columns, or any other direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AxisKind {
+    /// `±e_i`: the columns `a` and `b` (the other two axes, in cyclic order) turn.
+    Unit {
+        /// First column that turns.
+        a: usize,
+        /// Second column that turns.
+        b: usize,
+        /// `+1` or `−1`.
+        sign: f64,
+    },
+    /// Any other unit direction.
+    General,
+}
+
+impl AxisKind {
+    /// The kind of a unit axis.
+    pub fn of(axis: &Vector3<f64>) -> Self {
+        for i in [2, 0, 1] {
+            let (a, b) = ((i + 1) % 3, (i + 2) % 3);
+            if axis[i].abs() == 1.0 && axis[a] == 0.0 && axis[b] == 0.0 {
+                return AxisKind::Unit {
+                    a,
+                    b,
+                    sign: axis[i],
+                };
+            }
+        }
+        AxisKind::General
+    }
+}
+
+/// `r · Rot(axis, q)`, with the fast form for coordinate axes.
+fn rotate_about(r: &Matrix3<f64>, kind: AxisKind, axis: &Vector3<f64>, q: f64) -> Matrix3<f64> {
     let (s, c) = q.sin_cos();
-    let unit = |i: usize| {
-        let others = [(i + 1) % 3, (i + 2) % 3];
-        (axis[i].abs() == 1.0 && axis[others[0]] == 0.0 && axis[others[1]] == 0.0)
-            .then(|| (others, axis[i]))
-    };
-    if let Some(([a, b], sign)) = unit(2).or_else(|| unit(0)).or_else(|| unit(1)) {
-        // Rotation about axis i: columns a and b turn in their plane.
-        let s = s * sign;
-        let (ca, cb) = (r.column(a).into_owned(), r.column(b).into_owned());
-        let mut out = *r;
-        out.set_column(a, &(ca * c + cb * s));
-        out.set_column(b, &(cb * c - ca * s));
-        out
-    } else {
-        let rot = Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q);
-        r * rot.matrix()
+    match kind {
+        AxisKind::Unit { a, b, sign } => {
+            let s = s * sign;
+            let (ca, cb) = (r.column(a).into_owned(), r.column(b).into_owned());
+            let mut out = *r;
+            out.set_column(a, &(ca * c + cb * s));
+            out.set_column(b, &(cb * c - ca * s));
+            out
+        }
+        AxisKind::General => {
+            let rot = Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q);
+            r * rot.matrix()
+        }
     }
 }
 
@@ -195,15 +226,31 @@ impl RobotModel {
             len: (self.dof() + 1) as u8,
         };
         for (i, link) in self.links.iter().enumerate() {
-            let origin = LinkFrame::from_pose(&link.origin);
-            f.f[i + 1] = f.f[i].joint(&origin, link, q[i]);
+            f.f[i + 1] = f.f[i].joint(&link.origin_frame, link, q[i]);
         }
         f
     }
 
+    /// The DH parameters when they are this robot exactly (DH robot files): the fast path of
+    /// the chain's products.
+    pub(crate) fn exact_dh(&self) -> Option<&[Dh; 6]> {
+        self.solver
+            .dh()
+            .filter(|c| c.exact && self.links.len() == 6)
+            .map(|c| &c.dh)
+    }
+
     /// The world flange frame from the chain frames.
     pub fn flange_frame(&self, frames: &Frames) -> LinkFrame {
-        frames.last().compose(&LinkFrame::from_pose(&self.flange))
+        frames.last().compose(&self.flange_lf())
+    }
+
+    /// `link_n_T_flange` as a [`LinkFrame`] (kept with the links when the flange is as loaded).
+    fn flange_lf(&self) -> LinkFrame {
+        match &self.flange_cache {
+            (f, p) if *p == self.flange => *f,
+            _ => LinkFrame::from_pose(&self.flange),
+        }
     }
 
     /// The world tool frame from the chain frames.
@@ -232,7 +279,21 @@ impl RobotModel {
 
     /// `world_T_tool` at `q`.
     pub fn fk(&self, q: &Joints) -> Pose {
-        self.tool_frame_of(&self.chain(q)).to_pose()
+        debug_assert_eq!(q.len(), self.dof(), "joint vector of the wrong length");
+        let mut t = LinkFrame::from_pose(&self.mount);
+        if let Some(dh) = self.exact_dh() {
+            // DH frame 6 is the flange of a DH robot file.
+            for (d, &qi) in dh.iter().zip(q.iter()) {
+                t = t.compose(&dh_frame(d, qi));
+            }
+            return t.compose(&LinkFrame::from_pose(&self.tool)).to_pose();
+        }
+        for (link, &qi) in self.links.iter().zip(q.iter()) {
+            t = t.joint(&link.origin_frame, link, qi);
+        }
+        t.compose(&self.flange_lf())
+            .compose(&LinkFrame::from_pose(&self.tool))
+            .to_pose()
     }
 
     /// `world_T_cylinder`: the end-effector bounding cylinder's base frame at `q` (axis = its z).
@@ -263,9 +324,15 @@ impl RobotModel {
         j
     }
 
-    /// Yoshikawa's manipulability `√det(J·Jᵀ)` (zero at singularities).
+    /// Yoshikawa's manipulability `√det(J·Jᵀ)` (zero at singularities): `|det J|` for six
+    /// joints, which keeps full precision near a singularity.
     pub fn manipulability(&self, q: &Joints) -> f64 {
         let j = self.jacobian(q);
-        (&j * j.transpose()).determinant().max(0.0).sqrt()
+        if j.ncols() == 6 {
+            let square: nalgebra::Matrix6<f64> = j.fixed_columns::<6>(0).into_owned();
+            square.determinant().abs()
+        } else {
+            (&j * j.transpose()).determinant().max(0.0).sqrt()
+        }
     }
 }

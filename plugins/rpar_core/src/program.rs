@@ -144,7 +144,7 @@ fn deg(q: &Joints) -> Vec<f64> {
     q.to_degrees()
 }
 
-/// The generic CSV: `t,q1..q6` in seconds and radians, one waypoint per line.
+/// The generic CSV: `t,q1..qn` in seconds and radians, one waypoint per line.
 pub fn to_csv(p: &ProgramPath) -> Result<String, ProgramError> {
     p.check()?;
     let mut s = crate::io::path_columns(p.robot.dof()).join(",");

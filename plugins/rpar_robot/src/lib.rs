@@ -123,7 +123,7 @@ pub struct Robot {
 /// Joint angles (rad).
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct JointState {
-    /// `q1..q6`.
+    /// `q1..qn`.
     pub q: Joints,
 }
 
@@ -304,6 +304,11 @@ impl Plugin for RobotPlugin {
                     (
                         take_verdicts,
                         recolor.run_if(resource_exists::<RobotMaterials>),
+                        finish_mesh_loads.run_if(
+                            resource_exists::<RobotMaterials>
+                                .and_then(resource_exists::<Assets<Mesh>>)
+                                .and_then(resource_exists::<Assets<StandardMaterial>>),
+                        ),
                     )
                         .chain()
                         .in_set(RobotSystems::Present),
@@ -315,7 +320,54 @@ impl Plugin for RobotPlugin {
     }
 }
 
-/// The robot bundle: a robot with its link frames; meshes are added when assets exist.
+/// Visual meshes of a robot being read from their files on the compute pool; the parts are added
+/// under the links when the read is done.
+#[derive(Component)]
+pub struct MeshLoading(
+    bevy::tasks::Task<
+        Vec<(
+            mesh::MeshRequest,
+            Result<rpar_core::robot::collision::Triangles, String>,
+        )>,
+    >,
+);
+
+/// One visible part under its link entity, with its own material when it has a colour.
+fn spawn_part(
+    commands: &mut Commands,
+    link: Entity,
+    part: &mesh::Part,
+    meshes: &mut Assets<Mesh>,
+    materials: &mut Assets<StandardMaterial>,
+    mats: &RobotMaterials,
+    state: StateColor,
+) {
+    let own = part.rgba.map(|c| {
+        materials.add(StandardMaterial {
+            base_color: Color::srgba(c[0], c[1], c[2], c[3]),
+            perceptual_roughness: 0.6,
+            metallic: 0.1,
+            ..default()
+        })
+    });
+    let material = match (part.tool, &own, state) {
+        (true, _, _) => mats.tool.clone(),
+        (false, Some(own), StateColor::Valid) => own.clone(),
+        _ => mats.for_state(state),
+    };
+    let child = commands
+        .spawn((
+            RobotPart { own },
+            Mesh3d(meshes.add(part.mesh.clone())),
+            MeshMaterial3d(material),
+            part.transform,
+        ))
+        .id();
+    commands.entity(link).add_child(child);
+}
+
+/// The robot bundle: a robot with its link frames; parts are added when assets exist, and the
+/// mesh files are read on the compute pool.
 fn spawn_robot(
     commands: &mut Commands,
     model: RobotModel,
@@ -327,12 +379,12 @@ fn spawn_robot(
     )>,
 ) -> Entity {
     let frames = model.fk_frames(&q);
-    let (geometry, warnings) = if assets.is_some() {
+    let (geometry, requests) = if assets.is_some() {
         mesh::link_geometry(&model)
     } else {
         (Vec::new(), Vec::new())
     };
-    for w in model.warnings.iter().chain(&warnings) {
+    for w in &model.warnings {
         warn!("robot {}: {w}", model.name);
     }
     let robot = commands
@@ -344,6 +396,11 @@ fn spawn_robot(
             JointState { q },
         ))
         .id();
+    if !requests.is_empty() {
+        let task = bevy::tasks::AsyncComputeTaskPool::get()
+            .spawn(async move { mesh::read_meshes(requests) });
+        commands.entity(robot).insert(MeshLoading(task));
+    }
     let mut assets = assets;
     for frame in 0..=model.tool_frame() {
         let pose = frames.frame(frame);
@@ -357,33 +414,68 @@ fn spawn_robot(
         commands.entity(robot).add_child(link);
         if let Some((meshes, materials, mats)) = assets.as_mut() {
             for part in geometry.iter().filter(|p| p.frame == frame) {
-                let own = part.rgba.map(|c| {
-                    materials.add(StandardMaterial {
-                        base_color: Color::srgba(c[0], c[1], c[2], c[3]),
-                        perceptual_roughness: 0.6,
-                        metallic: 0.1,
-                        ..default()
-                    })
-                });
-                let material = if part.tool {
-                    mats.tool.clone()
-                } else {
-                    own.clone()
-                        .unwrap_or_else(|| mats.for_state(StateColor::Valid))
-                };
-                let child = commands
-                    .spawn((
-                        RobotPart { own },
-                        Mesh3d(meshes.add(part.mesh.clone())),
-                        MeshMaterial3d(material),
-                        part.transform,
-                    ))
-                    .id();
-                commands.entity(link).add_child(child);
+                spawn_part(
+                    commands,
+                    link,
+                    part,
+                    meshes,
+                    materials,
+                    mats,
+                    StateColor::Valid,
+                );
             }
         }
     }
     robot
+}
+
+/// Adds the parts of mesh files read on the compute pool, coloured by the robot's state.
+fn finish_mesh_loads(
+    mut commands: Commands,
+    mut robots: Query<(
+        Entity,
+        &mut Robot,
+        &mut MeshLoading,
+        &Children,
+        &RobotStatus,
+        &VolumeCheck,
+    )>,
+    links: Query<&RobotLink>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mats: Res<RobotMaterials>,
+) {
+    for (entity, mut robot, mut loading, children, status, volume) in &mut robots {
+        let Some(read) = bevy::tasks::futures::check_ready(&mut loading.0) else {
+            continue;
+        };
+        commands.entity(entity).remove::<MeshLoading>();
+        let state = StateColor::with_volume(&status.state, volume);
+        for (request, triangles) in &read {
+            if let Err(e) = triangles {
+                // In the log and, through the model's warnings, in the robot panel.
+                let w = format!("{e}; drawn as a primitive");
+                warn!("robot {}: {w}", robot.model.name);
+                robot.model.warnings.push(w);
+            }
+            let part = mesh::mesh_part(request, triangles);
+            let Some(link) = children
+                .iter()
+                .find(|c| links.get(*c).is_ok_and(|l| l.frame == part.frame))
+            else {
+                continue;
+            };
+            spawn_part(
+                &mut commands,
+                link,
+                &part,
+                &mut meshes,
+                &mut materials,
+                &mats,
+                state,
+            );
+        }
+    }
 }
 
 fn spawn_initial_robot(

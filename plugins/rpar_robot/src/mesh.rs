@@ -1,7 +1,9 @@
 //! The robot's visible parts. A URDF robot is drawn with its visual meshes and primitives at
-//! their visual origins, scales and colours; a DH robot (no visuals) from its chain: for each
-//! link a cylinder along its joint axis and one to the next joint, a housing on the joint axis,
-//! and a flange. The end-effector's bounding cylinder is drawn on the tool frame.
+//! their visual origins, scales and colours; the mesh files are read on the compute pool
+//! ([`MeshRequest`], [`read_meshes`]) so that the window never stalls. A DH robot (no visuals) is
+//! drawn from its chain: for each link a cylinder along its joint axis and one to the next joint,
+//! a housing on the joint axis, and a flange. The end-effector's bounding cylinder is drawn on
+//! the tool frame.
 
 use bevy::asset::RenderAssetUsages;
 use bevy::mesh::{Indices, PrimitiveTopology};
@@ -40,21 +42,93 @@ fn v3(v: &nalgebra::Vector3<f64>) -> Vec3 {
     Vec3::new(v.x as f32, v.y as f32, v.z as f32)
 }
 
-/// A Bevy mesh from triangles read from a file.
+/// A Bevy mesh from triangles read from a file, with the file's colours as vertex colours.
 pub fn triangle_mesh(t: &rpar_core::robot::collision::Triangles) -> Mesh {
-    Mesh::new(
+    let mut mesh = Mesh::new(
         PrimitiveTopology::TriangleList,
         RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD,
     )
     .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, t.positions.clone())
     .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, t.normals.clone())
-    .with_inserted_indices(Indices::U32(t.indices.clone()))
+    .with_inserted_indices(Indices::U32(t.indices.clone()));
+    if let Some(colors) = &t.colors {
+        let linear: Vec<[f32; 4]> = colors
+            .iter()
+            .map(|c| {
+                Color::srgba(c[0], c[1], c[2], c[3])
+                    .to_linear()
+                    .to_f32_array()
+            })
+            .collect();
+        mesh.insert_attribute(Mesh::ATTRIBUTE_COLOR, linear);
+    }
+    mesh
 }
 
-/// The parts from a URDF robot's visuals, and the warnings of meshes that could not be read.
-fn visual_parts(model: &RobotModel) -> (Vec<Part>, Vec<String>) {
+/// A visual mesh file to read, and where its part goes.
+#[derive(Debug, Clone)]
+pub struct MeshRequest {
+    /// The frame it is fixed to.
+    pub frame: usize,
+    /// Its placement in the frame.
+    pub transform: Transform,
+    /// The description's colour, which wins over the file's.
+    pub rgba: Option<[f32; 4]>,
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// Scale per axis.
+    pub scale: [f64; 3],
+}
+
+/// Reads every requested mesh file (run on the compute pool).
+pub fn read_meshes(
+    requests: Vec<MeshRequest>,
+) -> Vec<(
+    MeshRequest,
+    Result<rpar_core::robot::collision::Triangles, String>,
+)> {
+    requests
+        .into_iter()
+        .map(|r| {
+            let t = rpar_core::robot::collision::triangles(&r.path, r.scale);
+            (r, t)
+        })
+        .collect()
+}
+
+/// The part of a mesh that was read, or a small sphere where it could not be.
+pub fn mesh_part(
+    request: &MeshRequest,
+    triangles: &Result<rpar_core::robot::collision::Triangles, String>,
+) -> Part {
+    let (mesh, rgba) = match triangles {
+        // The description's colour wins; else the file's colours, on a white material.
+        Ok(t) => match request.rgba {
+            Some(c) => {
+                let mut plain = t.clone();
+                plain.colors = None;
+                (triangle_mesh(&plain), Some(c))
+            }
+            None => (
+                triangle_mesh(t),
+                t.colors.as_ref().map(|_| [1.0, 1.0, 1.0, 1.0]),
+            ),
+        },
+        Err(_) => (Sphere::new(0.03).into(), request.rgba),
+    };
+    Part {
+        frame: request.frame,
+        mesh,
+        transform: request.transform,
+        tool: false,
+        rgba,
+    }
+}
+
+/// The parts from a URDF robot's visuals that need no file, and the mesh files to read.
+fn visual_parts(model: &RobotModel) -> (Vec<Part>, Vec<MeshRequest>) {
     let mut parts = Vec::new();
-    let mut warnings = Vec::new();
+    let mut requests = Vec::new();
     for v in &model.visuals {
         let place = rpar_schedule::convert::transform_from_pose(&v.origin);
         // URDF cylinders are about z; Bevy's about y.
@@ -75,13 +149,16 @@ fn visual_parts(model: &RobotModel) -> (Vec<Part>, Vec<String>) {
                 path: Some(path),
                 scale,
                 ..
-            } => match rpar_core::robot::collision::triangles(path, *scale) {
-                Ok(t) => (triangle_mesh(&t), place, v.rgba.or(t.rgba)),
-                Err(e) => {
-                    warnings.push(format!("{e}; drawn as a primitive"));
-                    (Sphere::new(0.03).into(), place, v.rgba)
-                }
-            },
+            } => {
+                requests.push(MeshRequest {
+                    frame: v.frame,
+                    transform: place,
+                    rgba: v.rgba,
+                    path: path.clone(),
+                    scale: *scale,
+                });
+                continue;
+            }
             Geometry::Mesh { path: None, .. } => (Sphere::new(0.03).into(), place, v.rgba),
         };
         parts.push(Part {
@@ -92,7 +169,7 @@ fn visual_parts(model: &RobotModel) -> (Vec<Part>, Vec<String>) {
             rgba,
         });
     }
-    (parts, warnings)
+    (parts, requests)
 }
 
 /// Parts drawn from the chain of a robot without visuals, at the size of its reach.
@@ -143,9 +220,9 @@ fn chain_parts(model: &RobotModel) -> Vec<Part> {
     parts
 }
 
-/// The robot's parts, and warnings of meshes that could not be drawn.
-pub fn link_geometry(model: &RobotModel) -> (Vec<Part>, Vec<String>) {
-    let (mut parts, warnings) = if model.visuals.is_empty() {
+/// The robot's parts that need no file, and the mesh files still to read.
+pub fn link_geometry(model: &RobotModel) -> (Vec<Part>, Vec<MeshRequest>) {
+    let (mut parts, requests) = if model.visuals.is_empty() {
         (chain_parts(model), Vec::new())
     } else {
         visual_parts(model)
@@ -161,5 +238,5 @@ pub fn link_geometry(model: &RobotModel) -> (Vec<Part>, Vec<String>) {
         tool: true,
         rgba: None,
     });
-    (parts, warnings)
+    (parts, requests)
 }

@@ -118,7 +118,7 @@ pub struct SessionSpec {
     /// Radius r of the probe sphere (m).
     #[serde(default)]
     pub brush_radius: Option<f64>,
-    /// The planned path as a `t,q1..q6` CSV (s, rad), if one was planned.
+    /// The planned path as a `t,q1..qn` CSV (s, rad), if one was planned.
     #[serde(default)]
     pub plan_path: Option<String>,
 }

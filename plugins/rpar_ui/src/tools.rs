@@ -113,6 +113,10 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
             t.select_robot.write(SelectRobot(chosen));
         }
     }
+    // What loading the robot's description warned about (missing meshes, missing inertials).
+    for w in &model.warnings {
+        ui.colored_label(egui::Color32::from_rgb(240, 170, 60), w);
+    }
     let (text, c) = teach_text(&status.state);
     ui.colored_label(c, text);
     volume_line(ui, check);

@@ -264,6 +264,30 @@ impl RobotModel {
     /// All inverse-kinematics solutions for `world_T_tool`, inside the joint limits and ordered by
     /// distance to `seed`.
     pub fn ik(&self, world_t_tool: &Pose, seed: &Joints) -> Result<Vec<IkSolution>, IkError> {
+        self.ik_closed_form_or_numeric(world_t_tool, seed, false)
+    }
+
+    /// The solution nearest to `seed`, if any. For the numerical solvers this starts from the
+    /// seed (following the probe) and falls back to every start only when that fails; a closed
+    /// form extracted from a URDF polishes only the nearest of its solutions.
+    pub fn ik_nearest(&self, world_t_tool: &Pose, seed: &Joints) -> Result<IkSolution, IkError> {
+        if self.solver.dh().is_none()
+            && let Some(s) = numeric::solve_nearest(self, world_t_tool, seed)
+        {
+            return Ok(s);
+        }
+        let mut s = self.ik_closed_form_or_numeric(world_t_tool, seed, true)?;
+        Ok(s.swap_remove(0))
+    }
+
+    /// Every solution (or, with `nearest_only`, at least the nearest one), inside the limits
+    /// and sorted by distance to the seed.
+    fn ik_closed_form_or_numeric(
+        &self,
+        world_t_tool: &Pose,
+        seed: &Joints,
+        nearest_only: bool,
+    ) -> Result<Vec<IkSolution>, IkError> {
         if !world_t_tool
             .translation
             .vector
@@ -296,13 +320,6 @@ impl RobotModel {
                     }
                 }
             }
-            if ok && !chain.exact {
-                // The DH chain was extracted with tolerances: polish on the true chain.
-                match numeric::polish(self, world_t_tool, &q) {
-                    Some(p) if self.within_limits(&p, 1e-12) => q = p,
-                    _ => ok = false,
-                }
-            }
             if ok {
                 out.push(IkSolution {
                     q,
@@ -314,6 +331,27 @@ impl RobotModel {
                 least_bad = Some(worst);
             }
         }
+        out.sort_by(|a, b| a.distance_to_seed.total_cmp(&b.distance_to_seed));
+        if !chain.exact {
+            // The DH chain was extracted with tolerances: polish on the true chain (only until
+            // one survives when the nearest is all that is wanted).
+            let mut polished = Vec::with_capacity(out.len());
+            for mut s in out {
+                match numeric::polish(self, world_t_tool, &s.q) {
+                    Some(p) if self.within_limits(&p, 1e-12) => {
+                        s.distance_to_seed = (p - seed).norm();
+                        s.q = p;
+                        polished.push(s);
+                        if nearest_only {
+                            break;
+                        }
+                    }
+                    _ => least_bad = least_bad.or(Some((0, 0.0))),
+                }
+            }
+            polished.sort_by(|a, b| a.distance_to_seed.total_cmp(&b.distance_to_seed));
+            out = polished;
+        }
         if out.is_empty() {
             let (j, e) = least_bad.unwrap_or((0, 0.0));
             return Err(IkError::JointLimits {
@@ -322,20 +360,7 @@ impl RobotModel {
                 worst_excess_deg: e.to_degrees(),
             });
         }
-        out.sort_by(|a, b| a.distance_to_seed.total_cmp(&b.distance_to_seed));
         Ok(out)
-    }
-
-    /// The solution nearest to `seed`, if any. For the numerical solvers this starts from the
-    /// seed (following the probe) and falls back to every start only when that fails.
-    pub fn ik_nearest(&self, world_t_tool: &Pose, seed: &Joints) -> Result<IkSolution, IkError> {
-        if self.solver.dh().is_none()
-            && let Some(s) = numeric::solve_nearest(self, world_t_tool, seed)
-        {
-            return Ok(s);
-        }
-        let mut s = self.ik(world_t_tool, seed)?;
-        Ok(s.swap_remove(0))
     }
 
     /// All closed-form solutions as joint values `q` (not wrapped, not limit-checked), with
@@ -349,12 +374,13 @@ impl RobotModel {
             .solver
             .dh()
             .ok_or(IkError::NotAnalytic(self.solver.label()))?;
-        let t06 = LinkFrame::from_pose(
-            &(chain.base_t_0.inverse()
-                * self.mount.inverse()
-                * world_t_tool
-                * (chain.t6_t_flange * self.tool).inverse()),
-        );
+        let base_t_tool = self.mount.inverse() * world_t_tool;
+        let t06 = LinkFrame::from_pose(&if chain.exact {
+            // DH robot files: frame 0 is the base and frame 6 the flange.
+            base_t_tool * self.tool.inverse()
+        } else {
+            chain.base_t_0.inverse() * base_t_tool * (chain.t6_t_flange * self.tool).inverse()
+        });
         if t06.r.iter().chain(t06.p.iter()).any(|v| !v.is_finite()) {
             return Err(IkError::NotFinite);
         }

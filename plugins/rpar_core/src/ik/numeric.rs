@@ -32,7 +32,11 @@ struct Dls {
 
 /// The pose error `[p* − p; log(R*·Rᵀ)]` in the world frame.
 fn pose_error(robot: &RobotModel, target: &Pose, q: &Joints) -> Vector6<f64> {
-    let t = robot.tool_frame_of(&robot.chain(q));
+    frame_error(&robot.tool_frame_of(&robot.chain(q)), target)
+}
+
+/// The pose error of the tool frame `t` against the target.
+fn frame_error(t: &crate::kinematics::LinkFrame, target: &Pose) -> Vector6<f64> {
     // The rotation error by the quaternion logarithm, which stays exact for tiny angles (the
     // trace-based angle of a rotation matrix cannot resolve below about 1e-8 rad).
     let current = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(t.r));
@@ -72,7 +76,13 @@ fn dls(robot: &RobotModel, target: &Pose, q0: &Joints, s: Dls) -> (Joints, Vecto
     let mut cost = e.norm_squared();
     let mut lambda = if cost < 1e-12 { 1e-12 } else { 1e-6 };
     for _ in 0..s.iterations {
-        if converged(&e) {
+        // Pulled toward a preferred configuration, the pose need only be well inside the
+        // tolerances; otherwise iterate to machine precision.
+        let done = match s.prefer {
+            Some(_) => e.norm() < 1e-11,
+            None => converged(&e),
+        };
+        if done {
             break;
         }
         let mut j = robot.jacobian(&q);
@@ -124,17 +134,23 @@ fn dls(robot: &RobotModel, target: &Pose, q0: &Joints, s: Dls) -> (Joints, Vecto
 /// Newton steps from a closed-form solution of a DH chain extracted with tolerances, on the
 /// true chain: the polished configuration when it reaches the pose.
 pub fn polish(robot: &RobotModel, target: &Pose, q: &Joints) -> Option<Joints> {
-    let (p, e) = dls(
-        robot,
-        target,
-        q,
-        Dls {
-            lock: None,
-            prefer: None,
-            iterations: 8,
-        },
-    );
-    ok(&e).then_some(p)
+    // Plain Newton steps (a closed-form solution is within the extraction's 1e-9 of the
+    // answer), one chain evaluation each, the Jacobian from the same frames.
+    let mut q = *q;
+    for _ in 0..4 {
+        let frames = robot.chain(&q);
+        let tool = robot.tool_frame_of(&frames);
+        let e = frame_error(&tool, target);
+        if converged(&e) {
+            return Some(q);
+        }
+        let j = robot.jacobian_at(&frames, &tool.p);
+        let jjt: Matrix6<f64> = &j * j.transpose();
+        let chol = (jjt + Matrix6::identity() * 1e-14).cholesky()?;
+        q += Joints::from_dvector(&(j.transpose() * chol.solve(&e)));
+    }
+    let e = pose_error(robot, target, &q);
+    ok(&e).then_some(q)
 }
 
 fn ok(e: &Vector6<f64>) -> bool {
@@ -191,7 +207,7 @@ pub fn solve_nearest(robot: &RobotModel, target: &Pose, seed: &Joints) -> Option
         return None;
     }
     let redundant = matches!(robot.solver, Solver::Redundant { .. });
-    let (q, e) = dls(
+    let (mut q, mut e) = dls(
         robot,
         target,
         &start(robot, seed),
@@ -201,6 +217,19 @@ pub fn solve_nearest(robot: &RobotModel, target: &Pose, seed: &Joints) -> Option
             iterations: 100,
         },
     );
+    if redundant && !ok(&e) && e.norm() < 1e-3 {
+        // The pull toward the seed slows the last digits: finish without it.
+        (q, e) = dls(
+            robot,
+            target,
+            &q,
+            Dls {
+                lock: None,
+                prefer: None,
+                iterations: 20,
+            },
+        );
+    }
     if !ok(&e) {
         return None;
     }

@@ -76,7 +76,8 @@ pub(crate) fn solve(
         } else {
             &[(1.0, Wrist::Positive)]
         };
-        let a1f = dh_frame_theta(&l[0], th1);
+        // A1⁻¹·T06′, once per shoulder branch.
+        let t16 = dh_frame_theta(&l[0], th1).inverse().compose(&t6p);
         for &(ws, wrist) in wrists {
             let th5 = ws * s5abs.atan2(c5);
             let th6 = if s5abs > 1e-12 {
@@ -85,16 +86,12 @@ pub(crate) fn solve(
             } else {
                 seed[5]
             };
-            let a5 = dh_frame_theta(&l[4], th5);
+            // T14 = A1⁻¹·T06′·(A5·A6′)⁻¹.
             let a6p = LinkFrame {
                 r: crate::ik::rz_cs(th6.cos(), th6.sin()),
                 p: nalgebra::Vector3::new(0.0, 0.0, d6),
             };
-            let t14 = a1f
-                .inverse()
-                .compose(&t6p)
-                .compose(&a6p.inverse())
-                .compose(&a5.inverse());
+            let t14 = t16.compose(&dh_frame_theta(&l[4], th5).compose(&a6p).inverse());
             let th234 = t14.r[(1, 0)].atan2(t14.r[(0, 0)]);
             let (s234, c234) = th234.sin_cos();
             let x = t14.p.x - a4 * c234;

@@ -124,8 +124,10 @@ pub(super) fn parts_of(
     Ok(out)
 }
 
-/// A triangle mesh read from a file, for drawing: positions (scaled), per-vertex normals and
-/// triangle indices. Normals missing from the file are computed from the faces.
+/// A triangle mesh read from a file, for drawing: positions (scaled), per-vertex normals, the
+/// diffuse colour of each vertex's sub-mesh (files such as the Panda's COLLADA meshes hold
+/// several materials), and triangle indices. Normals missing from the file are computed from
+/// the faces.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Triangles {
     /// Vertex positions (m).
@@ -134,8 +136,9 @@ pub struct Triangles {
     pub normals: Vec<[f32; 3]>,
     /// Three indices per triangle.
     pub indices: Vec<u32>,
-    /// The file's diffuse colour, when it gives one.
-    pub rgba: Option<[f32; 4]>,
+    /// The diffuse colour (sRGB, RGBA) of each vertex, when the file gives any colour; sub-meshes
+    /// without one are light grey.
+    pub colors: Option<Vec<[f32; 4]>>,
 }
 
 /// Reads a mesh file (STL, COLLADA or OBJ) as one triangle mesh.
@@ -145,6 +148,8 @@ pub fn triangles(path: &Path, scale: [f64; 3]) -> Result<Triangles, String> {
         .map_err(|e| format!("{}: cannot read mesh: {e}", path.display()))?;
     let mut out = Triangles::default();
     let s = scale.map(|v| v as f32);
+    let mut colors: Vec<[f32; 4]> = Vec::new();
+    let coloured = scene.materials.iter().any(|m| m.color.diffuse.is_some());
     for (k, m) in scene.meshes.iter().enumerate() {
         let base = out.positions.len() as u32;
         out.positions.extend(
@@ -179,12 +184,15 @@ pub fn triangles(path: &Path, scale: [f64; 3]) -> Result<Triangles, String> {
                 [0.0, 0.0, 1.0]
             }
         }));
-        if out.rgba.is_none()
-            && let Some(mat) = scene.materials.get(k)
-            && let Some(c) = mat.color.diffuse
-        {
-            out.rgba = Some(c);
-        }
+        let diffuse = scene
+            .materials
+            .get(k)
+            .and_then(|m| m.color.diffuse)
+            .unwrap_or([0.8, 0.8, 0.8, 1.0]);
+        colors.extend(std::iter::repeat_n(diffuse, m.vertices.len()));
+    }
+    if coloured {
+        out.colors = Some(colors);
     }
     if out.indices.is_empty() {
         return Err(format!("{}: the mesh has no triangles", path.display()));

@@ -10,6 +10,7 @@ use super::{
     BoundingCylinder, CriticalPart, Dh, DhChain, JointKind, Joints, Link, RobotError, RobotModel,
     Solver, urdf,
 };
+use crate::kinematics::LinkFrame;
 use crate::pose::{self, Pose};
 
 /// Number of joints of a DH robot file.
@@ -294,6 +295,8 @@ impl RobotFile {
                     name: format!("link_{}", i + 1),
                     kind: JointKind::Revolute,
                     origin: prev * d.before_joint(),
+                    origin_frame: LinkFrame::from_pose(&(prev * d.before_joint())),
+                    axis_kind: crate::kinematics::AxisKind::of(&Vector3::z()),
                     axis: Vector3::z(),
                     limits,
                     vmax,
@@ -361,6 +364,7 @@ impl RobotFile {
             mount: self.mount.to_pose(),
             links,
             flange: after[DH_DOF - 1],
+            flange_cache: (LinkFrame::from_pose(&after[DH_DOF - 1]), after[DH_DOF - 1]),
             tip: "flange".into(),
             tool: self.tool.to_pose(),
             end_effector: BoundingCylinder {

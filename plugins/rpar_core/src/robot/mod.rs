@@ -149,6 +149,10 @@ pub struct Link {
     /// The joint frame in the previous link frame (`0` = the base) at `q = 0`; fixed joints
     /// between movable ones are folded in.
     pub origin: Pose,
+    /// `origin` as a rotation matrix and a translation, for the chain's products.
+    pub(crate) origin_frame: crate::kinematics::LinkFrame,
+    /// How `axis` is multiplied.
+    pub(crate) axis_kind: crate::kinematics::AxisKind,
     /// Unit axis in the joint frame.
     pub axis: Vector3<f64>,
     /// Joint position limits `(min, max)` in rad (m for prismatic joints).
@@ -285,6 +289,8 @@ pub struct RobotModel {
     pub links: Vec<Link>,
     /// `link_n_T_flange`: the tip link in the last moved link's frame.
     pub flange: Pose,
+    /// `flange` as a [`crate::kinematics::LinkFrame`], and the pose it was made from.
+    pub(crate) flange_cache: (crate::kinematics::LinkFrame, Pose),
     /// The tip link's name.
     pub tip: String,
     /// `flange_T_tool`: the tool frame in the flange frame.

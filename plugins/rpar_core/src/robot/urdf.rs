@@ -663,6 +663,8 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
             name: j.child.link.clone(),
             kind,
             origin: pending * origin,
+            origin_frame: crate::kinematics::LinkFrame::from_pose(&(pending * origin)),
+            axis_kind: crate::kinematics::AxisKind::of(&axis),
             axis,
             limits,
             vmax,
@@ -779,6 +781,7 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
         mount: Pose::identity(),
         links,
         flange,
+        flange_cache: (crate::kinematics::LinkFrame::from_pose(&flange), flange),
         tip,
         tool: Pose::identity(),
         end_effector: BoundingCylinder {
