@@ -22,6 +22,21 @@ fn render(args: &[&str]) -> (i32, String, String) {
     common::run(args)
 }
 
+/// Renders `scene` with `extra` arguments into a temporary `tag` folder: the PNG's path, the
+/// sidecar JSON and stderr. The render must succeed.
+fn shoot(tag: &str, scene: &str, extra: &[&str]) -> (std::path::PathBuf, Value, String) {
+    let out = common::tmp(tag, "shot.png");
+    let mut args = vec!["screenshot", scene, "--out", out.to_str().expect("path")];
+    args.extend_from_slice(extra);
+    let (code, _, stderr) = render(&args);
+    assert_eq!(code, 0, "{stderr}");
+    let side: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
+    )
+    .expect("json");
+    (out, side, stderr)
+}
+
 fn rows(v: &Value) -> Matrix4<f64> {
     Matrix4::from_fn(|r, c| v[r][c].as_f64().expect("number"))
 }
@@ -69,22 +84,11 @@ fn project(side: &Value, p: &Point3<f64>) -> Option<(i64, i64)> {
 
 #[test]
 fn the_painted_cfv_is_drawn_where_its_spheres_are() {
-    let out = common::tmp("screenshot-cfv", "paint.png");
-    let (code, _, stderr) = render(&[
-        "screenshot",
+    let (out, side, _) = shoot(
+        "screenshot-cfv",
         "scenes/pick_place_full.ron",
-        "--step",
-        "paint_cfv",
-        "--out",
-        out.to_str().expect("path"),
-        "--frames",
-        "8",
-    ]);
-    assert_eq!(code, 0, "{stderr}");
-    let side: Value = serde_json::from_str(
-        &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
-    )
-    .expect("json");
+        &["--step", "paint_cfv", "--frames", "8"],
+    );
     assert_eq!(side["step"], "PaintCfv");
     let scene =
         rpar_scene::Scene::load(std::path::Path::new("scenes/pick_place_full.ron")).expect("scene");
@@ -126,20 +130,7 @@ fn is_robot(px: &[u8]) -> bool {
 
 #[test]
 fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
-    let out = common::tmp("screenshot", "default.png");
-    let (code, _, stderr) = render(&[
-        "screenshot",
-        "scenes/default.ron",
-        "--out",
-        out.to_str().expect("path"),
-        "--frames",
-        "12",
-    ]);
-    assert_eq!(code, 0, "{stderr}");
-    let side: Value = serde_json::from_str(
-        &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
-    )
-    .expect("json");
+    let (out, side, _) = shoot("screenshot", "scenes/default.ron", &["--frames", "12"]);
     let (w, h, data) = decode(&out);
     assert_eq!(
         [w as u64, h as u64],
@@ -255,21 +246,8 @@ fn a_urdf_robot_is_drawn_with_its_meshes_where_fk_puts_its_joints() {
     // Truth is the camera image without any robot (the synthetic bench's background): pixels at
     // the joint centres, which lie inside the joint housings, must differ from it; pixels far
     // from the robot must match it (so the comparison is registered).
-    let out = common::tmp("screenshot-urdf", "ur5e.png");
-    let (code, _, stderr) = render(&[
-        "screenshot",
-        "scenes/ur5e.ron",
-        "--out",
-        out.to_str().expect("path"),
-        "--frames",
-        "8",
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    let (out, side, stderr) = shoot("screenshot-urdf", "scenes/ur5e.ron", &["--frames", "8"]);
     assert!(!stderr.contains("not settled"), "{stderr}");
-    let side: Value = serde_json::from_str(
-        &std::fs::read_to_string(out.with_extension("json")).expect("sidecar"),
-    )
-    .expect("json");
     assert_eq!(side["robot"], "ur5e");
     let scene = rpar_scene::Scene::load(std::path::Path::new("scenes/ur5e.ron")).expect("scene");
     let rpar_scene::CameraConfig::Synthetic(bench) = &scene.file.camera else {

@@ -120,11 +120,6 @@ impl Joints {
         self.zip_map(other, |a, b| a * b)
     }
 
-    /// Element-wise quotient.
-    pub fn component_div(&self, other: &Self) -> Self {
-        self.zip_map(other, |a, b| a / b)
-    }
-
     /// Element-wise absolute value.
     pub fn abs(&self) -> Self {
         self.map(f64::abs)

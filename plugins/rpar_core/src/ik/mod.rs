@@ -34,7 +34,7 @@ use serde::Serialize;
 
 use crate::kinematics::LinkFrame;
 use crate::pose::Pose;
-use crate::robot::{JointKind, Joints, RobotModel, Solver};
+use crate::robot::{Joints, RobotModel, Solver};
 
 pub use classify::classify_dh;
 
@@ -395,15 +395,5 @@ impl RobotModel {
             .into_iter()
             .map(|(th, b, s)| (std::array::from_fn(|i| dh[i].q(th[i])), b, s))
             .collect())
-    }
-
-    /// `link_n_T_tool`: the flange and the tool together.
-    pub fn flange_tool(&self) -> Pose {
-        self.flange * self.tool
-    }
-
-    /// Whether joint `i` turns (revolute).
-    pub fn is_revolute(&self, i: usize) -> bool {
-        self.links[i].kind == JointKind::Revolute
     }
 }

@@ -12,7 +12,9 @@
 //! - `θ2, θ3, θ4`: `T14 = A1⁻¹·T06′·A6′⁻¹·A5⁻¹` is a planar 3R chain: `θ2 + θ3 + θ4` from its
 //!   rotation, then a two-link problem for the origin of frame 3: two elbow branches.
 
-use super::{Elbow, IkBranch, IkError, Raw, SINGULAR_TOL, Shoulder, Singularity, Wrist, wrap_pi};
+use super::{
+    Elbow, IkBranch, IkError, Raw, SINGULAR_TOL, Shoulder, Singularity, Wrist, sgn, wrap_pi,
+};
 use crate::kinematics::{LinkFrame, dh_frame_theta};
 use crate::robot::DhChain;
 
@@ -36,8 +38,7 @@ pub(crate) fn solve(
     seed: &[f64; 6],
 ) -> Result<Vec<Raw>, IkError> {
     let l = &chain.dh;
-    let sg = |x: f64| if x >= 0.0 { 1.0 } else { -1.0 };
-    let (s1, s4, s5) = (sg(l[0].alpha), sg(l[3].alpha), sg(l[4].alpha));
+    let (s1, s4, s5) = (sgn(l[0].alpha), sgn(l[3].alpha), sgn(l[4].alpha));
     let (a2, a3, a4) = (l[1].a, l[2].a, l[3].a);
     let big_d = l[1].d + l[2].d + l[3].d;
     let d6 = l[5].d;

@@ -418,23 +418,14 @@ impl RobotModel {
             + self.tool.translation.vector.norm()
     }
 
-    /// Checks that `q` has this robot's number of joints.
-    pub fn check_len(&self, q: &Joints, what: &str) -> Result<(), String> {
-        if q.len() == self.dof() {
-            Ok(())
-        } else {
-            Err(format!(
-                "{what}: expected {} joint values for {}, found {}",
-                self.dof(),
-                self.name,
-                q.len()
-            ))
-        }
-    }
-
     /// The joint names, base to tip.
     pub fn joint_names(&self) -> Vec<String> {
         self.links.iter().map(|l| l.joint.clone()).collect()
+    }
+
+    /// Whether joint `i` turns (revolute).
+    pub fn is_revolute(&self, i: usize) -> bool {
+        self.links[i].kind == JointKind::Revolute
     }
 
     /// Whether every movable joint is revolute (the vendor programs need that).
