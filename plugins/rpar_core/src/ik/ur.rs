@@ -15,7 +15,7 @@
 use super::{
     Elbow, IkBranch, IkError, Raw, SINGULAR_TOL, Shoulder, Singularity, Wrist, sgn, wrap_pi,
 };
-use crate::kinematics::{LinkFrame, dh_frame_theta};
+use crate::kinematics::{LinkFrame, alpha_sin_cos, dh_frame_theta};
 use crate::robot::DhChain;
 
 /// Whether a DH chain has the structure this solver handles.
@@ -43,7 +43,12 @@ pub(crate) fn solve(
     let big_d = l[1].d + l[2].d + l[3].d;
     let d6 = l[5].d;
     // Frame 6′ = frame 6 · (Tx(a6)·Rx(α6))⁻¹.
-    let x6 = LinkFrame::from_pose(&l[5].after_joint());
+    // Tx(a6)·Rx(α6), built directly.
+    let (sa6, ca6) = alpha_sin_cos(l[5].alpha);
+    let x6 = LinkFrame {
+        r: nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, ca6, -sa6, 0.0, sa6, ca6),
+        p: nalgebra::Vector3::new(l[5].a, 0.0, 0.0),
+    };
     let t6p = t06.compose(&x6.inverse());
     let z5 = t6p.z();
     let p5 = t6p.p - z5 * d6;
