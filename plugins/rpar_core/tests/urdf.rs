@@ -318,3 +318,40 @@ fn collision_meshes_become_boxes_that_hold_every_vertex() {
         assert!(half.iter().all(|h| *h > 0.0));
     }
 }
+
+#[test]
+fn a_negative_axis_turns_its_joint_the_other_way_and_keeps_the_closed_form() {
+    // Joint 3 (parallel to joint 2: the extraction flips its DH direction) or joint 4 of the PUMA
+    // URDF about −z: FK at q equals the original at q with that joint negated, the geometry is
+    // still a spherical wrist, and IK returns the configuration.
+    let text = std::fs::read_to_string(data("puma560.urdf")).expect("read");
+    let original = puma_urdf();
+    for (name, j) in [("j3", 2), ("j4", 3)] {
+        let tag = format!(r#"<joint name="{name}""#);
+        let line = text.lines().find(|l| l.contains(&tag)).expect("joint");
+        let negated = line.replacen(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 -1"/>"#, 1);
+        let flipped = text.replacen(line, &negated, 1);
+        assert_ne!(flipped, text);
+        let r =
+            from_urdf_str(&flipped, &data("flipped.urdf"), &LoadOptions::default()).expect("loads");
+        assert!(
+            matches!(r.solver, Solver::SphericalWrist(_)),
+            "{name}: {:?}",
+            r.solver
+        );
+        let mut rng = SplitMix64::new(12);
+        for _ in 0..200 {
+            let q = random_q(&r, &mut rng);
+            let mut mirrored = q;
+            mirrored[j] = -q[j];
+            let (dp, da) = pose::distance(&r.fk(&q), &original.fk(&mirrored));
+            assert!(dp < 1e-12 && da < 1e-12);
+            let sols = r.ik(&r.fk(&q), &r.home).expect("reachable");
+            assert!(
+                sols.iter()
+                    .any(|s| (0..6).all(|i| wrap(s.q[i] - q[i]).abs() < 1e-7)),
+                "{name}: {q:?}"
+            );
+        }
+    }
+}
