@@ -26,7 +26,7 @@ pub fn run() -> Result<(), CliError> {
             "   tool position (m) = [{:.4}, {:.4}, {:.4}]",
             p.x, p.y, p.z
         );
-        match robot.ik(&tool, &Joints::zeros(6)) {
+        match robot.ik(&tool, &Joints::zeros(robot.dof())) {
             Ok(sols) => {
                 let worst = sols
                     .iter()

@@ -148,6 +148,13 @@ fn demo_runs_and_passes_its_checks() {
     let out = Command::new(env!("CARGO_BIN_EXE_rpar"))
         .output()
         .expect("run");
-    assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).contains("all checks passed"));
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(
+        out.status.success() && stdout.contains("all checks passed"),
+        "exit {:?}\n--- stdout\n{stdout}\n--- stderr\n{stderr}",
+        out.status.code()
+    );
 }

@@ -198,7 +198,11 @@ pub fn dh_frame(dh: &Dh, q: f64) -> LinkFrame {
 /// The DH transform at the DH angle `θ`.
 pub fn dh_frame_theta(dh: &Dh, theta: f64) -> LinkFrame {
     let (st, ct) = theta.sin_cos();
-    let (sa, ca) = alpha_sin_cos(dh.alpha);
+    dh_frame_sc(dh, (st, ct), alpha_sin_cos(dh.alpha))
+}
+
+/// The DH transform from the sines and cosines of `θ` and `α`, for solvers that have them.
+pub fn dh_frame_sc(dh: &Dh, (st, ct): (f64, f64), (sa, ca): (f64, f64)) -> LinkFrame {
     #[rustfmt::skip]
     let r = Matrix3::new(
         ct, -st * ca,  st * sa,

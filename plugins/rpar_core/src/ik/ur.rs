@@ -15,7 +15,7 @@
 use super::{
     Elbow, IkBranch, IkError, Raw, SINGULAR_TOL, Shoulder, Singularity, Wrist, sgn, wrap_pi,
 };
-use crate::kinematics::{LinkFrame, alpha_sin_cos, dh_frame_theta};
+use crate::kinematics::{LinkFrame, alpha_sin_cos, dh_frame_sc};
 use crate::robot::DhChain;
 
 /// Whether a DH chain has the structure this solver handles.
@@ -59,47 +59,76 @@ pub(crate) fn solve(
         big_d,
         "the wrist lies inside the shoulder-offset cylinder about axis 1",
     )?;
-    let phi = p5.y.atan2(p5.x);
-    let asin = (s1 * big_d).atan2(r2.sqrt());
-    let shoulder_sing = r2.sqrt() < SINGULAR_TOL;
+    // Scalar algebra throughout: every sine and cosine comes from the geometry, and each angle
+    // costs one atan2. `θ1 = φ + β` or `φ + π − β`, with `(cos φ, sin φ) = (x, y)/ρ` of `p5`
+    // and `(cos β, sin β) = (√r2, s1·D)/ρ`.
+    let rho = rho2.sqrt();
+    let r = r2.sqrt();
+    let (sphi, cphi, sbeta, cbeta) = if rho > 0.0 {
+        (p5.y / rho, p5.x / rho, s1 * big_d / rho, r / rho)
+    } else {
+        (0.0, 1.0, 0.0, 1.0)
+    };
+    let shoulder_sing = r < SINGULAR_TOL;
+    let alpha1 = alpha_sin_cos(l[0].alpha);
+    let alpha5 = alpha_sin_cos(l[4].alpha);
     let mut out = Vec::with_capacity(8);
     let mut shortfall = f64::INFINITY;
-    let shoulders: &[(f64, Shoulder)] = if r2 > 0.0 {
-        &[(0.0, Shoulder::Front), (1.0, Shoulder::Back)]
+    let front = (sphi * cbeta + cphi * sbeta, cphi * cbeta - sphi * sbeta);
+    let back = (cphi * sbeta - sphi * cbeta, -(cphi * cbeta + sphi * sbeta));
+    let shoulders: &[((f64, f64), Shoulder)] = if r2 > 0.0 {
+        &[(front, Shoulder::Front), (back, Shoulder::Back)]
     } else {
-        &[(0.0, Shoulder::Front)]
+        &[(front, Shoulder::Front)]
     };
-    for &(k, shoulder) in shoulders {
-        let th1 = wrap_pi(phi + asin + k * (std::f64::consts::PI - 2.0 * asin));
-        let (sn1, c1) = th1.sin_cos();
+    for &((sn1, c1), shoulder) in shoulders {
+        let th1 = sn1.atan2(c1);
         let z1 = nalgebra::Vector3::new(s1 * sn1, -s1 * c1, 0.0);
         let c5 = (-s4 * s5 * z5.dot(&z1)).clamp(-1.0, 1.0);
         let s5abs = (1.0 - c5 * c5).max(0.0).sqrt();
         let wrist_sing = s5abs < SINGULAR_TOL;
-        let w = t6p.r.transpose() * z1;
+        let th5_pos = s5abs.atan2(c5);
+        // θ6 of the positive wrist; the negative one is half a turn away.
+        let (th6_pos, s6_pos, c6_pos) = if s5abs > 1e-12 {
+            let w = t6p.r.transpose() * z1;
+            let (y, x) = (-w.y * s4, w.x * s4);
+            let h = x.hypot(y);
+            (y.atan2(x), y / h, x / h)
+        } else {
+            let (s, c) = seed[5].sin_cos();
+            (seed[5], s, c)
+        };
         let wrists: &[(f64, Wrist)] = if s5abs > 1e-12 {
             &[(1.0, Wrist::Positive), (-1.0, Wrist::Negative)]
         } else {
             &[(1.0, Wrist::Positive)]
         };
         // A1⁻¹·T06′, once per shoulder branch.
-        let t16 = dh_frame_theta(&l[0], th1).inverse().compose(&t6p);
+        let t16 = dh_frame_sc(&l[0], (sn1, c1), alpha1)
+            .inverse()
+            .compose(&t6p);
         for &(ws, wrist) in wrists {
-            let th5 = ws * s5abs.atan2(c5);
-            let th6 = if s5abs > 1e-12 {
-                let k6 = s4 * ws;
-                (-w.y * k6).atan2(w.x * k6)
+            let th5 = ws * th5_pos;
+            let (th6, s6, c6) = if ws > 0.0 {
+                (th6_pos, s6_pos, c6_pos)
             } else {
-                seed[5]
+                (th6_pos + std::f64::consts::PI, -s6_pos, -c6_pos)
             };
             // T14 = A1⁻¹·T06′·(A5·A6′)⁻¹.
             let a6p = LinkFrame {
-                r: crate::ik::rz_cs(th6.cos(), th6.sin()),
+                r: crate::ik::rz_cs(c6, s6),
                 p: nalgebra::Vector3::new(0.0, 0.0, d6),
             };
-            let t14 = t16.compose(&dh_frame_theta(&l[4], th5).compose(&a6p).inverse());
-            let th234 = t14.r[(1, 0)].atan2(t14.r[(0, 0)]);
-            let (s234, c234) = th234.sin_cos();
+            let a56 = dh_frame_sc(&l[4], (ws * s5abs, c5), alpha5).compose(&a6p);
+            let t14 = t16.compose(&a56.inverse());
+            let (r10, r00) = (t14.r[(1, 0)], t14.r[(0, 0)]);
+            let th234 = r10.atan2(r00);
+            let h = r00.hypot(r10);
+            let (s234, c234) = if h > 0.0 {
+                (r10 / h, r00 / h)
+            } else {
+                (0.0, 1.0)
+            };
             let x = t14.p.x - a4 * c234;
             let y = t14.p.y - a4 * s234;
             let w2 = x * x + y * y;
@@ -120,17 +149,21 @@ pub(crate) fn solve(
             }
             let s3abs = (1.0 - c3 * c3).max(0.0).sqrt();
             let elbow_sing = s3abs < SINGULAR_TOL;
+            let th3_up = s3abs.atan2(c3);
             let elbows: &[(f64, Elbow)] = if s3abs > 0.0 {
                 &[(1.0, Elbow::Up), (-1.0, Elbow::Down)]
             } else {
                 &[(1.0, Elbow::Up)]
             };
+            let (k, m) = (a2 + a3 * c3, a3 * s3abs);
             for &(e, elbow) in elbows {
-                let th3 = e * s3abs.atan2(c3);
-                let th2 = y.atan2(x) - (a3 * th3.sin()).atan2(a2 + a3 * c3);
+                let th3 = e * th3_up;
+                // θ2 = atan2(y, x) − atan2(a3·s3, a2 + a3·c3), as one atan2.
+                let b = e * m;
+                let th2 = (y * k - x * b).atan2(x * k + y * b);
                 let th4 = wrap_pi(th234 - th2 - th3);
                 out.push((
-                    [th1, wrap_pi(th2), th3, th4, th5, wrap_pi(th6)],
+                    [th1, th2, th3, th4, th5, wrap_pi(th6)],
                     IkBranch {
                         shoulder,
                         elbow,
