@@ -46,6 +46,9 @@ pub enum Command {
     Screenshot(crate::view_cmd::ScreenshotArgs),
     /// Run a scene headlessly: plan its tasks, write paths, plots, robot programs and a report.
     Run(crate::run_cmd::RunArgs),
+    /// Convert a joint path (`t,q1..qn` CSV) into a robot program: URScript, ROS 2, MoveIt,
+    /// Fanuc TP, ABB RAPID, KUKA KRL, JSON or CSV.
+    Export(crate::export_cmd::ExportArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -70,6 +73,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Open(args)) => crate::view_cmd::run_open(args),
         Some(Command::Screenshot(args)) => crate::view_cmd::run_screenshot(args),
         Some(Command::Run(args)) => crate::run_cmd::run(args),
+        Some(Command::Export(args)) => crate::export_cmd::run(args),
         Some(Command::Demo) => crate::demo::run(),
         None => crate::view_cmd::run_default(),
     }

@@ -1,10 +1,14 @@
-//! Writing a joint path out: the timed path as CSV, the robot programs (generic JSON, ABB RAPID,
-//! KUKA KRL) and the joint-profile plot. Used by `rpar run` and by the window's export button.
+//! Writing a joint path out: the timed path as CSV, the robot programs (generic JSON, ROS 2 and
+//! MoveIt YAML, and the controller languages the robot's maker uses: ABB RAPID, KUKA KRL,
+//! URScript, Fanuc TP) and the joint-profile plot. Used by `rpar run` and by the window's export
+//! button.
 
 use std::path::Path;
 
 use rpar_core::io::{path_csv, write_atomic};
-use rpar_core::program::{ProgramPath, to_json, to_krl, to_rapid};
+use rpar_core::program::blend::{DEFAULT_MAX_BLEND, blend_radii};
+use rpar_core::program::{Format, ProgramOptions, ProgramPath};
+use rpar_core::validity::{CheckSettings, Validator};
 
 /// What a joint path writes: the timed path, and the programs over `waypoints` reached at
 /// `times`.
@@ -23,6 +27,11 @@ pub struct PathFiles<'a> {
     pub waypoints: &'a [rpar_core::Joints],
     /// Times the waypoints are reached (s).
     pub times: &'a [f64],
+    /// Waypoints where the robot must stop (the task's intermediate goals).
+    pub stops: &'a [usize],
+    /// The CFV the path was planned in: the programs blend only where a cut corner stays
+    /// inside it, and not at all without one.
+    pub cfv: Option<&'a rpar_core::cfv::Cfv>,
     /// Where the path came from, for the programs' comments.
     pub source: &'a str,
 }
@@ -57,49 +66,55 @@ pub fn write(
     Ok(())
 }
 
-/// Writes `path_NAME.csv`, `NAME.json`, `joints_NAME.png` and, for six-axis rotary robots,
-/// `NAME.mod`, `NAME.src` and `NAME.dat` into `dir`.
+/// Writes `path_NAME.csv`, `joints_NAME.png` and every program format the robot gets
+/// ([`Format::for_robot`]: `NAME.json`, `NAME.ros2.yaml`, `NAME.moveit.yaml`, and `NAME.mod`,
+/// `NAME.src`/`.dat`, `NAME.script` or `NAME.ls`) into `dir`. Every program is rendered before
+/// the first is written.
 pub fn write_path_files(
     dir: &Path,
     f: &PathFiles,
     written: &mut Vec<String>,
 ) -> Result<(), ExportError> {
-    write(
-        dir,
-        &format!("path_{}.csv", f.name),
-        path_csv(f.t, f.q).as_bytes(),
-        written,
-    )?;
+    let blends = match f.cfv {
+        Some(cfv) if !cfv.is_empty() => {
+            let v = Validator::new(f.robot, cfv, &[], CheckSettings::default());
+            blend_radii(&v, f.waypoints, f.stops, DEFAULT_MAX_BLEND)
+        }
+        _ => Vec::new(),
+    };
     let program = ProgramPath {
         name: f.name,
         robot: f.robot,
         waypoints: f.waypoints,
         times: f.times,
         comment: f.source,
+        stops: f.stops,
+        blends: &blends,
     };
+    let options = ProgramOptions::default();
+    let mut files = Vec::new();
+    for format in Format::for_robot(f.robot) {
+        if format == Format::Csv {
+            // The timed path below is the CSV.
+            continue;
+        }
+        for (suffix, text) in format.render(&program, &options)? {
+            files.push((format!("{}{suffix}", f.name), text));
+        }
+    }
+    for format in Format::ALL {
+        if let Err(e) = format.can_express(f.robot) {
+            eprintln!("rpar: no {} program for {}: {e}", format.title(), f.name);
+        }
+    }
     write(
         dir,
-        &format!("{}.json", f.name),
-        to_json(&program)?.as_bytes(),
+        &format!("path_{}.csv", f.name),
+        path_csv(f.t, f.q).as_bytes(),
         written,
     )?;
-    // The vendor programs the robot can be expressed in; the others are skipped with the reason.
-    match program.six_revolute("ABB RAPID") {
-        Ok(()) => write(
-            dir,
-            &format!("{}.mod", f.name),
-            to_rapid(&program)?.as_bytes(),
-            written,
-        )?,
-        Err(e) => eprintln!("rpar: {}.mod not written: {e}", f.name),
-    }
-    match program.six_revolute("KUKA KRL") {
-        Ok(()) => {
-            let (src, dat) = to_krl(&program)?;
-            write(dir, &format!("{}.src", f.name), src.as_bytes(), written)?;
-            write(dir, &format!("{}.dat", f.name), dat.as_bytes(), written)?;
-        }
-        Err(e) => eprintln!("rpar: {}.src and .dat not written: {e}", f.name),
+    for (name, text) in &files {
+        write(dir, name, text.as_bytes(), written)?;
     }
     match crate::plot::joint_profiles(&f.title, f.robot, f.t, f.q) {
         Ok(png) => write(dir, &format!("joints_{}.png", f.name), &png, written)?,

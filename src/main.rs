@@ -6,6 +6,7 @@ mod cli;
 mod curve_cmd;
 mod demo;
 mod error;
+mod export_cmd;
 mod kin;
 mod plan_cmd;
 mod run_cmd;

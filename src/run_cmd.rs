@@ -157,6 +157,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         task_reports.push(task_report(
             &a.out,
             &source,
+            &scene.cfv,
             spec,
             qs,
             outcome,
@@ -168,6 +169,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         curve_reports.push(curve_report(
             &a.out,
             &source,
+            &scene.cfv,
             app.world(),
             *e,
             &spec.name,
@@ -234,6 +236,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
 fn task_report(
     out: &Path,
     source: &str,
+    cfv: &rpar_core::cfv::Cfv,
     spec: &TaskSpec,
     qs: &[rpar_core::Joints],
     outcome: &Outcome,
@@ -252,6 +255,8 @@ fn task_report(
                     q: &plan.timed.q,
                     waypoints: &plan.waypoints,
                     times: &plan.timed.waypoint_times,
+                    stops: &plan.stops(),
+                    cfv: Some(cfv),
                     source,
                 },
                 written,
@@ -286,6 +291,7 @@ fn task_report(
 fn curve_report(
     out: &Path,
     source: &str,
+    cfv: &rpar_core::cfv::Cfv,
     world: &World,
     e: Entity,
     name: &str,
@@ -333,6 +339,8 @@ fn curve_report(
                 q: &o.q,
                 waypoints: &o.q,
                 times: &o.t,
+                stops: &[],
+                cfv: Some(cfv),
                 source,
             },
             written,

@@ -266,13 +266,15 @@ pub fn export(world: &mut World, dir: &Path) -> Result<String, SessionError> {
         .next()
         .map(|r| r.model.clone())
         .ok_or(SessionError::NoRobot)?;
-    let (waypoints, times) = match world.get::<PlannedPath>(source) {
+    let (waypoints, times, stops) = match world.get::<PlannedPath>(source) {
         Some(p) => (
             p.plan.waypoints.clone(),
             p.plan.timed.waypoint_times.clone(),
+            p.plan.stops(),
         ),
-        None => (tr.q.clone(), tr.t.clone()),
+        None => (tr.q.clone(), tr.t.clone(), Vec::new()),
     };
+    let cfv = world.resource::<CfvVolume>().0.clone();
     create_dir(dir)?;
     let mut written = Vec::new();
     crate::export::write_path_files(
@@ -285,6 +287,8 @@ pub fn export(world: &mut World, dir: &Path) -> Result<String, SessionError> {
             q: &tr.q,
             waypoints: &waypoints,
             times: &times,
+            stops: &stops,
+            cfv: Some(&cfv),
             source: "rpar window session",
         },
         &mut written,

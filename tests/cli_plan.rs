@@ -1,5 +1,6 @@
 //! The `rpar plan` contract through the real binary: the timed path CSV and the report, exit 3
-//! with the closest approach when no path exists, exit 2 for bad input, nothing half-written.
+//! with the closest approach when no path exists, exit 2 for bad input, nothing half-written;
+//! and `rpar export`, which turns such a CSV into each robot program format.
 
 use std::path::PathBuf;
 
@@ -166,4 +167,97 @@ fn no_path_exits_3_and_bad_input_exits_2() {
     assert_eq!(code, 3);
     assert_eq!(rep["status"], "start_invalid");
     assert!(err.contains("start configuration is invalid"), "{err}");
+}
+
+/// A `ur5e` path of four waypoints timed under its limits, written as rpar writes paths.
+fn ur_csv(name: &str) -> (PathBuf, Vec<Joints>, Vec<f64>) {
+    let robot = rpar_core::RobotModel::load("ur5e").expect("ur5e");
+    let h = robot.home;
+    let mut w = vec![h; 4];
+    w[1][0] += 0.5;
+    w[2][0] += 0.5;
+    w[2][2] -= 0.4;
+    w[3][3] += 0.6;
+    w[3][5] -= 0.8;
+    let timed = rpar_core::plan::time_parameterise(&robot, &w, 0.01, 1.0);
+    let path = tmp(name);
+    std::fs::write(&path, rpar_core::io::path_csv(&timed.t, &timed.q)).expect("write");
+    (path, w, timed.waypoint_times)
+}
+
+/// `rpar export` of `path` for `robot` in `format` into `out`.
+fn export(
+    path: &std::path::Path,
+    robot: &str,
+    format: &str,
+    out: &std::path::Path,
+) -> (i32, Value, String) {
+    rpar(&[
+        "export",
+        "--path",
+        path.to_str().expect("utf-8"),
+        "--robot",
+        robot,
+        "--format",
+        format,
+        "--out",
+        out.to_str().expect("utf-8"),
+    ])
+}
+
+#[test]
+fn export_reduces_a_sampled_path_to_its_waypoints_in_every_format() {
+    let (csv, w, t) = ur_csv("ur_path.csv");
+    for (format, file) in [
+        ("urscript", "p.script"),
+        ("ros2", "p.ros2.yaml"),
+        ("moveit", "p.moveit.yaml"),
+        ("fanuc", "p.ls"),
+        ("rapid", "p.mod"),
+        ("krl", "p.src"),
+        ("json", "p.json"),
+        ("csv", "p.csv"),
+    ] {
+        let out = tmp(file);
+        let (code, report, err) = export(&csv, "ur5e", format, &out);
+        assert_eq!(code, 0, "{format}: {err}");
+        assert_eq!(report["waypoints"], w.len(), "{format}");
+        assert!(out.is_file(), "{format}");
+    }
+    // The waypoint CSV is the original waypoints at their times, found from the samples.
+    let rows = rpar_core::io::read_csv(&tmp("p.csv"), &["t", "q1", "q2", "q3", "q4", "q5", "q6"])
+        .expect("csv");
+    assert_eq!(rows.len(), w.len());
+    for ((_, r), (wq, wt)) in rows.iter().zip(w.iter().zip(&t)) {
+        assert!((r[0] - wt).abs() < 1e-6);
+        for j in 0..6 {
+            assert!((r[j + 1] - wq[j]).abs() < 1e-8);
+        }
+    }
+    assert!(tmp("p.dat").is_file(), "KRL's .dat beside the .src");
+}
+
+#[test]
+fn export_refuses_what_a_format_cannot_express_and_writes_nothing() {
+    let robot = rpar_core::RobotModel::load("panda").expect("panda");
+    let path = tmp("panda.csv");
+    std::fs::write(
+        &path,
+        rpar_core::io::path_csv(&[0.0, 1.0], &[robot.home, robot.home]),
+    )
+    .expect("write");
+    let out = tmp("panda.mod");
+    let (code, _, err) = export(&path, "panda", "rapid", &out);
+    assert_eq!(code, 2);
+    assert!(err.contains("7 joints"), "{err}");
+    assert!(!out.exists());
+    // A path for another joint count names the file and what it expected.
+    let (csv, _, _) = ur_csv("six.csv");
+    let (code, _, err) = export(&csv, "panda", "ros2", &out);
+    assert_eq!(code, 2);
+    assert!(err.contains("six.csv") && err.contains("q7"), "{err}");
+    let (code, _, err) = export(&csv, "ur5e", "kuka", &out);
+    assert_eq!(code, 2);
+    assert!(err.contains("urscript"), "{err}");
+    assert!(!out.exists());
 }

@@ -1,8 +1,8 @@
 //! Every scene in `scenes/` runs headlessly through `rpar run` with its expectations holding,
 //! and its outputs check against independent truth: each timed path sample is re-checked inside
-//! the scene's CFV, paths start and end at the task's configurations, and the robot programs and
-//! the PLY are well formed. A failing expectation exits 3; the scene parser never panics on
-//! mutated input.
+//! the scene's CFV, paths start and end at the task's configurations, and the robot programs (in
+//! the formats each robot gets) and the PLY are well formed. A failing expectation exits 3; the
+//! scene parser never panics on mutated input.
 
 mod common;
 
@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 use rpar_core::Joints;
 use rpar_core::io::read_csv;
+use rpar_core::program::Format;
 use rpar_core::rng::SplitMix64;
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_scene::Scene;
@@ -79,12 +80,29 @@ fn every_scene_runs_with_its_expectations() {
             for w in rows.windows(2) {
                 assert!(w[1][0] > w[0][0], "time increases");
             }
-            let rapid =
-                std::fs::read_to_string(out.join(format!("{}.mod", spec.name))).expect("rapid");
-            assert!(rapid.starts_with("MODULE ") && rapid.trim_end().ends_with("ENDMODULE"));
-            assert!(rapid.contains("MoveAbsJ"));
-            let krl = std::fs::read_to_string(out.join(format!("{}.src", spec.name))).expect("krl");
-            assert!(krl.contains("\nDEF ") && krl.trim_end().ends_with("END"));
+            // Each program the robot gets is there and well formed at a glance (the formats'
+            // readers are in rpar_core's program tests).
+            for format in Format::for_robot(&scene.robot) {
+                if format == Format::Csv {
+                    continue;
+                }
+                let file = out.join(format!("{}{}", spec.name, format.suffixes()[0]));
+                let text = std::fs::read_to_string(&file)
+                    .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+                let (head, tail) = match format {
+                    Format::Rapid => ("MODULE ", "ENDMODULE"),
+                    Format::Krl => ("&ACCESS", "END"),
+                    Format::UrScript => ("def ", "end"),
+                    Format::Fanuc => ("/PROG", "/END"),
+                    Format::Ros2 | Format::MoveIt => ("# ", "}"),
+                    _ => ("{", "}"),
+                };
+                assert!(
+                    text.starts_with(head) && text.trim_end().ends_with(tail),
+                    "{}",
+                    file.display()
+                );
+            }
             let png = std::fs::read(out.join(format!("joints_{}.png", spec.name))).expect("plot");
             assert_eq!(&png[1..4], b"PNG");
         }

@@ -186,6 +186,8 @@ fn rapid_modules_follow_the_grammar_and_round_trip_the_joints() {
             waypoints: &w,
             times: &t,
             comment: "test",
+            stops: &[],
+            blends: &[],
         };
         let moves = read_rapid(&to_rapid(&p).expect("rapid"));
         assert_eq!(moves.len(), w.len());
@@ -212,6 +214,8 @@ fn krl_programs_follow_the_grammar_and_round_trip_the_joints() {
         waypoints: &w,
         times: &t,
         comment: "",
+        stops: &[],
+        blends: &[],
     };
     let (src, dat) = to_krl(&p).expect("krl");
     let (points, last_approx) = read_krl(&src);
@@ -239,6 +243,8 @@ fn csv_and_json_round_trip() {
         waypoints: &w,
         times: &t,
         comment: "c",
+        stops: &[],
+        blends: &[],
     };
     let csv = to_csv(&p).expect("csv");
     let rows: Vec<Vec<f64>> = csv
@@ -268,6 +274,8 @@ fn paths_past_the_limits_or_badly_timed_are_refused() {
         waypoints: &w,
         times: &[0.0, 0.5, 0.5],
         comment: "",
+        stops: &[],
+        blends: &[],
     };
     assert_eq!(to_rapid(&p), Err(ProgramError::Times { index: 2 }));
     w[1][4] = 3.0;
@@ -277,6 +285,8 @@ fn paths_past_the_limits_or_badly_timed_are_refused() {
         waypoints: &w,
         times: &t,
         comment: "",
+        stops: &[],
+        blends: &[],
     };
     assert!(matches!(
         to_krl(&p),

@@ -26,12 +26,51 @@ pub struct TimedPath {
 
 /// One segment's profile: duration of the speed ramp and of the whole move, peak speed and
 /// acceleration of `s ∈ [0, 1]`.
-#[derive(Clone, Copy, Debug)]
-struct Profile {
-    ramp: f64,
-    total: f64,
-    v: f64,
-    a: f64,
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Profile {
+    /// Duration of each speed ramp (s).
+    pub ramp: f64,
+    /// Duration of the whole move (s).
+    pub total: f64,
+    /// Peak `ds/dt` (1/s).
+    pub v: f64,
+    /// `|d²s/dt²|` on the ramps (1/s²).
+    pub a: f64,
+}
+
+impl Profile {
+    /// The profile of the move `dq` that takes exactly `dt` seconds: the fastest profile under
+    /// the robot's limits slowed by `k = fastest / dt` (speeds `·k`, accelerations `·k²`), which
+    /// is what [`time_parameterise`] runs at the speed scale `k`. This is the segment a
+    /// program's fine-point move runs, recovered from its times.
+    pub fn for_duration(robot: &RobotModel, dq: &Joints, dt: f64) -> Profile {
+        let fastest = profile(dq, &robot.vmax(), &robot.amax());
+        if fastest.total <= 0.0 || dt.is_nan() || dt <= 0.0 {
+            return fastest;
+        }
+        let k = fastest.total / dt;
+        Profile {
+            ramp: fastest.ramp / k,
+            total: dt,
+            v: fastest.v * k,
+            a: fastest.a * k * k,
+        }
+    }
+
+    /// `(s, ds/dt, d²s/dt²)` at `t` seconds into the move.
+    pub fn at(&self, t: f64) -> (f64, f64, f64) {
+        if self.total <= 0.0 {
+            return (1.0, 0.0, 0.0);
+        }
+        let t = t.clamp(0.0, self.total);
+        if t < self.ramp {
+            (s_at(self, t), self.a * t, self.a)
+        } else if t <= self.total - self.ramp {
+            (s_at(self, t), self.v, 0.0)
+        } else {
+            (s_at(self, t), self.a * (self.total - t), -self.a)
+        }
+    }
 }
 
 fn profile(dq: &Joints, vmax: &Joints, amax: &Joints) -> Profile {
