@@ -64,6 +64,10 @@ pub struct PlanArgs {
     /// Beam neighbourhood.
     #[arg(long, value_enum, default_value = "axis")]
     pub neighbourhood: NeighbourhoodChoice,
+    /// Beam: coarse to fine, searching at this multiple of ε first and refining at ε (0: the
+    /// plain §3.3 search).
+    #[arg(long, default_value_t = 0)]
+    pub coarse: u32,
     /// Iteration limit per leg.
     #[arg(long, default_value_t = 20_000)]
     pub max_iterations: usize,
@@ -143,6 +147,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
                     NeighbourhoodChoice::Axis => Neighbourhood::Axis,
                     NeighbourhoodChoice::Full => Neighbourhood::Full,
                 },
+                coarse: a.coarse,
             },
             PlannerChoice::RrtConnect => rpar_core::plan::PlannerChoice::RrtConnect,
         },

@@ -73,6 +73,7 @@ fn cancelling_stops_the_job_and_leaves_none_behind() {
             k: 8,
             eps_deg: vec![0.01],
             neighbourhood: Default::default(),
+            coarse: 0,
         },
         max_iterations: 10_000_000,
         max_time_s: 600.0,

@@ -1,6 +1,7 @@
 //! Criterion benchmarks of the Class I planners side by side on the reference task: a PUMA 560
 //! move through a tube of 40 spheres (radius 0.12 m) arcing between two end-effector positions.
-//! Path quality and validity checks are printed once per planner before timing.
+//! Path quality and validity checks are printed once per planner before timing. `beam` is the
+//! plain §3.3 search, `beam_coarse4` the coarse-to-fine option at 4ε.
 
 use std::hint::black_box;
 
@@ -18,8 +19,16 @@ fn bench(c: &mut Criterion) {
     };
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
     let beam = BeamSearch::default();
+    let coarse = BeamSearch {
+        coarse: 4,
+        ..BeamSearch::default()
+    };
     let rrt = RrtConnect::default();
-    for planner in [&beam as &dyn Planner, &rrt] {
+    for (label, planner) in [
+        ("beam", &beam as &dyn Planner),
+        ("beam_coarse4", &coarse),
+        ("rrt-connect", &rrt),
+    ] {
         let problem = PlanProblem {
             validator: &v,
             start: a,
@@ -31,8 +40,7 @@ fn bench(c: &mut Criterion) {
             Ok(out) => {
                 let short = shortcut(&v, &out.waypoints);
                 eprintln!(
-                    "{}: {:.2} ms, {} iterations, {} expanded, {} validity checks, {} waypoints, length {:.3} rad (shortcut {:.3} rad, {} waypoints), effort {:.2} J",
-                    planner.name(),
+                    "{label}: {:.2} ms, {} iterations, {} expanded, {} validity checks, {} waypoints, length {:.3} rad (shortcut {:.3} rad, {} waypoints), effort {:.2} J",
                     out.stats.planning_ms,
                     out.stats.iterations,
                     out.stats.expanded,
@@ -44,9 +52,9 @@ fn bench(c: &mut Criterion) {
                     out.effort.effort
                 );
             }
-            Err(e) => eprintln!("{}: {e}", planner.name()),
+            Err(e) => eprintln!("{label}: {e}"),
         }
-        c.bench_function(&format!("plan_reference/{}", planner.name()), |bch| {
+        c.bench_function(&format!("plan_reference/{label}"), |bch| {
             bch.iter(|| {
                 black_box(
                     planner

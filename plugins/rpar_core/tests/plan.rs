@@ -260,6 +260,7 @@ fn where_two_branches_meet_the_cheaper_is_kept() {
         k: 4,
         eps: Joints::repeat(6, eps),
         neighbourhood: Neighbourhood::Axis,
+        coarse: 0,
     };
     let out = beam
         .plan(&problem(&v, start, goal, &cost), &JobControl::none())
@@ -309,6 +310,7 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
         k: 4,
         eps: Joints::repeat(6, 0.08),
         neighbourhood: Neighbourhood::Full,
+        coarse: 0,
     };
     let one = beam
         .plan(&problem(&v, a, b, &JointDistance), &JobControl::none())
@@ -445,4 +447,50 @@ fn time_parameterisation_respects_every_limit() {
     }
     let slow = time_parameterise(&robot, &path, dt, 0.5);
     assert!(slow.duration > 1.9 * timed.duration);
+}
+
+#[test]
+fn coarse_to_fine_keeps_to_the_fine_lattice_and_falls_back_to_the_plain_search() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let plain = BeamSearch::default();
+    let eps = plain.eps[0];
+    let coarse = BeamSearch {
+        coarse: 4,
+        ..BeamSearch::default()
+    };
+    let one = coarse
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("path");
+    let two = coarse
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("path");
+    assert_eq!(one.waypoints, two.waypoints, "deterministic");
+    assert_eq!(one.waypoints[0], a);
+    assert_eq!(*one.waypoints.last().expect("goal"), b);
+    // Every waypoint but the goal is a point of the fine lattice a + ε·ℤⁿ.
+    for q in &one.waypoints[..one.waypoints.len() - 1] {
+        for j in 0..6 {
+            let k = (q[j] - a[j]) / eps;
+            assert!(
+                (k - k.round()).abs() < 1e-9,
+                "joint {j} off the lattice: {k}"
+            );
+        }
+    }
+    assert_path_inside(&robot, &cfv, &one.waypoints);
+    // Steps 16 ε long leave the tube at once: the coarse search is exhausted and the plain
+    // search's path comes out unchanged.
+    let too_coarse = BeamSearch {
+        coarse: 16,
+        ..BeamSearch::default()
+    };
+    let fallback = too_coarse
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("path");
+    let reference = plain
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("path");
+    assert_eq!(fallback.waypoints, reference.waypoints);
+    assert!(fallback.stats.iterations > reference.stats.iterations);
 }

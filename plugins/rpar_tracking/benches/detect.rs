@@ -1,5 +1,7 @@
 //! Criterion benchmarks of detection plus pose on synthetic frames at 640×480 and 1280×720
-//! (two markers in view: the base and the probe).
+//! (two markers in view: the base and the probe); and the camera worker's detection on the
+//! default scene's bench (`scenes/default.ron`, a cutting mat behind the markers): the whole
+//! frame with the classic and the ArUco3 detector, and the previous frame's marker windows.
 
 use std::hint::black_box;
 
@@ -77,5 +79,79 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+fn default_scene(c: &mut Criterion) {
+    use rpar_tracking::feed::Processor;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.ron");
+    let Ok(scene) = rpar_scene::Scene::load(&path) else {
+        return;
+    };
+    let rpar_scene::CameraConfig::Synthetic(bench) = &scene.file.camera else {
+        return;
+    };
+    let Ok(mut cam) = rpar_tracking::bench::camera(bench, &scene.map) else {
+        return;
+    };
+    let Ok(Some(frame)) = cam.next_frame() else {
+        return;
+    };
+    let calib = rpar_tracking::bench::calibration(bench);
+    let Ok(classic) = Detector::new(&scene.map.dictionary) else {
+        return;
+    };
+    let found = classic.detect(&frame.image).unwrap_or_default();
+    let side = |d: &rpar_tracking::detect::Detection| {
+        let c = d.corners;
+        ((c[0][0] - c[1][0]).hypot(c[0][1] - c[1][1]))
+            .min((c[1][0] - c[2][0]).hypot(c[1][1] - c[2][1]))
+    };
+    let smallest = found.iter().map(side).fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "default scene: {} markers, smallest side {smallest:.1} px",
+        found.len()
+    );
+    let mut g = c.benchmark_group("default_scene_640x480");
+    g.bench_function("detect_whole_frame_classic", |b| {
+        b.iter(|| black_box(classic.detect(black_box(&frame.image)).map(|d| d.len())));
+    });
+    for min_px in [16.0, 32.0] {
+        let Ok(a3) = Detector::aruco3(&scene.map.dictionary, min_px, calib.width.max(calib.height))
+        else {
+            return;
+        };
+        let n = a3.detect(&frame.image).map(|d| d.len()).unwrap_or(0);
+        eprintln!("aruco3 with markers from {min_px} px: {n} found");
+        g.bench_function(format!("detect_whole_frame_aruco3_{min_px}px"), |b| {
+            b.iter(|| black_box(a3.detect(black_box(&frame.image)).map(|d| d.len())));
+        });
+    }
+    for windows in [false, true] {
+        let Ok(mut p) = Processor::new(calib.clone(), scene.map.clone(), false) else {
+            return;
+        };
+        p.set_windows(windows);
+        let _ = p.process(0, &frame);
+        let mut i = 0;
+        g.bench_function(
+            if windows {
+                "processor_windows"
+            } else {
+                "processor_whole_frame"
+            },
+            |b| {
+                b.iter(|| {
+                    i += 1;
+                    black_box(p.process(i, &frame).map(|f| f.observations.len()))
+                });
+            },
+        );
+        eprintln!(
+            "windows {windows}: {} of {} frames searched whole",
+            p.full_searches(),
+            i + 1
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, default_scene);
 criterion_main!(benches);

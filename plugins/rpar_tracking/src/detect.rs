@@ -78,6 +78,10 @@ pub struct MarkerObservation {
     pub solutions: Vec<(Pose, f64)>,
 }
 
+/// The side (px) ArUco3 scales the smallest expected marker to before searching contours: the
+/// paper's τc, 16–32 in practice.
+pub const ARUCO3_CANONICAL_PX: f64 = 32.0;
+
 /// Detector with its dictionary and parameters.
 pub struct Detector {
     dict: Ptr<Dictionary>,
@@ -105,13 +109,59 @@ impl Detector {
         Ok(Self { dict, params })
     }
 
+    /// A detector using ArUco3 (Romero-Ramirez et al., "Speeded up detection of squared
+    /// fiducial markers", 2018): contours are searched in a copy of the image scaled so that
+    /// the smallest marker expected, `min_marker_px` pixels on a side, is
+    /// [`ARUCO3_CANONICAL_PX`] pixels there, then decoded at full resolution. `max_side` is the
+    /// image's larger side (px). Markers smaller than `min_marker_px` may be missed.
+    pub fn aruco3(
+        dictionary_name: &str,
+        min_marker_px: f64,
+        max_side: u32,
+    ) -> Result<Self, TrackingError> {
+        let mut d = Self::new(dictionary_name)?;
+        let tau_c = ARUCO3_CANONICAL_PX.min(min_marker_px.floor().max(8.0));
+        // OpenCV's eq. (2): the smallest side found is τc + max(w, h)·τi.
+        let tau_i = ((min_marker_px - tau_c) / f64::from(max_side.max(1))).clamp(0.0, 1.0);
+        d.params.set_use_aruco3_detection(true);
+        d.params.set_min_side_length_canonical_img(tau_c as i32);
+        d.params
+            .set_min_marker_length_ratio_original_img(tau_i as f32);
+        Ok(d)
+    }
+
     /// The dictionary.
     pub fn dictionary(&self) -> &Ptr<Dictionary> {
         &self.dict
     }
 
+    /// Detects markers inside the rectangle `[x, y, width, height]` (px, clamped to the image),
+    /// with corners in the whole image's pixels.
+    pub fn detect_in(&self, image: &Mat, rect: [i32; 4]) -> Result<Vec<Detection>, TrackingError> {
+        let size = image.size()?;
+        let x0 = rect[0].clamp(0, size.width);
+        let y0 = rect[1].clamp(0, size.height);
+        let x1 = (rect[0] + rect[2]).clamp(0, size.width);
+        let y1 = (rect[1] + rect[3]).clamp(0, size.height);
+        if x1 - x0 < 8 || y1 - y0 < 8 {
+            return Ok(Vec::new());
+        }
+        let crop = Mat::roi(image, opencv::core::Rect::new(x0, y0, x1 - x0, y1 - y0))?;
+        let mut out = self.detect(&crop)?;
+        for d in &mut out {
+            for c in &mut d.corners {
+                c[0] += f64::from(x0);
+                c[1] += f64::from(y0);
+            }
+        }
+        Ok(out)
+    }
+
     /// Detects markers in a grey (or colour) image.
-    pub fn detect(&self, image: &Mat) -> Result<Vec<Detection>, TrackingError> {
+    pub fn detect(
+        &self,
+        image: &impl opencv::core::ToInputArray,
+    ) -> Result<Vec<Detection>, TrackingError> {
         let mut corners: Vector<Vector<Point2f>> = Vector::new();
         let mut ids: Vector<i32> = Vector::new();
         let mut rejected: Vector<Vector<Point2f>> = Vector::new();

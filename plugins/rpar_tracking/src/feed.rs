@@ -69,7 +69,17 @@ pub fn pinhole(c: &Calibration) -> Pinhole {
     }
 }
 
+/// A full-frame search at least this often (frames), so that markers coming into view are found
+/// while the others are searched where they were.
+pub const FULL_SEARCH_EVERY: u32 = 10;
+
 /// Detection, pose and display conversion of frames from one calibrated camera.
+///
+/// Markers are searched first where they were in the previous frame: in a window around each
+/// one's corners (its size plus 60 %, and at least 24 px, either side, for motion at camera
+/// rate). A full-frame pass runs when one of them is not found there, when none was seen, and
+/// every [`FULL_SEARCH_EVERY`] frames. The windows skip the rest of the image, whose texture
+/// (a cutting mat's grid) gives the detector many candidate quads to reject.
 pub struct Processor {
     calib: Calibration,
     detector: Detector,
@@ -77,6 +87,56 @@ pub struct Processor {
     previous: BTreeMap<u32, Pose>,
     undistort: Option<(Mat, Mat)>,
     display: bool,
+    /// Each mapped marker's corners in the last frame it was searched for.
+    last_seen: BTreeMap<u32, [[f64; 2]; 4]>,
+    /// Frames since the last full-frame search.
+    since_full: u32,
+    /// Whether to search the previous frame's windows first.
+    windows: bool,
+    /// How many of the frames so far took the full-frame search.
+    full_searches: u64,
+}
+
+/// The search window around a marker's corners: `[x, y, width, height]` (px).
+fn window(corners: &[[f64; 2]; 4]) -> [i32; 4] {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for c in corners {
+        x0 = x0.min(c[0]);
+        y0 = y0.min(c[1]);
+        x1 = x1.max(c[0]);
+        y1 = y1.max(c[1]);
+    }
+    let margin = (0.6 * (x1 - x0).max(y1 - y0)).max(24.0);
+    let (x0, y0) = ((x0 - margin).floor(), (y0 - margin).floor());
+    let (x1, y1) = ((x1 + margin).ceil(), (y1 + margin).ceil());
+    [x0 as i32, y0 as i32, (x1 - x0) as i32, (y1 - y0) as i32]
+}
+
+/// Rectangles that overlap merged into their bounding box, until none overlap.
+fn merge(mut rects: Vec<[i32; 4]>) -> Vec<[i32; 4]> {
+    let overlap = |a: &[i32; 4], b: &[i32; 4]| {
+        a[0] < b[0] + b[2] && b[0] < a[0] + a[2] && a[1] < b[1] + b[3] && b[1] < a[1] + a[3]
+    };
+    let mut merged = true;
+    while merged {
+        merged = false;
+        'outer: for i in 0..rects.len() {
+            for j in i + 1..rects.len() {
+                if overlap(&rects[i], &rects[j]) {
+                    let (a, b) = (rects[i], rects[j]);
+                    let x0 = a[0].min(b[0]);
+                    let y0 = a[1].min(b[1]);
+                    let x1 = (a[0] + a[2]).max(b[0] + b[2]);
+                    let y1 = (a[1] + a[3]).max(b[1] + b[3]);
+                    rects[i] = [x0, y0, x1 - x0, y1 - y0];
+                    rects.remove(j);
+                    merged = true;
+                    break 'outer;
+                }
+            }
+        }
+    }
+    rects
 }
 
 impl Processor {
@@ -109,7 +169,50 @@ impl Processor {
             previous: BTreeMap::new(),
             undistort,
             display,
+            last_seen: BTreeMap::new(),
+            since_full: 0,
+            windows: true,
+            full_searches: 0,
         })
+    }
+
+    /// Whether to search the previous frame's marker windows before the whole frame (on by
+    /// default; off searches every frame whole).
+    pub fn set_windows(&mut self, on: bool) {
+        self.windows = on;
+    }
+
+    /// How many frames so far were searched whole.
+    pub fn full_searches(&self) -> u64 {
+        self.full_searches
+    }
+
+    /// This frame's detections: in the previous frame's windows when they find every marker
+    /// seen there, else in the whole frame.
+    fn find(&mut self, image: &Mat) -> Result<Vec<crate::detect::Detection>, TrackingError> {
+        if self.windows && !self.last_seen.is_empty() && self.since_full + 1 < FULL_SEARCH_EVERY {
+            let rects = merge(self.last_seen.values().map(window).collect());
+            let mut found: Vec<crate::detect::Detection> = Vec::new();
+            for r in rects {
+                for d in self.detector.detect_in(image, r)? {
+                    if !found.iter().any(|f| f.id == d.id) {
+                        found.push(d);
+                    }
+                }
+            }
+            if self
+                .last_seen
+                .keys()
+                .all(|id| found.iter().any(|d| d.id == *id))
+            {
+                self.since_full += 1;
+                found.sort_by_key(|d| d.id);
+                return Ok(found);
+            }
+        }
+        self.since_full = 0;
+        self.full_searches += 1;
+        self.detector.detect(image)
     }
 
     /// The calibration frames must have.
@@ -125,7 +228,9 @@ impl Processor {
         let t0 = Instant::now();
         let mut observations = Vec::new();
         let mut unmapped = Vec::new();
-        for det in self.detector.detect(&frame.image)? {
+        let found = self.find(&frame.image)?;
+        self.last_seen.clear();
+        for det in found {
             let Some(spec) = self.map.by_id(det.id) else {
                 unmapped.push((det.id, det.corners));
                 continue;
@@ -137,6 +242,7 @@ impl Processor {
                 self.previous.get(&det.id),
             )?;
             self.previous.insert(det.id, obs.camera_t_marker);
+            self.last_seen.insert(det.id, det.corners);
             observations.push(Observation {
                 id: det.id,
                 corners: det.corners,

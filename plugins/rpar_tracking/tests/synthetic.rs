@@ -258,3 +258,128 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
     assert!(err.contains("not_a_video.avi"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
+    use rpar_core::tracking::{MarkerMap, MarkerRole, MarkerSpec};
+    use rpar_tracking::feed::{FULL_SEARCH_EVERY, Processor};
+    // Two markers moving across the view over 1.5 s, and a third that comes into view from the
+    // right half way through.
+    let moving = |x0: f64, x1: f64, z: f64, roll: f64| {
+        vec![
+            Keyframe {
+                t: 0.0,
+                xyz: [x0, 0.01, z],
+                rpy_deg: [180.0 - 25.0, 10.0, roll],
+            },
+            Keyframe {
+                t: 1.5,
+                xyz: [x1, -0.03, z + 0.08],
+                rpy_deg: [180.0 - 5.0, 20.0, roll + 40.0],
+            },
+        ]
+    };
+    let s = scene(
+        vec![
+            SyntheticMarker {
+                id: 0,
+                size: 0.08,
+                keyframes: moving(-0.15, -0.05, 0.6, 0.0),
+            },
+            SyntheticMarker {
+                id: 1,
+                size: 0.06,
+                keyframes: moving(0.05, 0.12, 0.55, 20.0),
+            },
+            SyntheticMarker {
+                id: 2,
+                size: 0.06,
+                keyframes: vec![
+                    facing(2, 0.6, 0.9, [0.0, 0.0], 0.0),
+                    facing(2, 0.6, 0.9, [0.0, 0.0], 0.6),
+                    facing(2, 0.6, 0.2, [5.0, 5.0], 0.9),
+                    facing(2, 0.6, 0.15, [5.0, 5.0], 1.5),
+                ],
+            },
+        ],
+        45,
+        2.0,
+        vec![0.02, -0.05, 0.0, 0.0, 0.0],
+    );
+    let mut cam = SyntheticCamera::new(s).expect("camera");
+    let calib = cam.calibration().clone();
+    let spec = |id, role, size| MarkerSpec {
+        id,
+        role,
+        size,
+        tip: None,
+    };
+    let map = MarkerMap {
+        dictionary: "DICT_4X4_50".into(),
+        markers: vec![
+            spec(0, MarkerRole::Base, 0.08),
+            spec(1, MarkerRole::Probe, 0.06),
+            spec(2, MarkerRole::World, 0.06),
+        ],
+    };
+    let mut whole = Processor::new(calib.clone(), map.clone(), false).expect("processor");
+    whole.set_windows(false);
+    let mut windowed = Processor::new(calib, map, false).expect("processor");
+    let mut first_seen: [Option<u64>; 2] = [None, None];
+    let (mut errors_whole, mut errors_windowed) = (Vec::new(), Vec::new());
+    let mut i = 0;
+    while let Some(f) = cam.next_frame().expect("render") {
+        let a = whole.process(i, &f).expect("whole");
+        let b = windowed.process(i, &f).expect("windowed");
+        let truth = f.truth.clone().expect("truth");
+        for o in &a.observations {
+            if o.id == 2 && first_seen[0].is_none() {
+                first_seen[0] = Some(i);
+            }
+            match b.observations.iter().find(|x| x.id == o.id) {
+                Some(w) => {
+                    for k in 0..4 {
+                        for c in 0..2 {
+                            assert!(
+                                (w.corners[k][c] - o.corners[k][c]).abs() < 0.05,
+                                "frame {i}, marker {}: corner {k} differs",
+                                o.id
+                            );
+                        }
+                    }
+                    let t = truth.iter().find(|(id, _)| *id == o.id).expect("truth").1;
+                    let (dp, da) = pose::distance(&w.camera_t_marker, &t);
+                    let da_whole = pose::distance(&o.camera_t_marker, &t).1;
+                    // The same pose as from the whole frame, and no IPPE flip (which would be
+                    // off by about twice the tilt).
+                    assert!(
+                        da.to_degrees() < 20.0 && (da - da_whole).abs().to_degrees() < 0.5,
+                        "frame {i}, marker {}: {:.1}° off (whole frame: {:.1}°)",
+                        o.id,
+                        da.to_degrees(),
+                        da_whole.to_degrees()
+                    );
+                    errors_windowed.push(dp);
+                    errors_whole.push(pose::distance(&o.camera_t_marker, &t).0);
+                }
+                None => assert_eq!(o.id, 2, "frame {i}: marker {} lost in its window", o.id),
+            }
+        }
+        if b.observations.iter().any(|o| o.id == 2) && first_seen[1].is_none() {
+            first_seen[1] = Some(i);
+        }
+        i += 1;
+    }
+    let (seen_whole, seen_windowed) = (
+        first_seen[0].expect("the third marker comes into view"),
+        first_seen[1].expect("and the windowed search finds it"),
+    );
+    assert!(seen_windowed - seen_whole < u64::from(FULL_SEARCH_EVERY));
+    assert!(windowed.full_searches() < whole.full_searches() / 3);
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (mw, mn) = (median(&mut errors_whole), median(&mut errors_windowed));
+    assert!(mn <= mw * 1.05 + 1e-5, "median error {mn} against {mw}");
+}

@@ -445,6 +445,7 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             k,
             eps_deg,
             neighbourhood,
+            coarse,
         } = &mut s.planner
         {
             egui::Grid::new("beam").show(ui, |ui| {
@@ -480,6 +481,21 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                         );
                         ui.selectable_value(neighbourhood, Neighbourhood::Full, "{−ε,0,ε}⁶ (728)");
                     });
+                ui.end_row();
+                ui.label("coarse to fine");
+                let mut on = *coarse > 1;
+                ui.horizontal(|ui| {
+                    ui.checkbox(&mut on, "")
+                        .on_hover_text("search at a multiple of ε first, then refine at ε");
+                    if on {
+                        if *coarse < 2 {
+                            *coarse = 4;
+                        }
+                        ui.add(egui::DragValue::new(coarse).range(2..=16).prefix("× "));
+                    } else {
+                        *coarse = 0;
+                    }
+                });
                 ui.end_row();
             });
         }

@@ -11,14 +11,23 @@
 //!
 //! Candidates are validated lazily in rank order until `k` are valid, which selects exactly the
 //! `k` best valid ones with far fewer checks.
+//!
+//! Coarse to fine (an option, off by default): with `coarse = c > 1` the same search first runs
+//! at `c·ε`, whose lattice holds the fine one's every `c`-th point, and then refines the coarse
+//! path at `ε`: a fine search from each coarse waypoint to the next (a few iterations each,
+//! since they are at most `c·ε` apart per joint), the last to the exact goal. Every node and
+//! segment is checked as in the plain search, so the path is as valid; it is found in a fraction
+//! of the iterations when the plain search's `ε` steps would wander along a long CFV. When the
+//! coarse search finds nothing (a passage narrower than its steps), the plain search runs with
+//! what is left of the limits.
 
 use std::collections::HashMap;
 
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Budget, Closest, PlanError, PlanOutcome, PlanProblem, PlanStats, Planner, check_ends,
-    dist_to_goal, outcome,
+    Budget, Closest, PlanError, PlanLimits, PlanOutcome, PlanProblem, PlanStats, Planner,
+    check_ends, dist_to_goal, outcome,
 };
 use crate::job::{JobControl, Progress};
 use crate::robot::{Joints, MAX_DOF};
@@ -44,6 +53,10 @@ pub struct BeamSearch {
     pub eps: Joints,
     /// The neighbourhood.
     pub neighbourhood: Neighbourhood,
+    /// Coarse to fine: search at `coarse·ε` first, then refine at `ε` (0 or 1: the plain §3.3
+    /// search).
+    #[serde(default)]
+    pub coarse: u32,
 }
 
 impl Default for BeamSearch {
@@ -52,6 +65,7 @@ impl Default for BeamSearch {
             k: 8,
             eps: Joints::repeat(6, 0.05),
             neighbourhood: Neighbourhood::Axis,
+            coarse: 0,
         }
     }
 }
@@ -120,6 +134,102 @@ impl Planner for BeamSearch {
     }
 
     fn plan(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
+        if self.coarse <= 1 {
+            return self.plain(problem, control);
+        }
+        let started = std::time::Instant::now();
+        let v = problem.validator;
+        let checks0 = v.checks();
+        let n = v.robot().dof();
+        let eps = self.eps_for(n)?;
+        let coarse = BeamSearch {
+            eps: eps * f64::from(self.coarse),
+            coarse: 0,
+            ..self.clone()
+        };
+        let fine = BeamSearch {
+            eps,
+            coarse: 0,
+            ..self.clone()
+        };
+        let mut stats = PlanStats {
+            planner: self.name(),
+            ..Default::default()
+        };
+        let add = |stats: &mut PlanStats, s: &PlanStats| {
+            stats.iterations += s.iterations;
+            stats.expanded += s.expanded;
+        };
+        // What is left of the limits after `stats.iterations` and the time so far.
+        let left = |stats: &PlanStats| PlanLimits {
+            max_iterations: problem
+                .limits
+                .max_iterations
+                .saturating_sub(stats.iterations),
+            max_time: problem.limits.max_time.saturating_sub(started.elapsed()),
+        };
+        let sub = |start: Joints, goal: Joints, limits: PlanLimits| PlanProblem {
+            validator: v,
+            start,
+            goal,
+            limits,
+            cost: problem.cost,
+        };
+        let rough = match coarse.plain(problem, control) {
+            Ok(o) => o,
+            Err(e) => {
+                if matches!(e, PlanError::Cancelled { .. }) {
+                    return Err(e);
+                }
+                // Too coarse for this CFV: the plain search, in what is left of the limits.
+                if let Some(s) = e.stats() {
+                    add(&mut stats, s);
+                }
+                let rest = sub(problem.start, problem.goal, left(&stats));
+                return fine.plain(&rest, control).map(|mut o| {
+                    add(&mut stats, &o.stats);
+                    stats.validity_checks = v.checks() - checks0;
+                    stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
+                    o.stats = stats;
+                    o
+                });
+            }
+        };
+        add(&mut stats, &rough.stats);
+        // Refine: a fine search between consecutive coarse waypoints; a piece the fine search
+        // cannot do in its share keeps the coarse segment, which is valid already.
+        let mut path = vec![problem.start];
+        for w in rough.waypoints.windows(2) {
+            let from = path[path.len() - 1];
+            let piece = sub(from, w[1], left(&stats));
+            match fine.plain(&piece, control) {
+                Ok(o) => {
+                    add(&mut stats, &o.stats);
+                    path.extend(o.waypoints.into_iter().skip(1));
+                }
+                Err(e @ PlanError::Cancelled { .. }) => return Err(e),
+                Err(e) => {
+                    if let Some(s) = e.stats() {
+                        add(&mut stats, s);
+                    }
+                    if v.check_segment(&from, &w[1]).is_err() {
+                        // `from` is the coarse waypoint itself, so this segment was checked
+                        // by the coarse search; kept for safety all the same.
+                        return Err(e);
+                    }
+                    path.push(w[1]);
+                }
+            }
+        }
+        stats.validity_checks = v.checks() - checks0;
+        stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
+        Ok(outcome(problem, path, stats))
+    }
+}
+
+impl BeamSearch {
+    /// The plain §3.3 search at `ε`.
+    fn plain(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
         if self.k == 0 {
             return Err(PlanError::Settings {
                 message: "the beam width k must be at least 1".into(),

@@ -21,7 +21,7 @@ pub use beam::{BeamSearch, Neighbourhood};
 pub use post::{shortcut, smooth};
 pub use rrt::RrtConnect;
 pub use task::{PlannerChoice, TaskPlan, TaskSettings, plan_task};
-pub use timing::{TimedPath, time_parameterise};
+pub use timing::{Profile, TimedPath, time_parameterise};
 
 /// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths
 /// that meet.
@@ -167,6 +167,19 @@ pub enum PlanError {
         /// What is wrong.
         message: String,
     },
+}
+
+impl PlanError {
+    /// The statistics of a search that ran and stopped.
+    pub fn stats(&self) -> Option<&PlanStats> {
+        match self {
+            Self::BeamExhausted { stats, .. }
+            | Self::IterationLimit { stats, .. }
+            | Self::TimeLimit { stats, .. }
+            | Self::Cancelled { stats, .. } => Some(stats),
+            _ => None,
+        }
+    }
 }
 
 /// The configuration nearest the goal that the search reached.

@@ -29,6 +29,9 @@ pub enum PlannerChoice {
         /// Neighbourhood.
         #[serde(default)]
         neighbourhood: Neighbourhood,
+        /// Coarse to fine: search at `coarse·ε`, then refine at `ε` (0: the plain search).
+        #[serde(default)]
+        coarse: u32,
     },
     /// RRT-Connect.
     RrtConnect,
@@ -41,6 +44,7 @@ impl Default for PlannerChoice {
             k: b.k,
             eps_deg: vec![b.eps[0].to_degrees()],
             neighbourhood: b.neighbourhood,
+            coarse: b.coarse,
         }
     }
 }
@@ -53,6 +57,7 @@ impl PlannerChoice {
                 k,
                 eps_deg,
                 neighbourhood,
+                coarse,
             } => {
                 if *k == 0 {
                     return Err(PlanError::Settings {
@@ -64,6 +69,7 @@ impl PlannerChoice {
                     k: *k,
                     eps: super::eps_from(&eps)?,
                     neighbourhood: *neighbourhood,
+                    coarse: *coarse,
                 })
             }
             Self::RrtConnect => Box::new(RrtConnect::default()),
@@ -160,6 +166,21 @@ pub struct TaskPlan {
     pub cost: f64,
     /// Joint-space length (rad).
     pub joint_path_length: f64,
+}
+
+impl TaskPlan {
+    /// Where the robot must stop in [`TaskPlan::waypoints`]: the start, each intermediate goal
+    /// and the goal (the legs' ends), for programs that blend through the other waypoints.
+    pub fn stops(&self) -> Vec<usize> {
+        let mut at = 0;
+        let mut out = vec![0];
+        for leg in &self.leg_waypoints {
+            at += leg.len().saturating_sub(1);
+            out.push(at);
+        }
+        out.dedup();
+        out
+    }
 }
 
 /// Plans `configurations` (start, intermediates, goal) leg by leg in `validator`'s CFV.
