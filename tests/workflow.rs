@@ -334,6 +334,27 @@ fn planning_the_selection_runs_to_a_playable_path_and_cancel_leaves_no_job() {
             .map(|w| rpar_core::dynamics::segment_effort(&robot, &w[0], &w[1]))
             .sum();
     assert!((tr.effort[tr.effort.len() - 1] - effort).abs() < 1e-9);
+    // The window's Export writes every program the robot gets, over the plan's waypoints.
+    let dir = std::env::temp_dir().join(format!("rpar-workflow-export-{}", std::process::id()));
+    let said = rpar::session::export(app.world_mut(), &dir).expect("export");
+    for format in rpar_core::program::Format::for_robot(&robot) {
+        if format == rpar_core::program::Format::Csv {
+            continue;
+        }
+        for suffix in format.suffixes() {
+            let file = dir.join(format!("{}{suffix}", tr.name));
+            assert!(file.is_file(), "{} missing ({said})", file.display());
+        }
+    }
+    let script =
+        std::fs::read_to_string(dir.join(format!("{}.script", tr.name))).expect("urscript");
+    assert_eq!(
+        script
+            .lines()
+            .filter(|l| l.trim_start().starts_with("movej("))
+            .count(),
+        plan.waypoints.len()
+    );
 }
 
 #[test]
