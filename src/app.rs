@@ -208,5 +208,18 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
             rpar_ui::UiPlugin,
         ));
     }
+    single_threaded(&mut app);
     app
+}
+
+/// Runs every schedule of the main world on one thread. rpar's systems are light (one update
+/// of the default scene's tracking, probe, IK and state takes 33 µs on one thread), and the
+/// multi-threaded executor's wake-ups cost far more than they save: 2.4 ms an update on this
+/// 2-core machine, nearly all of it in futex wake and park (BENCHMARKS.md). Long work runs as
+/// jobs on the task pools, and the render world keeps its own executor.
+fn single_threaded(app: &mut App) {
+    let mut schedules = app.world_mut().resource_mut::<Schedules>();
+    for (_, schedule) in schedules.iter_mut() {
+        schedule.set_executor(bevy::ecs::schedule::SingleThreadedExecutor::new());
+    }
 }

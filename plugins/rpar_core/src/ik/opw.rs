@@ -132,10 +132,18 @@ pub(crate) fn solve(
             let elbow = if side >= 0.0 { Elbow::Up } else { Elbow::Down };
 
             let (c23, s23) = (c2 * cs3 - sn2 * sn3, sn2 * cs3 + c2 * sn3);
-            let r03 = rz_cs(c1, sn1) * rx_sign(s1) * rz_cs(c23, s23) * rx_sign(s3);
-            let mm = r03.transpose() * m_base;
-            let c5 = -s4 * s5 * mm[(2, 2)];
-            let s5abs = (mm[(0, 2)] * mm[(0, 2)] + mm[(1, 2)] * mm[(1, 2)]).sqrt();
+            // R03 = Rz(θ1)·Rx(±90°)·Rz(θ2 + θ3)·Rx(±90°), column by column, and the five
+            // entries of M = R03ᵀ·R06·Rx(α6)ᵀ the wrist needs (the whole M only at the wrist
+            // singularity).
+            let r03 = [
+                Vector3::new(c1 * c23, sn1 * c23, s1 * s23),
+                Vector3::new(s1 * s3 * sn1, -s1 * s3 * c1, 0.0),
+                Vector3::new(s3 * s23 * c1, s3 * s23 * sn1, -s1 * s3 * c23),
+            ];
+            let m = |i: usize, j: usize| r03[i].dot(&m_base.column(j));
+            let (m02, m12, m22) = (m(0, 2), m(1, 2), m(2, 2));
+            let c5 = -s4 * s5 * m22;
+            let s5abs = (m02 * m02 + m12 * m12).sqrt();
             let wrist_sing = s5abs < SINGULAR_TOL;
             let singular = Singularity {
                 shoulder: shoulder_sing,
@@ -146,9 +154,9 @@ pub(crate) fn solve(
             let to_q = |th: [f64; 6]| th;
             if s5abs > 1e-12 {
                 let th5 = s5abs.atan2(c5);
-                let th4 = (s5 * mm[(1, 2)]).atan2(s5 * mm[(0, 2)]);
+                let th4 = (s5 * m12).atan2(s5 * m02);
                 // Third row of M: s4·sin θ5·(cos θ6, −sin θ6).
-                let th6 = (-s4 * mm[(2, 1)]).atan2(s4 * mm[(2, 0)]);
+                let th6 = (-s4 * m(2, 1)).atan2(s4 * m(2, 0));
                 out.push((
                     to_q([th1, th2, th3, th4, th5, th6]),
                     IkBranch {
@@ -174,6 +182,7 @@ pub(crate) fn solve(
                 let th5 = if c5 >= 0.0 { 0.0 } else { std::f64::consts::PI };
                 let th4 = seed[3];
                 let (sn5, cs5) = (th5.sin(), th5.cos());
+                let mm = Matrix3::from_columns(&r03).transpose() * m_base;
                 let rest =
                     (rz_cs(th4.cos(), th4.sin()) * rx_sign(s4) * rz_cs(cs5, sn5) * rx_sign(s5))
                         .transpose()
