@@ -85,9 +85,19 @@ fn run(
             continue;
         };
         sent += 1;
-        match events.try_send(FeedEvent::Frame(Box::new(frame))) {
-            Ok(()) | Err(TrySendError::Full(_)) => {}
-            Err(TrySendError::Disconnected(_)) => return Ok(()),
+        if pace.is_some() {
+            // A source made on demand (the synthetic camera, an image folder): wait until the app
+            // has room, so that no frame is rendered and detected only to be dropped. At a few
+            // frames a second on a CPU renderer, dropping took 40 % of the machine.
+            if events.send(FeedEvent::Frame(Box::new(frame))).is_err() {
+                return Ok(());
+            }
+        } else {
+            // A live camera goes on at its own rate: a frame the app has no room for is dropped.
+            match events.try_send(FeedEvent::Frame(Box::new(frame))) {
+                Ok(()) | Err(TrySendError::Full(_)) => {}
+                Err(TrySendError::Disconnected(_)) => return Ok(()),
+            }
         }
         if let Some(fps) = pace {
             let due = start + Duration::from_secs_f64(sent as f64 / fps.max(0.1));

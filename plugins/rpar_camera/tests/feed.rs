@@ -38,6 +38,7 @@ struct Scripted {
     frames: u64,
     fail_at: Option<u64>,
     placed: Arc<Mutex<Vec<Pose>>>,
+    made: Arc<std::sync::atomic::AtomicU64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +55,7 @@ impl FrameFeed for Scripted {
         }
         let i = self.next;
         self.next += 1;
+        self.made.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
         Ok(Some(CameraFrame {
             index: i,
             time: i as f64 / 200.0,
@@ -87,6 +89,15 @@ fn collect(mut frames: MessageReader<MarkerObservations>, mut got: ResMut<Receiv
 }
 
 fn app(frames: u64, fail_at: Option<u64>, placed: Arc<Mutex<Vec<Pose>>>) -> App {
+    app_counting(frames, fail_at, placed, Arc::default())
+}
+
+fn app_counting(
+    frames: u64,
+    fail_at: Option<u64>,
+    placed: Arc<Mutex<Vec<Pose>>>,
+    made: Arc<std::sync::atomic::AtomicU64>,
+) -> App {
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, CameraFeedPlugin))
         .init_resource::<Received>()
@@ -101,6 +112,7 @@ fn app(frames: u64, fail_at: Option<u64>, placed: Arc<Mutex<Vec<Pose>>>) -> App 
                     frames,
                     fail_at,
                     placed,
+                    made,
                 }) as Box<dyn FrameFeed>)
             }),
         })));
@@ -140,6 +152,30 @@ fn frames_arrive_in_order_with_the_sources_observations_until_it_ends() {
         assert_eq!(f.time, f.frame as f64 / 200.0);
     }
     assert_eq!(placed.lock().expect("lock").as_slice(), &[probe]);
+}
+
+#[test]
+fn a_source_made_on_demand_makes_no_frame_the_app_cannot_take() {
+    // A slow app (an update every 30 ms against the source's 200 fps): the source makes frames
+    // only as the app takes them, a channel's worth ahead (the app keeps the newest of those it
+    // finds), not the 120 or so its pace alone would make in that time.
+    let made = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let mut app = app_counting(1000, None, Arc::default(), made.clone());
+    let updates = 21;
+    for _ in 0..updates {
+        app.update();
+        std::thread::sleep(std::time::Duration::from_millis(30));
+    }
+    let got = &app.world().resource::<Received>().0;
+    let made = made.load(std::sync::atomic::Ordering::SeqCst);
+    assert!(got.len() >= updates / 2, "{} frames taken", got.len());
+    for w in got.windows(2) {
+        assert!(w[0].frame < w[1].frame, "frames in order");
+    }
+    assert!(
+        made <= 3 * updates as u64 + 2,
+        "{made} frames made for {updates} updates"
+    );
 }
 
 #[test]
