@@ -30,6 +30,13 @@ impl Hasher for CellHasher {
 
 type CellMap = HashMap<u64, Vec<u32>, BuildHasherDefault<CellHasher>>;
 
+/// The cell edge as a fraction of the median sphere radius. In a painted CFV every point lies in
+/// many spheres; smaller cells list fewer of them, so a box that no single sphere holds scans a
+/// shorter list (the 10k-sphere check: 9.3 µs at 1, 4.6 µs at 0.33), for about ten times the
+/// entries. The decisions do not depend on it: a sphere that holds a box holds its centre and
+/// overlaps the centre's cell.
+pub const CELL_PER_RADIUS: f64 = 0.33;
+
 /// The grid: cell edge `cell` (m); each cell's list holds sphere indices.
 #[derive(Clone, Debug)]
 pub struct SphereGrid {
@@ -64,11 +71,11 @@ impl SphereGrid {
         }
     }
 
-    /// A grid over `spheres`, with the cell edge set to their median radius.
+    /// A grid over `spheres`, with the cell edge [`CELL_PER_RADIUS`] times their median radius.
     pub fn build(spheres: &[Sphere]) -> Self {
         let mut radii: Vec<f64> = spheres.iter().map(|s| s.radius).collect();
         radii.sort_by(f64::total_cmp);
-        let cell = radii.get(radii.len() / 2).copied().unwrap_or(0.05);
+        let cell = radii.get(radii.len() / 2).copied().unwrap_or(0.05) * CELL_PER_RADIUS;
         let mut g = Self::new(cell);
         for i in 0..spheres.len() {
             g.insert(i as u32, spheres);

@@ -209,7 +209,7 @@ impl Cfv {
 
     fn push(&mut self, s: Sphere) {
         if self.spheres.is_empty() {
-            self.grid = SphereGrid::new(s.radius);
+            self.grid = SphereGrid::new(s.radius * index::CELL_PER_RADIUS);
         }
         self.spheres.push(s);
         self.grid
