@@ -151,32 +151,29 @@ pub(crate) fn solve(
                 wrist: wrist_sing,
                 jacobian: false,
             };
-            let to_q = |th: [f64; 6]| th;
+            let mut push = |th: [f64; 6], wrist: Wrist| {
+                out.push((
+                    th,
+                    IkBranch {
+                        shoulder,
+                        elbow,
+                        wrist,
+                    },
+                    singular,
+                ));
+            };
             if s5abs > 1e-12 {
                 let th5 = s5abs.atan2(c5);
                 let th4 = (s5 * m12).atan2(s5 * m02);
                 // Third row of M: s4·sin θ5·(cos θ6, −sin θ6).
                 let th6 = (-s4 * m(2, 1)).atan2(s4 * m(2, 0));
-                out.push((
-                    to_q([th1, th2, th3, th4, th5, th6]),
-                    IkBranch {
-                        shoulder,
-                        elbow,
-                        wrist: Wrist::Positive,
-                    },
-                    singular,
-                ));
+                push([th1, th2, th3, th4, th5, th6], Wrist::Positive);
                 // The flipped wrist: θ4 + π, −θ5, θ6 + π.
                 let pi = std::f64::consts::PI;
-                out.push((
-                    to_q([th1, th2, th3, wrap_pi(th4 + pi), -th5, wrap_pi(th6 + pi)]),
-                    IkBranch {
-                        shoulder,
-                        elbow,
-                        wrist: Wrist::Negative,
-                    },
-                    singular,
-                ));
+                push(
+                    [th1, th2, th3, wrap_pi(th4 + pi), -th5, wrap_pi(th6 + pi)],
+                    Wrist::Negative,
+                );
             } else {
                 // Axes 4 and 6 aligned: keep θ4 at the seed, θ6 takes the rest.
                 let th5 = if c5 >= 0.0 { 0.0 } else { std::f64::consts::PI };
@@ -188,15 +185,7 @@ pub(crate) fn solve(
                         .transpose()
                         * mm;
                 let th6 = rest[(1, 0)].atan2(rest[(0, 0)]);
-                out.push((
-                    to_q([th1, th2, th3, th4, th5, th6]),
-                    IkBranch {
-                        shoulder,
-                        elbow,
-                        wrist: Wrist::Positive,
-                    },
-                    singular,
-                ));
+                push([th1, th2, th3, th4, th5, th6], Wrist::Positive);
             }
         }
     }
