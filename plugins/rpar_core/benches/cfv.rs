@@ -89,6 +89,12 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| black_box(rpar_core::cfv::union_surface(black_box(&spheres), 0.02)));
             });
         }
+        if n <= 10_000 {
+            let spheres = cfv.spheres().to_vec();
+            c.bench_function(&format!("cfv_field_build/{n}"), |b| {
+                b.iter(|| black_box(rpar_core::cfv::DepthField::build(black_box(&spheres))));
+            });
+        }
         // Straddling a face of the volume: fails at the first unresolved box.
         let edge = poses(Vector3::new(mid.x, mid.y, side), 0.01, &mut rng);
         c.bench_function(&format!("cfv_cylinder_edge/{n}"), |b| {

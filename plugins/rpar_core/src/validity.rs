@@ -9,6 +9,13 @@
 //! extent). Splitting `[0, 1]` into `n` pieces with `Σ_j |Δq_j|·ρ_j / n ≤ 2·tol` and checking the
 //! part grown by `tol` at each piece's midpoint covers every intermediate placement, so the
 //! segment check is as conservative as the node check.
+//!
+//! **Checked configurations are remembered** (a small table keyed by the joint values' bits, for
+//! the settings in force): the beam search proposes the same lattice node from several parents
+//! and again in later iterations, and a node is then checked once. The answers are the same.
+//! (Skipping the segment samples that the ends' clearances already cover was measured too: it
+//! saves 5 % of the checks on the reference task and changes which segments pass, so the beam
+//! search's path with it.)
 
 use serde::Serialize;
 
@@ -123,10 +130,47 @@ pub struct SegmentFailure {
     pub reason: Invalid,
 }
 
+/// How many checked configurations the validator remembers (direct-mapped).
+const MEMO: usize = 4096;
+
+/// One remembered node check: the joint values' bits and the answer.
+#[derive(Clone, Debug)]
+struct Memo {
+    bits: [u64; MAX_DOF],
+    result: Result<(), Invalid>,
+}
+
+/// The remembered checks, for the settings they were made with.
+#[derive(Clone, Debug)]
+struct Memos {
+    settings: CheckSettings,
+    slots: Vec<Option<Memo>>,
+}
+
+fn bits_of(q: &Joints) -> [u64; MAX_DOF] {
+    std::array::from_fn(|j| {
+        if j < q.len() {
+            q[j].to_bits()
+        } else {
+            u64::MAX
+        }
+    })
+}
+
+fn slot_of(bits: &[u64; MAX_DOF]) -> usize {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for b in bits {
+        h = (h ^ b).wrapping_mul(0x0100_0000_01b3);
+        h ^= h >> 29;
+    }
+    (h as usize) % MEMO
+}
+
 /// A robot, a CFV and the parts to keep inside it.
 #[derive(Clone, Debug)]
 pub struct Validator<'a> {
     checks: std::cell::Cell<u64>,
+    memo: std::cell::RefCell<Memos>,
     robot: &'a RobotModel,
     cfv: &'a Cfv,
     parts: Vec<CriticalPart>,
@@ -149,6 +193,10 @@ impl<'a> Validator<'a> {
         let rho = parts.iter().map(|p| sweep_radii(robot, p)).collect();
         Self {
             checks: std::cell::Cell::new(0),
+            memo: std::cell::RefCell::new(Memos {
+                settings,
+                slots: Vec::new(),
+            }),
             robot,
             cfv,
             parts,
@@ -263,8 +311,27 @@ impl<'a> Validator<'a> {
 
     /// Whether `q` is valid: inside the limits, and every part inside the workspace and the CFV.
     pub fn check(&self, q: &Joints) -> Result<(), Invalid> {
-        self.check_limits(q)?;
-        self.check_parts(q, 0.0)
+        let bits = bits_of(q);
+        let slot = slot_of(&bits);
+        let mut memo = self.memo.borrow_mut();
+        if memo.settings != self.settings {
+            memo.settings = self.settings;
+            memo.slots.clear();
+        }
+        if let Some(Some(m)) = memo.slots.get(slot)
+            && m.bits == bits
+        {
+            return m.result.clone();
+        }
+        let result = self.check_limits(q).and_then(|()| self.check_parts(q, 0.0));
+        if memo.slots.is_empty() {
+            memo.slots = vec![None; MEMO];
+        }
+        memo.slots[slot] = Some(Memo {
+            bits,
+            result: result.clone(),
+        });
+        result
     }
 
     /// Every part's containment at `q`, exhaustively (for reports and the CLI).

@@ -557,3 +557,53 @@ fn swept_segment_check_is_conservative() {
     // The straight segment along the tube is valid.
     assert!(v.check_segment(&a, &b).is_ok());
 }
+
+#[test]
+fn a_remembered_check_gives_the_same_answer_and_new_settings_forget_it() {
+    let robot = RobotModel::load("puma560").expect("built-in");
+    let (a, b) = (
+        Joints::from([-0.4, 0.7, -2.3, 0.0, -0.5, 0.0]),
+        Joints::from([0.6, 0.5, -2.0, 0.3, -0.8, 0.4]),
+    );
+    let tube = tube_cfv(&robot, &a, &b, 0.1);
+    let mut rng = SplitMix64::new(5);
+    let qs: Vec<Joints> = (0..400)
+        .map(|_| a + (b - a) * rng.unit() + Joints::from_fn(6, |_| rng.range(-0.1, 0.1)))
+        .collect();
+    let v = Validator::new(&robot, &tube, &[], CheckSettings::default());
+    let first: Vec<bool> = qs.iter().map(|q| v.check(q).is_ok()).collect();
+    let checked = v.checks();
+    assert!(first.iter().any(|&ok| ok) && first.iter().any(|&ok| !ok));
+    // The same configurations again: the same answers, few checked anew (the table is
+    // direct-mapped, so a configuration can lose its slot to another).
+    let again: Vec<_> = qs.iter().map(|q| v.check(q)).collect();
+    let anew = v.checks() - checked;
+    assert!(anew <= checked / 10, "{anew} of {checked} checked again");
+    // A fresh validator (nothing remembered) agrees, reason for reason.
+    let fresh = Validator::new(&robot, &tube, &[], CheckSettings::default());
+    for (q, r) in qs.iter().zip(&again) {
+        assert_eq!(&fresh.check(q), r);
+    }
+    // New settings forget what was remembered: a coarser resolution is checked again and can
+    // only accept more.
+    let mut v = v;
+    v.settings.contain.resolution = 0.02;
+    let before = v.checks();
+    let coarse: Vec<bool> = qs.iter().map(|q| v.check(q).is_ok()).collect();
+    assert_eq!(v.checks() - before, checked, "every one checked again");
+    let strict = Validator::new(
+        &robot,
+        &tube,
+        &[],
+        CheckSettings {
+            contain: ContainSettings {
+                resolution: 0.02,
+                ..ContainSettings::default()
+            },
+            ..CheckSettings::default()
+        },
+    );
+    for (q, ok) in qs.iter().zip(&coarse) {
+        assert_eq!(strict.check(q).is_ok(), *ok);
+    }
+}

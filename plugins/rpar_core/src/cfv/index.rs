@@ -141,8 +141,37 @@ impl SphereGrid {
             .map_or(&[], Vec::as_slice)
     }
 
+    /// A lookup that remembers its last cell: the boxes of one containment check are
+    /// neighbours, and most fall in the cell of the one before.
+    pub fn lookup(&self) -> Lookup<'_> {
+        Lookup {
+            grid: self,
+            key: None,
+            list: &[],
+        }
+    }
+
     /// Number of (cell, sphere) entries, for memory reports.
     pub fn entries(&self) -> usize {
         self.cells.values().map(Vec::len).sum()
+    }
+}
+
+/// [`SphereGrid::candidates`] with the last cell remembered.
+pub struct Lookup<'a> {
+    grid: &'a SphereGrid,
+    key: Option<u64>,
+    list: &'a [u32],
+}
+
+impl<'a> Lookup<'a> {
+    /// The candidates of `p`'s cell (as [`SphereGrid::candidates`]).
+    pub fn at(&mut self, p: &Vector3<f64>) -> &'a [u32] {
+        let key = pack(self.grid.index_of(p));
+        if self.key != Some(key) {
+            self.key = Some(key);
+            self.list = self.grid.cells.get(&key).map_or(&[], Vec::as_slice);
+        }
+        self.list
     }
 }

@@ -14,6 +14,7 @@
 //! solid are skipped by an exact box–solid test, so the interior is checked as well as the
 //! surface (a union of spheres can have voids).
 
+mod field;
 mod file;
 mod index;
 mod quality;
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::pose::Pose;
 
+pub use field::DepthField;
 pub use file::{CfvFileError, to_ply};
 pub use index::SphereGrid;
 pub use quality::{CfvQuality, VolumeEstimate};
@@ -140,6 +142,7 @@ pub struct StrokeReport {
 pub struct Cfv {
     spheres: Vec<Sphere>,
     grid: SphereGrid,
+    field: DepthField,
     history: Vec<Edit>,
     next_stroke: u32,
     open_stroke: Option<StrokeReport>,
@@ -162,6 +165,7 @@ impl Cfv {
         Self {
             spheres: Vec::new(),
             grid: SphereGrid::new(0.05),
+            field: DepthField::default(),
             history: Vec::new(),
             next_stroke: 1,
             open_stroke: None,
@@ -173,9 +177,11 @@ impl Cfv {
     pub fn from_spheres(spheres: Vec<Sphere>) -> Self {
         let next_stroke = spheres.iter().map(|s| s.stroke).max().unwrap_or(0) + 1;
         let grid = SphereGrid::build(&spheres);
+        let field = DepthField::build(&spheres);
         Self {
             spheres,
             grid,
+            field,
             history: Vec::new(),
             next_stroke,
             open_stroke: None,
@@ -203,8 +209,14 @@ impl Cfv {
         &self.grid
     }
 
+    /// The depth field that proves most "inside" answers in a few lookups.
+    pub fn field(&self) -> &DepthField {
+        &self.field
+    }
+
     fn rebuild(&mut self) {
         self.grid = SphereGrid::build(&self.spheres);
+        self.field = DepthField::build(&self.spheres);
     }
 
     fn push(&mut self, s: Sphere) {
@@ -214,6 +226,12 @@ impl Cfv {
         self.spheres.push(s);
         self.grid
             .insert((self.spheres.len() - 1) as u32, &self.spheres);
+        if self.field.holds(&s) {
+            self.field.add(&s);
+        } else {
+            // Painting past the grid: a new one with room to go on (rare: each adds half the size).
+            self.field = DepthField::build_with_room(&self.spheres, 0.25);
+        }
     }
 
     /// Starts a paint stroke; samples go in with [`Cfv::paint_sample`].
@@ -365,8 +383,13 @@ impl Cfv {
     /// Whether `p` is outside every sphere of its grid cell (so outside the union); stops at the
     /// first sphere that holds it. Returns the best depth found when outside.
     fn outside_near(&self, p: &Vector3<f64>) -> Option<f64> {
+        self.outside_of(self.grid.candidates(p), p)
+    }
+
+    /// [`Cfv::outside_near`] against the candidate list `cands` of `p`'s cell.
+    fn outside_of(&self, cands: &[u32], p: &Vector3<f64>) -> Option<f64> {
         let mut best = f64::NEG_INFINITY;
-        for &i in self.grid.candidates(p) {
+        for &i in cands {
             let s = &self.spheres[i as usize];
             let d2 = (s.center - p).norm_squared();
             if d2 <= s.radius * s.radius {
@@ -407,13 +430,13 @@ impl Cfv {
         (best >= h, best)
     }
 
-    /// Whether the box `c ± h` (shape frame; `p` its centre in the base frame, `rt` the transpose
-    /// of the shape's rotation, `t` its origin) lies inside one sphere: its farthest corner from
-    /// the sphere's centre is within the radius. Returns the best `r − farthest corner distance`,
+    /// Whether the box `c ± h` (shape frame; `cands` the candidates of its centre's cell, `rt`
+    /// the transpose of the shape's rotation, `t` its origin) lies inside one sphere: its
+    /// farthest corner from the sphere's centre is within the radius. Returns the best `r − farthest corner distance`,
     /// a lower bound on the depth of every point of the box in that sphere.
     fn covers_box(
         &self,
-        p: &Vector3<f64>,
+        cands: &[u32],
         c: &Vector3<f64>,
         h: &Vector3<f64>,
         rt: &Matrix3<f64>,
@@ -421,7 +444,7 @@ impl Cfv {
         exhaustive: bool,
     ) -> (bool, f64) {
         let mut best = f64::NEG_INFINITY;
-        for &i in self.grid.candidates(p) {
+        for &i in cands {
             let s = &self.spheres[i as usize];
             let local = rt * (s.center - t) - c;
             let far = Vector3::new(
@@ -457,7 +480,33 @@ impl Cfv {
     }
 
     /// [`Cfv::contains_shape`] with the placement given as a rotation matrix and a translation.
+    /// The depth field decides first, where it can prove the box cover would accept (see
+    /// [`DepthField`]); the rest goes to the box cover ([`Cfv::contains_shape_boxes`]).
     pub fn contains_shape_rt(
+        &self,
+        r: &Matrix3<f64>,
+        t: &Vector3<f64>,
+        shape: &Shape,
+        settings: &ContainSettings,
+    ) -> Containment {
+        if !settings.exhaustive && shape.is_valid() {
+            let margin = 2.0 * settings.resolution.max(1e-5);
+            if let Some(clearance) = self.field.proves_inside(r, t, shape, margin) {
+                let (bc, _) = shape.bounding_ball();
+                return Containment {
+                    inside: true,
+                    clearance,
+                    worst_point: r * bc + t,
+                    boxes: 0,
+                };
+            }
+        }
+        self.contains_shape_boxes(r, t, shape, settings)
+    }
+
+    /// The exact box cover alone, without the depth field (the reference the field is tested
+    /// against, and what decides the cases the field leaves open).
+    pub fn contains_shape_boxes(
         &self,
         r: &Matrix3<f64>,
         t: &Vector3<f64>,
@@ -509,6 +558,7 @@ impl Cfv {
                 }
             }
         }
+        let mut lookup = self.grid.lookup();
         let mut stack: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::with_capacity(64);
         stack.push((c0, h0));
         while let Some((c, h)) = stack.pop() {
@@ -518,7 +568,7 @@ impl Cfv {
             out.boxes += 1;
             let p = r * c + t;
             let hd = h.norm();
-            let (ok, d) = self.covers_box(&p, &c, &h, &rt, &t, settings.exhaustive);
+            let (ok, d) = self.covers_box(lookup.at(&p), &c, &h, &rt, &t, settings.exhaustive);
             if ok {
                 if d < out.clearance {
                     out.clearance = d;
@@ -531,7 +581,7 @@ impl Cfv {
             if !settings.exhaustive {
                 // A point of the shape in this box that no sphere holds proves "outside" at once.
                 let q = r * shape.closest_point(&c) + t;
-                if let Some(dq) = self.outside_near(&q) {
+                if let Some(dq) = self.outside_of(lookup.at(&q), &q) {
                     out.inside = false;
                     out.clearance = dq;
                     out.worst_point = q;

@@ -136,6 +136,53 @@ impl Shape {
         }
     }
 
+    /// Covers the shape with a few balls: calls `visit(centre, radius)` (shape frame) for each
+    /// until it returns `false`, and returns whether every call returned `true`. Every point of
+    /// the shape lies in one of the balls, whose radii exceed the shape's thickness by at most a
+    /// quarter (a cylinder is cut into slabs no taller than its radius, a capsule's axis into
+    /// pieces no longer than half its radius, a box into near-cubes).
+    pub fn ball_cover(&self, mut visit: impl FnMut(Vector3<f64>, f64) -> bool) -> bool {
+        match *self {
+            Shape::Cylinder { radius, length } => {
+                let n = (length / radius).ceil().max(1.0);
+                let half = 0.5 * length / n;
+                let rho = radius.hypot(half);
+                (0..n as usize)
+                    .all(|k| visit(Vector3::new(0.0, 0.0, (2 * k + 1) as f64 * half), rho))
+            }
+            Shape::Capsule { radius, length } => {
+                if length <= 0.0 {
+                    return visit(Vector3::zeros(), radius);
+                }
+                let n = (2.0 * length / radius).ceil().max(1.0);
+                let half = 0.5 * length / n;
+                (0..n as usize).all(|k| {
+                    visit(
+                        Vector3::new(0.0, 0.0, (2 * k + 1) as f64 * half),
+                        radius + half,
+                    )
+                })
+            }
+            Shape::Ball { radius } => visit(Vector3::zeros(), radius),
+            Shape::Cuboid { half } => {
+                let least = half.iter().copied().fold(f64::INFINITY, f64::min);
+                let m = half.map(|h| (h / least).ceil().clamp(1.0, 8.0) as usize);
+                let sub = Vector3::new(
+                    half[0] / m[0] as f64,
+                    half[1] / m[1] as f64,
+                    half[2] / m[2] as f64,
+                );
+                let rho = sub.norm();
+                let at = |i: usize, k: usize| -half[i] + (2 * k + 1) as f64 * sub[i];
+                (0..m[0]).all(|i| {
+                    (0..m[1]).all(|j| {
+                        (0..m[2]).all(|k| visit(Vector3::new(at(0, i), at(1, j), at(2, k)), rho))
+                    })
+                })
+            }
+        }
+    }
+
     /// A ball that holds the shape: `(centre in the shape's frame, radius)`.
     pub fn bounding_ball(&self) -> (Vector3<f64>, f64) {
         match *self {

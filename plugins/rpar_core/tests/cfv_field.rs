@@ -1,0 +1,241 @@
+//! The CFV's depth field against a brute-force oracle written here: every part it proves inside
+//! is sampled densely and each sample must lie in some sphere at least as deep as the reported
+//! clearance; its depth bounds never exceed the brute-force depth; and with the field in front
+//! of the box cover every answer is the box cover's own, so parts at least 4 mm deep are
+//! rejected exactly as often.
+
+use nalgebra::{Point3, Vector3};
+use rpar_core::cfv::{Cfv, ContainSettings, Shape, Sphere};
+use rpar_core::pose::{self, Pose};
+use rpar_core::rng::SplitMix64;
+
+/// Oracle: the largest one-sphere depth of `p` (negative: outside every sphere).
+fn one_sphere_depth(spheres: &[Sphere], p: &Vector3<f64>) -> f64 {
+    spheres
+        .iter()
+        .map(|s| s.radius - (s.center - p).norm())
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Volumes of three kinds: random blobs, painted tubes along random polylines (through
+/// `paint_sample`, so the field is the one updated sphere by sphere, grown as the strokes leave
+/// it), and a shell around a void.
+fn volume(kind: usize, rng: &mut SplitMix64) -> Cfv {
+    match kind % 3 {
+        0 => {
+            let n = 1 + rng.index(30);
+            Cfv::from_spheres(
+                (0..n)
+                    .map(|_| Sphere {
+                        center: Vector3::new(
+                            rng.range(-0.25, 0.25),
+                            rng.range(-0.25, 0.25),
+                            rng.range(-0.25, 0.25),
+                        ),
+                        radius: rng.range(0.04, 0.2),
+                        stroke: 0,
+                    })
+                    .collect(),
+            )
+        }
+        1 => {
+            let mut cfv = Cfv::new();
+            let r0 = rng.range(0.04, 0.1);
+            let mut at = Vector3::new(
+                rng.range(-0.2, 0.2),
+                rng.range(-0.2, 0.2),
+                rng.range(-0.2, 0.2),
+            );
+            for _ in 0..1 + rng.index(3) {
+                cfv.begin_stroke();
+                let dir = Vector3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
+                for _ in 0..30 {
+                    at += dir * rng.range(0.005, 0.03)
+                        + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.003;
+                    cfv.paint_sample(at, r0 * rng.range(0.9, 1.1));
+                }
+                cfv.end_stroke();
+            }
+            cfv
+        }
+        _ => {
+            let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+            let n = 160;
+            let (shell, r) = (rng.range(0.12, 0.2), rng.range(0.07, 0.09));
+            Cfv::from_spheres(
+                (0..n)
+                    .map(|i| {
+                        let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                        let rr = (1.0 - z * z).sqrt();
+                        let t = golden * i as f64;
+                        Sphere {
+                            center: Vector3::new(rr * t.cos(), rr * t.sin(), z) * shell,
+                            radius: r,
+                            stroke: 0,
+                        }
+                    })
+                    .collect(),
+            )
+        }
+    }
+}
+
+fn random_shape(rng: &mut SplitMix64) -> Shape {
+    match rng.index(4) {
+        0 => Shape::Cylinder {
+            radius: rng.range(0.005, 0.06),
+            length: rng.range(0.01, 0.2),
+        },
+        1 => Shape::Capsule {
+            radius: rng.range(0.005, 0.05),
+            length: rng.range(0.0, 0.15),
+        },
+        2 => Shape::Ball {
+            radius: rng.range(0.005, 0.08),
+        },
+        _ => Shape::Cuboid {
+            half: [
+                rng.range(0.005, 0.06),
+                rng.range(0.005, 0.06),
+                rng.range(0.005, 0.06),
+            ],
+        },
+    }
+}
+
+/// A placement near a random sphere of the volume, so that many parts are inside or near it.
+fn random_pose(cfv: &Cfv, rng: &mut SplitMix64) -> Pose {
+    let s = cfv.spheres()[rng.index(cfv.len())];
+    let c = s.center + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * (0.5 * s.radius);
+    pose::from_xyz_rpy(
+        c.into(),
+        [
+            rng.range(-3.0, 3.0),
+            rng.range(-1.5, 1.5),
+            rng.range(-3.0, 3.0),
+        ],
+    )
+}
+
+/// Dense points of the solid (shape frame): its box's corners' and faces' nearest points, then
+/// random points of the box pulled onto the solid, half of them onto its surface.
+fn solid_points(shape: &Shape, rng: &mut SplitMix64, n: usize) -> Vec<Vector3<f64>> {
+    let (c, h) = shape.local_aabb();
+    let mut out = Vec::with_capacity(n + 8);
+    for k in 0..8 {
+        let s = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+        out.push(shape.closest_point(&(c + Vector3::new(s(1) * h.x, s(2) * h.y, s(4) * h.z))));
+    }
+    for k in 0..n {
+        let local = c + Vector3::new(
+            rng.range(-h.x, h.x),
+            rng.range(-h.y, h.y),
+            rng.range(-h.z, h.z),
+        );
+        if k % 2 == 0 {
+            // Pushed out past the solid, then back onto its surface.
+            let far = c + (local - c) * 4.0;
+            out.push(shape.closest_point(&far));
+        } else {
+            out.push(shape.closest_point(&local));
+        }
+    }
+    out
+}
+
+/// The box resolution's margin the field keeps (two resolutions, default settings).
+const MARGIN: f64 = 2.0 * 0.002;
+
+#[test]
+fn the_depth_field_never_proves_inside_a_part_with_a_point_outside() {
+    let mut rng = SplitMix64::new(17);
+    let (mut parts, mut proved) = (0usize, 0usize);
+    for v in 0..240 {
+        let cfv = volume(v, &mut rng);
+        let spheres = cfv.spheres().to_vec();
+        // The field's bound never exceeds the depth, here or anywhere near the volume.
+        for _ in 0..100 {
+            let p = random_pose(&cfv, &mut rng).translation.vector;
+            let lb = cfv.field().lower_bound(&p);
+            let d = one_sphere_depth(&spheres, &p);
+            assert!(lb <= d, "volume {v}: bound {lb} at {p:?}, depth {d}");
+        }
+        for _ in 0..420 {
+            let shape = random_shape(&mut rng);
+            let pose = random_pose(&cfv, &mut rng);
+            parts += 1;
+            let rot = pose.rotation.to_rotation_matrix();
+            let t = pose.translation.vector;
+            let Some(clearance) = cfv.field().proves_inside(rot.matrix(), &t, &shape, MARGIN)
+            else {
+                continue;
+            };
+            proved += 1;
+            assert!(clearance >= MARGIN);
+            for local in solid_points(&shape, &mut rng, 64) {
+                let p = (pose * Point3::from(local)).coords;
+                let d = one_sphere_depth(&spheres, &p);
+                assert!(
+                    d >= clearance,
+                    "volume {v}: {shape:?} at {pose:?} proved {clearance} m inside, but {p:?} is \
+                     {d} m deep"
+                );
+            }
+        }
+    }
+    assert!(parts >= 100_000, "{parts} parts");
+    assert!(
+        proved > parts / 10,
+        "the field must decide a real share: {proved} of {parts}"
+    );
+}
+
+#[test]
+fn with_the_field_every_answer_is_the_box_covers_and_deep_parts_are_rejected_as_often() {
+    let mut rng = SplitMix64::new(23);
+    let settings = ContainSettings::default();
+    let (mut all, mut deep, mut by_boxes, mut by_both, mut by_field) = (0, 0, 0, 0, 0);
+    for v in 0..90 {
+        let cfv = volume(v, &mut rng);
+        let spheres = cfv.spheres().to_vec();
+        for _ in 0..120 {
+            let shape = random_shape(&mut rng);
+            let pose = random_pose(&cfv, &mut rng);
+            let rot = pose.rotation.to_rotation_matrix();
+            let t = pose.translation.vector;
+            let boxes = cfv
+                .contains_shape_boxes(rot.matrix(), &t, &shape, &settings)
+                .inside;
+            let both = cfv.contains_shape(&pose, &shape, &settings).inside;
+            assert_eq!(both, boxes, "volume {v}: {shape:?} at {pose:?}");
+            all += 1;
+            let worst = solid_points(&shape, &mut rng, 300)
+                .iter()
+                .map(|l| one_sphere_depth(&spheres, &(pose * Point3::from(*l)).coords))
+                .fold(f64::INFINITY, f64::min);
+            if worst < 0.004 {
+                continue;
+            }
+            deep += 1;
+            by_boxes += usize::from(!boxes);
+            by_both += usize::from(!both);
+            if cfv
+                .field()
+                .proves_inside(rot.matrix(), &t, &shape, MARGIN)
+                .is_some()
+            {
+                by_field += 1;
+            }
+        }
+    }
+    assert_eq!(all, 90 * 120);
+    assert!(deep > 2000, "{deep} deep parts");
+    assert_eq!(
+        by_both, by_boxes,
+        "rejections of deep parts: {by_both} with the field, {by_boxes} without"
+    );
+    assert!(
+        by_field > deep / 4,
+        "the field proves a real share of the deep parts: {by_field} of {deep}"
+    );
+}
