@@ -57,20 +57,6 @@ fn oracle_cylinder_depth(
     worst
 }
 
-fn random_spheres(rng: &mut SplitMix64, n: usize) -> Vec<Sphere> {
-    (0..n)
-        .map(|_| Sphere {
-            center: Vector3::new(
-                rng.range(-0.25, 0.25),
-                rng.range(-0.25, 0.25),
-                rng.range(-0.25, 0.25),
-            ),
-            radius: rng.range(0.06, 0.2),
-            stroke: 0,
-        })
-        .collect()
-}
-
 fn random_pose(rng: &mut SplitMix64, spread: f64) -> Pose {
     pose::from_xyz_rpy(
         [
@@ -104,7 +90,7 @@ fn containment_never_says_inside_when_a_point_is_outside() {
     let (mut insides, mut cases) = (0, 0);
     for _ in 0..400 {
         let n = 1 + rng.index(30);
-        let spheres = random_spheres(&mut rng, n);
+        let spheres = common::random_spheres(&mut rng, n, 0.06);
         let cfv = Cfv::from_spheres(spheres.clone());
         for _ in 0..10 {
             let pose = random_pose(&mut rng, 0.2);
@@ -141,7 +127,7 @@ fn other_shapes_are_conservative_too() {
     let mut insides = 0;
     for _ in 0..300 {
         let n = 1 + rng.index(20);
-        let spheres = random_spheres(&mut rng, n);
+        let spheres = common::random_spheres(&mut rng, n, 0.06);
         let cfv = Cfv::from_spheres(spheres.clone());
         let pose = random_pose(&mut rng, 0.2);
         let shapes = [
@@ -233,7 +219,7 @@ fn truly_inside_cylinders_are_rarely_rejected() {
     let (mut deep, mut deep_rejected, mut shallow, mut shallow_rejected) = (0, 0, 0, 0);
     for _ in 0..300 {
         let n = 5 + rng.index(25);
-        let spheres = random_spheres(&mut rng, n);
+        let spheres = common::random_spheres(&mut rng, n, 0.06);
         let cfv = Cfv::from_spheres(spheres.clone());
         for _ in 0..10 {
             let s = &spheres[rng.index(spheres.len())];
@@ -323,7 +309,7 @@ fn union_volume_brackets_closed_forms() {
 #[test]
 fn union_volume_agrees_with_monte_carlo() {
     let mut rng = SplitMix64::new(5);
-    let spheres = random_spheres(&mut rng, 12);
+    let spheres = common::random_spheres(&mut rng, 12, 0.06);
     let cfv = Cfv::from_spheres(spheres.clone());
     let q = cfv.quality(0.005);
     let (lo, hi) = q.bounding_box;

@@ -9,6 +9,8 @@ use rpar_core::cfv::{Cfv, ContainSettings, Shape, Sphere};
 use rpar_core::pose::{self, Pose};
 use rpar_core::rng::SplitMix64;
 
+mod common;
+
 /// Oracle: the largest one-sphere depth of `p` (negative: outside every sphere).
 fn one_sphere_depth(spheres: &[Sphere], p: &Vector3<f64>) -> f64 {
     spheres
@@ -24,19 +26,7 @@ fn volume(kind: usize, rng: &mut SplitMix64) -> Cfv {
     match kind % 3 {
         0 => {
             let n = 1 + rng.index(30);
-            Cfv::from_spheres(
-                (0..n)
-                    .map(|_| Sphere {
-                        center: Vector3::new(
-                            rng.range(-0.25, 0.25),
-                            rng.range(-0.25, 0.25),
-                            rng.range(-0.25, 0.25),
-                        ),
-                        radius: rng.range(0.04, 0.2),
-                        stroke: 0,
-                    })
-                    .collect(),
-            )
+            Cfv::from_spheres(common::random_spheres(rng, n, 0.04))
         }
         1 => {
             let mut cfv = Cfv::new();

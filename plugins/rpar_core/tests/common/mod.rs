@@ -26,3 +26,23 @@ pub fn wrap(a: f64) -> f64 {
 pub fn robots() -> Vec<RobotModel> {
     rpar_core::robot::builtins().expect("built-ins load")
 }
+
+/// `n` spheres with centres uniform in a 0.5 m cube about the origin and radii uniform from
+/// `min_radius` to 0.2 m.
+pub fn random_spheres(
+    rng: &mut SplitMix64,
+    n: usize,
+    min_radius: f64,
+) -> Vec<rpar_core::cfv::Sphere> {
+    (0..n)
+        .map(|_| rpar_core::cfv::Sphere {
+            center: nalgebra::Vector3::new(
+                rng.range(-0.25, 0.25),
+                rng.range(-0.25, 0.25),
+                rng.range(-0.25, 0.25),
+            ),
+            radius: rng.range(min_radius, 0.2),
+            stroke: 0,
+        })
+        .collect()
+}
