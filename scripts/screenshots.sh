@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Renders the README's screenshots of each workflow step with `rpar screenshot` on the CPU
-# (Mesa lavapipe): docs/ar_view.png and docs/steps/*.png.
+# (Mesa lavapipe): docs/ar_view.png and docs/steps/*.png at full quality (`--render full`, what a
+# GPU shows), and the Fig. 14 scene on both render paths (docs/render_full.png, render_cpu.png).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/deps.sh
@@ -10,14 +11,16 @@ if [ -z "${RPAR:-}" ]; then
     cargo build --release --locked --bin rpar
     RPAR=target/release/rpar
 fi
-rpar=$RPAR
+shot() { "$RPAR" screenshot "$@" --render full; }
 mkdir -p docs/steps
-$rpar screenshot scenes/default.ron --out docs/ar_view.png
-$rpar screenshot scenes/default.ron --step familiarise --out docs/steps/1_familiarise.png
+shot scenes/default.ron --out docs/ar_view.png
+shot scenes/default.ron --step familiarise --out docs/steps/1_familiarise.png
 for step in paint_cfv select plan simulate; do
-    $rpar screenshot scenes/pick_place_full.ron --step "$step" --out "docs/steps/class1_$step.png"
+    shot scenes/pick_place_full.ron --step "$step" --out "docs/steps/class1_$step.png"
 done
-$rpar screenshot scenes/curve_ar_miniature.ron --step demonstrate --out docs/steps/class2_demonstrate.png
+shot scenes/curve_ar_miniature.ron --step demonstrate --out docs/steps/class2_demonstrate.png
 for step in learn orient follow; do
-    $rpar screenshot scenes/curve_sheet_full.ron --step "$step" --out "docs/steps/class2_$step.png"
+    shot scenes/curve_sheet_full.ron --step "$step" --out "docs/steps/class2_$step.png"
 done
+"$RPAR" screenshot scenes/pick_place_full.ron --render full --out docs/render_full.png
+"$RPAR" screenshot scenes/pick_place_full.ron --render cpu --out docs/render_cpu.png

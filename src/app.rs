@@ -196,6 +196,12 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
             target.texture_descriptor.usage |= TextureUsages::COPY_SRC;
             let handle = app.world_mut().resource_mut::<Assets<Image>>().add(target);
             app.insert_resource(OffscreenTarget(handle));
+            // A window's swap chain holds each frame until the adapter has drawn it; an image
+            // target does not, so wait here, or a frame would count before it is drawn.
+            app.sub_app_mut(bevy::render::RenderApp).add_systems(
+                bevy::render::Render,
+                wait_for_the_adapter.in_set(bevy::render::RenderSystems::Cleanup),
+            );
         }
     }
     insert_scene(&mut app, scene);
@@ -210,6 +216,16 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     }
     single_threaded(&mut app);
     app
+}
+
+/// Blocks until the adapter has finished the frame's work (offscreen rendering).
+fn wait_for_the_adapter(device: Res<bevy::render::renderer::RenderDevice>) {
+    if let Err(e) = device.poll(bevy::render::render_resource::PollType::Wait {
+        submission_index: None,
+        timeout: None,
+    }) {
+        warn!("waiting for the graphics adapter: {e}");
+    }
 }
 
 /// Runs every schedule of the main world on one thread. rpar's systems are light (one update

@@ -6,9 +6,9 @@ use std::sync::{Arc, Mutex};
 
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use rpar::app::{self, Mode};
-use rpar_camera::{ArCamera, CameraStatus, Intrinsics, OffscreenTarget};
+use rpar_camera::{ArCamera, CameraStatus, Intrinsics, OffscreenTarget, RenderPath};
 use rpar_core::pose;
 use rpar_markers::{Marker, MarkerState, WorldState};
 use rpar_robot::{JointState, Robot, RobotStatus};
@@ -28,6 +28,32 @@ pub struct OpenArgs {
     /// The scene file.
     #[arg(default_value = DEFAULT_SCENE)]
     pub scene: PathBuf,
+    /// The render path.
+    #[arg(long, value_enum, default_value_t = Render::Auto)]
+    pub render: Render,
+}
+
+/// The render path: `auto` takes the CPU path when the graphics adapter is a CPU (Mesa's
+/// lavapipe or llvmpipe), `full` keeps full quality (4× multisampling, PBR materials) on any
+/// adapter, `cpu` takes the CPU path (no multisampling, lite shading) on any adapter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Render {
+    /// The CPU path on a CPU adapter, full quality otherwise.
+    Auto,
+    /// Full quality on any adapter.
+    Full,
+    /// The CPU path on any adapter.
+    Cpu,
+}
+
+impl From<Render> for RenderPath {
+    fn from(r: Render) -> Self {
+        match r {
+            Render::Auto => RenderPath::Auto,
+            Render::Full => RenderPath::Full,
+            Render::Cpu => RenderPath::Cpu,
+        }
+    }
 }
 
 /// Arguments of `rpar screenshot`.
@@ -51,6 +77,9 @@ pub struct ScreenshotArgs {
     /// Where playback stands in the `simulate` and `follow` steps, as a fraction of the path.
     #[arg(long, default_value_t = 0.5)]
     pub at: f64,
+    /// The render path.
+    #[arg(long, value_enum, default_value_t = Render::Auto)]
+    pub render: Render,
 }
 
 /// Opens the window.
@@ -64,6 +93,7 @@ pub fn run_open(a: OpenArgs) -> Result<(), CliError> {
         )));
     }
     let mut app = app::build(&scene, Mode::Window);
+    app.insert_resource(RenderPath::from(a.render));
     app.run();
     Ok(())
 }
@@ -75,6 +105,7 @@ pub fn run_default() -> Result<(), CliError> {
     if has_display && Path::new(DEFAULT_SCENE).is_file() {
         run_open(OpenArgs {
             scene: PathBuf::from(DEFAULT_SCENE),
+            render: Render::Auto,
         })
     } else {
         eprintln!(
@@ -96,6 +127,7 @@ pub fn run_default() -> Result<(), CliError> {
             size: None,
             step: None,
             at: 0.5,
+            render: Render::Auto,
         })?;
         println!(
             "\nThe AR view of {DEFAULT_SCENE} is in {} (open a window with `rpar open` where there is a display).",
@@ -137,6 +169,8 @@ struct Sidecar {
     step: Step,
     /// CFV spheres.
     spheres: usize,
+    /// The render path taken: `cpu` (no multisampling, lite shading) or `full`.
+    render: &'static str,
 }
 
 /// Renders the scene offscreen and writes the PNG and its sidecar.
@@ -166,12 +200,29 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
         )));
     }
     let mut app = app::build(&scene, Mode::Offscreen { width, height });
+    app.insert_resource(RenderPath::from(a.render));
     app.finish();
     app.cleanup();
     let t0 = std::time::Instant::now();
     let mut settled = false;
+    // The frames after the first ten (start-up, shader compilation) are timed.
+    let mut warm = None;
     for i in 0..a.frames.max(1) * 4 {
+        if i == 10 {
+            warm = Some(std::time::Instant::now());
+        }
         app.update();
+        if i + 1 == a.frames
+            && let Some(t) = warm
+        {
+            let n = a.frames - 10;
+            eprintln!(
+                "rpar: frames 11 to {} took {:.3} s a frame ({:.1} a second)",
+                a.frames,
+                t.elapsed().as_secs_f64() / f64::from(n),
+                f64::from(n) / t.elapsed().as_secs_f64()
+            );
+        }
         let world = app.world_mut();
         if let Some(e) = &world.resource::<CameraStatus>().error {
             return Err(CliError::bad_input(format!("camera: {e}")));
@@ -417,5 +468,10 @@ fn sidecar(
         markers,
         step: *world.resource::<State<Step>>().get(),
         spheres: world.resource::<rpar_cfv::CfvVolume>().0.len(),
+        render: if world.resource::<rpar_camera::ViewPath>().cpu {
+            "cpu"
+        } else {
+            "full"
+        },
     })
 }

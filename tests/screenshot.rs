@@ -2,7 +2,8 @@
 //! where FK plus the calibrated projection put them: the camera image is in the background, the
 //! tracked camera pose agrees with the synthetic camera's truth, and the link midpoints of the
 //! robot land on robot-coloured pixels. A workflow step renders too: the painted CFV of the
-//! Fig. 14 scene is drawn where its spheres are; and a URDF robot is drawn with its meshes.
+//! Fig. 14 scene is drawn where its spheres are; a URDF robot is drawn with its meshes; and the
+//! CPU render path draws the picture the full path draws.
 
 mod common;
 
@@ -302,5 +303,85 @@ fn a_urdf_robot_is_drawn_with_its_meshes_where_fk_puts_its_joints() {
     assert!(
         diffs.iter().all(|d| *d < 12.0),
         "the empty bench matches away from the robot: {diffs:?}"
+    );
+}
+
+/// The view's pixels inside the viewport: the robot mask and the grey level of each pixel.
+fn view_pixels(png: &std::path::Path, side: &Value) -> (Vec<bool>, Vec<f64>) {
+    let (w, _, data) = decode(png);
+    let vp: Vec<usize> = (0..4)
+        .map(|i| side["viewport"][i].as_u64().expect("vp") as usize)
+        .collect();
+    let (mut robot, mut grey) = (Vec::new(), Vec::new());
+    for y in vp[1]..vp[1] + vp[3] {
+        for x in vp[0]..vp[0] + vp[2] {
+            let p = &data[(y * w + x) * 4..(y * w + x) * 4 + 4];
+            robot.push(is_robot(p));
+            grey.push(f64::from(p[1]));
+        }
+    }
+    (robot, grey)
+}
+
+/// The CPU path (no multisampling, lite shading) draws the picture the full path draws: the
+/// robot on the same pixels, up to its edges, and the same camera image around it; each
+/// sidecar says which path drew it.
+#[test]
+fn the_cpu_path_draws_the_picture_the_full_path_draws() {
+    // The Fig. 14 scene: its robot stands at the task's start (the probe does not drive it),
+    // inside the translucent CFV.
+    let scene = "scenes/pick_place_full.ron";
+    let args = |path| ["--frames", "8", "--render", path];
+    let (cpu_png, cpu, _) = shoot("screenshot-cpu", scene, &args("cpu"));
+    let (full_png, full, _) = shoot("screenshot-full", scene, &args("full"));
+    assert_eq!(cpu["render"], "cpu");
+    assert_eq!(full["render"], "full");
+    assert_eq!(cpu["viewport"], full["viewport"]);
+    let q = |s: &Value| -> Vec<f64> {
+        s["q"]
+            .as_array()
+            .expect("q")
+            .iter()
+            .map(|v| v.as_f64().expect("q"))
+            .collect()
+    };
+    let dq = q(&cpu)
+        .iter()
+        .zip(q(&full))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        dq < 1e-9,
+        "the robot stands differently in the two runs: {dq} rad"
+    );
+    let (cpu_robot, cpu_grey) = view_pixels(&cpu_png, &cpu);
+    let (full_robot, full_grey) = view_pixels(&full_png, &full);
+    let both = cpu_robot
+        .iter()
+        .zip(&full_robot)
+        .filter(|(a, b)| **a && **b)
+        .count();
+    let either = cpu_robot
+        .iter()
+        .zip(&full_robot)
+        .filter(|(a, b)| **a || **b)
+        .count();
+    assert!(either > 5000, "{either} robot pixels");
+    let iou = both as f64 / either as f64;
+    // Multisampled edges and the two shadings of the robot through the tinted volume differ
+    // on a thin rim.
+    assert!(iou > 0.85, "the robot masks overlap by {iou:.3} only");
+    // Away from the robot both show the camera image (its noise differs frame to frame).
+    let (mut sum, mut n) = (0.0, 0.0);
+    for i in 0..cpu_grey.len() {
+        if !cpu_robot[i] && !full_robot[i] {
+            sum += (cpu_grey[i] - full_grey[i]).abs();
+            n += 1.0;
+        }
+    }
+    let mean = sum / n;
+    assert!(
+        mean < 4.0,
+        "the camera image differs by {mean:.2} grey levels on average"
     );
 }

@@ -11,12 +11,17 @@
 //! | [`CameraStatus`], [`Intrinsics`], [`BackgroundImage`], [`CameraFeed`] | resources | this plugin |
 //! | [`CameraSource`] | resource | the app inserts it; this plugin takes it at start-up |
 //! | [`OffscreenTarget`] | resource | the app (screenshots) |
+//! | [`RenderPath`] | resource | the app (`--render`); read at start-up |
+//! | [`ViewPath`], the parts' materials from their [`Look`] | resource, components | this plugin ([`look`]) |
 //! | [`ArViewRect`], the AR camera's viewport | resource, component | this plugin, from the UI's [`ViewArea`] messages |
 //! | [`MarkerObservations`] | message | this plugin; the markers plugin reads it |
 //! | [`PlaceProbe`] | message | the markers plugin (mouse probe); this plugin forwards it |
 
 pub mod feed;
+pub mod look;
 pub mod projection;
+
+pub use look::{LiteMaterial, Look, ViewPath};
 
 use std::sync::Mutex;
 
@@ -26,7 +31,8 @@ use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::light::NotShadowCaster;
 use bevy::mesh::{Indices, PrimitiveTopology};
 use bevy::prelude::*;
-use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use bevy::render::render_resource::{AsBindGroup, Extent3d, TextureDimension, TextureFormat};
+use bevy::shader::ShaderRef;
 use rpar_core::camera::{FeedError, Pinhole};
 use rpar_core::pose::Pose;
 use rpar_schedule::{AppSystems, convert};
@@ -158,11 +164,17 @@ pub enum RenderPath {
 }
 
 impl RenderPath {
+    /// Whether the view takes the CPU path on an adapter that is (or is not) a CPU.
+    pub fn cpu(self, cpu_adapter: bool) -> bool {
+        matches!((self, cpu_adapter), (Self::Cpu, _) | (Self::Auto, true))
+    }
+
     /// The multisampling of the AR camera on an adapter that is (or is not) a CPU.
     pub fn msaa(self, cpu_adapter: bool) -> Msaa {
-        match (self, cpu_adapter) {
-            (Self::Cpu, _) | (Self::Auto, true) => Msaa::Off,
-            _ => Msaa::Sample4,
+        if self.cpu(cpu_adapter) {
+            Msaa::Off
+        } else {
+            Msaa::Sample4
         }
     }
 }
@@ -227,7 +239,45 @@ pub struct ArViewPlugin;
 
 impl Plugin for ArViewPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(Startup, spawn_view);
+        bevy::asset::embedded_asset!(app, "background.wgsl");
+        bevy::asset::embedded_asset!(app, "lite.wgsl");
+        app.add_plugins((
+            MaterialPlugin::<BackgroundMaterial>::default(),
+            MaterialPlugin::<LiteMaterial>::default(),
+        ))
+        .init_resource::<ViewPath>()
+        .init_resource::<look::LiteCopies>()
+        .add_systems(Startup, spawn_view)
+        // After the app's table (parts are spawned and recoloured in it), before drawing.
+        .add_systems(
+            PostUpdate,
+            (look::follow_standard, look::apply_looks).chain(),
+        );
+    }
+}
+
+/// The background quad's material: the camera image as it is, one texture read per pixel (the
+/// standard material's unlit path runs most of the PBR shader, which a CPU rasteriser pays for
+/// at every pixel of the view).
+#[derive(Asset, TypePath, AsBindGroup, Clone, Debug)]
+pub struct BackgroundMaterial {
+    /// The camera image.
+    #[texture(0)]
+    #[sampler(1)]
+    pub image: Handle<Image>,
+}
+
+impl Material for BackgroundMaterial {
+    fn fragment_shader() -> ShaderRef {
+        "embedded://rpar_camera/background.wgsl".into()
+    }
+
+    fn enable_prepass() -> bool {
+        false
+    }
+
+    fn enable_shadows() -> bool {
+        false
     }
 }
 
@@ -411,7 +461,7 @@ fn spawn_view(
     adapter: Option<Res<bevy::render::renderer::RenderAdapterInfo>>,
     mut images: ResMut<Assets<Image>>,
     mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut backgrounds: ResMut<Assets<BackgroundMaterial>>,
 ) {
     let k = intrinsics.map_or(
         Intrinsics {
@@ -429,26 +479,29 @@ fn spawn_view(
     let quad = (
         BackgroundQuad,
         Mesh3d(meshes.add(background_mesh(&k, BACKGROUND_DEPTH))),
-        MeshMaterial3d(materials.add(StandardMaterial {
-            base_color_texture: Some(image),
-            unlit: true,
-            cull_mode: None,
-            ..default()
-        })),
+        MeshMaterial3d(backgrounds.add(BackgroundMaterial { image })),
         NotShadowCaster,
         Transform::IDENTITY,
     );
+    let path = path.map_or(RenderPath::Auto, |p| *p);
+    let on_cpu = adapter.as_deref().is_some_and(|a| cpu_adapter(a));
+    commands.insert_resource(ViewPath {
+        cpu: path.cpu(on_cpu),
+    });
     let mut cam = commands.spawn((
         ArCamera,
         Camera3d::default(),
         Projection::custom(IntrinsicProjection::new(k)),
         Tonemapping::None,
-        path.map_or(RenderPath::Auto, |p| *p)
-            .msaa(adapter.as_deref().is_some_and(|a| cpu_adapter(a))),
+        path.msaa(on_cpu),
         convert::camera_transform(&default_camera_pose()),
     ));
     if let Some(t) = offscreen {
         cam.insert(RenderTarget::Image(t.0.clone().into()));
+    }
+    if path.cpu(on_cpu) {
+        // The lite shading reads no lights, and the view has no point lights to cluster.
+        cam.insert(bevy::light::cluster::ClusterConfig::Single);
     }
     cam.with_children(|c| {
         c.spawn(quad);

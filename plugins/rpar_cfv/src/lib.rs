@@ -20,6 +20,7 @@
 use std::path::PathBuf;
 
 use bevy::prelude::*;
+use rpar_camera::Look;
 use rpar_core::cfv::{Cfv, CfvQuality, Margins, StrokeReport};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_markers::{Erase, Paint, ProbeAction, ProbeState};
@@ -241,7 +242,7 @@ fn make_look(
     commands.spawn((
         Name::new("CFV surface"),
         CfvSurface { covers: 0 },
-        MeshMaterial3d(surface_material.clone()),
+        Look(surface_material.clone()),
         Transform::default(),
         Visibility::Hidden,
     ));
@@ -424,7 +425,7 @@ fn sync_spheres(
             commands.spawn_batch(
                 batch
                     .into_iter()
-                    .map(move |(s, t)| (s, t, Mesh3d(mesh.clone()), MeshMaterial3d(mat.clone()))),
+                    .map(move |(s, t)| (s, t, Mesh3d(mesh.clone()), Look(mat.clone()))),
             );
         }
         None => commands.spawn_batch(batch),

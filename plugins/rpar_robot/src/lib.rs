@@ -20,6 +20,7 @@ pub use playback::{Playback, PlaybackCommand, Trajectory};
 
 use bevy::prelude::*;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use rpar_camera::Look;
 use rpar_core::pose::Pose;
 use rpar_core::robot::{Joints, RobotModel};
 use rpar_core::teach::{TeachSettings, TeachState, teach_step};
@@ -359,7 +360,7 @@ fn spawn_part(
         .spawn((
             RobotPart { own },
             Mesh3d(meshes.add(part.mesh.clone())),
-            MeshMaterial3d(material),
+            Look(material),
             part.transform,
         ))
         .id();
@@ -666,7 +667,7 @@ fn recolor(
         Or<(Changed<RobotStatus>, Changed<VolumeCheck>)>,
     >,
     links: Query<&Children, With<RobotLink>>,
-    mut parts: Query<(&mut MeshMaterial3d<StandardMaterial>, &RobotPart)>,
+    mut parts: Query<(&mut Look, &RobotPart)>,
 ) {
     for (status, volume, children) in &robots {
         let state = StateColor::with_volume(&status.state, volume);

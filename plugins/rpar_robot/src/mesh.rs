@@ -25,6 +25,12 @@ pub struct Part {
     pub rgba: Option<[f32; 4]>,
 }
 
+/// A ball of `radius` with 32 × 16 faces (1,024 triangles). Bevy's default sphere is an
+/// icosphere of 20,480, far more than a joint or a URDF sphere needs on screen.
+fn ball(radius: f32) -> Mesh {
+    Sphere::new(radius).mesh().uv(32, 16)
+}
+
 fn segment(frame: usize, a: Vec3, b: Vec3, radius: f32) -> Option<Part> {
     let d = b - a;
     let len = d.length();
@@ -114,7 +120,7 @@ pub fn mesh_part(
                 t.colors.as_ref().map(|_| [1.0, 1.0, 1.0, 1.0]),
             ),
         },
-        Err(_) => (Sphere::new(0.03).into(), request.rgba),
+        Err(_) => (ball(0.03), request.rgba),
     };
     Part {
         frame: request.frame,
@@ -144,7 +150,7 @@ fn visual_parts(model: &RobotModel) -> (Vec<Part>, Vec<MeshRequest>) {
                 place * z_up,
                 v.rgba,
             ),
-            Geometry::Sphere(r) => (Sphere::new(*r as f32).into(), place, v.rgba),
+            Geometry::Sphere(r) => (ball(*r as f32), place, v.rgba),
             Geometry::Mesh {
                 path: Some(path),
                 scale,
@@ -159,7 +165,7 @@ fn visual_parts(model: &RobotModel) -> (Vec<Part>, Vec<MeshRequest>) {
                 });
                 continue;
             }
-            Geometry::Mesh { path: None, .. } => (Sphere::new(0.03).into(), place, v.rgba),
+            Geometry::Mesh { path: None, .. } => (ball(0.03), place, v.rgba),
         };
         parts.push(Part {
             frame: v.frame,
@@ -201,7 +207,7 @@ fn chain_parts(model: &RobotModel) -> Vec<Part> {
         parts.extend(segment(frame, -axis * r * 1.2, axis * r * 1.2, r * 1.15));
         parts.push(Part {
             frame,
-            mesh: Sphere::new(r * 1.05).into(),
+            mesh: ball(r * 1.05),
             transform: Transform::from_translation(foot),
             tool: false,
             rgba: None,

@@ -33,6 +33,89 @@ pub fn calibration(scene: &SyntheticScene) -> Calibration {
     )
 }
 
+/// A card placed for one frame: its rotation and translation in the camera frame, and, when the
+/// whole card is in front of the camera, the box its outline (quiet zone included) covers on
+/// the normalised image plane, `[x0, x1, y0, y1]`, a little enlarged. A planar convex outline in
+/// front of the camera projects inside the box of its projected corners, so a ray outside the
+/// box misses the card: skipping it changes no pixel.
+struct Plane<'a> {
+    r: Matrix3<f64>,
+    tr: Vector3<f64>,
+    tex: &'a Texture,
+    window: Option<[f64; 4]>,
+}
+
+impl<'a> Plane<'a> {
+    fn new(r: Matrix3<f64>, tr: Vector3<f64>, tex: &'a Texture) -> Self {
+        let (hw, hh) = (tex.width / 2.0 + tex.quiet, tex.height / 2.0 + tex.quiet);
+        let mut b = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut in_front = true;
+        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            let c = r * Vector3::new(sx * hw, sy * hh, 0.0) + tr;
+            if c.z <= 1e-6 {
+                in_front = false;
+                break;
+            }
+            let (x, y) = (c.x / c.z, c.y / c.z);
+            b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
+        }
+        // Enlarged by far more than rounding can move a corner, far less than a pixel.
+        let m = 1e-6;
+        let window = in_front.then_some([b[0] - m, b[1] + m, b[2] - m, b[3] + m]);
+        Self { r, tr, tex, window }
+    }
+
+    /// Where the ray `(xn, yn, 1)` meets the card (its depth) and the grey there.
+    fn hit(&self, xn: f64, yn: f64) -> Option<(f64, f64)> {
+        // A ray outside the card's outline on the image plane cannot hit it.
+        if let Some([x0, x1, y0, y1]) = self.window
+            && (xn < x0 || xn > x1 || yn < y0 || yn > y1)
+        {
+            return None;
+        }
+        self.hit_exact(xn, yn)
+    }
+
+    /// [`Plane::hit`] without the window.
+    fn hit_exact(&self, xn: f64, yn: f64) -> Option<(f64, f64)> {
+        let (r, tr, tex) = (&self.r, &self.tr, self.tex);
+        let d = Vector3::new(xn, yn, 1.0);
+        let n = r.column(2);
+        let denom = n.dot(&d);
+        if denom.abs() < 1e-12 {
+            return None;
+        }
+        let depth = n.dot(tr) / denom;
+        if depth <= 0.0 {
+            return None;
+        }
+        let local = r.transpose() * (d * depth - tr);
+        let (hw, hh) = (tex.width / 2.0, tex.height / 2.0);
+        if local.x.abs() > hw + tex.quiet || local.y.abs() > hh + tex.quiet {
+            return None;
+        }
+        let value = if denom > 0.0 {
+            0.8 * PAPER // the back of the card
+        } else if local.x.abs() <= hw && local.y.abs() <= hh {
+            let c = (((local.x + hw) / tex.width * tex.cols as f64) as usize).min(tex.cols - 1);
+            let r = (((hh - local.y) / tex.height * tex.rows as f64) as usize).min(tex.rows - 1);
+            if tex.texels[r * tex.cols + c] > 127 {
+                PAPER
+            } else {
+                INK
+            }
+        } else {
+            PAPER
+        };
+        Some((depth, value))
+    }
+}
+
 struct Texture {
     /// The plane's extent (m): the printed area, without the quiet zone.
     width: f64,
@@ -45,6 +128,30 @@ struct Texture {
     quiet: f64,
     /// Index into the scene's markers, or `None` for the board.
     marker: Option<usize>,
+}
+
+/// The side of the square tiles whose rays' boxes let a frame skip the cards a tile cannot see.
+const TILE: usize = 16;
+
+/// The box of each tile's rays (four per pixel, row-major pixels).
+fn tile_boxes(rays: &[[f64; 2]], w: usize, h: usize) -> Vec<[f64; 4]> {
+    let tw = w.div_ceil(TILE);
+    let mut tiles = vec![
+        [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY
+        ];
+        tw * h.div_ceil(TILE)
+    ];
+    for (i, quad) in rays.chunks_exact(4).enumerate() {
+        let b = &mut tiles[(i / w / TILE) * tw + (i % w) / TILE];
+        for [x, y] in quad {
+            *b = [b[0].min(*x), b[1].max(*x), b[2].min(*y), b[3].max(*y)];
+        }
+    }
+    tiles
 }
 
 const INK: f64 = 25.0;
@@ -66,6 +173,8 @@ pub struct SyntheticCamera {
     scene: SyntheticScene,
     calib: Calibration,
     rays: Vec<[f64; 2]>,
+    /// The box `[x0, x1, y0, y1]` of the rays of each [`TILE`]-pixel square tile, row-major.
+    tiles: Vec<[f64; 4]>,
     textures: Vec<Texture>,
     background: Option<Vec<u8>>,
     frame: usize,
@@ -195,9 +304,11 @@ impl SyntheticCamera {
             }
         };
         let rng = SplitMix64::new(scene.seed);
+        let tiles = tile_boxes(&rays, scene.width as usize, scene.height as usize);
         Ok(Self {
             scene,
             calib,
+            tiles,
             rays,
             textures,
             background,
@@ -251,11 +362,9 @@ impl SyntheticCamera {
         Ok(())
     }
 
-    /// Renders the frame at time `t` (8-bit grey).
-    pub fn render(&mut self, t: f64) -> Result<Mat, TrackingError> {
-        let (w, h) = (self.scene.width as usize, self.scene.height as usize);
-        let planes: Vec<(Matrix3<f64>, Vector3<f64>, &Texture)> = self
-            .textures
+    /// The cards placed at time `t`.
+    fn planes_at(&self, t: f64) -> Vec<Plane<'_>> {
+        self.textures
             .iter()
             .map(|tex| {
                 let p = match (tex.marker, &self.scene.charuco) {
@@ -263,11 +372,34 @@ impl SyntheticCamera {
                     (None, Some(b)) => pose_at(&b.keyframes, t),
                     (None, None) => pose_at(&self.scene.markers[0].keyframes, t),
                 };
-                (
+                Plane::new(
                     *p.rotation.to_rotation_matrix().matrix(),
                     p.translation.vector,
                     tex,
                 )
+            })
+            .collect()
+    }
+
+    /// Renders the frame at time `t` (8-bit grey).
+    pub fn render(&mut self, t: f64) -> Result<Mat, TrackingError> {
+        let (w, h) = (self.scene.width as usize, self.scene.height as usize);
+        let planes = self.planes_at(t);
+        let mut rng = self.rng.clone();
+        // The cards each tile can see: those whose window meets the tile's box (or that have
+        // no window). A tile that sees none is the background, without casting its rays.
+        let tw = w.div_ceil(TILE);
+        let seen: Vec<u64> = self
+            .tiles
+            .iter()
+            .map(|t| {
+                planes.iter().enumerate().fold(0u64, |m, (k, p)| {
+                    let meets = p.window.is_none_or(|[x0, x1, y0, y1]| {
+                        t[0] <= x1 && t[1] >= x0 && t[2] <= y1 && t[3] >= y0
+                    });
+                    // Cards past the 63rd share the last bit, set for every tile.
+                    m | u64::from(meets || k >= 63) << k.min(63)
+                })
             })
             .collect();
         let mut out = vec![0u8; w * h];
@@ -276,53 +408,37 @@ impl SyntheticCamera {
                 .background
                 .as_ref()
                 .map_or(f64::from(self.scene.background), |b| f64::from(b[i]));
+            let sees = seen[(i / w / TILE) * tw + (i % w) / TILE];
             let mut acc = 0.0;
             for s in 0..4 {
+                if sees == 0 {
+                    acc += bg;
+                    continue;
+                }
                 let [xn, yn] = self.rays[i * 4 + s];
-                let d = Vector3::new(xn, yn, 1.0);
                 let mut best = (f64::INFINITY, bg);
-                for (r, tr, tex) in &planes {
-                    let n = r.column(2);
-                    let denom = n.dot(&d);
-                    if denom.abs() < 1e-12 {
+                for (k, plane) in planes.iter().enumerate() {
+                    if sees & (1 << k.min(63)) == 0 {
                         continue;
                     }
-                    let depth = n.dot(tr) / denom;
-                    if depth <= 0.0 || depth >= best.0 {
-                        continue;
+                    if let Some(hit) = plane.hit(xn, yn)
+                        && hit.0 < best.0
+                    {
+                        best = hit;
                     }
-                    let local = r.transpose() * (d * depth - tr);
-                    let (hw, hh) = (tex.width / 2.0, tex.height / 2.0);
-                    if local.x.abs() > hw + tex.quiet || local.y.abs() > hh + tex.quiet {
-                        continue;
-                    }
-                    let value = if denom > 0.0 {
-                        0.8 * PAPER // the back of the card
-                    } else if local.x.abs() <= hw && local.y.abs() <= hh {
-                        let c = (((local.x + hw) / tex.width * tex.cols as f64) as usize)
-                            .min(tex.cols - 1);
-                        let r = (((hh - local.y) / tex.height * tex.rows as f64) as usize)
-                            .min(tex.rows - 1);
-                        if tex.texels[r * tex.cols + c] > 127 {
-                            PAPER
-                        } else {
-                            INK
-                        }
-                    } else {
-                        PAPER
-                    };
-                    best = (depth, value);
                 }
                 acc += best.1;
             }
             let v = acc / 4.0
                 + if self.scene.noise > 0.0 {
-                    self.rng.normal() * self.scene.noise
+                    rng.normal() * self.scene.noise
                 } else {
                     0.0
                 };
             *px = v.round().clamp(0.0, 255.0) as u8;
         }
+        drop(planes);
+        self.rng = rng;
         let img = Mat::new_rows_cols_with_data(h as i32, w as i32, &out)?.try_clone()?;
         if self.scene.blur > 0.0 {
             let mut b = Mat::default();
@@ -363,5 +479,153 @@ impl FrameSource for SyntheticCamera {
     }
     fn size(&self) -> (u32, u32) {
         (self.scene.width, self.scene.height)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Unit};
+    use rpar_core::rng::SplitMix64;
+
+    /// The window only skips rays that miss: over random cards (some across or behind the
+    /// camera plane) and rays aimed at and around them, every ray it skips misses by the exact
+    /// intersection.
+    #[test]
+    fn the_window_skips_only_rays_that_miss_the_card() {
+        let mut rng = SplitMix64::new(7);
+        let tex = Texture {
+            width: 0.05,
+            height: 0.05,
+            cols: 6,
+            rows: 6,
+            texels: vec![255; 36],
+            quiet: 0.01,
+            marker: Some(0),
+        };
+        let (mut skipped, mut hits, mut windows) = (0, 0, 0);
+        for _ in 0..2000 {
+            let axis = Unit::new_normalize(Vector3::new(rng.normal(), rng.normal(), rng.normal()));
+            let r = *Rotation3::from_axis_angle(&axis, rng.unit() * 6.3).matrix();
+            let tr = Vector3::new(
+                rng.normal() * 0.1,
+                rng.normal() * 0.1,
+                rng.unit() * 0.8 - 0.05,
+            );
+            let plane = Plane::new(r, tr, &tex);
+            windows += usize::from(plane.window.is_some());
+            let aim = [tr.x / tr.z.max(0.05), tr.y / tr.z.max(0.05)];
+            for _ in 0..200 {
+                let (xn, yn) = (aim[0] + rng.normal() * 0.1, aim[1] + rng.normal() * 0.1);
+                let exact = plane.hit_exact(xn, yn);
+                hits += usize::from(exact.is_some());
+                match plane.hit(xn, yn) {
+                    Some(h) => assert_eq!(Some(h), exact),
+                    None => {
+                        skipped += usize::from(exact.is_none());
+                        assert_eq!(exact, None, "skipped a ray that hits: {xn} {yn} {tr:?}");
+                    }
+                }
+            }
+        }
+        // The test means something: cards in front, rays that hit and rays skipped.
+        assert!(
+            windows > 1500 && hits > 20_000 && skipped > 100_000,
+            "{windows} {hits} {skipped}"
+        );
+    }
+
+    /// Every pixel of every card by the exact intersection, in the same noise order.
+    fn every_ray_at_every_card(cam: &SyntheticCamera, t: f64) -> Vec<u8> {
+        let planes = cam.planes_at(t);
+        let mut rng = cam.rng.clone();
+        let n = cam.scene.width as usize * cam.scene.height as usize;
+        (0..n)
+            .map(|i| {
+                let bg = cam
+                    .background
+                    .as_ref()
+                    .map_or(f64::from(cam.scene.background), |b| f64::from(b[i]));
+                let acc: f64 = (0..4)
+                    .map(|s| {
+                        let [xn, yn] = cam.rays[i * 4 + s];
+                        planes
+                            .iter()
+                            .filter_map(|p| p.hit_exact(xn, yn))
+                            .fold((f64::INFINITY, bg), |b, h| if h.0 < b.0 { h } else { b })
+                            .1
+                    })
+                    .sum();
+                let v = acc / 4.0 + rng.normal() * cam.scene.noise;
+                v.round().clamp(0.0, 255.0) as u8
+            })
+            .collect()
+    }
+
+    /// The tiles and windows change no pixel: frames of cards near and far, tilted, seen from
+    /// behind, and crossing the camera plane equal the exact render of every ray against every
+    /// card, noise included.
+    #[test]
+    fn skipping_what_a_tile_cannot_see_changes_no_pixel() {
+        let key = |t: f64, xyz: [f64; 3], rpy_deg: [f64; 3]| Keyframe { t, xyz, rpy_deg };
+        let marker = |id: u32, size: f64, keyframes: Vec<Keyframe>| SyntheticMarker {
+            id,
+            size,
+            keyframes,
+        };
+        let scene = SyntheticScene {
+            width: 320,
+            height: 240,
+            fx: 300.0,
+            fy: 300.0,
+            cx: 159.5,
+            cy: 119.5,
+            dist: vec![-0.2, 0.05, 0.001, -0.001, 0.0],
+            fps: 30.0,
+            frames: 4,
+            dictionary: "DICT_4X4_50".into(),
+            noise: 3.0,
+            blur: 0.0,
+            background: 120,
+            background_image: None,
+            seed: 11,
+            markers: vec![
+                marker(
+                    0,
+                    0.08,
+                    vec![
+                        key(0.0, [0.0, 0.0, 0.5], [180.0, 10.0, 5.0]),
+                        key(1.0, [0.1, 0.05, 0.3], [150.0, -20.0, 40.0]),
+                    ],
+                ),
+                marker(
+                    1,
+                    0.05,
+                    vec![key(0.0, [-0.15, 0.08, 0.7], [200.0, 30.0, -10.0])],
+                ),
+                // Seen from behind.
+                marker(
+                    2,
+                    0.06,
+                    vec![key(0.0, [0.12, -0.08, 0.6], [10.0, 5.0, 0.0])],
+                ),
+                // Across the camera plane: part of it behind the camera.
+                marker(3, 0.2, vec![key(0.0, [0.05, 0.0, 0.02], [100.0, 0.0, 0.0])]),
+            ],
+            charuco: None,
+        };
+        let mut cam = SyntheticCamera::new(scene).expect("camera");
+        let mut cards_seen = 0;
+        for t in [0.0, 0.4, 1.0] {
+            let exact = every_ray_at_every_card(&cam, t);
+            let frame = cam.render(t).expect("render");
+            let fast = frame.data_bytes().expect("bytes");
+            assert_eq!(fast.len(), exact.len());
+            let differ = fast.iter().zip(&exact).filter(|(a, b)| a != b).count();
+            assert_eq!(differ, 0, "{differ} pixels differ at t = {t}");
+            cards_seen += exact.iter().filter(|v| **v < 60 || **v > 180).count();
+        }
+        // Ink and paper in view, so the cards were drawn.
+        assert!(cards_seen > 2000, "{cards_seen}");
     }
 }

@@ -123,9 +123,22 @@ impl Plugin for UiPlugin {
 }
 
 /// The camera the panels are drawn by: over the whole target, after the AR view, drawing no
-/// 3D layer of its own.
-fn spawn_ui_camera(mut commands: Commands, offscreen: Option<Res<OffscreenTarget>>) {
+/// 3D layer of its own. It multisamples as the AR camera does, so the two share their textures
+/// (a 4× panel camera over a CPU path's 1× view cost 12 ms a frame on the CPU renderer).
+fn spawn_ui_camera(
+    mut commands: Commands,
+    offscreen: Option<Res<OffscreenTarget>>,
+    path: Option<Res<rpar_camera::RenderPath>>,
+    adapter: Option<Res<bevy::render::renderer::RenderAdapterInfo>>,
+) {
+    let on_cpu = adapter
+        .as_deref()
+        .is_some_and(|a| rpar_camera::cpu_adapter(a));
+    let msaa = path
+        .map_or(rpar_camera::RenderPath::Auto, |p| *p)
+        .msaa(on_cpu);
     let mut e = commands.spawn((
+        msaa,
         Name::new("ui camera"),
         Camera2d,
         Camera {
@@ -136,6 +149,7 @@ fn spawn_ui_camera(mut commands: Commands, offscreen: Option<Res<OffscreenTarget
         RenderLayers::none(),
         PrimaryEguiContext,
     ));
+
     if let Some(t) = offscreen {
         e.insert(RenderTarget::Image(t.0.clone().into()));
     }
@@ -245,7 +259,7 @@ fn workflow_panel(
     {
         *told = true;
         warn!(
-            "rendering on the CPU ({name}): expect a few frames a second; a GPU gives full speed"
+            "rendering on the CPU ({name}): the view takes the CPU path unless --render full; a GPU gives full speed and quality"
         );
     }
     let mut root = root_ui(ctx, "rpar_left", ctx.viewport_rect());
