@@ -39,9 +39,12 @@ pub struct FeedHandle {
     pub commands: Sender<FeedCommand>,
 }
 
+/// How many events the channel from the worker holds.
+pub const QUEUED: usize = 2;
+
 /// Starts the worker thread: it opens the source with `open`, then runs it.
 pub fn start(open: OpenFeed) -> std::io::Result<FeedHandle> {
-    let (ev_tx, ev_rx) = mpsc::sync_channel::<FeedEvent>(2);
+    let (ev_tx, ev_rx) = mpsc::sync_channel::<FeedEvent>(QUEUED);
     let (cmd_tx, cmd_rx) = mpsc::channel::<FeedCommand>();
     std::thread::Builder::new()
         .name("rpar-camera".into())

@@ -370,7 +370,10 @@ fn read_frames(
     let Some(feed) = feed else { return };
     let Ok(handle) = feed.0.lock() else { return };
     let mut newest = None;
-    for ev in handle.events.try_iter() {
+    // At most what the channel held, and the frame the worker had ready: draining until empty
+    // would let a worker made on demand refill it as fast as it is read, making frames no
+    // update shows (CI saw 79 made for 21 updates under load).
+    for ev in handle.events.try_iter().take(feed::QUEUED + 1) {
         match ev {
             feed::FeedEvent::Frame(f) => newest = Some(f),
             feed::FeedEvent::Ended => status.ended = true,
