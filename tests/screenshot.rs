@@ -124,9 +124,15 @@ fn the_painted_cfv_is_drawn_where_its_spheres_are() {
     assert!(f64::from(b) <= f64::from(r) + 12.0, "{r} {b}");
 }
 
+/// A pixel of the robot: orange, yellow or red by its state, or violet while it is still
+/// approaching its target (some runs of the default scene start it on the other wrist branch,
+/// where it creeps by damped least squares). The camera image is grey and the CFV's blue tint
+/// has more green than red, so neither passes.
 fn is_robot(px: &[u8]) -> bool {
     let (r, g, b) = (f64::from(px[0]), f64::from(px[1]), f64::from(px[2]));
-    r > 50.0 && r > 1.5 * b + 20.0 && r >= g
+    let warm = r > 50.0 && r > 1.5 * b + 20.0 && r >= g;
+    let violet = b > 80.0 && b > 1.2 * r && r > g + 15.0;
+    warm || violet
 }
 
 #[test]
