@@ -179,6 +179,17 @@ impl RenderPath {
     }
 }
 
+/// Whether the view takes the CPU path with the app's `path` setting (`Auto` when unset) on
+/// `adapter`.
+pub fn takes_cpu_path(
+    path: Option<&RenderPath>,
+    adapter: Option<&bevy::render::renderer::RenderAdapterInfo>,
+) -> bool {
+    path.copied()
+        .unwrap_or_default()
+        .cpu(adapter.is_some_and(|a| cpu_adapter(a)))
+}
+
 /// Whether wgpu reports the adapter as a CPU (its device type is not re-exported by Bevy, so
 /// it is read by name).
 pub fn cpu_adapter(info: &bevy::render::render_resource::WgpuAdapterInfo) -> bool {
@@ -486,23 +497,20 @@ fn spawn_view(
         NotShadowCaster,
         Transform::IDENTITY,
     );
-    let path = path.map_or(RenderPath::Auto, |p| *p);
-    let on_cpu = adapter.as_deref().is_some_and(|a| cpu_adapter(a));
-    commands.insert_resource(ViewPath {
-        cpu: path.cpu(on_cpu),
-    });
+    let cpu = takes_cpu_path(path.as_deref(), adapter.as_deref());
+    commands.insert_resource(ViewPath { cpu });
     let mut cam = commands.spawn((
         ArCamera,
         Camera3d::default(),
         Projection::custom(IntrinsicProjection::new(k)),
         Tonemapping::None,
-        path.msaa(on_cpu),
+        ViewPath { cpu }.msaa(),
         convert::camera_transform(&default_camera_pose()),
     ));
     if let Some(t) = offscreen {
         cam.insert(RenderTarget::Image(t.0.clone().into()));
     }
-    if path.cpu(on_cpu) {
+    if cpu {
         // The lite shading reads no lights, and the view has no point lights to cluster.
         cam.insert(bevy::light::cluster::ClusterConfig::Single);
     }

@@ -28,6 +28,13 @@ pub struct ViewPath {
     pub cpu: bool,
 }
 
+impl ViewPath {
+    /// The multisampling of the view's cameras on this path.
+    pub fn msaa(self) -> Msaa {
+        if self.cpu { Msaa::Off } else { Msaa::Sample4 }
+    }
+}
+
 /// The lite material: a colour, shaded by one key light and a headlight (or unlit).
 #[derive(Asset, TypePath, AsBindGroup, Clone, Debug, PartialEq)]
 #[bind_group_data(LiteKey)]

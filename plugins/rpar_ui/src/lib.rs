@@ -131,12 +131,10 @@ fn spawn_ui_camera(
     path: Option<Res<rpar_camera::RenderPath>>,
     adapter: Option<Res<bevy::render::renderer::RenderAdapterInfo>>,
 ) {
-    let on_cpu = adapter
-        .as_deref()
-        .is_some_and(|a| rpar_camera::cpu_adapter(a));
-    let msaa = path
-        .map_or(rpar_camera::RenderPath::Auto, |p| *p)
-        .msaa(on_cpu);
+    let msaa = rpar_camera::ViewPath {
+        cpu: rpar_camera::takes_cpu_path(path.as_deref(), adapter.as_deref()),
+    }
+    .msaa();
     let mut e = commands.spawn((
         msaa,
         Name::new("ui camera"),
