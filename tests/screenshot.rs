@@ -124,20 +124,20 @@ fn the_painted_cfv_is_drawn_where_its_spheres_are() {
     assert!(f64::from(b) <= f64::from(r) + 12.0, "{r} {b}");
 }
 
-/// A pixel of the robot: orange, yellow or red by its state, or violet while it is still
-/// approaching its target (some runs of the default scene start it on the other wrist branch,
-/// where it creeps by damped least squares). The camera image is grey and the CFV's blue tint
-/// has more green than red, so neither passes.
+/// A pixel of the robot: orange, yellow or red by its state. The camera image is grey and the
+/// CFV's blue tint has more green than red, so neither passes.
 fn is_robot(px: &[u8]) -> bool {
     let (r, g, b) = (f64::from(px[0]), f64::from(px[1]), f64::from(px[2]));
-    let warm = r > 50.0 && r > 1.5 * b + 20.0 && r >= g;
-    let violet = b > 80.0 && b > 1.2 * r && r > g + 15.0;
-    warm || violet
+    r > 50.0 && r > 1.5 * b + 20.0 && r >= g
 }
 
 #[test]
 fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
-    let (out, side, _) = shoot("screenshot", "scenes/default.ron", &["--frames", "12"]);
+    let (out, side, stderr) = shoot("screenshot", "scenes/default.ron", &["--frames", "12"]);
+    // The robot has reached the probe's first target, far from home, in every run: whatever the
+    // frame times, it is not left creeping against a joint limit.
+    assert!(!stderr.contains("not settled"), "{stderr}");
+    assert_eq!(side["state"]["state"], "tracking", "{}", side["state"]);
     let (w, h, data) = decode(&out);
     assert_eq!(
         [w as u64, h as u64],

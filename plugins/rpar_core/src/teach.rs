@@ -1,8 +1,10 @@
 //! Probe-driven teaching: one step of moving the robot towards a tool target shown by the probe.
 //! The IK solution nearest the current joints is taken; a target out of reach or past a limit is
-//! refused and the robot stays where it is; where the nearest solution would jump (a branch or
-//! wrist flip near a singularity) the step is damped least squares instead, so the arm never
-//! jumps. Every step respects the joint speed limits.
+//! refused and the robot stays where it is. A tool away from its target (a new target, or one a
+//! joint limit held off) moves there in joint space, towards the nearest solution. A tool on or
+//! near its target whose nearest solution would jump (a branch or wrist flip near a singularity)
+//! creeps by damped least squares instead, so the arm never swings round while it tracks. Every
+//! step respects the joint speed limits.
 
 use nalgebra::{Matrix6, Vector6};
 use serde::Serialize;
@@ -14,8 +16,9 @@ use crate::robot::{Joints, RobotModel};
 /// Settings of probe-driven teaching.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TeachSettings {
-    /// A nearest IK solution further than this from the current joints (rad, any joint) counts
-    /// as a jump and is approached by damped least squares instead.
+    /// While the tool is near its target, a nearest IK solution further than this from the
+    /// current joints (rad, any joint) counts as a jump and is approached by damped least squares
+    /// instead.
     pub jump_rad: f64,
     /// Largest damping factor λ of the damped least-squares step (at a singularity).
     pub damping: f64,
@@ -25,6 +28,12 @@ pub struct TeachSettings {
     pub limit_margin: f64,
     /// Fraction of each joint's maximum speed used.
     pub speed_scale: f64,
+    /// A tool further than this from its target (m) is away from it: the robot moves there in
+    /// joint space towards the nearest solution, as a joint move would, however far the joints
+    /// have to turn. Only a robot on or near its target creeps in Cartesian terms.
+    pub away_m: f64,
+    /// A tool turned further than this from its target (rad) is away from it.
+    pub away_rad: f64,
 }
 
 impl Default for TeachSettings {
@@ -35,6 +44,8 @@ impl Default for TeachSettings {
             manipulability_threshold: 0.01,
             limit_margin: 2f64.to_radians(),
             speed_scale: 1.0,
+            away_m: 0.025,
+            away_rad: 0.25,
         }
     }
 }
@@ -114,19 +125,34 @@ fn dls_step(robot: &RobotModel, q: &Joints, target: &Pose, s: &TeachSettings) ->
     }
 }
 
-/// Limits each joint's change to what its speed allows in `dt`.
+/// Scales a step down, all joints alike, until no joint turns faster than its speed allows in
+/// `dt`. The step keeps its direction: a creep keeps its Cartesian heading, and a joint move
+/// brings every joint in at once, as a controller's synchronised joint move does.
 fn clamp_speed(robot: &RobotModel, dq: &Joints, dt: f64, s: &TeachSettings) -> (Joints, bool) {
     let v = robot.vmax();
-    let mut out = *dq;
-    let mut clamped = false;
+    let mut scale = 1.0f64;
     for i in 0..robot.dof() {
         let m = v[i] * s.speed_scale * dt;
-        if out[i].abs() > m {
-            out[i] = out[i].signum() * m;
-            clamped = true;
+        if dq[i].abs() > m {
+            scale = scale.min(m / dq[i].abs());
         }
     }
-    (out, clamped)
+    (dq * scale, scale < 1.0)
+}
+
+/// `q` with each joint inside its limits.
+fn clamp_limits(robot: &RobotModel, q: &Joints) -> Joints {
+    let (lo, hi) = robot.limits();
+    let mut out = *q;
+    for i in 0..robot.dof() {
+        out[i] = out[i].clamp(lo[i], hi[i]);
+    }
+    out
+}
+
+/// One number for a pose error: the position error plus the angle error at the robot's reach.
+fn error_size(e: &Vector6<f64>, robot: &RobotModel) -> f64 {
+    e.fixed_rows::<3>(0).norm() + e.fixed_rows::<3>(3).norm() * robot.reach()
 }
 
 fn near_limit(robot: &RobotModel, q: &Joints, margin: f64) -> Option<usize> {
@@ -159,24 +185,32 @@ pub fn teach_step(
         }
     };
     let dq = nearest.q - q;
-    let jump = dq.amax() > s.jump_rad;
-    let (step, damped) = if jump {
-        // A branch or wrist flip: creep towards the pose in Cartesian terms instead.
-        let mut qn = *q;
-        for _ in 0..3 {
-            qn += dls_step(robot, &qn, world_t_tool, s);
-        }
-        (qn - q, true)
-    } else {
-        (dq, false)
-    };
-    let (step, clamped) = clamp_speed(robot, &step, dt.max(0.0), s);
-    let mut qn = q + step;
-    let (lo, hi) = robot.limits();
-    for i in 0..robot.dof() {
-        qn[i] = qn[i].clamp(lo[i], hi[i]);
-    }
-    if !clamped && !jump {
+    let dt = dt.max(0.0);
+    let e0 = pose_error(&robot.fk(q), world_t_tool);
+    let away = e0.fixed_rows::<3>(0).norm() > s.away_m || e0.fixed_rows::<3>(3).norm() > s.away_rad;
+    // Near the target, a nearest solution far off in joints is a branch or wrist flip: creep
+    // towards the pose in Cartesian terms instead. A creep that gains nothing (a joint held at its
+    // limit, say) gives way to the joint move, which always arrives.
+    let creep = (!away && dq.amax() > s.jump_rad)
+        .then(|| {
+            let mut qc = *q;
+            for _ in 0..3 {
+                qc += dls_step(robot, &qc, world_t_tool, s);
+            }
+            let (step, clamped) = clamp_speed(robot, &(qc - q), dt, s);
+            let qc = clamp_limits(robot, &(q + step));
+            (qc, clamped)
+        })
+        .filter(|(qc, _)| {
+            let e1 = pose_error(&robot.fk(qc), world_t_tool);
+            error_size(&e1, robot) < error_size(&e0, robot) * (1.0 - 1e-6)
+        });
+    let damped = creep.is_some();
+    let (qn, clamped) = creep.unwrap_or_else(|| {
+        let (step, clamped) = clamp_speed(robot, &dq, dt, s);
+        (clamp_limits(robot, &(q + step)), clamped)
+    });
+    if !clamped && !damped {
         let state = match near_limit(robot, &qn, s.limit_margin) {
             Some(j) => TeachState::AtLimit { joint: j + 1 },
             None => TeachState::Tracking,

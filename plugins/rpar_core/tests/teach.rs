@@ -131,3 +131,111 @@ fn a_distant_target_is_approached_at_joint_speed() {
     let moved = (step.q - q0)[0];
     assert!((moved - r.vmax()[0] * dt).abs() < 1e-12, "{moved}");
 }
+
+#[test]
+fn passing_near_the_wrist_singularity_creeps_without_swinging_the_tool() {
+    let r = puma();
+    let s = TeachSettings::default();
+    let dt = 1.0 / 30.0;
+    let vmax = r.vmax();
+    for delta in [0.001f64, 0.003, 0.01, 0.03] {
+        // The tool's z axis sweeps along a line that passes δ from the forearm's axis. The
+        // wrist's rotation vector, (−δ, t, 0), is smooth in t, but exact IK turns θ4 and θ6 by
+        // almost π within a few frames as t passes 0.
+        let q_of = |t: f64| {
+            let phi = delta.atan2(t);
+            Joints::from([0.3, 0.5, -1.0, 0.7 + phi, t.hypot(delta), -0.4 - phi])
+        };
+        let n = 90;
+        let mut q = q_of(-0.3);
+        let mut creeps = 0;
+        for i in 0..=n {
+            let t = -0.3 + 0.6 * f64::from(i) / f64::from(n);
+            let target = r.fk(&q_of(t));
+            let step = teach_step(&r, &q, &target, dt, &s);
+            if let TeachState::Approaching { damped: true, .. } = step.state {
+                creeps += 1;
+            }
+            for j in 0..6 {
+                let v = (step.q - q)[j].abs() / dt;
+                assert!(
+                    v <= vmax[j] * (1.0 + 1e-9),
+                    "δ {delta}: joint {} at {v}",
+                    j + 1
+                );
+            }
+            q = step.q;
+            let (dp, da) = pose::distance(&r.fk(&q), &target);
+            assert!(
+                dp < 0.015 && da < 0.02,
+                "δ {delta}, frame {i}: {dp} m, {da} rad"
+            );
+        }
+        assert!(
+            creeps > 0,
+            "δ {delta}: exact IK all along, the test missed the singularity"
+        );
+        let target = r.fk(&q_of(0.3));
+        for _ in 0..200 {
+            q = teach_step(&r, &q, &target, dt, &s).q;
+        }
+        let (dp, da) = pose::distance(&r.fk(&q), &target);
+        assert!(dp < 1e-6 && da < 1e-6, "δ {delta}: settled {dp} {da}");
+    }
+}
+
+#[test]
+fn a_first_target_far_from_home_is_reached_whatever_the_frame_times() {
+    // The default scene: the probe face up in front of an IRB 120 at home, the tool 10 cm below
+    // the marker, pointing down. Its nearest solution turns θ6 by 170°. Frame times and tracking
+    // noise vary from run to run, and every run must end on the target, not held at a limit.
+    let r = RobotModel::load("irb120").expect("built-in");
+    let s = TeachSettings::default();
+    let vmax = r.vmax();
+    let probe = pose::from_xyz_rpy([0.36, 0.06, 0.42], [0.0, 0.0, 20f64.to_radians()]);
+    let tip = pose::from_xyz_rpy([0.0, 0.0, -0.1], [std::f64::consts::PI, 0.0, 0.0]);
+    let target = probe * tip;
+    for seed in 0..40 {
+        let mut rng = SplitMix64::new(seed);
+        let mut q = r.home;
+        for frame in 0..400 {
+            let dt = rng.range(0.01, 0.3);
+            let noise = pose::from_xyz_rpy(
+                [
+                    rng.normal() * 5e-4,
+                    rng.normal() * 5e-4,
+                    rng.normal() * 5e-4,
+                ],
+                [
+                    rng.normal() * 3e-3,
+                    rng.normal() * 3e-3,
+                    rng.normal() * 3e-3,
+                ],
+            );
+            let step = teach_step(&r, &q, &(noise * target), dt, &s);
+            assert!(
+                !step.state.refused(),
+                "seed {seed}, frame {frame}: {:?}",
+                step.state
+            );
+            for j in 0..6 {
+                let v = (step.q - q)[j].abs() / dt;
+                assert!(
+                    v <= vmax[j] * (1.0 + 1e-9),
+                    "seed {seed}: joint {} at {v}",
+                    j + 1
+                );
+            }
+            q = step.q;
+        }
+        let step = teach_step(&r, &q, &target, 0.1, &s);
+        assert!(
+            matches!(step.state, TeachState::Tracking),
+            "seed {seed}: {:?} at {:?}",
+            step.state,
+            step.q.as_slice()
+        );
+        let (dp, da) = pose::distance(&r.fk(&step.q), &target);
+        assert!(dp < 1e-9 && da < 1e-9, "seed {seed}: {dp} {da}");
+    }
+}
