@@ -5,6 +5,8 @@
 
 use std::hint::black_box;
 
+use opencv::prelude::MatTraitConst;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use rpar_tracking::FrameSource;
 use rpar_tracking::detect::{Detector, marker_pose};
@@ -110,6 +112,15 @@ fn default_scene(c: &mut Criterion) {
         found.len()
     );
     let mut g = c.benchmark_group("default_scene_640x480");
+    // What the camera worker spends making a frame of the synthetic bench, noise and blur
+    // included (the mouse probe's camera when there is no real one).
+    let mut t = 0.0;
+    g.bench_function("synthetic_frame", |b| {
+        b.iter(|| {
+            t += 1.0 / 30.0;
+            black_box(cam.render(black_box(t)).map(|m| m.rows()))
+        });
+    });
     g.bench_function("detect_whole_frame_classic", |b| {
         b.iter(|| black_box(classic.detect(black_box(&frame.image)).map(|d| d.len())));
     });

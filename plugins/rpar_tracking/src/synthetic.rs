@@ -168,6 +168,47 @@ fn texture_from(img: &Mat) -> Result<(usize, usize, Vec<u8>), TrackingError> {
     Ok((cols, rows, texels))
 }
 
+/// Sensor noise: standard normal samples drawn from a fixed table of 2¹⁶ of them, sixteen random
+/// bits a pixel: one generator step per four pixels instead of a logarithm, a square root and a
+/// cosine per pixel. The default bench's 640×480 frame takes 2.6 ms instead of 10.7 ms (release,
+/// `cargo bench --bench detect -- synthetic_frame`), CPU time the software renderer shares. The
+/// table's values are Box–Muller samples of a fixed seed.
+#[derive(Clone)]
+struct SensorNoise {
+    table: std::sync::Arc<[f32]>,
+    rng: SplitMix64,
+    bits: u64,
+    left: u32,
+}
+
+impl SensorNoise {
+    const BITS: u32 = 16;
+
+    fn new(seed: u64) -> Self {
+        let mut g = SplitMix64::new(0x6e6f_6973_6520_7461);
+        let table = (0..1usize << Self::BITS)
+            .map(|_| g.normal() as f32)
+            .collect();
+        Self {
+            table,
+            rng: SplitMix64::new(seed),
+            bits: 0,
+            left: 0,
+        }
+    }
+
+    fn sample(&mut self) -> f64 {
+        if self.left == 0 {
+            self.bits = self.rng.next_u64();
+            self.left = u64::BITS / Self::BITS;
+        }
+        let i = (self.bits & ((1 << Self::BITS) - 1)) as usize;
+        self.bits >>= Self::BITS;
+        self.left -= 1;
+        f64::from(self.table[i])
+    }
+}
+
 /// The synthetic camera.
 pub struct SyntheticCamera {
     scene: SyntheticScene,
@@ -178,7 +219,7 @@ pub struct SyntheticCamera {
     textures: Vec<Texture>,
     background: Option<Vec<u8>>,
     frame: usize,
-    rng: SplitMix64,
+    noise: SensorNoise,
     overrides: std::collections::BTreeMap<u32, Pose>,
 }
 
@@ -303,7 +344,7 @@ impl SyntheticCamera {
                 Some(r.data_bytes()?.to_vec())
             }
         };
-        let rng = SplitMix64::new(scene.seed);
+        let noise = SensorNoise::new(scene.seed);
         let tiles = tile_boxes(&rays, scene.width as usize, scene.height as usize);
         Ok(Self {
             scene,
@@ -313,7 +354,7 @@ impl SyntheticCamera {
             textures,
             background,
             frame: 0,
-            rng,
+            noise,
             overrides: std::collections::BTreeMap::new(),
         })
     }
@@ -385,7 +426,7 @@ impl SyntheticCamera {
     pub fn render(&mut self, t: f64) -> Result<Mat, TrackingError> {
         let (w, h) = (self.scene.width as usize, self.scene.height as usize);
         let planes = self.planes_at(t);
-        let mut rng = self.rng.clone();
+        let mut noise = self.noise.clone();
         // The cards each tile can see: those whose window meets the tile's box (or that have
         // no window). A tile that sees none is the background, without casting its rays.
         let tw = w.div_ceil(TILE);
@@ -431,14 +472,14 @@ impl SyntheticCamera {
             }
             let v = acc / 4.0
                 + if self.scene.noise > 0.0 {
-                    rng.normal() * self.scene.noise
+                    noise.sample() * self.scene.noise
                 } else {
                     0.0
                 };
             *px = v.round().clamp(0.0, 255.0) as u8;
         }
         drop(planes);
-        self.rng = rng;
+        self.noise = noise;
         let img = Mat::new_rows_cols_with_data(h as i32, w as i32, &out)?.try_clone()?;
         if self.scene.blur > 0.0 {
             let mut b = Mat::default();
@@ -535,10 +576,29 @@ mod tests {
         );
     }
 
+    /// The sensor noise is a standard normal: over 10⁶ samples its mean is 0 and its spread 1,
+    /// and the fractions within one, two and three σ are the normal law's 68.27 %, 95.45 % and
+    /// 99.73 %; consecutive samples are uncorrelated.
+    #[test]
+    fn the_sensor_noise_is_a_standard_normal() {
+        let mut noise = SensorNoise::new(5);
+        let n = 1_000_000;
+        let x: Vec<f64> = (0..n).map(|_| noise.sample()).collect();
+        let mean = x.iter().sum::<f64>() / n as f64;
+        let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        assert!(mean.abs() < 0.005 && (sd - 1.0).abs() < 0.01, "{mean} {sd}");
+        for (k, p) in [(1.0, 0.682_689), (2.0, 0.954_500), (3.0, 0.997_300)] {
+            let within = x.iter().filter(|v| v.abs() < k).count() as f64 / n as f64;
+            assert!((within - p).abs() < 0.004, "{k} σ: {within} against {p}");
+        }
+        let lag1 = x.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / n as f64;
+        assert!(lag1.abs() < 0.005, "{lag1}");
+    }
+
     /// Every pixel of every card by the exact intersection, in the same noise order.
     fn every_ray_at_every_card(cam: &SyntheticCamera, t: f64) -> Vec<u8> {
         let planes = cam.planes_at(t);
-        let mut rng = cam.rng.clone();
+        let mut noise = cam.noise.clone();
         let n = cam.scene.width as usize * cam.scene.height as usize;
         (0..n)
             .map(|i| {
@@ -556,7 +616,7 @@ mod tests {
                             .1
                     })
                     .sum();
-                let v = acc / 4.0 + rng.normal() * cam.scene.noise;
+                let v = acc / 4.0 + noise.sample() * cam.scene.noise;
                 v.round().clamp(0.0, 255.0) as u8
             })
             .collect()
