@@ -207,6 +207,8 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     insert_scene(&mut app, scene);
     add_logic(&mut app);
     if mode != Mode::Headless {
+        // The panels' camera writes the frame out over the AR view.
+        app.insert_resource(rpar_camera::ViewOverlaid);
         app.insert_resource(scene.clone()).add_plugins((
             crate::session::SessionPlugin,
             bevy_egui::EguiPlugin::default(),

@@ -163,6 +163,14 @@ pub enum RenderPath {
     Cpu,
 }
 
+/// Set by the app when a camera drawn after the AR camera over the same target writes the frame
+/// out: the panels' camera, which multisamples as the view does, so the two share their
+/// textures. The AR camera then skips its own write-out, a blit of its viewport (release, CPU
+/// path, default scene: 0.043–0.049 → 0.039–0.042 s a frame in four interleaved runs each).
+/// Without it the view writes itself out, as a lone camera must.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct ViewOverlaid;
+
 impl RenderPath {
     /// Whether the view takes the CPU path on an adapter that is (or is not) a CPU.
     pub fn cpu(self, cpu_adapter: bool) -> bool {
@@ -472,6 +480,7 @@ fn spawn_view(
     intrinsics: Option<Res<Intrinsics>>,
     offscreen: Option<Res<OffscreenTarget>>,
     path: Option<Res<RenderPath>>,
+    overlaid: Option<Res<ViewOverlaid>>,
     adapter: Option<Res<bevy::render::renderer::RenderAdapterInfo>>,
     mut images: ResMut<Assets<Image>>,
     mut meshes: ResMut<Assets<Mesh>>,
@@ -502,6 +511,14 @@ fn spawn_view(
     let mut cam = commands.spawn((
         ArCamera,
         Camera3d::default(),
+        Camera {
+            output_mode: if overlaid.is_some() {
+                bevy::camera::CameraOutputMode::Skip
+            } else {
+                default()
+            },
+            ..default()
+        },
         Projection::custom(IntrinsicProjection::new(k)),
         Tonemapping::None,
         ViewPath { cpu }.msaa(),
