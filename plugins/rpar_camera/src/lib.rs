@@ -166,7 +166,7 @@ pub enum RenderPath {
 /// Set by the app when a camera drawn after the AR camera over the same target writes the frame
 /// out: the panels' camera, which multisamples as the view does, so the two share their
 /// textures. The AR camera then skips its own write-out, a blit of its viewport (release, CPU
-/// path, default scene: 0.043–0.049 → 0.039–0.042 s a frame in four interleaved runs each).
+/// path, default scene: 0.041–0.049 → 0.039–0.042 s a frame in four interleaved runs each).
 /// Without it the view writes itself out, as a lone camera must.
 #[derive(Resource, Clone, Copy, Debug, Default)]
 pub struct ViewOverlaid;
