@@ -434,7 +434,10 @@ fn read_frames(
     });
 }
 
-/// A grey RGBA image of the camera size, to be filled by frames.
+/// A grey RGBA image of the camera size, to be filled by frames. It lives in the render world
+/// only: each frame's bytes, moved in from the camera worker, are taken by the renderer when it
+/// extracts the image, not cloned (1.2 MB a frame at 640×480), and nothing in the main world
+/// reads them back.
 pub fn camera_image(width: u32, height: u32) -> Image {
     Image::new_fill(
         Extent3d {
@@ -445,7 +448,7 @@ pub fn camera_image(width: u32, height: u32) -> Image {
         TextureDimension::D2,
         &[40, 40, 40, 255],
         TextureFormat::Rgba8UnormSrgb,
-        RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD,
+        RenderAssetUsages::RENDER_WORLD,
     )
 }
 

@@ -290,15 +290,29 @@ impl Processor {
             }
             None => image,
         };
-        let code = match shown.channels() {
-            1 => imgproc::COLOR_GRAY2RGBA,
-            3 => imgproc::COLOR_BGR2RGBA,
-            _ => imgproc::COLOR_BGRA2RGBA,
-        };
-        let mut rgba = Mat::default();
-        imgproc::cvt_color(shown, &mut rgba, code, 0)?;
-        Ok(rgba.data_bytes()?.to_vec())
+        rgba_bytes(shown)
     }
+}
+
+/// An 8-bit grey, BGR or BGRA image as RGBA8 bytes, converted straight into the buffer the
+/// renderer takes over: no copy out of a `Mat`.
+fn rgba_bytes(shown: &Mat) -> Result<Vec<u8>, TrackingError> {
+    let code = match shown.channels() {
+        1 => imgproc::COLOR_GRAY2RGBA,
+        3 => imgproc::COLOR_BGR2RGBA,
+        _ => imgproc::COLOR_BGRA2RGBA,
+    };
+    let (w, h) = (shown.cols(), shown.rows());
+    let mut bytes = vec![0u8; w.max(0) as usize * h.max(0) as usize * 4];
+    let ours = bytes.as_ptr();
+    let mut rgba = Mat::new_rows_cols_with_bytes_mut::<opencv::core::Vec4b>(h, w, &mut bytes)?;
+    imgproc::cvt_color(shown, &mut rgba, code, 0)?;
+    if rgba.data() != ours {
+        // OpenCV chose its own buffer after all (it never does for a matching size and type).
+        return Ok(rgba.data_bytes()?.to_vec());
+    }
+    drop(rgba);
+    Ok(bytes)
 }
 
 /// Where a feed's frames come from.
@@ -409,6 +423,43 @@ impl FrameFeed for TrackingFeed {
         } = &mut self.source
         {
             camera.set_marker_pose(*id, Some(*camera_t_base * base_t_probe));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Grey, BGR and BGRA frames come out as RGBA with every pixel's channels where they belong,
+    /// odd sizes included.
+    #[test]
+    fn frames_are_converted_to_rgba_pixel_for_pixel() {
+        let (w, h) = (37usize, 23usize);
+        let grey: Vec<u8> = (0..w * h).map(|i| (i * 7 % 251) as u8).collect();
+        let g = Mat::new_rows_cols_with_data(h as i32, w as i32, &grey).expect("grey");
+        let out = rgba_bytes(&g.try_clone().expect("mat")).expect("rgba");
+        assert_eq!(out.len(), w * h * 4);
+        for (i, px) in out.chunks_exact(4).enumerate() {
+            assert_eq!(px, [grey[i], grey[i], grey[i], 255], "grey pixel {i}");
+        }
+        let bgr: Vec<opencv::core::Vec3b> = (0..w * h)
+            .map(|i| opencv::core::Vec3b::from([i as u8, (i * 3) as u8, (i * 5) as u8]))
+            .collect();
+        let c = Mat::new_rows_cols_with_data(h as i32, w as i32, &bgr).expect("bgr");
+        let out = rgba_bytes(&c.try_clone().expect("mat")).expect("rgba");
+        for (i, px) in out.chunks_exact(4).enumerate() {
+            let [b, g, r] = bgr[i].0;
+            assert_eq!(px, [r, g, b, 255], "bgr pixel {i}");
+        }
+        let bgra: Vec<opencv::core::Vec4b> = (0..w * h)
+            .map(|i| opencv::core::Vec4b::from([i as u8, 2, 3, (i * 11) as u8]))
+            .collect();
+        let c = Mat::new_rows_cols_with_data(h as i32, w as i32, &bgra).expect("bgra");
+        let out = rgba_bytes(&c.try_clone().expect("mat")).expect("rgba");
+        for (i, px) in out.chunks_exact(4).enumerate() {
+            let [b, g, r, a] = bgra[i].0;
+            assert_eq!(px, [r, g, b, a], "bgra pixel {i}");
         }
     }
 }
