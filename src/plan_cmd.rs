@@ -68,6 +68,10 @@ pub struct PlanArgs {
     /// plain §3.3 search).
     #[arg(long, default_value_t = 0)]
     pub coarse: u32,
+    /// Beam: threads that check each iteration's candidates (0: one per core). The path is the
+    /// same whatever the count.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
     /// Iteration limit per leg.
     #[arg(long, default_value_t = 20_000)]
     pub max_iterations: usize,
@@ -148,6 +152,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
                     NeighbourhoodChoice::Full => Neighbourhood::Full,
                 },
                 coarse: a.coarse,
+                threads: a.threads,
             },
             PlannerChoice::RrtConnect => rpar_core::plan::PlannerChoice::RrtConnect,
         },

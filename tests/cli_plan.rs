@@ -261,3 +261,34 @@ fn export_refuses_what_a_format_cannot_express_and_writes_nothing() {
     assert!(err.contains("urscript"), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn threads_change_the_time_taken_not_the_path() {
+    let (_, a, b, cfv) = reference_task().expect("task");
+    let cfv_path = tmp("tube-threads.json");
+    cfv.save(&cfv_path).expect("save");
+    let plan = |threads: &str| {
+        let out = tmp(&format!("path-threads-{threads}.csv"));
+        let (code, rep, err) = rpar(&[
+            "plan",
+            "--cfv",
+            cfv_path.to_str().expect("utf8"),
+            "--start",
+            &qs(&a),
+            "--goal",
+            &qs(&b),
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().expect("utf8"),
+        ]);
+        assert_eq!(code, 0, "--threads {threads}: {err}");
+        (std::fs::read_to_string(&out).expect("csv"), rep)
+    };
+    let (one, r1) = plan("1");
+    for threads in ["2", "0"] {
+        let (csv, r) = plan(threads);
+        assert_eq!(csv, one, "--threads {threads}: another path");
+        assert_eq!(r["iterations"], r1["iterations"]);
+    }
+}

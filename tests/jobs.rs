@@ -74,6 +74,7 @@ fn cancelling_stops_the_job_and_leaves_none_behind() {
             eps_deg: vec![0.01],
             neighbourhood: Default::default(),
             coarse: 0,
+            threads: 1,
         },
         max_iterations: 10_000_000,
         max_time_s: 600.0,

@@ -1,7 +1,8 @@
 //! Criterion benchmarks of the Class I planners side by side on the reference task: a PUMA 560
 //! move through a tube of 40 spheres (radius 0.12 m) arcing between two end-effector positions.
 //! Path quality and validity checks are printed once per planner before timing. `beam` is the
-//! plain §3.3 search, `beam_coarse4` the coarse-to-fine option at 4ε.
+//! plain §3.3 search on one thread, `beam_2_threads` the same search with its candidates checked
+//! on two, `beam_coarse4` the coarse-to-fine option at 4ε.
 
 use std::hint::black_box;
 
@@ -18,14 +19,23 @@ fn bench(c: &mut Criterion) {
         return;
     };
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-    let beam = BeamSearch::default();
+    let beam = BeamSearch {
+        threads: 1,
+        ..BeamSearch::default()
+    };
+    let beam2 = BeamSearch {
+        threads: 2,
+        ..BeamSearch::default()
+    };
     let coarse = BeamSearch {
         coarse: 4,
+        threads: 1,
         ..BeamSearch::default()
     };
     let rrt = RrtConnect::default();
     for (label, planner) in [
         ("beam", &beam as &dyn Planner),
+        ("beam_2_threads", &beam2),
         ("beam_coarse4", &coarse),
         ("rrt-connect", &rrt),
     ] {

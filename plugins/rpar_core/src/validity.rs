@@ -17,6 +17,9 @@
 //! saves 5 % of the checks on the reference task and changes which segments pass, so the beam
 //! search's path with it.)
 
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use serde::Serialize;
 
 use crate::cfv::{Cfv, ContainSettings, Containment};
@@ -166,17 +169,33 @@ fn slot_of(bits: &[u64; MAX_DOF]) -> usize {
     (h as usize) % MEMO
 }
 
-/// A robot, a CFV and the parts to keep inside it.
-#[derive(Clone, Debug)]
+/// A robot, a CFV and the parts to keep inside it. It is `Sync`: the beam search checks a
+/// batch of candidates on several threads with one validator, which counts and remembers the
+/// checks of all of them.
+#[derive(Debug)]
 pub struct Validator<'a> {
-    checks: std::cell::Cell<u64>,
-    memo: std::cell::RefCell<Memos>,
+    checks: AtomicU64,
+    memo: Mutex<Memos>,
     robot: &'a RobotModel,
     cfv: &'a Cfv,
     parts: Vec<CriticalPart>,
     rho: Vec<[f64; MAX_DOF]>,
     /// The settings.
     pub settings: CheckSettings,
+}
+
+impl Clone for Validator<'_> {
+    fn clone(&self) -> Self {
+        Self {
+            checks: AtomicU64::new(self.checks()),
+            memo: Mutex::new(self.memos().clone()),
+            robot: self.robot,
+            cfv: self.cfv,
+            parts: self.parts.clone(),
+            rho: self.rho.clone(),
+            settings: self.settings,
+        }
+    }
 }
 
 impl<'a> Validator<'a> {
@@ -192,8 +211,8 @@ impl<'a> Validator<'a> {
         parts.extend(extra_parts.iter().cloned());
         let rho = parts.iter().map(|p| sweep_radii(robot, p)).collect();
         Self {
-            checks: std::cell::Cell::new(0),
-            memo: std::cell::RefCell::new(Memos {
+            checks: AtomicU64::new(0),
+            memo: Mutex::new(Memos {
                 settings,
                 slots: Vec::new(),
             }),
@@ -267,11 +286,19 @@ impl<'a> Validator<'a> {
 
     /// How many configurations have been checked (each node, and each sample of a segment).
     pub fn checks(&self) -> u64 {
-        self.checks.get()
+        self.checks.load(Ordering::Relaxed)
+    }
+
+    /// The remembered checks (a panic elsewhere cannot leave them half-written: each slot is
+    /// replaced whole).
+    fn memos(&self) -> std::sync::MutexGuard<'_, Memos> {
+        self.memo
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     fn check_parts(&self, q: &Joints, grow: f64) -> Result<(), Invalid> {
-        self.checks.set(self.checks.get() + 1);
+        self.checks.fetch_add(1, Ordering::Relaxed);
         let chain = self.robot.chain(q);
         let n = self.robot.dof();
         let tool = self.robot.tool_frame_of(&chain);
@@ -313,24 +340,31 @@ impl<'a> Validator<'a> {
     pub fn check(&self, q: &Joints) -> Result<(), Invalid> {
         let bits = bits_of(q);
         let slot = slot_of(&bits);
-        let mut memo = self.memo.borrow_mut();
-        if memo.settings != self.settings {
-            memo.settings = self.settings;
-            memo.slots.clear();
-        }
-        if let Some(Some(m)) = memo.slots.get(slot)
-            && m.bits == bits
         {
-            return m.result.clone();
+            let mut memo = self.memos();
+            if memo.settings != self.settings {
+                memo.settings = self.settings;
+                memo.slots.clear();
+            }
+            if let Some(Some(m)) = memo.slots.get(slot)
+                && m.bits == bits
+            {
+                return m.result.clone();
+            }
         }
+        // Checked without the lock, so that other threads check meanwhile; two threads that
+        // check the same configuration at once store the same answer.
         let result = self.check_limits(q).and_then(|()| self.check_parts(q, 0.0));
-        if memo.slots.is_empty() {
-            memo.slots = vec![None; MEMO];
+        let mut memo = self.memos();
+        if memo.settings == self.settings {
+            if memo.slots.is_empty() {
+                memo.slots = vec![None; MEMO];
+            }
+            memo.slots[slot] = Some(Memo {
+                bits,
+                result: result.clone(),
+            });
         }
-        memo.slots[slot] = Some(Memo {
-            bits,
-            result: result.clone(),
-        });
         result
     }
 

@@ -261,6 +261,7 @@ fn where_two_branches_meet_the_cheaper_is_kept() {
         eps: Joints::repeat(6, eps),
         neighbourhood: Neighbourhood::Axis,
         coarse: 0,
+        threads: 1,
     };
     let out = beam
         .plan(&problem(&v, start, goal, &cost), &JobControl::none())
@@ -311,6 +312,7 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
         eps: Joints::repeat(6, 0.08),
         neighbourhood: Neighbourhood::Full,
         coarse: 0,
+        threads: 1,
     };
     let one = beam
         .plan(&problem(&v, a, b, &JointDistance), &JobControl::none())
@@ -493,4 +495,40 @@ fn coarse_to_fine_keeps_to_the_fine_lattice_and_falls_back_to_the_plain_search()
         .expect("path");
     assert_eq!(fallback.waypoints, reference.waypoints);
     assert!(fallback.stats.iterations > reference.stats.iterations);
+}
+
+#[test]
+fn the_beam_finds_the_same_path_on_any_number_of_threads() {
+    // The plain search and coarse to fine, on one to four threads (more threads than cores
+    // included): the same waypoints, iterations and expansions; more threads only check a few
+    // candidates past the k-th valid one. Each run has a fresh validator, so that no run
+    // inherits another's remembered checks.
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    for (coarse, k) in [(0, 8), (0, 3), (4, 8)] {
+        let run = |threads: usize| {
+            let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+            let beam = BeamSearch {
+                k,
+                coarse,
+                threads,
+                ..BeamSearch::default()
+            };
+            let out = beam
+                .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+                .expect("path");
+            (out.waypoints, out.stats)
+        };
+        let (one, s1) = run(1);
+        assert_path_inside(&robot, &cfv, &one);
+        for threads in [2, 3, 4] {
+            let (path, s) = run(threads);
+            assert_eq!(path, one, "coarse {coarse}, k {k}: {threads} threads");
+            assert_eq!(
+                (s.iterations, s.expanded),
+                (s1.iterations, s1.expanded),
+                "coarse {coarse}, k {k}: {threads} threads"
+            );
+            assert!(s.validity_checks >= s1.validity_checks, "{s:?} {s1:?}");
+        }
+    }
 }

@@ -446,6 +446,7 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             eps_deg,
             neighbourhood,
             coarse,
+            threads,
         } = &mut s.planner
         {
             egui::Grid::new("beam").show(ui, |ui| {
@@ -496,6 +497,13 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                         *coarse = 0;
                     }
                 });
+                ui.end_row();
+                ui.label("threads");
+                ui.add(egui::DragValue::new(threads).range(0..=rpar_core::plan::MAX_THREADS))
+                    .on_hover_text(
+                        "threads that check each iteration's candidates (0: one per core); \
+                         the path is the same whatever the count",
+                    );
                 ui.end_row();
             });
         }

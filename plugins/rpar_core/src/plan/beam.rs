@@ -22,6 +22,8 @@
 //! what is left of the limits.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +33,7 @@ use super::{
 };
 use crate::job::{JobControl, Progress};
 use crate::robot::{Joints, MAX_DOF};
+use crate::validity::Validator;
 
 /// Which perturbations form a node's neighbourhood.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -57,7 +60,22 @@ pub struct BeamSearch {
     /// search).
     #[serde(default)]
     pub coarse: u32,
+    /// Threads that check an iteration's candidates (1, the default; 0: one per core; at most
+    /// [`MAX_THREADS`]). The path is the same for every thread count; only the wall time, and a
+    /// few checks of candidates past the `k`-th valid one, differ. Measured on two cores
+    /// (BENCHMARKS.md): the reference task 24.1 → 20.1 ms with two threads, Fig. 14 2.21 →
+    /// 2.11 s, Fig. 15 no faster (its legs already plan in parallel). The workers spin between
+    /// batches, CPU a software renderer needs, so one thread stays the default.
+    #[serde(default = "one_thread")]
+    pub threads: usize,
 }
+
+fn one_thread() -> usize {
+    1
+}
+
+/// The most threads the beam search checks candidates on.
+pub const MAX_THREADS: usize = 8;
 
 impl Default for BeamSearch {
     fn default() -> Self {
@@ -66,6 +84,106 @@ impl Default for BeamSearch {
             eps: Joints::repeat(6, 0.05),
             neighbourhood: Neighbourhood::Axis,
             coarse: 0,
+            threads: 1,
+        }
+    }
+}
+
+/// Checks batches of candidate segments on the caller's thread and `workers` more. Candidate
+/// `i` of a batch goes to thread `i mod t`, so that each thread gets a share of the best
+/// candidates and of the worse ones. A batch takes tens of microseconds, as long as waking a
+/// parked thread, so the workers wait for the next batch by spinning (yielding between polls)
+/// while the search runs, and end with it.
+struct Checker<'v, 'a> {
+    v: &'v Validator<'a>,
+    workers: Vec<Arc<Slot>>,
+}
+
+/// One worker's mailbox: a batch in, its answers out.
+#[derive(Default)]
+struct Slot {
+    /// Incremented for each batch posted; `usize::MAX` ends the worker.
+    posted: AtomicUsize,
+    /// Set to `posted`'s value when that batch's answers are in `answers`.
+    done: AtomicUsize,
+    batch: Mutex<Vec<(Joints, Joints)>>,
+    answers: Mutex<Vec<bool>>,
+}
+
+fn wait_until(cond: impl Fn() -> bool) {
+    let mut spins = 0u32;
+    while !cond() {
+        spins = spins.saturating_add(1);
+        if spins < 256 {
+            std::hint::spin_loop();
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl Slot {
+    fn serve(&self, v: &Validator) {
+        let mut seen = 0;
+        loop {
+            wait_until(|| self.posted.load(Ordering::Acquire) != seen);
+            seen = self.posted.load(Ordering::Acquire);
+            if seen == usize::MAX {
+                return;
+            }
+            let batch = std::mem::take(&mut *lock(&self.batch));
+            let res = batch.iter().map(|(a, b)| Checker::one(v, a, b)).collect();
+            *lock(&self.answers) = res;
+            self.done.store(seen, Ordering::Release);
+        }
+    }
+}
+
+impl Checker<'_, '_> {
+    fn threads(&self) -> usize {
+        self.workers.len() + 1
+    }
+
+    fn one(v: &Validator, a: &Joints, b: &Joints) -> bool {
+        v.check_segment_from_valid(a, b).is_ok()
+    }
+
+    /// Whether each segment `a → b` (with `a` valid) is valid, in order.
+    fn check(&self, segs: &[(Joints, Joints)]) -> Vec<bool> {
+        let t = self.threads().min(segs.len());
+        if t <= 1 {
+            return segs.iter().map(|(a, b)| Self::one(self.v, a, b)).collect();
+        }
+        let mut tickets = Vec::with_capacity(t - 1);
+        for (w, slot) in self.workers.iter().take(t - 1).enumerate() {
+            *lock(&slot.batch) = segs.iter().skip(w + 1).step_by(t).copied().collect();
+            let ticket = slot.posted.load(Ordering::Relaxed) + 1;
+            slot.posted.store(ticket, Ordering::Release);
+            tickets.push(ticket);
+        }
+        let mut out = vec![false; segs.len()];
+        for (i, (a, b)) in segs.iter().enumerate().step_by(t) {
+            out[i] = Self::one(self.v, a, b);
+        }
+        for (w, slot) in self.workers.iter().take(t - 1).enumerate() {
+            wait_until(|| slot.done.load(Ordering::Acquire) == tickets[w]);
+            let res = std::mem::take(&mut *lock(&slot.answers));
+            for (i, ok) in (w + 1..segs.len()).step_by(t).zip(res) {
+                out[i] = ok;
+            }
+        }
+        out
+    }
+}
+
+impl Drop for Checker<'_, '_> {
+    fn drop(&mut self) {
+        for slot in &self.workers {
+            slot.posted.store(usize::MAX, Ordering::Release);
         }
     }
 }
@@ -228,8 +346,49 @@ impl Planner for BeamSearch {
 }
 
 impl BeamSearch {
-    /// The plain §3.3 search at `ε`.
+    /// How many threads check candidates: as set, or one per core; never more than `k`.
+    pub fn thread_count(&self) -> usize {
+        let t = if self.threads == 0 {
+            std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+        } else {
+            self.threads
+        };
+        t.clamp(1, MAX_THREADS).min(self.k.max(1))
+    }
+
+    /// The plain §3.3 search at `ε`, its candidates checked on [`Self::thread_count`] threads.
     fn plain(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
+        let t = self.thread_count();
+        let v = problem.validator;
+        if t <= 1 {
+            return self.search(
+                problem,
+                control,
+                &Checker {
+                    v,
+                    workers: Vec::new(),
+                },
+            );
+        }
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = (1..t)
+                .map(|_| {
+                    let slot = Arc::new(Slot::default());
+                    let mine = slot.clone();
+                    scope.spawn(move || mine.serve(v));
+                    slot
+                })
+                .collect();
+            self.search(problem, control, &Checker { v, workers })
+        })
+    }
+
+    fn search(
+        &self,
+        problem: &PlanProblem,
+        control: &JobControl,
+        checker: &Checker,
+    ) -> Result<PlanOutcome, PlanError> {
         if self.k == 0 {
             return Err(PlanError::Settings {
                 message: "the beam width k must be at least 1".into(),
@@ -331,26 +490,40 @@ impl BeamSearch {
                     .then(a.1.total_cmp(&b.1))
                     .then(a.2.cmp(&b.2))
             });
+            // In rank order, as many candidates as paths are still wanted (at least one per
+            // thread) are checked at a time, until `k` are valid: the same `k` as one by one.
             let mut next = Vec::with_capacity(self.k);
-            for (dist, cost, key, parent) in cands {
-                if next.len() == self.k {
-                    break;
+            let mut at = 0;
+            while next.len() < self.k && at < cands.len() {
+                let end = cands
+                    .len()
+                    .min(at + (self.k - next.len()).max(checker.threads()));
+                let batch = &cands[at..end];
+                let segs: Vec<(Joints, Joints)> =
+                    batch.iter().map(|c| (nodes[c.3].q, q_of(&c.2))).collect();
+                let ok = checker.check(&segs);
+                for (&(dist, cost, key, parent), (ok, (_, q))) in
+                    batch.iter().zip(ok.into_iter().zip(segs))
+                {
+                    if next.len() == self.k {
+                        break;
+                    }
+                    if !ok {
+                        continue;
+                    }
+                    visited.insert(key, cost);
+                    nodes.push(Node {
+                        key,
+                        q,
+                        parent: Some(parent),
+                        cost,
+                    });
+                    next.push(nodes.len() - 1);
+                    if dist < closest.distance {
+                        closest = Closest { q, distance: dist };
+                    }
                 }
-                let q = q_of(&key);
-                if v.check_segment_from_valid(&nodes[parent].q, &q).is_err() {
-                    continue;
-                }
-                visited.insert(key, cost);
-                nodes.push(Node {
-                    key,
-                    q,
-                    parent: Some(parent),
-                    cost,
-                });
-                next.push(nodes.len() - 1);
-                if dist < closest.distance {
-                    closest = Closest { q, distance: dist };
-                }
+                at = end;
             }
             control.report(&Progress {
                 iteration: it,

@@ -17,7 +17,7 @@ use crate::job::JobControl;
 use crate::robot::{Joints, MAX_DOF, MIN_DOF, RobotModel};
 use crate::validity::{Invalid, Validator};
 
-pub use beam::{BeamSearch, Neighbourhood};
+pub use beam::{BeamSearch, MAX_THREADS, Neighbourhood};
 pub use post::{shortcut, smooth};
 pub use rrt::RrtConnect;
 pub use task::{PlannerChoice, TaskPlan, TaskSettings, plan_task};

@@ -32,6 +32,10 @@ pub enum PlannerChoice {
         /// Coarse to fine: search at `coarse·ε`, then refine at `ε` (0: the plain search).
         #[serde(default)]
         coarse: u32,
+        /// Threads that check each iteration's candidates (1: the default; 0: one per core).
+        /// The path is the same whatever the count.
+        #[serde(default = "one_thread")]
+        threads: usize,
     },
     /// RRT-Connect.
     RrtConnect,
@@ -45,8 +49,13 @@ impl Default for PlannerChoice {
             eps_deg: vec![b.eps[0].to_degrees()],
             neighbourhood: b.neighbourhood,
             coarse: b.coarse,
+            threads: b.threads,
         }
     }
+}
+
+fn one_thread() -> usize {
+    1
 }
 
 impl PlannerChoice {
@@ -58,6 +67,7 @@ impl PlannerChoice {
                 eps_deg,
                 neighbourhood,
                 coarse,
+                threads,
             } => {
                 if *k == 0 {
                     return Err(PlanError::Settings {
@@ -70,6 +80,7 @@ impl PlannerChoice {
                     eps: super::eps_from(&eps)?,
                     neighbourhood: *neighbourhood,
                     coarse: *coarse,
+                    threads: *threads,
                 })
             }
             Self::RrtConnect => Box::new(RrtConnect::default()),
