@@ -70,7 +70,7 @@ pub struct PlanArgs {
     pub coarse: u32,
     /// Beam: threads that check each iteration's candidates (0: one per core). The path is the
     /// same whatever the count.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Iteration limit per leg.
     #[arg(long, default_value_t = 20_000)]

@@ -32,11 +32,17 @@ fn bench(c: &mut Criterion) {
         threads: 1,
         ..BeamSearch::default()
     };
+    let coarse2 = BeamSearch {
+        coarse: 4,
+        threads: 2,
+        ..BeamSearch::default()
+    };
     let rrt = RrtConnect::default();
     for (label, planner) in [
         ("beam", &beam as &dyn Planner),
         ("beam_2_threads", &beam2),
         ("beam_coarse4", &coarse),
+        ("beam_coarse4_2_threads", &coarse2),
         ("rrt-connect", &rrt),
     ] {
         let problem = PlanProblem {

@@ -22,7 +22,7 @@
 //! what is left of the limits.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use serde::{Deserialize, Serialize};
@@ -60,18 +60,13 @@ pub struct BeamSearch {
     /// search).
     #[serde(default)]
     pub coarse: u32,
-    /// Threads that check an iteration's candidates (1, the default; 0: one per core; at most
-    /// [`MAX_THREADS`]). The path is the same for every thread count; only the wall time, and a
-    /// few checks of candidates past the `k`-th valid one, differ. Measured on two cores
-    /// (BENCHMARKS.md): the reference task 24.1 → 20.1 ms with two threads, Fig. 14 2.21 →
-    /// 2.11 s, Fig. 15 no faster (its legs already plan in parallel). The workers spin between
-    /// batches, CPU a software renderer needs, so one thread stays the default.
-    #[serde(default = "one_thread")]
+    /// Threads that check an iteration's candidates (0, the default: one per core; at most
+    /// [`MAX_THREADS`]). The path, iterations and expansions are the same for every thread
+    /// count; only the wall time and the number of checks differ (threads check a few
+    /// candidates past the `k`-th valid one). Measured on two cores (BENCHMARKS.md): the
+    /// reference task 21.1 → 15.8 ms with two threads, Fig. 14's leg 2.04 → 1.61 s.
+    #[serde(default)]
     pub threads: usize,
-}
-
-fn one_thread() -> usize {
-    1
 }
 
 /// The most threads the beam search checks candidates on.
@@ -84,40 +79,52 @@ impl Default for BeamSearch {
             eps: Joints::repeat(6, 0.05),
             neighbourhood: Neighbourhood::Axis,
             coarse: 0,
-            threads: 1,
+            threads: 0,
         }
     }
 }
 
-/// Checks batches of candidate segments on the caller's thread and `workers` more. Candidate
-/// `i` of a batch goes to thread `i mod t`, so that each thread gets a share of the best
-/// candidates and of the worse ones. A batch takes tens of microseconds, as long as waking a
-/// parked thread, so the workers wait for the next batch by spinning (yielding between polls)
-/// while the search runs, and end with it.
+/// Checks batches of candidate segments on the caller's thread and up to `workers` more. Every
+/// thread takes the batch's next unchecked candidate until none is left, so the caller never
+/// waits for a worker that the system has not scheduled, only for candidates a worker has in
+/// hand. A batch takes tens of microseconds, about as long as waking a parked thread, so the
+/// workers wait for the next one by polling (spinning, then yielding, then sleeping when the
+/// search pauses), and end with the search.
 struct Checker<'v, 'a> {
     v: &'v Validator<'a>,
-    workers: Vec<Arc<Slot>>,
+    pool: Option<Arc<Pool>>,
+    threads: usize,
 }
 
-/// One worker's mailbox: a batch in, its answers out.
+/// What the search shares with its workers.
 #[derive(Default)]
-struct Slot {
-    /// Incremented for each batch posted; `usize::MAX` ends the worker.
+struct Pool {
+    /// Incremented for each batch posted; `usize::MAX` ends the workers.
     posted: AtomicUsize,
-    /// Set to `posted`'s value when that batch's answers are in `answers`.
-    done: AtomicUsize,
-    batch: Mutex<Vec<(Joints, Joints)>>,
-    answers: Mutex<Vec<bool>>,
+    batch: Mutex<Arc<Batch>>,
 }
 
-fn wait_until(cond: impl Fn() -> bool) {
-    let mut spins = 0u32;
-    while !cond() {
-        spins = spins.saturating_add(1);
-        if spins < 256 {
-            std::hint::spin_loop();
-        } else {
-            std::thread::yield_now();
+/// One batch of candidate segments and its answers.
+#[derive(Default)]
+struct Batch {
+    segs: Vec<(Joints, Joints)>,
+    /// The next candidate nobody has taken.
+    next: AtomicUsize,
+    /// Candidates whose answer is in `ok`.
+    done: AtomicUsize,
+    ok: Vec<AtomicBool>,
+}
+
+impl Batch {
+    /// Checks candidates until none is left untaken.
+    fn work(&self, v: &Validator) {
+        loop {
+            let i = self.next.fetch_add(1, Ordering::Relaxed);
+            let Some((a, b)) = self.segs.get(i) else {
+                return;
+            };
+            self.ok[i].store(Checker::one(v, a, b), Ordering::Relaxed);
+            self.done.fetch_add(1, Ordering::Release);
         }
     }
 }
@@ -126,26 +133,37 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
-impl Slot {
+impl Pool {
     fn serve(&self, v: &Validator) {
         let mut seen = 0;
+        let mut polls = 0u32;
         loop {
-            wait_until(|| self.posted.load(Ordering::Acquire) != seen);
-            seen = self.posted.load(Ordering::Acquire);
-            if seen == usize::MAX {
+            let posted = self.posted.load(Ordering::Acquire);
+            if posted == usize::MAX {
                 return;
             }
-            let batch = std::mem::take(&mut *lock(&self.batch));
-            let res = batch.iter().map(|(a, b)| Checker::one(v, a, b)).collect();
-            *lock(&self.answers) = res;
-            self.done.store(seen, Ordering::Release);
+            if posted == seen {
+                polls = polls.saturating_add(1);
+                if polls < 256 {
+                    std::hint::spin_loop();
+                } else if polls < 4096 {
+                    std::thread::yield_now();
+                } else {
+                    std::thread::sleep(std::time::Duration::from_micros(100));
+                }
+                continue;
+            }
+            seen = posted;
+            polls = 0;
+            let batch = lock(&self.batch).clone();
+            batch.work(v);
         }
     }
 }
 
 impl Checker<'_, '_> {
     fn threads(&self) -> usize {
-        self.workers.len() + 1
+        self.threads
     }
 
     fn one(v: &Validator, a: &Joints, b: &Joints) -> bool {
@@ -153,37 +171,37 @@ impl Checker<'_, '_> {
     }
 
     /// Whether each segment `a → b` (with `a` valid) is valid, in order.
-    fn check(&self, segs: &[(Joints, Joints)]) -> Vec<bool> {
-        let t = self.threads().min(segs.len());
-        if t <= 1 {
+    fn check(&self, segs: Vec<(Joints, Joints)>) -> Vec<bool> {
+        let Some(pool) = self.pool.as_ref().filter(|_| segs.len() > 1) else {
             return segs.iter().map(|(a, b)| Self::one(self.v, a, b)).collect();
-        }
-        let mut tickets = Vec::with_capacity(t - 1);
-        for (w, slot) in self.workers.iter().take(t - 1).enumerate() {
-            *lock(&slot.batch) = segs.iter().skip(w + 1).step_by(t).copied().collect();
-            let ticket = slot.posted.load(Ordering::Relaxed) + 1;
-            slot.posted.store(ticket, Ordering::Release);
-            tickets.push(ticket);
-        }
-        let mut out = vec![false; segs.len()];
-        for (i, (a, b)) in segs.iter().enumerate().step_by(t) {
-            out[i] = Self::one(self.v, a, b);
-        }
-        for (w, slot) in self.workers.iter().take(t - 1).enumerate() {
-            wait_until(|| slot.done.load(Ordering::Acquire) == tickets[w]);
-            let res = std::mem::take(&mut *lock(&slot.answers));
-            for (i, ok) in (w + 1..segs.len()).step_by(t).zip(res) {
-                out[i] = ok;
+        };
+        let n = segs.len();
+        let batch = Arc::new(Batch {
+            ok: (0..n).map(|_| AtomicBool::new(false)).collect(),
+            segs,
+            ..Batch::default()
+        });
+        *lock(&pool.batch) = batch.clone();
+        pool.posted.fetch_add(1, Ordering::Release);
+        batch.work(self.v);
+        // Only candidates a worker has in hand are left.
+        let mut polls = 0u32;
+        while batch.done.load(Ordering::Acquire) < n {
+            polls = polls.saturating_add(1);
+            if polls < 256 {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
             }
         }
-        out
+        batch.ok.iter().map(|b| b.load(Ordering::Relaxed)).collect()
     }
 }
 
 impl Drop for Checker<'_, '_> {
     fn drop(&mut self) {
-        for slot in &self.workers {
-            slot.posted.store(usize::MAX, Ordering::Release);
+        if let Some(pool) = &self.pool {
+            pool.posted.store(usize::MAX, Ordering::Release);
         }
     }
 }
@@ -252,8 +270,22 @@ impl Planner for BeamSearch {
     }
 
     fn plan(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
+        self.with_checker(problem.validator, |checker| {
+            self.plan_with(problem, control, checker)
+        })
+    }
+}
+
+impl BeamSearch {
+    /// The search, plain or coarse to fine, its candidates checked by `checker`.
+    fn plan_with(
+        &self,
+        problem: &PlanProblem,
+        control: &JobControl,
+        checker: &Checker,
+    ) -> Result<PlanOutcome, PlanError> {
         if self.coarse <= 1 {
-            return self.plain(problem, control);
+            return self.plain(problem, control, checker);
         }
         let started = std::time::Instant::now();
         let v = problem.validator;
@@ -293,7 +325,7 @@ impl Planner for BeamSearch {
             limits,
             cost: problem.cost,
         };
-        let rough = match coarse.plain(problem, control) {
+        let rough = match coarse.plain(problem, control, checker) {
             Ok(o) => o,
             Err(e) => {
                 if matches!(e, PlanError::Cancelled { .. }) {
@@ -304,7 +336,7 @@ impl Planner for BeamSearch {
                     add(&mut stats, s);
                 }
                 let rest = sub(problem.start, problem.goal, left(&stats));
-                return fine.plain(&rest, control).map(|mut o| {
+                return fine.plain(&rest, control, checker).map(|mut o| {
                     add(&mut stats, &o.stats);
                     stats.validity_checks = v.checks() - checks0;
                     stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -320,7 +352,7 @@ impl Planner for BeamSearch {
         for w in rough.waypoints.windows(2) {
             let from = path[path.len() - 1];
             let piece = sub(from, w[1], left(&stats));
-            match fine.plain(&piece, control) {
+            match fine.plain(&piece, control, checker) {
                 Ok(o) => {
                     add(&mut stats, &o.stats);
                     path.extend(o.waypoints.into_iter().skip(1));
@@ -356,34 +388,33 @@ impl BeamSearch {
         t.clamp(1, MAX_THREADS).min(self.k.max(1))
     }
 
-    /// The plain §3.3 search at `ε`, its candidates checked on [`Self::thread_count`] threads.
-    fn plain(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
+    /// Runs `f` with a checker on [`Self::thread_count`] threads, made once for the whole plan
+    /// (coarse to fine runs many short searches).
+    fn with_checker<R>(&self, v: &Validator, f: impl FnOnce(&Checker) -> R) -> R {
         let t = self.thread_count();
-        let v = problem.validator;
         if t <= 1 {
-            return self.search(
-                problem,
-                control,
-                &Checker {
-                    v,
-                    workers: Vec::new(),
-                },
-            );
+            return f(&Checker {
+                v,
+                pool: None,
+                threads: 1,
+            });
         }
         std::thread::scope(|scope| {
-            let workers: Vec<_> = (1..t)
-                .map(|_| {
-                    let slot = Arc::new(Slot::default());
-                    let mine = slot.clone();
-                    scope.spawn(move || mine.serve(v));
-                    slot
-                })
-                .collect();
-            self.search(problem, control, &Checker { v, workers })
+            let pool = Arc::new(Pool::default());
+            for _ in 1..t {
+                let p = pool.clone();
+                scope.spawn(move || p.serve(v));
+            }
+            f(&Checker {
+                v,
+                pool: Some(pool),
+                threads: t,
+            })
         })
     }
 
-    fn search(
+    /// The plain §3.3 search at `ε`.
+    fn plain(
         &self,
         problem: &PlanProblem,
         control: &JobControl,
@@ -458,50 +489,59 @@ impl BeamSearch {
                 return Err(err(closest, stats));
             }
             it += 1;
-            // The neighbourhood of every path's latest node.
-            let mut cands: Vec<(f64, f64, Key, usize)> =
-                Vec::with_capacity(beam.len() * offsets.len());
+            // The neighbourhood of every path's latest node, in the order the beam holds it.
+            let mut cands: Vec<(f64, Key, usize)> = Vec::with_capacity(beam.len() * offsets.len());
             for &b in &beam {
                 stats.expanded += 1;
-                let (bkey, bq, bcost) = (nodes[b].key, nodes[b].q, nodes[b].cost);
+                let bkey = nodes[b].key;
                 for off in &offsets {
                     let key: Key = std::array::from_fn(|j| bkey[j] + off[j]);
                     let q = q_of(&key);
-                    if !robot.within_limits(&q, 0.0) {
-                        continue;
+                    if robot.within_limits(&q, 0.0) {
+                        cands.push((dist_to_goal(&q, &goal), key, b));
                     }
-                    let cost = bcost + problem.cost.segment(robot, &bq, &q);
-                    if visited.get(&key).is_some_and(|&c| c <= cost) {
-                        continue;
-                    }
-                    cands.push((dist_to_goal(&q, &goal), cost, key, b));
                 }
             }
-            // Rank by dist-to-goal; at equal distance (and for the same lattice point) the
-            // cheaper path first, so deduplication keeps the lowest cost.
-            cands.sort_by(|a, b| {
-                a.0.total_cmp(&b.0)
-                    .then(a.2.cmp(&b.2))
-                    .then(a.1.total_cmp(&b.1))
-            });
-            cands.dedup_by(|later, earlier| later.2 == earlier.2);
-            cands.sort_by(|a, b| {
-                a.0.total_cmp(&b.0)
-                    .then(a.1.total_cmp(&b.1))
-                    .then(a.2.cmp(&b.2))
-            });
-            // In rank order, as many candidates as paths are still wanted (at least one per
-            // thread) are checked at a time, until `k` are valid: the same `k` as one by one.
+            // Rank by dist-to-goal; at equal distance the cheaper path first, then the lattice
+            // index. The path cost (an RNE per candidate) is only needed where the ranking
+            // reaches: it is worked out one group of equal distance at a time (a lattice point
+            // reached from several parents lies in one group), which gives the order a full
+            // sort by (distance, cost, index) would, after dropping candidates no cheaper than
+            // a path already at their point and keeping the cheapest of each point (the first
+            // of equals in the beam's order).
+            cands.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut groups = cands.chunk_by(|a, b| a.0.total_cmp(&b.0).is_eq());
+            let mut ranked: Vec<(f64, f64, Key, usize)> = Vec::new();
             let mut next = Vec::with_capacity(self.k);
             let mut at = 0;
-            while next.len() < self.k && at < cands.len() {
-                let end = cands
-                    .len()
-                    .min(at + (self.k - next.len()).max(checker.threads()));
-                let batch = &cands[at..end];
+            // In rank order, as many candidates as paths are still wanted (at least one per
+            // thread) are checked at a time, until `k` are valid: the same `k` as one by one.
+            while next.len() < self.k {
+                let want = (self.k - next.len()).max(checker.threads());
+                while ranked.len() < at + want {
+                    let Some(group) = groups.next() else { break };
+                    let mut g: Vec<(f64, f64, Key, usize)> = group
+                        .iter()
+                        .filter_map(|&(dist, key, b)| {
+                            let cost = nodes[b].cost
+                                + problem.cost.segment(robot, &nodes[b].q, &q_of(&key));
+                            let beaten = visited.get(&key).is_some_and(|&c| c <= cost);
+                            (!beaten).then_some((dist, cost, key, b))
+                        })
+                        .collect();
+                    g.sort_by(|a, b| a.2.cmp(&b.2).then(a.1.total_cmp(&b.1)));
+                    g.dedup_by(|later, earlier| later.2 == earlier.2);
+                    g.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+                    ranked.extend(g);
+                }
+                if at >= ranked.len() {
+                    break;
+                }
+                let end = ranked.len().min(at + want);
+                let batch = &ranked[at..end];
                 let segs: Vec<(Joints, Joints)> =
                     batch.iter().map(|c| (nodes[c.3].q, q_of(&c.2))).collect();
-                let ok = checker.check(&segs);
+                let ok = checker.check(segs.clone());
                 for (&(dist, cost, key, parent), (ok, (_, q))) in
                     batch.iter().zip(ok.into_iter().zip(segs))
                 {

@@ -32,9 +32,9 @@ pub enum PlannerChoice {
         /// Coarse to fine: search at `coarse·ε`, then refine at `ε` (0: the plain search).
         #[serde(default)]
         coarse: u32,
-        /// Threads that check each iteration's candidates (1: the default; 0: one per core).
+        /// Threads that check each iteration's candidates (0, the default: one per core).
         /// The path is the same whatever the count.
-        #[serde(default = "one_thread")]
+        #[serde(default)]
         threads: usize,
     },
     /// RRT-Connect.
@@ -52,10 +52,6 @@ impl Default for PlannerChoice {
             threads: b.threads,
         }
     }
-}
-
-fn one_thread() -> usize {
-    1
 }
 
 impl PlannerChoice {
