@@ -463,6 +463,36 @@ impl Cfv {
         (best >= 0.0, best)
     }
 
+    /// [`Cfv::covers_box`]'s answer when it is "covered": the depth bound of the first sphere
+    /// that holds the box, found by comparing squared distances (a square root only for a sphere
+    /// that may hold it, so the same sphere and the same value); `None` when none does.
+    fn first_cover(
+        &self,
+        cands: &[u32],
+        c: &Vector3<f64>,
+        h: &Vector3<f64>,
+        rt: &Matrix3<f64>,
+        t: &Vector3<f64>,
+    ) -> Option<f64> {
+        for &i in cands {
+            let s = &self.spheres[i as usize];
+            let local = rt * (s.center - t) - c;
+            let far = Vector3::new(
+                local.x.abs() + h.x,
+                local.y.abs() + h.y,
+                local.z.abs() + h.z,
+            );
+            // `√x ≤ r` implies `x ≤ r²` up to rounding, which the slack covers.
+            if far.norm_squared() <= s.radius * s.radius * (1.0 + 1e-12) {
+                let d = s.radius - far.norm();
+                if d >= 0.0 {
+                    return Some(d);
+                }
+            }
+        }
+        None
+    }
+
     /// Conservative check that `shape`, placed at `base_T_shape`, lies inside the CFV.
     pub fn contains_shape(
         &self,
@@ -568,7 +598,13 @@ impl Cfv {
             out.boxes += 1;
             let p = r * c + t;
             let hd = h.norm();
-            let (ok, d) = self.covers_box(lookup.at(&p), &c, &h, &rt, &t, settings.exhaustive);
+            let (ok, mut d) = if settings.exhaustive {
+                self.covers_box(lookup.at(&p), &c, &h, &rt, &t, true)
+            } else {
+                // The best depth of a box no sphere covers is only needed at the resolution.
+                self.first_cover(lookup.at(&p), &c, &h, &rt, &t)
+                    .map_or((false, f64::NAN), |d| (true, d))
+            };
             if ok {
                 if d < out.clearance {
                     out.clearance = d;
@@ -606,6 +642,9 @@ impl Cfv {
             }
             // Unresolved at the resolution: outside. Report the solid's point nearest the box
             // centre if it is truly outside every sphere, else the box's bound.
+            if d.is_nan() {
+                d = self.covers_box(lookup.at(&p), &c, &h, &rt, &t, false).1;
+            }
             let q_local = shape.closest_point(&c);
             let q = r * q_local + t;
             let dq = if settings.exhaustive {
