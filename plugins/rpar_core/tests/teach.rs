@@ -14,6 +14,19 @@ fn puma() -> RobotModel {
     RobotModel::load("puma560").expect("built-in")
 }
 
+/// No joint turned faster than its speed limit from `q0` to `q1` in `dt`.
+fn assert_within_speed(r: &RobotModel, q0: &Joints, q1: &Joints, dt: f64, what: &str) {
+    let vmax = r.vmax();
+    for j in 0..r.dof() {
+        let v = (q1 - q0)[j].abs() / dt;
+        assert!(
+            v <= vmax[j] * (1.0 + 1e-9),
+            "{what}: joint {} at {v} rad/s",
+            j + 1
+        );
+    }
+}
+
 #[test]
 fn a_small_target_move_is_followed_exactly() {
     let r = puma();
@@ -85,7 +98,6 @@ fn crossing_the_wrist_singularity_never_jumps() {
     let r = puma();
     let s = TeachSettings::default();
     let dt = 1.0 / 30.0;
-    let vmax = r.vmax();
     // Sweep θ5 through zero: the tool turns smoothly, but exact IK would flip θ4 and θ6 by π.
     let q_of = |t5: f64| Joints::from([0.3, 0.5, -1.0, 0.7, t5, -0.4]);
     let mut q = q_of(0.3);
@@ -95,15 +107,7 @@ fn crossing_the_wrist_singularity_never_jumps() {
         let target = r.fk(&q_of(t5));
         let step = teach_step(&r, &q, &target, dt, &s);
         assert!(!step.state.refused());
-        let dq = step.q - q;
-        for j in 0..6 {
-            assert!(
-                dq[j].abs() <= vmax[j] * dt * (1.0 + 1e-9),
-                "joint {} step {}",
-                j + 1,
-                dq[j]
-            );
-        }
+        assert_within_speed(&r, &q, &step.q, dt, "sweep");
         q = step.q;
     }
     // Holding the final target, the robot settles on it.
@@ -137,7 +141,6 @@ fn passing_near_the_wrist_singularity_creeps_without_swinging_the_tool() {
     let r = puma();
     let s = TeachSettings::default();
     let dt = 1.0 / 30.0;
-    let vmax = r.vmax();
     for delta in [0.001f64, 0.003, 0.01, 0.03] {
         // The tool's z axis sweeps along a line that passes δ from the forearm's axis. The
         // wrist's rotation vector, (−δ, t, 0), is smooth in t, but exact IK turns θ4 and θ6 by
@@ -156,14 +159,7 @@ fn passing_near_the_wrist_singularity_creeps_without_swinging_the_tool() {
             if let TeachState::Approaching { damped: true, .. } = step.state {
                 creeps += 1;
             }
-            for j in 0..6 {
-                let v = (step.q - q)[j].abs() / dt;
-                assert!(
-                    v <= vmax[j] * (1.0 + 1e-9),
-                    "δ {delta}: joint {} at {v}",
-                    j + 1
-                );
-            }
+            assert_within_speed(&r, &q, &step.q, dt, &format!("δ {delta}"));
             q = step.q;
             let (dp, da) = pose::distance(&r.fk(&q), &target);
             assert!(
@@ -191,7 +187,6 @@ fn a_first_target_far_from_home_is_reached_whatever_the_frame_times() {
     // noise vary from run to run, and every run must end on the target, not held at a limit.
     let r = RobotModel::load("irb120").expect("built-in");
     let s = TeachSettings::default();
-    let vmax = r.vmax();
     let probe = pose::from_xyz_rpy([0.36, 0.06, 0.42], [0.0, 0.0, 20f64.to_radians()]);
     let tip = pose::from_xyz_rpy([0.0, 0.0, -0.1], [std::f64::consts::PI, 0.0, 0.0]);
     let target = probe * tip;
@@ -218,14 +213,7 @@ fn a_first_target_far_from_home_is_reached_whatever_the_frame_times() {
                 "seed {seed}, frame {frame}: {:?}",
                 step.state
             );
-            for j in 0..6 {
-                let v = (step.q - q)[j].abs() / dt;
-                assert!(
-                    v <= vmax[j] * (1.0 + 1e-9),
-                    "seed {seed}: joint {} at {v}",
-                    j + 1
-                );
-            }
+            assert_within_speed(&r, &q, &step.q, dt, &format!("seed {seed}"));
             q = step.q;
         }
         let step = teach_step(&r, &q, &target, 0.1, &s);

@@ -159,6 +159,23 @@ impl Default for Cfv {
     }
 }
 
+/// The offset, in the box's axes, from sphere `s`'s centre to the farthest corner of the box
+/// `c ± h` (shape frame; `rt` the transpose of the shape's rotation, `t` its origin).
+fn far_corner(
+    s: &Sphere,
+    c: &Vector3<f64>,
+    h: &Vector3<f64>,
+    rt: &Matrix3<f64>,
+    t: &Vector3<f64>,
+) -> Vector3<f64> {
+    let local = rt * (s.center - t) - c;
+    Vector3::new(
+        local.x.abs() + h.x,
+        local.y.abs() + h.y,
+        local.z.abs() + h.z,
+    )
+}
+
 impl Cfv {
     /// An empty CFV.
     pub fn new() -> Self {
@@ -446,13 +463,7 @@ impl Cfv {
         let mut best = f64::NEG_INFINITY;
         for &i in cands {
             let s = &self.spheres[i as usize];
-            let local = rt * (s.center - t) - c;
-            let far = Vector3::new(
-                local.x.abs() + h.x,
-                local.y.abs() + h.y,
-                local.z.abs() + h.z,
-            );
-            let d = s.radius - far.norm();
+            let d = s.radius - far_corner(s, c, h, rt, t).norm();
             if d > best {
                 best = d;
                 if best >= 0.0 && !exhaustive {
@@ -476,12 +487,7 @@ impl Cfv {
     ) -> Option<f64> {
         for &i in cands {
             let s = &self.spheres[i as usize];
-            let local = rt * (s.center - t) - c;
-            let far = Vector3::new(
-                local.x.abs() + h.x,
-                local.y.abs() + h.y,
-                local.z.abs() + h.z,
-            );
+            let far = far_corner(s, c, h, rt, t);
             // `√x ≤ r` implies `x ≤ r²` up to rounding, which the slack covers.
             if far.norm_squared() <= s.radius * s.radius * (1.0 + 1e-12) {
                 let d = s.radius - far.norm();
