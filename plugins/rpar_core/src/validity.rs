@@ -8,7 +8,10 @@
 //! of the later DH translations up to frame `f`, plus the tool and part offsets and the part's
 //! extent). Splitting `[0, 1]` into `n` pieces with `Σ_j |Δq_j|·ρ_j / n ≤ 2·tol` and checking the
 //! part grown by `tol` at each piece's midpoint covers every intermediate placement, so the
-//! segment check is as conservative as the node check.
+//! segment check is as conservative as the node check. The pieces are checked middle first (then
+//! the middles of the halves, and so on): a segment between two valid ends most often leaves the
+//! CFV far from both, so a failing one is found sooner. A segment's answer does not depend on
+//! the order.
 //!
 //! **Checked configurations are remembered** (a small table keyed by the joint values' bits, for
 //! the settings in force): the beam search proposes the same lattice node from several parents
@@ -125,7 +128,8 @@ impl std::fmt::Display for Invalid {
 /// A failed segment: where along it and why (boxed in results: it carries a whole report).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SegmentFailure {
-    /// The segment parameter `s ∈ [0, 1]` of the failing sample.
+    /// The segment parameter `s ∈ [0, 1]` of a failing sample: the first found, the samples
+    /// being checked middle first.
     pub s: f64,
     /// The configuration there.
     pub q: Joints,
@@ -419,7 +423,7 @@ impl<'a> Validator<'a> {
 
     fn check_interior(&self, a: &Joints, b: &Joints) -> Result<usize, Box<SegmentFailure>> {
         let n = self.segment_samples(a, b);
-        for i in 0..n {
+        for i in midpoints_first(n) {
             let s = (i as f64 + 0.5) / n as f64;
             let q = a + (b - a) * s;
             self.check_parts(&q, self.settings.sweep_tolerance)
@@ -437,6 +441,24 @@ impl<'a> Validator<'a> {
         self.check(b).map_err(|r| fail(1.0, *b, r))?;
         self.check_interior(a, b).map(|n| n + 2)
     }
+}
+
+/// `0..n` in breadth-first midpoint order: the middle piece, then the middles of the two
+/// halves, and so on. A segment whose ends are valid is most likely to leave the CFV far from
+/// both, so a failing segment is found in fewer checks; a valid one takes all `n` in any order.
+fn midpoints_first(n: usize) -> impl Iterator<Item = usize> {
+    let mut queue = std::collections::VecDeque::from([(0usize, n)]);
+    std::iter::from_fn(move || {
+        while let Some((lo, hi)) = queue.pop_front() {
+            if lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                queue.push_back((lo, mid));
+                queue.push_back((mid + 1, hi));
+                return Some(mid);
+            }
+        }
+        None
+    })
 }
 
 /// `base_T_shape` of a part from the chain frames.
@@ -474,4 +496,27 @@ pub fn sweep_radii(robot: &RobotModel, part: &CriticalPart) -> [f64; MAX_DOF] {
             (j + 1..last).map(reach).sum::<f64>() + tail
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::midpoints_first;
+
+    /// Every piece once, the middle first, and each later piece as far as can be from those
+    /// before it: for 7 pieces 3, then 1 and 5, then 0, 2, 4 and 6.
+    #[test]
+    fn the_samples_are_checked_middle_first_and_each_once() {
+        assert_eq!(
+            midpoints_first(7).collect::<Vec<_>>(),
+            [3, 1, 5, 0, 2, 4, 6]
+        );
+        assert_eq!(midpoints_first(1).collect::<Vec<_>>(), [0]);
+        assert_eq!(midpoints_first(0).count(), 0);
+        for n in 1..200 {
+            let mut seen: Vec<usize> = midpoints_first(n).collect();
+            assert_eq!(seen[0], n / 2, "{n}");
+            seen.sort_unstable();
+            assert_eq!(seen, (0..n).collect::<Vec<_>>(), "{n}");
+        }
+    }
 }

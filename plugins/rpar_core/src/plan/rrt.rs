@@ -91,7 +91,7 @@ impl RrtConnect {
         let d = target - from;
         let len = d.norm();
         // Try the full step, then shorter ones: in a thin CFV most directions leave it soon. A
-        // shorter step that still reaches the sample where the last try failed is skipped
+        // shorter step that still reaches a sample where the last try failed is skipped
         // (reference task, 30 seeds: 7,764 → 7,469 checks on average).
         let mut found = None;
         // The point along the full step where the last try failed: a shorter step that still
