@@ -229,3 +229,87 @@ fn with_the_field_every_answer_is_the_box_covers_and_deep_parts_are_rejected_as_
         "the field proves a real share of the deep parts: {by_field} of {deep}"
     );
 }
+
+/// The plain box cover, written here as the method states it: the solid is inside when its
+/// bounding ball lies in one sphere, or else when every box of a halving subdivision (longest
+/// side first) that meets the solid is, down to the resolution, held whole by one sphere of all
+/// of them (its farthest corner within the radius). No index, no probes, no pruning.
+fn plain_cover(spheres: &[Sphere], pose: &Pose, shape: &Shape, resolution: f64) -> bool {
+    let rot = pose.rotation.to_rotation_matrix();
+    let (r, t) = (*rot.matrix(), pose.translation.vector);
+    let rt = r.transpose();
+    let (bc, br) = shape.bounding_ball();
+    let pc = r * bc + t;
+    if spheres
+        .iter()
+        .any(|s| s.radius - (s.center - pc).norm() >= br)
+    {
+        return true;
+    }
+    let mut stack = vec![shape.local_aabb()];
+    while let Some((c, h)) = stack.pop() {
+        if !shape.meets_box(&c, &h) {
+            continue;
+        }
+        let held = spheres.iter().any(|s| {
+            let local = rt * (s.center - t) - c;
+            s.radius - (local.abs() + h).norm() >= 0.0
+        });
+        if held {
+            continue;
+        }
+        if h.norm() <= resolution {
+            return false;
+        }
+        let k = if h.x >= h.y && h.x >= h.z {
+            0
+        } else if h.y >= h.z {
+            1
+        } else {
+            2
+        };
+        let mut hh = h;
+        hh[k] *= 0.5;
+        let mut off = Vector3::zeros();
+        off[k] = hh[k];
+        stack.push((c - off, hh));
+        stack.push((c + off, hh));
+    }
+    true
+}
+
+/// The CFV's cover (its sphere index, the quick "outside" probes, and halves skipped when the
+/// parent's candidates rule them out) answers exactly as the plain cover, part for part, and with
+/// the depth field in front too.
+#[test]
+fn the_box_cover_answers_exactly_as_the_plain_subdivision() {
+    let mut rng = SplitMix64::new(31);
+    let settings = ContainSettings::default();
+    let (mut all, mut inside) = (0, 0);
+    for v in 0..60 {
+        let cfv = volume(v, &mut rng);
+        let spheres = cfv.spheres().to_vec();
+        for _ in 0..100 {
+            let shape = random_shape(&mut rng);
+            let pose = random_pose(&cfv, &mut rng);
+            let rot = pose.rotation.to_rotation_matrix();
+            let t = pose.translation.vector;
+            let plain = plain_cover(&spheres, &pose, &shape, settings.resolution);
+            let boxes = cfv
+                .contains_shape_boxes(rot.matrix(), &t, &shape, &settings)
+                .inside;
+            assert_eq!(boxes, plain, "volume {v}: {shape:?} at {pose:?}");
+            assert_eq!(
+                cfv.contains_shape(&pose, &shape, &settings).inside,
+                plain,
+                "volume {v}: {shape:?} at {pose:?}, with the field"
+            );
+            all += 1;
+            inside += usize::from(plain);
+        }
+    }
+    assert!(
+        inside > all / 5 && inside < all * 4 / 5,
+        "a mix of answers: {inside} of {all} inside"
+    );
+}

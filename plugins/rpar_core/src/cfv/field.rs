@@ -1,8 +1,9 @@
-//! A depth field of the CFV: at the centre `g` of every cell of a dense grid, the largest
-//! one-sphere depth `D(g) = max_i (r_i − |g − c_i|)`. It is 1-Lipschitz, so a point `p` lies at
-//! least `D(g) − |p − g|` deep in one sphere, and a ball about `p` of that radius lies inside
-//! that sphere. A solid covered by a few such balls is then proved inside in a few lookups;
-//! whatever the field cannot prove goes on to the exact box cover.
+//! A depth field of the CFV: at the centre `g` of every cell of a dense grid, the sphere with the
+//! largest one-sphere depth `D(g) = max_i (r_i − |g − c_i|)`. A point `p` of the cell lies
+//! `r_i − |p − c_i|` deep in that sphere `i`, exactly, which is at least `D(g) − |g − p|`; a ball
+//! about `p` of that radius lies inside sphere `i`. A solid covered by a few such balls is then
+//! proved inside in a few lookups; whatever the field cannot prove goes on to the exact box
+//! cover.
 //!
 //! **The same answers as the box cover, sooner.** The field proves a ball only with a margin of
 //! two box resolutions to spare. Every box the cover would refine down to the resolution then
@@ -12,9 +13,15 @@
 //! measured too: it proves more, and so changes decisions; Fig. 14's beam search then found no
 //! path in its 20,000 iterations.
 //!
+//! **The sphere, not its depth.** The field first stored `D(g)` and bounded `p`'s depth by
+//! `D(g) − |p − g|`, which gives away up to half a cell diagonal (8 mm in the reference task's
+//! 9.4 mm cells); it now stores which sphere gives `D(g)` and measures `p` against that sphere
+//! exactly, which proves every part the bound proved and more (BENCHMARKS.md).
+//!
 //! A painted sphere is folded in at once over its own cells (a few microseconds); painting past
-//! the grid makes a larger one with room to go on; an erase or undo refolds every sphere. Values
-//! are stored as `f32` rounded down, and every query keeps back a further micrometre.
+//! the grid makes a larger one with room to go on; an erase or undo refolds every sphere. Depths
+//! at the cell centres (used only to pick the sphere) are stored as `f32`, and every query keeps
+//! back a further micrometre.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -31,6 +38,9 @@ const MIN_CELL_PER_RADIUS: f64 = 0.05;
 /// What every query keeps back for rounding (m).
 const SLACK: f64 = 1e-6;
 
+/// No sphere reaches the cell's centre.
+const NONE: u32 = u32::MAX;
+
 /// The depth field; see the module docs.
 #[derive(Clone, Debug, Default)]
 pub struct DepthField {
@@ -38,7 +48,12 @@ pub struct DepthField {
     cell: f64,
     inv: f64,
     dims: [usize; 3],
+    /// `D(g)` at each cell centre (to pick the sphere when one is folded in).
     depth: Vec<f32>,
+    /// The sphere giving `D(g)`, an index into `spheres`.
+    best: Vec<u32>,
+    /// The spheres folded in, in the order of their indices: centre and radius.
+    spheres: Vec<[f64; 4]>,
 }
 
 /// `⌊x⌋` as an integer without a libm call.
@@ -99,6 +114,8 @@ impl DepthField {
             inv: 1.0 / cell,
             dims,
             depth: vec![f32::NEG_INFINITY; dims[0] * dims[1] * dims[2]],
+            best: vec![NONE; dims[0] * dims[1] * dims[2]],
+            spheres: Vec::with_capacity(spheres.len()),
         };
         for s in spheres {
             f.fold(s);
@@ -106,8 +123,11 @@ impl DepthField {
         f
     }
 
-    /// Stores at every cell centre in `s` the larger of the stored depth and the sphere's.
+    /// Makes `s` the sphere of every cell whose centre it holds deeper than the cell's sphere.
     fn fold(&mut self, s: &Sphere) {
+        let index = u32::try_from(self.spheres.len()).unwrap_or(NONE);
+        self.spheres
+            .push([s.center.x, s.center.y, s.center.z, s.radius]);
         let l = (s.center - self.origin) * self.inv;
         let rr = s.radius * self.inv;
         // Cell i's centre is at i + 0.5 (cell units).
@@ -144,17 +164,15 @@ impl DepthField {
                     let room = rr - f64::from(self.depth[i]) * self.inv;
                     if room > 0.0 && d2 < room * room {
                         self.depth[i] = f32_down(s.radius - d2.sqrt() * self.cell);
+                        self.best[i] = index;
                     }
                 }
             }
         }
     }
 
-    fn centre(&self, ix: usize, iy: usize, iz: usize) -> Vector3<f64> {
-        self.origin + Vector3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * self.cell
-    }
-
-    /// Folds a newly painted sphere in. The caller rebuilds instead when the grid does not
+    /// Folds a newly painted sphere in, as the next index after those already folded (the
+    /// CFV's order). The caller rebuilds instead when the grid does not
     /// [hold](DepthField::holds) `s`.
     pub fn add(&mut self, s: &Sphere) {
         self.fold(s);
@@ -177,10 +195,12 @@ impl DepthField {
 
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.depth.len() * std::mem::size_of::<f32>()
+        self.depth.len() * (std::mem::size_of::<f32>() + std::mem::size_of::<u32>())
+            + self.spheres.len() * std::mem::size_of::<[f64; 4]>()
     }
 
-    /// A lower bound on the depth of `p` inside the union (`-∞` where the field knows nothing).
+    /// A lower bound on the depth of `p` inside the union (`-∞` where the field knows nothing):
+    /// its exact depth in the sphere of its cell.
     pub fn lower_bound(&self, p: &Vector3<f64>) -> f64 {
         let l = (p - self.origin) * self.inv;
         let (ix, iy, iz) = (floor_i64(l.x), floor_i64(l.y), floor_i64(l.z));
@@ -194,9 +214,11 @@ impl DepthField {
             return f64::NEG_INFINITY;
         }
         let (ix, iy, iz) = (ix as usize, iy as usize, iz as usize);
-        let d = self.depth[(ix * self.dims[1] + iy) * self.dims[2] + iz];
-        let g = self.centre(ix, iy, iz);
-        f64::from(d) - (p - g).norm() - SLACK
+        let best = self.best[(ix * self.dims[1] + iy) * self.dims[2] + iz];
+        let Some(&[x, y, z, r]) = self.spheres.get(best as usize) else {
+            return f64::NEG_INFINITY;
+        };
+        r - (p - Vector3::new(x, y, z)).norm() - SLACK
     }
 
     /// Whether the field proves `shape` (placed by rotation `r` and origin `t`) inside the union

@@ -13,6 +13,13 @@
 //! resolution, and a box still unresolved there makes the answer "outside". Boxes that miss the
 //! solid are skipped by an exact box–solid test, so the interior is checked as well as the
 //! surface (a union of spheres can have voids).
+//!
+//! **Halves ruled out.** Most of the cover's time near the CFV's boundary goes to boxes that no
+//! sphere holds, each tested against its whole candidate list. The same pass bounds, for every
+//! candidate, the farthest corner of the nearer half the box will be split into; when no
+//! candidate can hold either half, the halves are split in their turn without a test of their
+//! own. A sphere that holds a half holds the box's centre, so it is a candidate: the answers are
+//! the plain subdivision's exactly (`tests/cfv_field.rs` compares them part for part).
 
 mod field;
 mod file;
@@ -157,6 +164,35 @@ impl Default for Cfv {
     fn default() -> Self {
         Self::new()
     }
+}
+
+/// What [`Cfv::first_cover`] found.
+enum Cover {
+    /// A sphere holds the box, this deep at its farthest corner.
+    Held(f64),
+    /// No sphere holds it; `halves` is false when none can hold either half either.
+    Not { halves: bool },
+}
+
+/// Whether the sphere (radius² `rr`) that misses the box `±h` by its farthest corner `far`
+/// (`local` = the sphere's centre relative to the box centre, in the box's frame; `far2 =
+/// |far|²`) may hold a half of the box split across axis `k`. The halves keep the other
+/// extents; across `k` the nearer half's farthest corner lies `|u_k|` from the centre when
+/// `|u_k| ≥ h_k/2`, else `h_k − |u_k|`, and the farther half's more. A sphere that holds a half
+/// holds the parent box's centre (on the half's face), so it is one of the parent's
+/// candidates: when no candidate may hold a half, the halves need no test of their own. The
+/// slack is far larger than the rounding, so a half is never skipped that a sphere holds.
+fn child_may_fit(
+    far2: f64,
+    far: &Vector3<f64>,
+    local: &Vector3<f64>,
+    h: &Vector3<f64>,
+    k: usize,
+    rr: f64,
+) -> bool {
+    let u = local[k].abs();
+    let g = if u >= 0.5 * h[k] { u } else { h[k] - u };
+    far2 - far[k] * far[k] + g * g <= rr * (1.0 + 1e-9)
 }
 
 /// The offset, in the box's axes, from sphere `s`'s centre to the farthest corner of the box
@@ -476,7 +512,8 @@ impl Cfv {
 
     /// [`Cfv::covers_box`]'s answer when it is "covered": the depth bound of the first sphere
     /// that holds the box, found by comparing squared distances (a square root only for a sphere
-    /// that may hold it, so the same sphere and the same value); `None` when none does.
+    /// that may hold it, so the same sphere and the same value). When none does: whether one of
+    /// them may hold a half of the box split across its axis `k` (see [`child_may_fit`]).
     fn first_cover(
         &self,
         cands: &[u32],
@@ -484,19 +521,25 @@ impl Cfv {
         h: &Vector3<f64>,
         rt: &Matrix3<f64>,
         t: &Vector3<f64>,
-    ) -> Option<f64> {
+        k: usize,
+    ) -> Cover {
+        let mut halves = false;
         for &i in cands {
             let s = &self.spheres[i as usize];
-            let far = far_corner(s, c, h, rt, t);
+            let local = rt * (s.center - t) - c;
+            let far = local.abs() + h;
+            let rr = s.radius * s.radius;
+            let far2 = far.norm_squared();
             // `√x ≤ r` implies `x ≤ r²` up to rounding, which the slack covers.
-            if far.norm_squared() <= s.radius * s.radius * (1.0 + 1e-12) {
-                let d = s.radius - far.norm();
+            if far2 <= rr * (1.0 + 1e-12) {
+                let d = s.radius - far2.sqrt();
                 if d >= 0.0 {
-                    return Some(d);
+                    return Cover::Held(d);
                 }
             }
+            halves = halves || child_may_fit(far2, &far, &local, h, k, rr);
         }
-        None
+        Cover::Not { halves }
     }
 
     /// Conservative check that `shape`, placed at `base_T_shape`, lies inside the CFV.
@@ -595,21 +638,40 @@ impl Cfv {
             }
         }
         let mut lookup = self.grid.lookup();
-        let mut stack: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::with_capacity(64);
-        stack.push((c0, h0));
-        while let Some((c, h)) = stack.pop() {
+        // Each box with whether it is known that no sphere holds it (its parent's candidates
+        // ruled its halves out), when it is only split.
+        let mut stack: Vec<(Vector3<f64>, Vector3<f64>, bool)> = Vec::with_capacity(64);
+        stack.push((c0, h0, false));
+        while let Some((c, h, ruled_out)) = stack.pop() {
             if !shape.meets_box(&c, &h) {
                 continue;
             }
             out.boxes += 1;
             let p = r * c + t;
             let hd = h.norm();
+            // The split axis: the longest side.
+            let k = if h.x >= h.y && h.x >= h.z {
+                0
+            } else if h.y >= h.z {
+                1
+            } else {
+                2
+            };
+            let mut halves = true;
             let (ok, mut d) = if settings.exhaustive {
                 self.covers_box(lookup.at(&p), &c, &h, &rt, &t, true)
+            } else if ruled_out {
+                // No sphere holds it: its parent's candidates ruled it out.
+                (false, f64::NAN)
             } else {
                 // The best depth of a box no sphere covers is only needed at the resolution.
-                self.first_cover(lookup.at(&p), &c, &h, &rt, &t)
-                    .map_or((false, f64::NAN), |d| (true, d))
+                match self.first_cover(lookup.at(&p), &c, &h, &rt, &t, k) {
+                    Cover::Held(d) => (true, d),
+                    Cover::Not { halves: may } => {
+                        halves = may;
+                        (false, f64::NAN)
+                    }
+                }
             };
             if ok {
                 if d < out.clearance {
@@ -631,19 +693,12 @@ impl Cfv {
                 }
             }
             if hd > resolution {
-                let k = if h.x >= h.y && h.x >= h.z {
-                    0
-                } else if h.y >= h.z {
-                    1
-                } else {
-                    2
-                };
                 let mut hh = h;
                 hh[k] *= 0.5;
                 let mut off = Vector3::zeros();
                 off[k] = hh[k];
-                stack.push((c - off, hh));
-                stack.push((c + off, hh));
+                stack.push((c - off, hh, !halves));
+                stack.push((c + off, hh, !halves));
                 continue;
             }
             // Unresolved at the resolution: outside. Report the solid's point nearest the box
