@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use bevy::app::ScheduleRunnerPlugin;
+use bevy::app::{ScheduleRunnerPlugin, TaskPoolOptions, TaskPoolPlugin};
 use bevy::prelude::*;
 use bevy::render::RenderPlugin;
 use bevy::render::render_resource::TextureFormat;
@@ -144,6 +144,19 @@ pub fn window_size(width: u32, height: u32) -> (f32, f32) {
     (PANEL_WIDTH + width as f32 * s, height as f32 * s)
 }
 
+/// The task pools: Bevy gives the async-compute pool a quarter of the cores (one thread on a
+/// 2-core machine), so two plan jobs would run one after the other. The jobs get a thread per
+/// core (up to 4), and the beam searches share the cores among themselves (see
+/// `rpar_core::plan::BeamSearch::threads`).
+fn task_pools() -> TaskPoolPlugin {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    let mut options = TaskPoolOptions::default();
+    options.async_compute.min_threads = cores.clamp(1, 4);
+    TaskPoolPlugin {
+        task_pool_options: options,
+    }
+}
+
 /// Builds the app for `scene` in `mode`.
 pub fn build(scene: &Scene, mode: Mode) -> App {
     let mut app = App::new();
@@ -154,27 +167,34 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     match mode {
         Mode::Headless => {
             app.add_plugins((
-                MinimalPlugins.set(ScheduleRunnerPlugin::run_loop(Duration::from_secs_f64(
-                    1.0 / 60.0,
-                ))),
+                MinimalPlugins
+                    .set(ScheduleRunnerPlugin::run_loop(Duration::from_secs_f64(
+                        1.0 / 60.0,
+                    )))
+                    .set(task_pools()),
                 bevy::state::app::StatesPlugin,
                 bevy::transform::TransformPlugin,
             ));
         }
         Mode::Window => {
             let (w, h) = window_size(cw, ch);
-            app.add_plugins(DefaultPlugins.set(WindowPlugin {
-                primary_window: Some(Window {
-                    title: format!("rpar — {}", scene.file.title),
-                    resolution: WindowResolution::new(w as u32, h as u32),
-                    ..default()
-                }),
-                ..default()
-            }));
+            app.add_plugins(
+                DefaultPlugins
+                    .set(WindowPlugin {
+                        primary_window: Some(Window {
+                            title: format!("rpar — {}", scene.file.title),
+                            resolution: WindowResolution::new(w as u32, h as u32),
+                            ..default()
+                        }),
+                        ..default()
+                    })
+                    .set(task_pools()),
+            );
         }
         Mode::Offscreen { width, height } => {
             app.add_plugins(
                 DefaultPlugins
+                    .set(task_pools())
                     .set(WindowPlugin {
                         primary_window: None,
                         exit_condition: ExitCondition::DontExit,

@@ -64,13 +64,49 @@ pub struct BeamSearch {
     /// [`MAX_THREADS`]). The path, iterations and expansions are the same for every thread
     /// count; only the wall time and the number of checks differ (threads check a few
     /// candidates past the `k`-th valid one). Measured on two cores (BENCHMARKS.md): the
-    /// reference task 21.1 → 15.8 ms with two threads, Fig. 14's leg 2.04 → 1.61 s.
+    /// reference task 21.1 → 15.8 ms with two threads, Fig. 14's leg 2.04 → 1.61 s. While other
+    /// searches run in the process, the helpers share the cores with them.
     #[serde(default)]
     pub threads: usize,
 }
 
 /// The most threads the beam search checks candidates on.
 pub const MAX_THREADS: usize = 8;
+
+/// Beam searches running in this process (each job of the window or of `rpar run` plans on its
+/// own task-pool thread). While several run, a search's helper threads share the cores with the
+/// others: helper `i` takes work only while `i` is less than the cores per running search, so
+/// two searches on two cores run side by side on one thread each instead of four threads
+/// contending for two cores. It changes who checks a candidate, never the path.
+static RUNNING: AtomicUsize = AtomicUsize::new(0);
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+}
+
+/// Counts one running search while it lives.
+struct Running;
+
+impl Running {
+    fn start() -> Self {
+        RUNNING.fetch_add(1, Ordering::Relaxed);
+        Running
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        RUNNING.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+/// Whether helper `i` (1-based; the search's own thread is 0) may take work now: always while
+/// the search runs alone (it has the threads it asked for), else while `i` is less than its
+/// share of the cores.
+fn helper_may_work(i: usize) -> bool {
+    let running = RUNNING.load(Ordering::Relaxed);
+    running <= 1 || i < (cores() / running).max(1)
+}
 
 impl Default for BeamSearch {
     fn default() -> Self {
@@ -134,13 +170,21 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 impl Pool {
-    fn serve(&self, v: &Validator) {
+    /// Helper `index`'s loop: takes each posted batch's unchecked candidates while it may work
+    /// ([`helper_may_work`]); the search's own thread checks whatever no helper takes.
+    fn serve(&self, v: &Validator, index: usize) {
         let mut seen = 0;
         let mut polls = 0u32;
         loop {
             let posted = self.posted.load(Ordering::Acquire);
             if posted == usize::MAX {
                 return;
+            }
+            if polls % 64 == 0 && !helper_may_work(index) {
+                // Benched while other searches share the cores: no spinning.
+                seen = posted;
+                std::thread::sleep(std::time::Duration::from_micros(200));
+                continue;
             }
             if posted == seen {
                 polls = polls.saturating_add(1);
@@ -391,6 +435,7 @@ impl BeamSearch {
     /// Runs `f` with a checker on [`Self::thread_count`] threads, made once for the whole plan
     /// (coarse to fine runs many short searches).
     fn with_checker<R>(&self, v: &Validator, f: impl FnOnce(&Checker) -> R) -> R {
+        let _running = Running::start();
         let t = self.thread_count();
         if t <= 1 {
             return f(&Checker {
@@ -401,9 +446,9 @@ impl BeamSearch {
         }
         std::thread::scope(|scope| {
             let pool = Arc::new(Pool::default());
-            for _ in 1..t {
+            for i in 1..t {
                 let p = pool.clone();
-                scope.spawn(move || p.serve(v));
+                scope.spawn(move || p.serve(v, i));
             }
             f(&Checker {
                 v,
