@@ -497,6 +497,42 @@ fn coarse_to_fine_keeps_to_the_fine_lattice_and_falls_back_to_the_plain_search()
     assert!(fallback.stats.iterations > reference.stats.iterations);
 }
 
+/// Searches that run at once share the cores (a helper thread is benched while others run):
+/// each finds the path it finds alone, whatever the overlap.
+#[test]
+fn beam_searches_side_by_side_find_the_paths_they_find_alone() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let run = |k: usize, threads: usize| {
+        let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+        let beam = BeamSearch {
+            k,
+            threads,
+            ..BeamSearch::default()
+        };
+        let out = beam
+            .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+            .expect("path");
+        (out.waypoints, out.stats.iterations, out.stats.expanded)
+    };
+    let alone: Vec<_> = [(8, 2), (3, 2), (8, 0)]
+        .iter()
+        .map(|&(k, t)| run(k, t))
+        .collect();
+    let together: Vec<_> = std::thread::scope(|scope| {
+        let handles: Vec<_> = [(8, 2), (3, 2), (8, 0)]
+            .iter()
+            .map(|&(k, t)| scope.spawn(move || run(k, t)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("search thread"))
+            .collect()
+    });
+    for (i, (t, a)) in together.iter().zip(&alone).enumerate() {
+        assert_eq!(t, a, "search {i}: side by side and alone");
+    }
+}
+
 #[test]
 fn the_beam_finds_the_same_path_on_any_number_of_threads() {
     // The plain search and coarse to fine, on one to four threads (more threads than cores
