@@ -146,7 +146,7 @@ impl SphereGrid {
     pub fn lookup(&self) -> Lookup<'_> {
         Lookup {
             grid: self,
-            key: None,
+            corner: [f64::NAN; 3],
             list: &[],
         }
     }
@@ -160,18 +160,30 @@ impl SphereGrid {
 /// [`SphereGrid::candidates`] with the last cell remembered.
 pub struct Lookup<'a> {
     grid: &'a SphereGrid,
-    key: Option<u64>,
+    /// The remembered cell's index as floats (NaN: none yet).
+    corner: [f64; 3],
     list: &'a [u32],
 }
 
 impl<'a> Lookup<'a> {
-    /// The candidates of `p`'s cell (as [`SphereGrid::candidates`]).
+    /// The candidates of `p`'s cell (as [`SphereGrid::candidates`]). A point in the remembered
+    /// cell is recognised without the float-to-integer conversions: `⌊x⌋ = i` exactly when
+    /// `i ≤ x < i + 1`, for the same `x = p·(1/cell)` that the index is computed from.
     pub fn at(&mut self, p: &Vector3<f64>) -> &'a [u32] {
-        let key = pack(self.grid.index_of(p));
-        if self.key != Some(key) {
-            self.key = Some(key);
-            self.list = self.grid.cells.get(&key).map_or(&[], Vec::as_slice);
+        let l = p * self.grid.inv;
+        let c = &self.corner;
+        if c[0] <= l.x
+            && l.x < c[0] + 1.0
+            && c[1] <= l.y
+            && l.y < c[1] + 1.0
+            && c[2] <= l.z
+            && l.z < c[2] + 1.0
+        {
+            return self.list;
         }
+        let i = self.grid.index_of(p);
+        self.corner = i.map(|v| v as f64);
+        self.list = self.grid.cells.get(&pack(i)).map_or(&[], Vec::as_slice);
         self.list
     }
 }
