@@ -130,7 +130,7 @@ pub enum PlanError {
         reason: Invalid,
     },
     /// Every path in the beam ran out of valid, unvisited neighbours.
-    #[error("the beam is exhausted: no valid unvisited neighbours; closest approach {:.4} rad from the goal", closest.distance)]
+    #[error("the beam is exhausted: no valid unvisited neighbours; closest approach {:.4} rad from the goal (paint more free space around that configuration, widen the beam k, or plan coarse to fine or with RRT-Connect)", closest.distance)]
     BeamExhausted {
         /// The closest approach.
         closest: Closest,
