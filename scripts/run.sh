@@ -5,5 +5,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/deps.sh
 rpar_ensure_all
-cargo build --release --locked --bin rpar
-exec target/release/rpar "$@"
+# `cargo run` finds the binary wherever CARGO_TARGET_DIR puts it.
+exec cargo run --release --locked --bin rpar -- "$@"
