@@ -195,8 +195,19 @@ fn child_may_fit(
     far2 - far[k] * far[k] + g * g <= rr * (1.0 + 1e-9)
 }
 
+/// Sphere `s`'s centre relative to the centre `c` of a box, in the box's axes (shape frame;
+/// `rt` the transpose of the shape's rotation, `t` its origin).
+fn centre_in_box(
+    s: &Sphere,
+    c: &Vector3<f64>,
+    rt: &Matrix3<f64>,
+    t: &Vector3<f64>,
+) -> Vector3<f64> {
+    rt * (s.center - t) - c
+}
+
 /// The offset, in the box's axes, from sphere `s`'s centre to the farthest corner of the box
-/// `c ± h` (shape frame; `rt` the transpose of the shape's rotation, `t` its origin).
+/// `c ± h` (see [`centre_in_box`]).
 fn far_corner(
     s: &Sphere,
     c: &Vector3<f64>,
@@ -204,12 +215,7 @@ fn far_corner(
     rt: &Matrix3<f64>,
     t: &Vector3<f64>,
 ) -> Vector3<f64> {
-    let local = rt * (s.center - t) - c;
-    Vector3::new(
-        local.x.abs() + h.x,
-        local.y.abs() + h.y,
-        local.z.abs() + h.z,
-    )
+    centre_in_box(s, c, rt, t).abs() + h
 }
 
 impl Cfv {
@@ -526,7 +532,7 @@ impl Cfv {
         let mut halves = false;
         for &i in cands {
             let s = &self.spheres[i as usize];
-            let local = rt * (s.center - t) - c;
+            let local = centre_in_box(s, c, rt, t);
             let far = local.abs() + h;
             let rr = s.radius * s.radius;
             let far2 = far.norm_squared();
