@@ -2,7 +2,7 @@
 //! with the closest approach when no path exists, exit 2 for bad input, nothing half-written;
 //! and `rpar export`, which turns such a CSV into each robot program format.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use rpar_core::Joints;
 use rpar_core::cfv::{Cfv, ContainSettings};
@@ -26,6 +26,23 @@ fn qs(q: &Joints) -> String {
         .join(",")
 }
 
+/// `rpar plan --cfv CFV --start A --goal B [EXTRA…] --out OUT`.
+fn plan(cfv: &Path, a: &Joints, b: &Joints, extra: &[&str], out: &Path) -> (i32, Value, String) {
+    let (a, b) = (qs(a), qs(b));
+    let mut args = vec![
+        "plan",
+        "--cfv",
+        cfv.to_str().expect("utf8"),
+        "--start",
+        &a,
+        "--goal",
+        &b,
+    ];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().expect("utf8")]);
+    rpar(&args)
+}
+
 #[test]
 fn plans_the_reference_task_with_both_planners() {
     let (robot, a, b, cfv) = reference_task().expect("task");
@@ -34,21 +51,18 @@ fn plans_the_reference_task_with_both_planners() {
     for planner in ["beam", "rrt-connect"] {
         let out = tmp(&format!("path-{planner}.csv"));
         let report = tmp(&format!("report-{planner}.json"));
-        let (code, rep, err) = rpar(&[
-            "plan",
-            "--cfv",
-            cfv_path.to_str().expect("utf8"),
-            "--start",
-            &qs(&a),
-            "--goal",
-            &qs(&b),
-            "--planner",
-            planner,
-            "--out",
-            out.to_str().expect("utf8"),
-            "--report",
-            report.to_str().expect("utf8"),
-        ]);
+        let (code, rep, err) = plan(
+            &cfv_path,
+            &a,
+            &b,
+            &[
+                "--planner",
+                planner,
+                "--report",
+                report.to_str().expect("utf8"),
+            ],
+            &out,
+        );
         assert_eq!(code, 0, "{planner}: {err}");
         for key in [
             "status",
@@ -114,19 +128,7 @@ fn no_path_exits_3_and_bad_input_exits_2() {
     let cfv_path = tmp("gap.ron");
     gapped.save(&cfv_path).expect("save");
     let out = tmp("never.csv");
-    let (code, rep, err) = rpar(&[
-        "plan",
-        "--cfv",
-        cfv_path.to_str().expect("utf8"),
-        "--start",
-        &qs(&a),
-        "--goal",
-        &qs(&b),
-        "--max-iterations",
-        "400",
-        "--out",
-        out.to_str().expect("utf8"),
-    ]);
+    let (code, rep, err) = plan(&cfv_path, &a, &b, &["--max-iterations", "400"], &out);
     assert_eq!(code, 3, "{err}");
     assert!(
         matches!(
@@ -137,33 +139,11 @@ fn no_path_exits_3_and_bad_input_exits_2() {
     );
     assert!(rep["closest"]["distance"].as_f64().expect("distance") > 0.0);
     assert!(!out.exists(), "no path file on failure");
-    let (code, _, err) = rpar(&[
-        "plan",
-        "--cfv",
-        cfv_path.to_str().expect("utf8"),
-        "--start",
-        &qs(&a),
-        "--goal",
-        &qs(&b),
-        "--eps",
-        "0.1,0.2",
-        "--out",
-        out.to_str().expect("utf8"),
-    ]);
+    let (code, _, err) = plan(&cfv_path, &a, &b, &["--eps", "0.1,0.2"], &out);
     assert_eq!(code, 2);
     assert!(err.contains("--eps"), "{err}");
     let outside = Joints::from([2.5, 0.3, -0.5, 0.0, 0.5, 0.0]);
-    let (code, rep, err) = rpar(&[
-        "plan",
-        "--cfv",
-        cfv_path.to_str().expect("utf8"),
-        "--start",
-        &qs(&outside),
-        "--goal",
-        &qs(&b),
-        "--out",
-        out.to_str().expect("utf8"),
-    ]);
+    let (code, rep, err) = plan(&cfv_path, &outside, &b, &[], &out);
     assert_eq!(code, 3);
     assert_eq!(rep["status"], "start_invalid");
     assert!(err.contains("start configuration is invalid"), "{err}");
@@ -269,19 +249,7 @@ fn threads_change_the_time_taken_not_the_path() {
     cfv.save(&cfv_path).expect("save");
     let plan = |threads: &str| {
         let out = tmp(&format!("path-threads-{threads}.csv"));
-        let (code, rep, err) = rpar(&[
-            "plan",
-            "--cfv",
-            cfv_path.to_str().expect("utf8"),
-            "--start",
-            &qs(&a),
-            "--goal",
-            &qs(&b),
-            "--threads",
-            threads,
-            "--out",
-            out.to_str().expect("utf8"),
-        ]);
+        let (code, rep, err) = plan(&cfv_path, &a, &b, &["--threads", threads], &out);
         assert_eq!(code, 0, "--threads {threads}: {err}");
         (std::fs::read_to_string(&out).expect("csv"), rep)
     };
