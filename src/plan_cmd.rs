@@ -72,6 +72,10 @@ pub struct PlanArgs {
     /// same whatever the count.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Beam: stop with "beam exhausted" when every path dies, as the paper's search does,
+    /// instead of going on from the frontier of unchecked neighbours.
+    #[arg(long)]
+    pub no_backtrack: bool,
     /// Iteration limit per leg.
     #[arg(long, default_value_t = 20_000)]
     pub max_iterations: usize,
@@ -102,6 +106,7 @@ fn leg_json(i: usize, o: &PlanOutcome, post: &[Joints]) -> Value {
         "expanded": o.stats.expanded,
         "validity_checks": o.stats.validity_checks,
         "planning_ms": o.stats.planning_ms,
+        "refills": o.stats.refills,
         "raw_waypoints": o.waypoints.len(),
         "raw_joint_path_length": o.joint_path_length,
         "waypoints": post.len(),
@@ -153,6 +158,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
                 },
                 coarse: a.coarse,
                 threads: a.threads,
+                backtrack: !a.no_backtrack,
             },
             PlannerChoice::RrtConnect => rpar_core::plan::PlannerChoice::RrtConnect,
         },
@@ -198,6 +204,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
         "expanded": legs.iter().map(|l| l.stats.expanded).sum::<usize>(),
         "validity_checks": legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
         "planning_ms": legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
+        "refills": legs.iter().map(|l| l.stats.refills).sum::<usize>(),
         "waypoints": waypoints,
         "joint_path_length": plan.joint_path_length,
         "cost": cost,

@@ -269,6 +269,7 @@ fn task_report(
                 "iterations": plan.legs.iter().map(|l| l.stats.iterations).sum::<usize>(),
                 "validity_checks": plan.legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
                 "planning_ms": plan.legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
+                "refills": plan.legs.iter().map(|l| l.stats.refills).sum::<usize>(),
                 "waypoints": plan.waypoints.len(),
                 "joint_path_length": plan.joint_path_length,
                 "duration_s": plan.timed.duration,

@@ -71,6 +71,7 @@ fn plans_the_reference_task_with_both_planners() {
             "expanded",
             "validity_checks",
             "planning_ms",
+            "refills",
             "waypoints",
             "joint_path_length",
             "cost",
@@ -259,4 +260,25 @@ fn threads_change_the_time_taken_not_the_path() {
         assert_eq!(csv, one, "--threads {threads}: another path");
         assert_eq!(r["iterations"], r1["iterations"]);
     }
+}
+
+/// A beam of one dies in the tube, as the paper's search does with `--no-backtrack` (exit 3,
+/// "beam exhausted", no path file); by default it goes on from the frontier and finds a path,
+/// and the report says how often it drew from there.
+#[test]
+fn a_narrow_beam_goes_on_from_the_frontier_unless_told_not_to() {
+    let (_, a, b, cfv) = reference_task().expect("task");
+    let cfv_path = tmp("tube-backtrack.json");
+    cfv.save(&cfv_path).expect("save");
+    let out = tmp("path-no-backtrack.csv");
+    let (code, rep, err) = plan(&cfv_path, &a, &b, &["--beam", "1", "--no-backtrack"], &out);
+    assert_eq!(code, 3, "{err}");
+    assert_eq!(rep["status"], "beam_exhausted", "{rep}");
+    assert!(!out.exists(), "no path file on failure");
+    let out = tmp("path-backtrack.csv");
+    let (code, rep, err) = plan(&cfv_path, &a, &b, &["--beam", "1"], &out);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(rep["status"], "found");
+    assert!(rep["refills"].as_u64().expect("refills") > 0, "{rep}");
+    assert!(out.exists());
 }

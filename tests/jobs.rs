@@ -75,6 +75,7 @@ fn cancelling_stops_the_job_and_leaves_none_behind() {
             neighbourhood: Default::default(),
             coarse: 0,
             threads: 1,
+            backtrack: true,
         },
         max_iterations: 10_000_000,
         max_time_s: 600.0,

@@ -262,6 +262,7 @@ fn where_two_branches_meet_the_cheaper_is_kept() {
         neighbourhood: Neighbourhood::Axis,
         coarse: 0,
         threads: 1,
+        backtrack: true,
     };
     let out = beam
         .plan(&problem(&v, start, goal, &cost), &JobControl::none())
@@ -313,6 +314,7 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
         neighbourhood: Neighbourhood::Full,
         coarse: 0,
         threads: 1,
+        backtrack: true,
     };
     let one = beam
         .plan(&problem(&v, a, b, &JointDistance), &JobControl::none())
@@ -566,5 +568,139 @@ fn the_beam_finds_the_same_path_on_any_number_of_threads() {
                 "coarse {coarse}, k {k}: {threads} threads"
             );
         }
+    }
+}
+
+/// Where the paper's search dies in a pocket of the tube (a narrow beam on the reference task),
+/// the search goes on from the frontier and finds a path, checked densely with the CFV module;
+/// where the paper's search runs through, it is the same search, node for node.
+#[test]
+fn the_beam_goes_on_from_the_frontier_where_the_papers_search_dies() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let plan = |k: usize, eps: f64, backtrack: bool| {
+        let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+        let beam = BeamSearch {
+            k,
+            eps: Joints::repeat(6, eps),
+            threads: 1,
+            backtrack,
+            ..BeamSearch::default()
+        };
+        beam.plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+    };
+    for (k, eps) in [(1, 0.05), (2, 0.1), (3, 0.08)] {
+        match plan(k, eps, false) {
+            Err(PlanError::BeamExhausted { .. }) => {}
+            other => panic!("k {k}, ε {eps}: the paper's search was expected to die: {other:?}"),
+        }
+        let out = plan(k, eps, true).expect("a path past the pocket");
+        assert!(out.stats.refills > 0, "k {k}, ε {eps}: refilled");
+        let p = &out.waypoints;
+        assert_eq!((p.first(), p.last()), (Some(&a), Some(&b)));
+        assert_path_inside(&robot, &cfv, p);
+        // Every step but the last (to the exact goal) is one ε along one joint.
+        for w in p[..p.len() - 1].windows(2) {
+            let d = w[1] - w[0];
+            let moved: Vec<f64> = d.iter().copied().filter(|x| x.abs() > 1e-12).collect();
+            assert!(
+                moved.len() == 1 && (moved[0].abs() - eps).abs() < 1e-9,
+                "k {k}, ε {eps}: a step {d:?}"
+            );
+        }
+    }
+    for (k, eps) in [(3, 0.05), (8, 0.05)] {
+        let paper = plan(k, eps, false).expect("the paper's search runs through");
+        let on = plan(k, eps, true).expect("and with backtracking");
+        assert_eq!(on.waypoints, paper.waypoints, "k {k}, ε {eps}");
+        assert_eq!(on.stats.iterations, paper.stats.iterations);
+        assert_eq!(on.stats.validity_checks, paper.stats.validity_checks);
+        assert_eq!((on.stats.refills, paper.stats.refills), (0, 0));
+    }
+}
+
+/// With no lattice path to the goal, the frontier runs dry, and by then the search has kept
+/// every point a flood fill of the lattice reaches: the closest approach it reports is the
+/// flood fill's, and it kept at least as many nodes.
+#[test]
+fn with_no_path_the_frontier_runs_dry_after_every_reachable_point() {
+    let (robot, a, b, _) = reference_task().expect("task");
+    // At each end one sphere a little larger than the end-effector's bounding ball: only a
+    // pocket of configurations around each keeps the cylinder inside, and the two are apart.
+    let ee = &robot.end_effector;
+    let ball = (ee.radius.powi(2) + (ee.length / 2.0).powi(2)).sqrt();
+    let around = |q: &Joints| Sphere {
+        center: (robot.end_effector_pose(q) * nalgebra::Point3::new(0.0, 0.0, ee.length / 2.0))
+            .coords,
+        radius: ball + 0.03,
+        stroke: 0,
+    };
+    let cfv = Cfv::from_spheres(vec![around(&a), around(&b)]);
+    let eps = 0.1;
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    assert!(v.check(&a).is_ok());
+    // The flood fill over the same lattice and the same checks.
+    let step = |q: &Joints, j: usize, s: f64| {
+        let mut n = *q;
+        n[j] += s * eps;
+        n
+    };
+    let key = |q: &Joints| -> Vec<i64> {
+        q.iter()
+            .zip(a.iter())
+            .map(|(x, s)| ((x - s) / eps).round() as i64)
+            .collect()
+    };
+    let mut seen = std::collections::HashSet::from([key(&a)]);
+    let mut queue = std::collections::VecDeque::from([a]);
+    let mut best = (a - b).norm();
+    while let Some(q) = queue.pop_front() {
+        best = best.min((q - b).norm());
+        for j in 0..6 {
+            for s in [1.0, -1.0] {
+                let n = step(&q, j, s);
+                if robot.within_limits(&n, 0.0)
+                    && !seen.contains(&key(&n))
+                    && v.check_segment(&q, &n).is_ok()
+                {
+                    seen.insert(key(&n));
+                    queue.push_back(n);
+                }
+            }
+        }
+    }
+    assert!(seen.len() > 20, "a pocket of {} points", seen.len());
+    let beam = BeamSearch {
+        k: 4,
+        eps: Joints::repeat(6, eps),
+        threads: 1,
+        ..BeamSearch::default()
+    };
+    let limits = PlanLimits {
+        max_iterations: 1_000_000,
+        max_time: std::time::Duration::from_secs(60),
+    };
+    let problem = PlanProblem {
+        validator: &v,
+        start: a,
+        goal: b,
+        limits,
+        cost: &JointDistance,
+    };
+    match beam.plan(&problem, &JobControl::none()) {
+        Err(PlanError::BeamExhausted { closest, stats }) => {
+            assert!(
+                (closest.distance - best).abs() < 1e-9,
+                "closest {} vs the flood fill's {best}",
+                closest.distance
+            );
+            assert!(stats.refills > 0);
+            assert!(
+                stats.expanded >= seen.len(),
+                "kept {} of {} reachable points",
+                stats.expanded,
+                seen.len()
+            );
+        }
+        other => panic!("expected the frontier to run dry, got {other:?}"),
     }
 }

@@ -447,6 +447,7 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             neighbourhood,
             coarse,
             threads,
+            backtrack,
         } = &mut s.planner
         {
             egui::Grid::new("beam").show(ui, |ui| {
@@ -503,6 +504,14 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                     .on_hover_text(
                         "threads that check each iteration's candidates (0: one per core); \
                          the path is the same whatever the count",
+                    );
+                ui.end_row();
+                ui.label("when the beam dies");
+                ui.checkbox(backtrack, "go on from the frontier")
+                    .on_hover_text(
+                        "when every path is stuck, take the next candidates from all the nodes \
+                     kept so far instead of stopping (off: the paper's search, which stops \
+                     with \"beam exhausted\")",
                     );
                 ui.end_row();
             });

@@ -12,6 +12,14 @@
 //! Candidates are validated lazily in rank order until `k` are valid, which selects exactly the
 //! `k` best valid ones with far fewer checks.
 //!
+//! When every path dies (backtracking, on by default): the paper's search stops there, and it
+//! does so often (on the reference task at `k` = 1 and 2 for every `ε` tried). Instead the next
+//! iteration draws its candidates from the frontier, every kept node's lattice neighbours not
+//! yet checked from it, best dist-to-goal first, and the search goes on from the `k` valid ones
+//! it keeps. Until the beam first dies the search is the paper's, node for node; with
+//! backtracking it fails only when the frontier is empty, by which time it has kept every
+//! lattice point reachable from the start.
+//!
 //! Coarse to fine (an option, off by default): with `coarse = c > 1` the same search first runs
 //! at `c·ε`, whose lattice holds the fine one's every `c`-th point, and then refines the coarse
 //! path at `ε`: a fine search from each coarse waypoint to the next (a few iterations each,
@@ -21,7 +29,8 @@
 //! coarse search finds nothing (a passage narrower than its steps), the plain search runs with
 //! what is left of the limits.
 
-use std::collections::HashMap;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
@@ -68,6 +77,19 @@ pub struct BeamSearch {
     /// searches run in the process, the helpers share the cores with them.
     #[serde(default)]
     pub threads: usize,
+    /// When every path dies, go on from the frontier instead of stopping (true, the default).
+    /// The paper's search stops there ("beam exhausted") although a path may exist past the
+    /// pocket its greedy ranking led it into. With `backtrack` the next iteration draws its
+    /// candidates from every kept node's unchecked lattice neighbours, best dist-to-goal first,
+    /// and the search goes on as before from what it keeps. Until the beam first dies the
+    /// search is the paper's, node for node; it fails only when no kept node has an unchecked
+    /// neighbour left (or at the limits).
+    #[serde(default = "yes")]
+    pub backtrack: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The most threads the beam search checks candidates on.
@@ -116,6 +138,7 @@ impl Default for BeamSearch {
             neighbourhood: Neighbourhood::Axis,
             coarse: 0,
             threads: 0,
+            backtrack: true,
         }
     }
 }
@@ -180,7 +203,7 @@ impl Pool {
             if posted == usize::MAX {
                 return;
             }
-            if polls % 64 == 0 && !helper_may_work(index) {
+            if polls.is_multiple_of(64) && !helper_may_work(index) {
                 // Benched while other searches share the cores: no spinning.
                 seen = posted;
                 std::thread::sleep(std::time::Duration::from_micros(200));
@@ -336,9 +359,12 @@ impl BeamSearch {
         let checks0 = v.checks();
         let n = v.robot().dof();
         let eps = self.eps_for(n)?;
+        // The coarse stage stops when its beam dies: the plain search then takes over at ε,
+        // where a narrow passage the coarse steps cannot enter is searched properly.
         let coarse = BeamSearch {
             eps: eps * f64::from(self.coarse),
             coarse: 0,
+            backtrack: false,
             ..self.clone()
         };
         let fine = BeamSearch {
@@ -353,6 +379,7 @@ impl BeamSearch {
         let add = |stats: &mut PlanStats, s: &PlanStats| {
             stats.iterations += s.iterations;
             stats.expanded += s.expanded;
+            stats.refills += s.refills;
         };
         // What is left of the limits after `stats.iterations` and the time so far.
         let left = |stats: &PlanStats| PlanLimits {
@@ -485,6 +512,7 @@ impl BeamSearch {
         let eps = self.eps_for(n)?;
         let offsets = self.offsets(n);
         let q_of = |k: &Key| Joints::from_fn(n, |j| start[j] + f64::from(k[j]) * eps[j]);
+        let within = |k: &Key| robot.within_limits(&q_of(k), 0.0);
         let mut nodes = vec![Node {
             key: [0; MAX_DOF],
             q: start,
@@ -506,6 +534,9 @@ impl BeamSearch {
             stats.validity_checks = v.checks() - checks0;
             stats.planning_ms = budget.elapsed_ms();
         };
+        // Candidates checked and refused, by parent and offset: the frontier leaves them out.
+        let mut refused: Vec<(u32, u16)> = Vec::new();
+        let mut frontier: Option<Frontier> = None;
         let mut it = 0;
         loop {
             // eq. (5), then the exact connection to the goal.
@@ -534,16 +565,26 @@ impl BeamSearch {
                 return Err(err(closest, stats));
             }
             it += 1;
-            // The neighbourhood of every path's latest node, in the order the beam holds it.
-            let mut cands: Vec<(f64, Key, usize)> = Vec::with_capacity(beam.len() * offsets.len());
+            // The neighbourhood of every path's latest node, in the order the beam holds it; or,
+            // when every path has died, the frontier's best.
+            let mut cands: Vec<(f64, Key, usize, u16)> =
+                Vec::with_capacity(beam.len().max(self.k) * offsets.len());
+            let refill = beam.is_empty();
+            if let Some(f) = frontier.as_mut().filter(|_| refill) {
+                stats.refills += 1;
+                f.take(self.k * offsets.len(), &nodes, &offsets, &visited, |key| {
+                    dist_to_goal(&q_of(key), &goal)
+                })
+                .for_each(|c| cands.push(c));
+            }
             for &b in &beam {
                 stats.expanded += 1;
                 let bkey = nodes[b].key;
-                for off in &offsets {
-                    let key: Key = std::array::from_fn(|j| bkey[j] + off[j]);
+                for (o, off) in offsets.iter().enumerate() {
+                    let key = add(&bkey, off);
                     let q = q_of(&key);
                     if robot.within_limits(&q, 0.0) {
-                        cands.push((dist_to_goal(&q, &goal), key, b));
+                        cands.push((dist_to_goal(&q, &goal), key, b, o as u16));
                     }
                 }
             }
@@ -556,7 +597,7 @@ impl BeamSearch {
             // of equals in the beam's order).
             cands.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut groups = cands.chunk_by(|a, b| a.0.total_cmp(&b.0).is_eq());
-            let mut ranked: Vec<(f64, f64, Key, usize)> = Vec::new();
+            let mut ranked: Vec<(f64, f64, Key, usize, u16)> = Vec::new();
             let mut next = Vec::with_capacity(self.k);
             let mut at = 0;
             // In rank order, as many candidates as paths are still wanted (at least one per
@@ -565,13 +606,13 @@ impl BeamSearch {
                 let want = (self.k - next.len()).max(checker.threads());
                 while ranked.len() < at + want {
                     let Some(group) = groups.next() else { break };
-                    let mut g: Vec<(f64, f64, Key, usize)> = group
+                    let mut g: Vec<(f64, f64, Key, usize, u16)> = group
                         .iter()
-                        .filter_map(|&(dist, key, b)| {
+                        .filter_map(|&(dist, key, b, o)| {
                             let cost = nodes[b].cost
                                 + problem.cost.segment(robot, &nodes[b].q, &q_of(&key));
                             let beaten = visited.get(&key).is_some_and(|&c| c <= cost);
-                            (!beaten).then_some((dist, cost, key, b))
+                            (!beaten).then_some((dist, cost, key, b, o))
                         })
                         .collect();
                     g.sort_by(|a, b| a.2.cmp(&b.2).then(a.1.total_cmp(&b.1)));
@@ -587,13 +628,17 @@ impl BeamSearch {
                 let segs: Vec<(Joints, Joints)> =
                     batch.iter().map(|c| (nodes[c.3].q, q_of(&c.2))).collect();
                 let ok = checker.check(segs.clone());
-                for (&(dist, cost, key, parent), (ok, (_, q))) in
+                for (&(dist, cost, key, parent, o), (ok, (_, q))) in
                     batch.iter().zip(ok.into_iter().zip(segs))
                 {
                     if next.len() == self.k {
                         break;
                     }
                     if !ok {
+                        match frontier.as_mut() {
+                            Some(f) => f.refuse(parent, o),
+                            None => refused.push((parent as u32, o)),
+                        }
                         continue;
                     }
                     visited.insert(key, cost);
@@ -610,21 +655,145 @@ impl BeamSearch {
                 }
                 at = end;
             }
+            if let Some(f) = frontier.as_mut() {
+                // What a refill took and did not check goes back; the new nodes' neighbours
+                // join.
+                if refill {
+                    f.put_back(&cands, &visited);
+                }
+                for &i in &next {
+                    f.add_node(i, &nodes, &offsets, &visited, &within, |key| {
+                        dist_to_goal(&q_of(key), &goal)
+                    });
+                }
+            }
             control.report(&Progress {
                 iteration: it,
                 best: closest.distance,
-                phase: "beam",
+                phase: if refill {
+                    "beam (from the frontier)"
+                } else {
+                    "beam"
+                },
                 ..Default::default()
             });
             if next.is_empty() {
-                stats.iterations = it;
-                finish(&mut stats);
-                return Err(PlanError::BeamExhausted {
-                    closest,
-                    stats: Box::new(stats),
-                });
+                if self.backtrack && frontier.is_none() {
+                    frontier = Some(Frontier::new(
+                        std::mem::take(&mut refused),
+                        &nodes,
+                        &offsets,
+                        &visited,
+                        &within,
+                        |key| dist_to_goal(&q_of(key), &goal),
+                    ));
+                }
+                if frontier.as_ref().is_none_or(Frontier::is_empty) {
+                    stats.iterations = it;
+                    finish(&mut stats);
+                    return Err(PlanError::BeamExhausted {
+                        closest,
+                        stats: Box::new(stats),
+                    });
+                }
             }
             beam = next;
+        }
+    }
+}
+
+fn add(key: &Key, off: &Key) -> Key {
+    std::array::from_fn(|j| key[j] + off[j])
+}
+
+/// The candidates a dead beam is refilled from: every kept node's lattice neighbours inside the
+/// joint limits, except those checked from it and refused, and points already kept (left out
+/// when taken, so that entries need no updating), best dist-to-goal first, then by node and
+/// offset. Built the first time the beam dies, then kept up as nodes are added.
+struct Frontier {
+    heap: BinaryHeap<Reverse<(u64, u32, u16)>>,
+    refused: HashSet<(u32, u16)>,
+}
+
+impl Frontier {
+    fn new(
+        refused: Vec<(u32, u16)>,
+        nodes: &[Node],
+        offsets: &[Key],
+        visited: &HashMap<Key, f64>,
+        within: &dyn Fn(&Key) -> bool,
+        dist: impl Fn(&Key) -> f64,
+    ) -> Self {
+        let mut f = Frontier {
+            heap: BinaryHeap::new(),
+            refused: refused.into_iter().collect(),
+        };
+        for i in 0..nodes.len() {
+            f.add_node(i, nodes, offsets, visited, within, &dist);
+        }
+        f
+    }
+
+    fn is_empty(&self) -> bool {
+        self.heap.is_empty()
+    }
+
+    fn refuse(&mut self, node: usize, o: u16) {
+        self.refused.insert((node as u32, o));
+    }
+
+    fn fresh(&self, key: &Key, node: u32, o: u16, visited: &HashMap<Key, f64>) -> bool {
+        !visited.contains_key(key) && !self.refused.contains(&(node, o))
+    }
+
+    fn add_node(
+        &mut self,
+        i: usize,
+        nodes: &[Node],
+        offsets: &[Key],
+        visited: &HashMap<Key, f64>,
+        within: &dyn Fn(&Key) -> bool,
+        dist: impl Fn(&Key) -> f64,
+    ) {
+        for (o, off) in offsets.iter().enumerate() {
+            let key = add(&nodes[i].key, off);
+            if within(&key) && self.fresh(&key, i as u32, o as u16, visited) {
+                // Distances are never negative, so their bits order as they do.
+                self.heap
+                    .push(Reverse((dist(&key).to_bits(), i as u32, o as u16)));
+            }
+        }
+    }
+
+    /// Up to `count` fresh candidates, best first, as `(distance, key, parent, offset)`.
+    fn take<'s>(
+        &'s mut self,
+        count: usize,
+        nodes: &'s [Node],
+        offsets: &'s [Key],
+        visited: &'s HashMap<Key, f64>,
+        dist: impl Fn(&Key) -> f64 + 's,
+    ) -> impl Iterator<Item = (f64, Key, usize, u16)> + 's {
+        let mut taken = 0;
+        std::iter::from_fn(move || {
+            while taken < count {
+                let Reverse((_, i, o)) = self.heap.pop()?;
+                let key = add(&nodes[i as usize].key, &offsets[usize::from(o)]);
+                if self.fresh(&key, i, o, visited) {
+                    taken += 1;
+                    return Some((dist(&key), key, i as usize, o));
+                }
+            }
+            None
+        })
+    }
+
+    /// Returns what [`Frontier::take`] gave and is still fresh.
+    fn put_back(&mut self, cands: &[(f64, Key, usize, u16)], visited: &HashMap<Key, f64>) {
+        for &(d, key, i, o) in cands {
+            if self.fresh(&key, i as u32, o, visited) {
+                self.heap.push(Reverse((d.to_bits(), i as u32, o)));
+            }
         }
     }
 }

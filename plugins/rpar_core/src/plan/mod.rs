@@ -95,6 +95,9 @@ pub struct PlanStats {
     pub validity_checks: u64,
     /// Wall-clock planning time (ms).
     pub planning_ms: f64,
+    /// Beam search: iterations whose candidates came from the frontier because every path had
+    /// died (see `BeamSearch::backtrack`); 0 when the paper's search ran through.
+    pub refills: usize,
 }
 
 /// A found path.

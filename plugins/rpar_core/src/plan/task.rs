@@ -36,6 +36,10 @@ pub enum PlannerChoice {
         /// The path is the same whatever the count.
         #[serde(default)]
         threads: usize,
+        /// Go on from the frontier when every path dies instead of stopping (true, the default;
+        /// false: the paper's search exactly, which stops with "beam exhausted").
+        #[serde(default = "yes")]
+        backtrack: bool,
     },
     /// RRT-Connect.
     RrtConnect,
@@ -50,6 +54,7 @@ impl Default for PlannerChoice {
             neighbourhood: b.neighbourhood,
             coarse: b.coarse,
             threads: b.threads,
+            backtrack: b.backtrack,
         }
     }
 }
@@ -64,6 +69,7 @@ impl PlannerChoice {
                 neighbourhood,
                 coarse,
                 threads,
+                backtrack,
             } => {
                 if *k == 0 {
                     return Err(PlanError::Settings {
@@ -77,6 +83,7 @@ impl PlannerChoice {
                     neighbourhood: *neighbourhood,
                     coarse: *coarse,
                     threads: *threads,
+                    backtrack: *backtrack,
                 })
             }
             Self::RrtConnect => Box::new(RrtConnect::default()),
@@ -108,6 +115,9 @@ pub struct TaskSettings {
     pub speed: f64,
 }
 
+fn yes() -> bool {
+    true
+}
 fn d_iterations() -> usize {
     20_000
 }
