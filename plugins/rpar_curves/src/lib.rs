@@ -263,18 +263,22 @@ fn spawn_following(
     robots: Query<&Robot>,
     volume: Option<Res<CfvVolume>>,
 ) {
+    // The CFV is copied for each new request only, not every frame.
+    if requests.is_empty() {
+        return;
+    }
     let Some(robot) = robots.iter().next() else {
         return;
     };
-    let cfv = volume.map(|v| v.0.clone()).unwrap_or_default();
     for (e, learn_req, learned, req) in &requests {
+        let cfv = volume.as_ref().map(|v| v.0.clone()).unwrap_or_default();
         let points: Vec<Vector3<f64>> = learned
             .curve
             .resample_arc_length(req.spacing)
             .iter()
             .map(|s| s.p)
             .collect();
-        let (robot, cfv, req) = (robot.model.clone(), cfv.clone(), req.clone());
+        let (robot, req) = (robot.model.clone(), req.clone());
         let context = (learn_req.name.clone(), robot.clone());
         commands
             .entity(e)

@@ -146,14 +146,18 @@ fn spawn_jobs(
     robots: Query<&Robot>,
     volume: Option<Res<CfvVolume>>,
 ) {
+    // The CFV is copied for each new request only: copying it every frame (the grid and the
+    // depth field with it) took a third of a core from the plans themselves.
+    if requests.is_empty() {
+        return;
+    }
     let Some(robot) = robots.iter().next() else {
         return;
     };
-    let cfv = volume.map(|v| v.0.clone()).unwrap_or_default();
     for (e, req) in &requests {
         let robot = robot.model.clone();
         let context = (req.name.clone(), robot.clone());
-        let cfv = cfv.clone();
+        let cfv = volume.as_ref().map(|v| v.0.clone()).unwrap_or_default();
         let configurations = req.configurations.clone();
         let settings = req.settings.clone();
         commands
