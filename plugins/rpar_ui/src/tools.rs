@@ -582,17 +582,27 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                 plan.effort.effort
             ),
         );
+        // Iterations that went on from the frontier after the beam died, when there were any.
+        let refilled = plan.legs.iter().any(|l| l.stats.refills > 0);
         egui::Grid::new("legs").striped(true).show(ui, |ui| {
             ui.label("leg");
             ui.label("iterations");
             ui.label("checks");
             ui.label("ms");
+            if refilled {
+                ui.label("refills").on_hover_text(
+                    "iterations that went on from the frontier after every path died",
+                );
+            }
             ui.end_row();
             for (i, l) in plan.legs.iter().enumerate() {
                 ui.label(format!("{}", i + 1));
                 ui.label(format!("{}", l.stats.iterations));
                 ui.label(format!("{}", l.stats.validity_checks));
                 ui.label(format!("{:.0}", l.stats.planning_ms));
+                if refilled {
+                    ui.label(format!("{}", l.stats.refills));
+                }
                 ui.end_row();
             }
         });
