@@ -590,7 +590,12 @@ fn the_beam_goes_on_from_the_frontier_where_the_papers_search_dies() {
     };
     for (k, eps) in [(1, 0.05), (2, 0.1), (3, 0.08)] {
         match plan(k, eps, false) {
-            Err(PlanError::BeamExhausted { .. }) => {}
+            Err(
+                e @ PlanError::BeamExhausted {
+                    searched_all: false,
+                    ..
+                },
+            ) => assert!(e.to_string().contains("go on from the frontier"), "{e}"),
             other => panic!("k {k}, ε {eps}: the paper's search was expected to die: {other:?}"),
         }
         let out = plan(k, eps, true).expect("a path past the pocket");
@@ -687,7 +692,12 @@ fn with_no_path_the_frontier_runs_dry_after_every_reachable_point() {
         cost: &JointDistance,
     };
     match beam.plan(&problem, &JobControl::none()) {
-        Err(PlanError::BeamExhausted { closest, stats }) => {
+        Err(PlanError::BeamExhausted {
+            closest,
+            stats,
+            searched_all,
+        }) => {
+            assert!(searched_all, "the frontier ran dry");
             assert!(
                 (closest.distance - best).abs() < 1e-9,
                 "closest {} vs the flood fill's {best}",

@@ -694,6 +694,7 @@ impl BeamSearch {
                     return Err(PlanError::BeamExhausted {
                         closest,
                         stats: Box::new(stats),
+                        searched_all: frontier.is_some(),
                     });
                 }
             }

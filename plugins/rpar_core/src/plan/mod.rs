@@ -132,16 +132,20 @@ pub enum PlanError {
         /// Why.
         reason: Invalid,
     },
-    /// Every path in the beam ran out of valid, unvisited neighbours.
-    #[error("the beam is exhausted: no valid unvisited neighbours; closest approach {:.4} rad from the goal (paint more free space around that configuration, widen the beam k, or plan coarse to fine or with RRT-Connect)", closest.distance)]
+    /// Every path in the beam ran out of valid, unvisited neighbours (and, when the search went
+    /// on from the frontier, so did every node it kept).
+    #[error("{}", exhausted_message(closest, *searched_all))]
     BeamExhausted {
         /// The closest approach.
         closest: Closest,
         /// Statistics.
         stats: Box<PlanStats>,
+        /// Whether the search went on from the frontier until nothing was left: then no lattice
+        /// path at this `ε` joins the start to the goal inside the CFV.
+        searched_all: bool,
     },
     /// The iteration limit was hit.
-    #[error("iteration limit reached; closest approach {:.4} rad from the goal", closest.distance)]
+    #[error("iteration limit reached; closest approach {:.4} rad from the goal ({LIMIT_ADVICE})", closest.distance)]
     IterationLimit {
         /// The closest approach.
         closest: Closest,
@@ -149,7 +153,7 @@ pub enum PlanError {
         stats: Box<PlanStats>,
     },
     /// The time limit was hit.
-    #[error("time limit reached; closest approach {:.4} rad from the goal", closest.distance)]
+    #[error("time limit reached; closest approach {:.4} rad from the goal ({LIMIT_ADVICE})", closest.distance)]
     TimeLimit {
         /// The closest approach.
         closest: Closest,
@@ -170,6 +174,29 @@ pub enum PlanError {
         /// What is wrong.
         message: String,
     },
+}
+
+/// What to try when a search ran out of iterations or time: the beam search most often circles
+/// a pocket of the CFV that its dist-to-goal ranking keeps it in.
+const LIMIT_ADVICE: &str = "the search may be circling a pocket of the CFV: plan coarse to \
+     fine, widen the beam k, paint more free space towards the goal, or raise the limit";
+
+fn exhausted_message(closest: &Closest, searched_all: bool) -> String {
+    if searched_all {
+        format!(
+            "no path: every configuration the beam search could reach from the start at this ε \
+             was searched; closest approach {:.4} rad from the goal (paint free space that joins \
+             that configuration to the goal, or plan at a smaller ε)",
+            closest.distance
+        )
+    } else {
+        format!(
+            "the beam is exhausted: no valid unvisited neighbours; closest approach {:.4} rad \
+             from the goal (let the search go on from the frontier, paint more free space around \
+             that configuration, widen the beam k, or plan coarse to fine or with RRT-Connect)",
+            closest.distance
+        )
+    }
 }
 
 impl PlanError {
