@@ -609,9 +609,17 @@ impl BeamSearch {
                     let mut g: Vec<(f64, f64, Key, usize, u16)> = group
                         .iter()
                         .filter_map(|&(dist, key, b, o)| {
+                            let there = visited.get(&key).copied();
+                            // A point reached at no more than the parent's cost is beaten
+                            // whatever the segment costs (costs are never negative, and adding
+                            // one never rounds below the parent's): no RNE for it. Most
+                            // candidates of a search that circles a pocket are such points.
+                            if there.is_some_and(|c| c <= nodes[b].cost) {
+                                return None;
+                            }
                             let cost = nodes[b].cost
                                 + problem.cost.segment(robot, &nodes[b].q, &q_of(&key));
-                            let beaten = visited.get(&key).is_some_and(|&c| c <= cost);
+                            let beaten = there.is_some_and(|c| c <= cost);
                             (!beaten).then_some((dist, cost, key, b, o))
                         })
                         .collect();

@@ -26,7 +26,8 @@ pub use timing::{Profile, TimedPath, time_parameterise};
 /// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths
 /// that meet.
 pub trait PathCost: Sync {
-    /// Cost of moving from `a` to `b`.
+    /// Cost of moving from `a` to `b`: never negative (the beam search skips the cost of a
+    /// move to a point already reached at no more than the move's start's cost).
     fn segment(&self, robot: &RobotModel, a: &Joints, b: &Joints) -> f64;
 }
 
