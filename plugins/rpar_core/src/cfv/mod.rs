@@ -647,8 +647,10 @@ impl Cfv {
         // Each box with whether it is known that no sphere holds it (its parent's candidates
         // ruled its halves out), when it is only split.
         let mut stack: Vec<(Vector3<f64>, Vector3<f64>, bool)> = Vec::with_capacity(64);
-        stack.push((c0, h0, false));
-        while let Some((c, h, ruled_out)) = stack.pop() {
+        // The box taken next: a split box's second half, which the stack would give back at
+        // once (the same order, without the round trip through memory).
+        let mut next = Some((c0, h0, false));
+        while let Some((c, h, ruled_out)) = next.take().or_else(|| stack.pop()) {
             if !shape.meets_box(&c, &h) {
                 continue;
             }
@@ -704,7 +706,7 @@ impl Cfv {
                 let mut off = Vector3::zeros();
                 off[k] = hh[k];
                 stack.push((c - off, hh, !halves));
-                stack.push((c + off, hh, !halves));
+                next = Some((c + off, hh, !halves));
                 continue;
             }
             // Unresolved at the resolution: outside. Report the solid's point nearest the box
