@@ -88,7 +88,8 @@ pub struct BeamSearch {
     pub backtrack: bool,
 }
 
-fn yes() -> bool {
+/// Serde's default for a setting that is on unless turned off.
+pub(super) fn yes() -> bool {
     true
 }
 

@@ -38,7 +38,7 @@ pub enum PlannerChoice {
         threads: usize,
         /// Go on from the frontier when every path dies instead of stopping (true, the default;
         /// false: the paper's search exactly, which stops with "beam exhausted").
-        #[serde(default = "yes")]
+        #[serde(default = "super::beam::yes")]
         backtrack: bool,
     },
     /// RRT-Connect.
@@ -115,9 +115,6 @@ pub struct TaskSettings {
     pub speed: f64,
 }
 
-fn yes() -> bool {
-    true
-}
 fn d_iterations() -> usize {
     20_000
 }
