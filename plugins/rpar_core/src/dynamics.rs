@@ -142,7 +142,44 @@ pub fn path_effort(robot: &RobotModel, waypoints: &[Joints]) -> Effort {
 }
 
 /// The gravity effort of one straight joint-space segment `a → b`, `Σ_j |τ_g,j(q̄)·Δq_j|` (J).
+///
+/// The beam search costs every candidate move with it, most of them moves of one joint. Only
+/// the joints that move add to the sum, and `τ_g,j` depends on the links from `j` out only, so
+/// the torques are worked out from the last link in to the first joint that moves, with the
+/// backward pass of [`RobotModel::rne`] at rest. At rest every link's acceleration is `−g`
+/// exactly and the moments of inertia vanish; the operations left are those of the full
+/// recursion in the same order, so the result is the same number, to the bit
+/// (`tests/dynamics.rs` compares them).
 pub fn segment_effort(robot: &RobotModel, a: &Joints, b: &Joints) -> f64 {
-    let tau = robot.gravity_torque(&((a + b) * 0.5));
-    tau.component_mul(&(b - a)).abs().sum()
+    let d = b - a;
+    let n = robot.dof();
+    let Some(first) = (0..n).find(|&j| d[j] != 0.0) else {
+        return 0.0;
+    };
+    let f = robot.chain(&((a + b) * 0.5));
+    let accel = -robot.gravity;
+    let mut tau = [0.0; MAX_DOF];
+    let mut f_next = Vector3::zeros();
+    let mut n_next = Vector3::zeros();
+    let mut o_next = Vector3::zeros();
+    for i in (first..n).rev() {
+        let link = &robot.links[i];
+        let (o, z) = robot.joint_axis(&f, i);
+        let force = accel * link.mass;
+        let fi = f_next + force;
+        let ni =
+            (f[i + 1].point(&link.com) - o).cross(&force) + n_next + (o_next - o).cross(&f_next);
+        tau[i] = match link.kind {
+            JointKind::Revolute => z.dot(&ni),
+            JointKind::Prismatic => z.dot(&fi),
+        };
+        f_next = fi;
+        n_next = ni;
+        o_next = o;
+    }
+    // In joint order, as `Σ` over all joints adds (a joint that does not move adds zero).
+    (first..n)
+        .filter(|&j| d[j] != 0.0)
+        .map(|j| (tau[j] * d[j]).abs())
+        .sum()
 }

@@ -7,7 +7,7 @@ mod common;
 use std::f64::consts::{FRAC_PI_4, PI};
 
 use nalgebra::{Point3, Vector3};
-use rpar_core::dynamics::path_effort;
+use rpar_core::dynamics::{path_effort, segment_effort};
 use rpar_core::rng::SplitMix64;
 use rpar_core::{Joints, RobotModel};
 
@@ -119,6 +119,41 @@ fn rne_at_rest_is_the_gravity_torque_and_scales_with_gravity() {
     assert!((r.gravity_torque(&q) - 2.0 * g1).norm() < 1e-9);
     r.gravity = Vector3::zeros();
     assert!(r.gravity_torque(&q).norm() < 1e-12);
+}
+
+/// The segment effort the beam search ranks by, worked out only for the joints that move, is
+/// the full formula `Σ_j |τ_g,j(q̄)·Δq_j|` with every torque from the full RNE, to the bit:
+/// for one-joint moves (the beam's lattice steps), several joints and every joint, on every
+/// built-in robot, and zero for no move.
+#[test]
+fn the_segment_effort_is_the_full_rne_formula_to_the_bit() {
+    for r in robots() {
+        let mut rng = SplitMix64::new(5);
+        let n = r.dof();
+        for trial in 0..600 {
+            let a = random_q(&r, &mut rng);
+            let mut b = a;
+            match trial % 3 {
+                0 => b[trial % n] += rng.range(-0.1, 0.1),
+                1 => {
+                    for j in (trial % n..n).step_by(2) {
+                        b[j] += rng.range(-0.1, 0.1);
+                    }
+                }
+                _ => b = random_q(&r, &mut rng),
+            }
+            let mid = (a + b) * 0.5;
+            let full = r
+                .rne(&mid, &Joints::zeros(n), &Joints::zeros(n))
+                .component_mul(&(b - a))
+                .abs()
+                .sum();
+            let fast = segment_effort(&r, &a, &b);
+            assert_eq!(fast.to_bits(), full.to_bits(), "{} {a:?} → {b:?}", r.name);
+            assert!(fast > 0.0 || full == 0.0);
+        }
+        assert_eq!(segment_effort(&r, &r.home, &r.home), 0.0);
+    }
 }
 
 #[test]
