@@ -21,7 +21,7 @@
 //! search's path with it.)
 
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use serde::Serialize;
 
@@ -125,6 +125,28 @@ impl std::fmt::Display for Invalid {
     }
 }
 
+/// [`Invalid`] without the part's name (its index instead): what the checks produce and the
+/// memo keeps, with no allocation; the name is looked up only when the reason is asked for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Fail {
+    JointLimit {
+        joint: usize,
+        value: f64,
+        limit: f64,
+    },
+    JointCount {
+        expected: usize,
+        found: usize,
+    },
+    OutsideWorkspace {
+        part: usize,
+    },
+    OutsideCfv {
+        part: usize,
+        containment: Containment,
+    },
+}
+
 /// A failed segment: where along it and why (boxed in results: it carries a whole report).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SegmentFailure {
@@ -140,14 +162,25 @@ pub struct SegmentFailure {
 /// How many checked configurations the validator remembers (direct-mapped).
 const MEMO: usize = 4096;
 
+/// The remembered checks are split into this many shards, each behind its own lock on its own
+/// cache line, and the check count into as many counters: threads that check a beam's
+/// candidates side by side then rarely touch the same line (one shared lock and counter made
+/// every check of two threads wait for the line to move between the cores).
+const SHARDS: usize = 16;
+
+/// A value alone on its cache line (two lines: the prefetcher fetches pairs).
+#[derive(Debug, Default)]
+#[repr(align(128))]
+struct Padded<T>(T);
+
 /// One remembered node check: the joint values' bits and the answer.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 struct Memo {
     bits: [u64; MAX_DOF],
-    result: Result<(), Invalid>,
+    result: Result<(), Fail>,
 }
 
-/// The remembered checks, for the settings they were made with.
+/// One shard of the remembered checks, for the settings they were made with.
 #[derive(Clone, Debug)]
 struct Memos {
     settings: CheckSettings,
@@ -164,13 +197,24 @@ fn bits_of(q: &Joints) -> [u64; MAX_DOF] {
     })
 }
 
-fn slot_of(bits: &[u64; MAX_DOF]) -> usize {
+/// The shard and the slot in it that remember `bits`.
+fn slot_of(bits: &[u64; MAX_DOF]) -> (usize, usize) {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     for b in bits {
         h = (h ^ b).wrapping_mul(0x0100_0000_01b3);
         h ^= h >> 29;
     }
-    (h as usize) % MEMO
+    let slot = (h as usize) % MEMO;
+    (slot % SHARDS, slot / SHARDS)
+}
+
+/// This thread's check counter: threads take the counters in turn as they first count.
+fn counter_index() -> usize {
+    static NEXT: AtomicUsize = AtomicUsize::new(0);
+    thread_local! {
+        static INDEX: usize = NEXT.fetch_add(1, Ordering::Relaxed) % SHARDS;
+    }
+    INDEX.with(|i| *i)
 }
 
 /// A robot, a CFV and the parts to keep inside it. It is `Sync`: the beam search checks a
@@ -178,26 +222,30 @@ fn slot_of(bits: &[u64; MAX_DOF]) -> usize {
 /// checks of all of them.
 #[derive(Debug)]
 pub struct Validator<'a> {
-    checks: AtomicU64,
-    memo: Mutex<Memos>,
     robot: &'a RobotModel,
     cfv: &'a Cfv,
     parts: Vec<CriticalPart>,
     rho: Vec<[f64; MAX_DOF]>,
     /// The settings.
     pub settings: CheckSettings,
+    /// Checks counted per thread (see [`SHARDS`]); written on every check, so kept off the
+    /// lines of the fields above, which every check reads.
+    checks: [Padded<AtomicU64>; SHARDS],
+    memo: [Padded<Mutex<Memos>>; SHARDS],
 }
 
 impl Clone for Validator<'_> {
     fn clone(&self) -> Self {
+        let checks =
+            std::array::from_fn(|i| Padded(AtomicU64::new(if i == 0 { self.checks() } else { 0 })));
         Self {
-            checks: AtomicU64::new(self.checks()),
-            memo: Mutex::new(self.memos().clone()),
             robot: self.robot,
             cfv: self.cfv,
             parts: self.parts.clone(),
             rho: self.rho.clone(),
             settings: self.settings,
+            checks,
+            memo: std::array::from_fn(|i| Padded(Mutex::new(self.memos(i).clone()))),
         }
     }
 }
@@ -215,16 +263,18 @@ impl<'a> Validator<'a> {
         parts.extend(extra_parts.iter().cloned());
         let rho = parts.iter().map(|p| sweep_radii(robot, p)).collect();
         Self {
-            checks: AtomicU64::new(0),
-            memo: Mutex::new(Memos {
-                settings,
-                slots: Vec::new(),
-            }),
             robot,
             cfv,
             parts,
             rho,
             settings,
+            checks: Default::default(),
+            memo: std::array::from_fn(|_| {
+                Padded(Mutex::new(Memos {
+                    settings,
+                    slots: Vec::new(),
+                }))
+            }),
         }
     }
 
@@ -249,23 +299,23 @@ impl<'a> Validator<'a> {
         self.parts.iter().map(|p| part_pose(&frames, p)).collect()
     }
 
-    fn check_limits(&self, q: &Joints) -> Result<(), Invalid> {
+    fn check_limits(&self, q: &Joints) -> Result<(), Fail> {
         if q.len() != self.robot.dof() {
-            return Err(Invalid::JointCount {
+            return Err(Fail::JointCount {
                 expected: self.robot.dof(),
                 found: q.len(),
             });
         }
         for (i, l) in self.robot.links.iter().enumerate() {
             if q[i] < l.limits.0 {
-                return Err(Invalid::JointLimit {
+                return Err(Fail::JointLimit {
                     joint: i + 1,
                     value: q[i],
                     limit: l.limits.0,
                 });
             }
             if q[i] > l.limits.1 {
-                return Err(Invalid::JointLimit {
+                return Err(Fail::JointLimit {
                     joint: i + 1,
                     value: q[i],
                     limit: l.limits.1,
@@ -273,6 +323,28 @@ impl<'a> Validator<'a> {
             }
         }
         Ok(())
+    }
+
+    /// The reason for a failure, with the part's name.
+    fn reason(&self, f: Fail) -> Invalid {
+        let name = |part: usize| self.parts[part].name.clone();
+        match f {
+            Fail::JointLimit {
+                joint,
+                value,
+                limit,
+            } => Invalid::JointLimit {
+                joint,
+                value,
+                limit,
+            },
+            Fail::JointCount { expected, found } => Invalid::JointCount { expected, found },
+            Fail::OutsideWorkspace { part } => Invalid::OutsideWorkspace { part: name(part) },
+            Fail::OutsideCfv { part, containment } => Invalid::OutsideCfv {
+                part: name(part),
+                containment,
+            },
+        }
     }
 
     fn in_workspace(&self, pose: &Pose, part: &CriticalPart, grow: f64) -> bool {
@@ -290,23 +362,29 @@ impl<'a> Validator<'a> {
 
     /// How many configurations have been checked (each node, and each sample of a segment).
     pub fn checks(&self) -> u64 {
-        self.checks.load(Ordering::Relaxed)
+        self.checks
+            .iter()
+            .map(|c| c.0.load(Ordering::Relaxed))
+            .sum()
     }
 
-    /// The remembered checks (a panic elsewhere cannot leave them half-written: each slot is
-    /// replaced whole).
-    fn memos(&self) -> std::sync::MutexGuard<'_, Memos> {
-        self.memo
+    /// Shard `i` of the remembered checks (a panic elsewhere cannot leave them half-written:
+    /// each slot is replaced whole).
+    fn memos(&self, i: usize) -> std::sync::MutexGuard<'_, Memos> {
+        self.memo[i]
+            .0
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    fn check_parts(&self, q: &Joints, grow: f64) -> Result<(), Invalid> {
-        self.checks.fetch_add(1, Ordering::Relaxed);
+    fn check_parts(&self, q: &Joints, grow: f64) -> Result<(), Fail> {
+        self.checks[counter_index()]
+            .0
+            .fetch_add(1, Ordering::Relaxed);
         let chain = self.robot.chain(q);
         let n = self.robot.dof();
         let tool = self.robot.tool_frame_of(&chain);
-        for part in &self.parts {
+        for (index, part) in self.parts.iter().enumerate() {
             let (shape, dz) = if grow > 0.0 {
                 part.shape.dilated(grow)
             } else {
@@ -322,17 +400,15 @@ impl<'a> Validator<'a> {
             if self.settings.workspace.is_some() {
                 let pose = LinkFrame { r: f.r, p: t }.to_pose();
                 if !self.in_workspace(&pose, part, grow) {
-                    return Err(Invalid::OutsideWorkspace {
-                        part: part.name.clone(),
-                    });
+                    return Err(Fail::OutsideWorkspace { part: index });
                 }
             }
             let c = self
                 .cfv
                 .contains_shape_rt(&f.r, &t, &shape, &self.settings.contain);
             if !c.inside {
-                return Err(Invalid::OutsideCfv {
-                    part: part.name.clone(),
+                return Err(Fail::OutsideCfv {
+                    part: index,
                     containment: c,
                 });
             }
@@ -342,10 +418,15 @@ impl<'a> Validator<'a> {
 
     /// Whether `q` is valid: inside the limits, and every part inside the workspace and the CFV.
     pub fn check(&self, q: &Joints) -> Result<(), Invalid> {
+        self.check_node(q).map_err(|f| self.reason(f))
+    }
+
+    /// [`Validator::check`] without naming the reason (no allocation), through the memo.
+    fn check_node(&self, q: &Joints) -> Result<(), Fail> {
         let bits = bits_of(q);
-        let slot = slot_of(&bits);
+        let (shard, slot) = slot_of(&bits);
         {
-            let mut memo = self.memos();
+            let mut memo = self.memos(shard);
             if memo.settings != self.settings {
                 memo.settings = self.settings;
                 memo.slots.clear();
@@ -353,21 +434,18 @@ impl<'a> Validator<'a> {
             if let Some(Some(m)) = memo.slots.get(slot)
                 && m.bits == bits
             {
-                return m.result.clone();
+                return m.result;
             }
         }
         // Checked without the lock, so that other threads check meanwhile; two threads that
         // check the same configuration at once store the same answer.
         let result = self.check_limits(q).and_then(|()| self.check_parts(q, 0.0));
-        let mut memo = self.memos();
+        let mut memo = self.memos(shard);
         if memo.settings == self.settings {
             if memo.slots.is_empty() {
-                memo.slots = vec![None; MEMO];
+                memo.slots = vec![None; MEMO / SHARDS];
             }
-            memo.slots[slot] = Some(Memo {
-                bits,
-                result: result.clone(),
-            });
+            memo.slots[slot] = Some(Memo { bits, result });
         }
         result
     }
@@ -411,23 +489,41 @@ impl<'a> Validator<'a> {
         a: &Joints,
         b: &Joints,
     ) -> Result<usize, Box<SegmentFailure>> {
-        self.check(b).map_err(|reason| {
+        self.segment_from_valid(a, b).map_err(|(s, q, f)| {
             Box::new(SegmentFailure {
-                s: 1.0,
-                q: *b,
-                reason,
+                s,
+                q,
+                reason: self.reason(f),
             })
-        })?;
+        })
+    }
+
+    /// Whether [`Validator::check_segment_from_valid`] passes, without naming the reason: the
+    /// planners' question, answered with no allocation (two threads that allocate and free
+    /// each other's reasons slowed every check).
+    pub fn segment_from_valid_ok(&self, a: &Joints, b: &Joints) -> bool {
+        self.segment_from_valid(a, b).is_ok()
+    }
+
+    /// [`Validator::check_segment_from_valid`] with only where it fails: the `s` of the first
+    /// failing sample found (no allocation).
+    pub fn segment_from_valid_fails_at(&self, a: &Joints, b: &Joints) -> Result<usize, f64> {
+        self.segment_from_valid(a, b).map_err(|(s, _, _)| s)
+    }
+
+    /// [`Validator::check_segment_from_valid`] with the failure as `(s, q, why)`.
+    fn segment_from_valid(&self, a: &Joints, b: &Joints) -> Result<usize, (f64, Joints, Fail)> {
+        self.check_node(b).map_err(|f| (1.0, *b, f))?;
         self.check_interior(a, b).map(|n| n + 1)
     }
 
-    fn check_interior(&self, a: &Joints, b: &Joints) -> Result<usize, Box<SegmentFailure>> {
+    fn check_interior(&self, a: &Joints, b: &Joints) -> Result<usize, (f64, Joints, Fail)> {
         let n = self.segment_samples(a, b);
         for i in midpoints_first(n) {
             let s = (i as f64 + 0.5) / n as f64;
             let q = a + (b - a) * s;
             self.check_parts(&q, self.settings.sweep_tolerance)
-                .map_err(|reason| Box::new(SegmentFailure { s, q, reason }))?;
+                .map_err(|f| (s, q, f))?;
         }
         Ok(n)
     }
@@ -436,29 +532,84 @@ impl<'a> Validator<'a> {
     /// (conservatively). The end points themselves are checked with [`Validator::check`]; the
     /// interior with the grown parts. Returns the number of samples checked.
     pub fn check_segment(&self, a: &Joints, b: &Joints) -> Result<usize, Box<SegmentFailure>> {
-        let fail = |s: f64, q: Joints, reason: Invalid| Box::new(SegmentFailure { s, q, reason });
-        self.check(a).map_err(|r| fail(0.0, *a, r))?;
-        self.check(b).map_err(|r| fail(1.0, *b, r))?;
-        self.check_interior(a, b).map(|n| n + 2)
+        let fail = |s: f64, q: Joints, f: Fail| {
+            Box::new(SegmentFailure {
+                s,
+                q,
+                reason: self.reason(f),
+            })
+        };
+        self.check_node(a).map_err(|f| fail(0.0, *a, f))?;
+        self.check_node(b).map_err(|f| fail(1.0, *b, f))?;
+        self.check_interior(a, b)
+            .map(|n| n + 2)
+            .map_err(|(s, q, f)| fail(s, q, f))
     }
 }
 
 /// `0..n` in breadth-first midpoint order: the middle piece, then the middles of the two
 /// halves, and so on. A segment whose ends are valid is most likely to leave the CFV far from
 /// both, so a failing segment is found in fewer checks; a valid one takes all `n` in any order.
-fn midpoints_first(n: usize) -> impl Iterator<Item = usize> {
-    let mut queue = std::collections::VecDeque::from([(0usize, n)]);
-    std::iter::from_fn(move || {
-        while let Some((lo, hi)) = queue.pop_front() {
+fn midpoints_first(n: usize) -> MidpointsFirst {
+    let mut it = MidpointsFirst {
+        inline: [(0, 0); INLINE_PIECES],
+        head: 0,
+        tail: 0,
+        // The queue takes `2n + 1` entries in all: on the stack for the few samples of a
+        // lattice step (no allocation per check), on the heap for a long segment.
+        heap: (2 * n + 1 > INLINE_PIECES).then(std::collections::VecDeque::new),
+    };
+    it.push((0, n));
+    it
+}
+
+/// Pieces a segment's sample order keeps on the stack.
+const INLINE_PIECES: usize = 32;
+
+/// The iterator of [`midpoints_first`]: a queue of the pieces `lo..hi` still to split.
+struct MidpointsFirst {
+    inline: [(usize, usize); INLINE_PIECES],
+    head: usize,
+    tail: usize,
+    heap: Option<std::collections::VecDeque<(usize, usize)>>,
+}
+
+impl MidpointsFirst {
+    fn push(&mut self, piece: (usize, usize)) {
+        match &mut self.heap {
+            Some(q) => q.push_back(piece),
+            None => {
+                self.inline[self.tail] = piece;
+                self.tail += 1;
+            }
+        }
+    }
+}
+
+impl Iterator for MidpointsFirst {
+    type Item = usize;
+
+    fn next(&mut self) -> Option<usize> {
+        loop {
+            let (lo, hi) = match &mut self.heap {
+                Some(q) => q.pop_front()?,
+                None => {
+                    let piece = *self
+                        .inline
+                        .get(self.head)
+                        .filter(|_| self.head < self.tail)?;
+                    self.head += 1;
+                    piece
+                }
+            };
             if lo < hi {
                 let mid = lo + (hi - lo) / 2;
-                queue.push_back((lo, mid));
-                queue.push_back((mid + 1, hi));
+                self.push((lo, mid));
+                self.push((mid + 1, hi));
                 return Some(mid);
             }
         }
-        None
-    })
+    }
 }
 
 /// `base_T_shape` of a part from the chain frames.

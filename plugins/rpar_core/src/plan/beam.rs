@@ -235,11 +235,14 @@ impl Checker<'_, '_> {
     }
 
     fn one(v: &Validator, a: &Joints, b: &Joints) -> bool {
-        v.check_segment_from_valid(a, b).is_ok()
+        v.segment_from_valid_ok(a, b)
     }
 
-    /// Whether each segment `a → b` (with `a` valid) is valid, in order.
-    fn check(&self, segs: Vec<(Joints, Joints)>) -> Vec<bool> {
+    /// Whether each segment `a → b` (with `a` valid) is valid, in order. With helpers, the
+    /// search's thread calls `meanwhile` after posting the batch and while it waits for a
+    /// helper's last candidate, until it returns false (work of the search's own that does not
+    /// depend on the answers).
+    fn check(&self, segs: Vec<(Joints, Joints)>, meanwhile: &mut dyn FnMut() -> bool) -> Vec<bool> {
         let Some(pool) = self.pool.as_ref().filter(|_| segs.len() > 1) else {
             return segs.iter().map(|(a, b)| Self::one(self.v, a, b)).collect();
         };
@@ -251,10 +254,18 @@ impl Checker<'_, '_> {
         });
         *lock(&pool.batch) = batch.clone();
         pool.posted.fetch_add(1, Ordering::Release);
+        let mut more = meanwhile();
+        while more && batch.next.load(Ordering::Relaxed) < n {
+            more = meanwhile();
+        }
         batch.work(self.v);
-        // Only candidates a worker has in hand are left.
+        // Only candidates a worker has in hand are left; meanwhile the search works on.
         let mut polls = 0u32;
         while batch.done.load(Ordering::Acquire) < n {
+            if more {
+                more = meanwhile();
+                continue;
+            }
             polls = polls.saturating_add(1);
             if polls < 256 {
                 std::hint::spin_loop();
@@ -275,6 +286,45 @@ impl Drop for Checker<'_, '_> {
 }
 
 type Key = [i32; MAX_DOF];
+
+/// A fast hasher for lattice keys and node–offset pairs (small integers; the search is local, so
+/// no key is chosen by an adversary). The standard hasher's SipHash was a third of the ranking's
+/// time on Fig. 15's table leg, whose visited map grows to 280,000 points. Only lookups use the
+/// maps, never their order, so the search is the same.
+#[derive(Default)]
+struct LatticeHasher(u64);
+
+impl LatticeHasher {
+    fn add(&mut self, w: u64) {
+        self.0 = (self.0.rotate_left(26) ^ w).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+}
+
+impl std::hash::Hasher for LatticeHasher {
+    fn finish(&self) -> u64 {
+        let h = self.0;
+        (h ^ (h >> 29)).wrapping_mul(0xbf58_476d_1ce4_e5b9) ^ (h >> 32)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for c in bytes.chunks(8) {
+            let mut w = [0u8; 8];
+            w[..c.len()].copy_from_slice(c);
+            self.add(u64::from_le_bytes(w));
+        }
+    }
+    fn write_u16(&mut self, v: u16) {
+        self.add(u64::from(v));
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.add(u64::from(v));
+    }
+    fn write_usize(&mut self, v: usize) {
+        self.add(v as u64);
+    }
+}
+
+type Lattice = std::hash::BuildHasherDefault<LatticeHasher>;
+type Visited = HashMap<Key, f64, Lattice>;
 
 struct Node {
     key: Key,
@@ -520,7 +570,7 @@ impl BeamSearch {
             parent: None,
             cost: 0.0,
         }];
-        let mut visited: HashMap<Key, f64> = HashMap::new();
+        let mut visited = Visited::default();
         visited.insert([0; MAX_DOF], 0.0);
         let mut beam = vec![0usize];
         let mut closest = Closest {
@@ -599,44 +649,59 @@ impl BeamSearch {
             cands.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut groups = cands.chunk_by(|a, b| a.0.total_cmp(&b.0).is_eq());
             let mut ranked: Vec<(f64, f64, Key, usize, u16)> = Vec::new();
+            // Ranks the next group; false when none is left. A group's ranking does not depend
+            // on the checks of the groups before it (a point lies in one group only), so it
+            // may run ahead while helpers check.
+            let mut rank_group = |ranked: &mut Vec<(f64, f64, Key, usize, u16)>,
+                                  visited: &Visited,
+                                  nodes: &[Node]| {
+                let Some(group) = groups.next() else {
+                    return false;
+                };
+                let mut g: Vec<(f64, f64, Key, usize, u16)> = group
+                    .iter()
+                    .filter_map(|&(dist, key, b, o)| {
+                        let there = visited.get(&key).copied();
+                        // A point reached at no more than the parent's cost is beaten
+                        // whatever the segment costs (costs are never negative, and adding
+                        // one never rounds below the parent's): no RNE for it. Most
+                        // candidates of a search that circles a pocket are such points.
+                        if there.is_some_and(|c| c <= nodes[b].cost) {
+                            return None;
+                        }
+                        let cost =
+                            nodes[b].cost + problem.cost.segment(robot, &nodes[b].q, &q_of(&key));
+                        let beaten = there.is_some_and(|c| c <= cost);
+                        (!beaten).then_some((dist, cost, key, b, o))
+                    })
+                    .collect();
+                g.sort_by(|a, b| a.2.cmp(&b.2).then(a.1.total_cmp(&b.1)));
+                g.dedup_by(|later, earlier| later.2 == earlier.2);
+                g.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+                ranked.extend(g);
+                true
+            };
             let mut next = Vec::with_capacity(self.k);
             let mut at = 0;
             // In rank order, as many candidates as paths are still wanted (at least one per
             // thread) are checked at a time, until `k` are valid: the same `k` as one by one.
             while next.len() < self.k {
                 let want = (self.k - next.len()).max(checker.threads());
-                while ranked.len() < at + want {
-                    let Some(group) = groups.next() else { break };
-                    let mut g: Vec<(f64, f64, Key, usize, u16)> = group
-                        .iter()
-                        .filter_map(|&(dist, key, b, o)| {
-                            let there = visited.get(&key).copied();
-                            // A point reached at no more than the parent's cost is beaten
-                            // whatever the segment costs (costs are never negative, and adding
-                            // one never rounds below the parent's): no RNE for it. Most
-                            // candidates of a search that circles a pocket are such points.
-                            if there.is_some_and(|c| c <= nodes[b].cost) {
-                                return None;
-                            }
-                            let cost = nodes[b].cost
-                                + problem.cost.segment(robot, &nodes[b].q, &q_of(&key));
-                            let beaten = there.is_some_and(|c| c <= cost);
-                            (!beaten).then_some((dist, cost, key, b, o))
-                        })
-                        .collect();
-                    g.sort_by(|a, b| a.2.cmp(&b.2).then(a.1.total_cmp(&b.1)));
-                    g.dedup_by(|later, earlier| later.2 == earlier.2);
-                    g.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
-                    ranked.extend(g);
-                }
+                while ranked.len() < at + want && rank_group(&mut ranked, &visited, &nodes) {}
                 if at >= ranked.len() {
                     break;
                 }
                 let end = ranked.len().min(at + want);
+                let segs: Vec<(Joints, Joints)> = ranked[at..end]
+                    .iter()
+                    .map(|c| (nodes[c.3].q, q_of(&c.2)))
+                    .collect();
+                // While helpers check, the next batch's candidates are ranked.
+                let ahead = end + want;
+                let ok = checker.check(segs.clone(), &mut || {
+                    ranked.len() < ahead && rank_group(&mut ranked, &visited, &nodes)
+                });
                 let batch = &ranked[at..end];
-                let segs: Vec<(Joints, Joints)> =
-                    batch.iter().map(|c| (nodes[c.3].q, q_of(&c.2))).collect();
-                let ok = checker.check(segs.clone());
                 for (&(dist, cost, key, parent, o), (ok, (_, q))) in
                     batch.iter().zip(ok.into_iter().zip(segs))
                 {
@@ -722,7 +787,7 @@ fn add(key: &Key, off: &Key) -> Key {
 /// offset. Built the first time the beam dies, then kept up as nodes are added.
 struct Frontier {
     heap: BinaryHeap<Reverse<(u64, u32, u16)>>,
-    refused: HashSet<(u32, u16)>,
+    refused: HashSet<(u32, u16), Lattice>,
 }
 
 impl Frontier {
@@ -730,7 +795,7 @@ impl Frontier {
         refused: Vec<(u32, u16)>,
         nodes: &[Node],
         offsets: &[Key],
-        visited: &HashMap<Key, f64>,
+        visited: &Visited,
         within: &dyn Fn(&Key) -> bool,
         dist: impl Fn(&Key) -> f64,
     ) -> Self {
@@ -752,7 +817,7 @@ impl Frontier {
         self.refused.insert((node as u32, o));
     }
 
-    fn fresh(&self, key: &Key, node: u32, o: u16, visited: &HashMap<Key, f64>) -> bool {
+    fn fresh(&self, key: &Key, node: u32, o: u16, visited: &Visited) -> bool {
         !visited.contains_key(key) && !self.refused.contains(&(node, o))
     }
 
@@ -761,7 +826,7 @@ impl Frontier {
         i: usize,
         nodes: &[Node],
         offsets: &[Key],
-        visited: &HashMap<Key, f64>,
+        visited: &Visited,
         within: &dyn Fn(&Key) -> bool,
         dist: impl Fn(&Key) -> f64,
     ) {
@@ -781,7 +846,7 @@ impl Frontier {
         count: usize,
         nodes: &'s [Node],
         offsets: &'s [Key],
-        visited: &'s HashMap<Key, f64>,
+        visited: &'s Visited,
         dist: impl Fn(&Key) -> f64 + 's,
     ) -> impl Iterator<Item = (f64, Key, usize, u16)> + 's {
         let mut taken = 0;
@@ -799,7 +864,7 @@ impl Frontier {
     }
 
     /// Returns what [`Frontier::take`] gave and is still fresh.
-    fn put_back(&mut self, cands: &[(f64, Key, usize, u16)], visited: &HashMap<Key, f64>) {
+    fn put_back(&mut self, cands: &[(f64, Key, usize, u16)], visited: &Visited) {
         for &(d, key, i, o) in cands {
             if self.fresh(&key, i as u32, o, visited) {
                 self.heap.push(Reverse((d.to_bits(), i as u32, o)));

@@ -21,7 +21,7 @@ fn drop_collinear(v: &Validator, path: &[Joints]) -> Vec<Joints> {
             if nu > 0.0
                 && nw > 0.0
                 && (u.dot(&w) / (nu * nw) - 1.0).abs() < 1e-12
-                && v.check_segment_from_valid(&a, q).is_ok()
+                && v.segment_from_valid_ok(&a, q)
             {
                 out.pop();
             }
@@ -43,7 +43,7 @@ pub fn shortcut(v: &Validator, path: &[Joints]) -> Vec<Joints> {
     while i < p.len() - 1 {
         let mut next = i + 1;
         for j in (i + 2..p.len()).rev() {
-            if v.check_segment_from_valid(&p[i], &p[j]).is_ok() {
+            if v.segment_from_valid_ok(&p[i], &p[j]) {
                 next = j;
                 break;
             }
@@ -86,9 +86,7 @@ pub fn smooth(v: &Validator, path: &[Joints], rounds: usize, f: f64) -> Vec<Join
                 if w[0].1.is_none() && w[1].1.is_none() {
                     continue; // an original, already valid segment
                 }
-                if v.check(&w[0].0).is_err()
-                    || v.check_segment_from_valid(&w[0].0, &w[1].0).is_err()
-                {
+                if v.check(&w[0].0).is_err() || !v.segment_from_valid_ok(&w[0].0, &w[1].0) {
                     for c in [w[0].1, w[1].1].into_iter().flatten() {
                         cut[c] = false;
                     }

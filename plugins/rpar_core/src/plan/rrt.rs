@@ -108,12 +108,12 @@ impl RrtConnect {
             if frac < 1.0 && along >= failed_at {
                 continue;
             }
-            match v.check_segment_from_valid(&from, &to) {
+            match v.segment_from_valid_fails_at(&from, &to) {
                 Ok(_) => {
                     found = Some((to, reached));
                     break;
                 }
-                Err(f) => failed_at = f.s * along,
+                Err(s) => failed_at = s * along,
             }
         }
         let Some((to, reached)) = found else {
