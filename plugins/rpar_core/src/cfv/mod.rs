@@ -690,16 +690,12 @@ impl Cfv {
                 }
                 continue;
             }
-            if !settings.exhaustive {
-                // A point of the shape in this box that no sphere holds proves "outside" at once.
-                let q = r * shape.closest_point(&c) + t;
-                if let Some(dq) = self.outside_of(lookup.at(&q), &q) {
-                    out.inside = false;
-                    out.clearance = dq;
-                    out.worst_point = q;
-                    break;
-                }
-            }
+            // A box no sphere holds is split, without looking for a point of the solid in it
+            // outside every sphere: the quick rejection above has found those that are easy
+            // to find, and the rest lie in slivers at the wall that the split reaches soon
+            // anyway (a solid with such a point is refused either way, at the box of the
+            // resolution that holds it). Looking in every box cost 6–7 % of the reference
+            // plans' instructions and 8–12 % of the case studies' time (BENCHMARKS.md).
             if hd > resolution {
                 let mut hh = h;
                 hh[k] *= 0.5;
