@@ -511,12 +511,15 @@ impl<'a> Validator<'a> {
         self.segment_from_valid(a, b).map_err(|(s, _, _)| s)
     }
 
-    /// [`Validator::check_segment_from_valid`] with the failure as `(s, q, why)`.
+    /// [`Validator::check_segment_from_valid`] with the failure as `(s, q, why)`, by value: a
+    /// boxed failure would allocate on every refusal, which is what the planners' path avoids.
+    #[allow(clippy::result_large_err)]
     fn segment_from_valid(&self, a: &Joints, b: &Joints) -> Result<usize, (f64, Joints, Fail)> {
         self.check_node(b).map_err(|f| (1.0, *b, f))?;
         self.check_interior(a, b).map(|n| n + 1)
     }
 
+    #[allow(clippy::result_large_err)]
     fn check_interior(&self, a: &Joints, b: &Joints) -> Result<usize, (f64, Joints, Fail)> {
         let n = self.segment_samples(a, b);
         for i in midpoints_first(n) {

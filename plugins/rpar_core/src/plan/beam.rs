@@ -288,7 +288,7 @@ impl Drop for Checker<'_, '_> {
 type Key = [i32; MAX_DOF];
 
 /// A fast hasher for lattice keys and node–offset pairs (small integers; the search is local, so
-/// no key is chosen by an adversary). The standard hasher's SipHash was a third of the ranking's
+/// no key is chosen by an adversary). The standard hasher's `SipHash` was a third of the ranking's
 /// time on Fig. 15's table leg, whose visited map grows to 280,000 points. Only lookups use the
 /// maps, never their order, so the search is the same.
 #[derive(Default)]
