@@ -57,30 +57,17 @@ impl RobotModel {
         }
         let still = qd.iter().all(|v| *v == 0.0) && qdd.iter().all(|v| *v == 0.0);
         let mut tau = Joints::zeros(n);
-        let mut f_next = Vector3::zeros();
-        // Moment about the next joint's axis point `o_next`.
-        let mut n_next = Vector3::zeros();
-        let mut o_next = Vector3::zeros();
+        let mut next = Outward::default();
         for i in (0..n).rev() {
             let link = &self.links[i];
-            let (o, z) = axes[i];
             let r = f[i + 1].r;
-            let force = acom[i] * link.mass;
             let moment = if still {
                 Vector3::zeros()
             } else {
                 let inertia: Matrix3<f64> = r * link.inertia * r.transpose();
                 inertia * wd[i] + w[i].cross(&(inertia * w[i]))
             };
-            let fi = f_next + force;
-            let ni = moment + (com[i] - o).cross(&force) + n_next + (o_next - o).cross(&f_next);
-            tau[i] = match link.kind {
-                JointKind::Revolute => z.dot(&ni),
-                JointKind::Prismatic => z.dot(&fi),
-            };
-            f_next = fi;
-            n_next = ni;
-            o_next = o;
+            tau[i] = next.take(link, axes[i], com[i], acom[i] * link.mass, Some(moment));
         }
         tau
     }
@@ -100,6 +87,43 @@ impl RobotModel {
             .enumerate()
             .map(|(i, l)| -l.mass * self.gravity.dot(&f[i + 1].point(&l.com)))
             .sum()
+    }
+}
+
+/// The backward pass of the Newton–Euler recursion: the force and moment that the links beyond
+/// joint `i` exert on link `i − 1`, the moment taken about joint `i`'s axis point.
+#[derive(Default)]
+struct Outward {
+    force: Vector3<f64>,
+    moment: Vector3<f64>,
+    at: Vector3<f64>,
+}
+
+impl Outward {
+    /// Takes link `link` in: its joint axis `(o, z)`, its centre of mass `com`, the force
+    /// `force` that accelerates it and, unless it is at rest, its moment of inertia's part
+    /// (the RNE adds even a zero one, so its sums keep their order). Returns the joint's torque.
+    fn take(
+        &mut self,
+        link: &crate::robot::Link,
+        (o, z): (Vector3<f64>, Vector3<f64>),
+        com: Vector3<f64>,
+        force: Vector3<f64>,
+        inertial: Option<Vector3<f64>>,
+    ) -> f64 {
+        let fi = self.force + force;
+        let lever = (com - o).cross(&force);
+        let ni =
+            inertial.map_or(lever, |m| m + lever) + self.moment + (self.at - o).cross(&self.force);
+        *self = Self {
+            force: fi,
+            moment: ni,
+            at: o,
+        };
+        match link.kind {
+            JointKind::Revolute => z.dot(&ni),
+            JointKind::Prismatic => z.dot(&fi),
+        }
     }
 }
 
@@ -159,23 +183,11 @@ pub fn segment_effort(robot: &RobotModel, a: &Joints, b: &Joints) -> f64 {
     let f = robot.chain(&((a + b) * 0.5));
     let accel = -robot.gravity;
     let mut tau = [0.0; MAX_DOF];
-    let mut f_next = Vector3::zeros();
-    let mut n_next = Vector3::zeros();
-    let mut o_next = Vector3::zeros();
+    let mut next = Outward::default();
     for i in (first..n).rev() {
         let link = &robot.links[i];
-        let (o, z) = robot.joint_axis(&f, i);
-        let force = accel * link.mass;
-        let fi = f_next + force;
-        let ni =
-            (f[i + 1].point(&link.com) - o).cross(&force) + n_next + (o_next - o).cross(&f_next);
-        tau[i] = match link.kind {
-            JointKind::Revolute => z.dot(&ni),
-            JointKind::Prismatic => z.dot(&fi),
-        };
-        f_next = fi;
-        n_next = ni;
-        o_next = o;
+        let com = f[i + 1].point(&link.com);
+        tau[i] = next.take(link, robot.joint_axis(&f, i), com, accel * link.mass, None);
     }
     // In joint order, as `Σ` over all joints adds (a joint that does not move adds zero).
     (first..n)
