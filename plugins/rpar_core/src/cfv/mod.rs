@@ -206,6 +206,45 @@ fn centre_in_box(
     rt * (s.center - t) - c
 }
 
+/// How many sphere centres one containment check keeps in the shape's frame (32 ran the
+/// fewest instructions on the reference task and Fig. 15's table leg; 16 and 64 slightly more).
+const LOCAL_CENTRES: usize = 32;
+
+/// The centres of the spheres a containment check has met, in the shape's frame, with their
+/// radii (direct-mapped by sphere index). The boxes of one check meet the same few spheres again
+/// and again; each centre is moved into the shape's frame once, by the same arithmetic as
+/// [`centre_in_box`], so every box sees the same values as if it moved them itself, and the
+/// answers (clearances included) are the same to the bit.
+struct LocalCentres {
+    rt: Matrix3<f64>,
+    t: Vector3<f64>,
+    ids: [u32; LOCAL_CENTRES],
+    /// The centre in the shape's frame and the radius.
+    at: [(Vector3<f64>, f64); LOCAL_CENTRES],
+}
+
+impl LocalCentres {
+    fn new(rt: &Matrix3<f64>, t: &Vector3<f64>) -> Self {
+        Self {
+            rt: *rt,
+            t: *t,
+            ids: [u32::MAX; LOCAL_CENTRES],
+            at: [(Vector3::zeros(), 0.0); LOCAL_CENTRES],
+        }
+    }
+
+    /// `rt · (s.centre − t)` and the radius of sphere `i` of `spheres`.
+    fn get(&mut self, i: u32, spheres: &[Sphere]) -> (Vector3<f64>, f64) {
+        let slot = i as usize % LOCAL_CENTRES;
+        if self.ids[slot] != i {
+            let s = &spheres[i as usize];
+            self.ids[slot] = i;
+            self.at[slot] = (self.rt * (s.center - self.t), s.radius);
+        }
+        self.at[slot]
+    }
+}
+
 /// The offset, in the box's axes, from sphere `s`'s centre to the farthest corner of the box
 /// `c ± h` (see [`centre_in_box`]).
 fn far_corner(
@@ -519,26 +558,26 @@ impl Cfv {
     /// [`Cfv::covers_box`]'s answer when it is "covered": the depth bound of the first sphere
     /// that holds the box, found by comparing squared distances (a square root only for a sphere
     /// that may hold it, so the same sphere and the same value). When none does: whether one of
-    /// them may hold a half of the box split across its axis `k` (see [`child_may_fit`]).
+    /// them may hold a half of the box split across its axis `k` (see [`child_may_fit`]). The
+    /// spheres' centres come from `centres`, in the shape's frame.
     fn first_cover(
         &self,
         cands: &[u32],
         c: &Vector3<f64>,
         h: &Vector3<f64>,
-        rt: &Matrix3<f64>,
-        t: &Vector3<f64>,
+        centres: &mut LocalCentres,
         k: usize,
     ) -> Cover {
         let mut halves = false;
         for &i in cands {
-            let s = &self.spheres[i as usize];
-            let local = centre_in_box(s, c, rt, t);
+            let (centre, radius) = centres.get(i, &self.spheres);
+            let local = centre - c;
             let far = local.abs() + h;
-            let rr = s.radius * s.radius;
+            let rr = radius * radius;
             let far2 = far.norm_squared();
             // `√x ≤ r` implies `x ≤ r²` up to rounding, which the slack covers.
             if far2 <= rr * (1.0 + 1e-12) {
-                let d = s.radius - far2.sqrt();
+                let d = radius - far2.sqrt();
                 if d >= 0.0 {
                     return Cover::Held(d);
                 }
@@ -644,6 +683,7 @@ impl Cfv {
             }
         }
         let mut lookup = self.grid.lookup();
+        let mut centres = LocalCentres::new(&rt, &t);
         // Each box with whether it is known that no sphere holds it (its parent's candidates
         // ruled its halves out), when it is only split.
         let mut stack: Vec<(Vector3<f64>, Vector3<f64>, bool)> = Vec::with_capacity(64);
@@ -673,7 +713,7 @@ impl Cfv {
                 (false, f64::NAN)
             } else {
                 // The best depth of a box no sphere covers is only needed at the resolution.
-                match self.first_cover(lookup.at(&p), &c, &h, &rt, &t, k) {
+                match self.first_cover(lookup.at(&p), &c, &h, &mut centres, k) {
                     Cover::Held(d) => (true, d),
                     Cover::Not { halves: may } => {
                         halves = may;
