@@ -203,7 +203,13 @@ fn centre_in_box(
     rt: &Matrix3<f64>,
     t: &Vector3<f64>,
 ) -> Vector3<f64> {
-    rt * (s.center - t) - c
+    in_shape_frame(s, rt, t) - c
+}
+
+/// Sphere `s`'s centre in the shape's frame (`rt` the transpose of the shape's rotation, `t`
+/// its origin).
+fn in_shape_frame(s: &Sphere, rt: &Matrix3<f64>, t: &Vector3<f64>) -> Vector3<f64> {
+    rt * (s.center - t)
 }
 
 /// How many sphere centres one containment check keeps in the shape's frame (32 ran the
@@ -212,9 +218,9 @@ const LOCAL_CENTRES: usize = 32;
 
 /// The centres of the spheres a containment check has met, in the shape's frame, with their
 /// radii (direct-mapped by sphere index). The boxes of one check meet the same few spheres again
-/// and again; each centre is moved into the shape's frame once, by the same arithmetic as
-/// [`centre_in_box`], so every box sees the same values as if it moved them itself, and the
-/// answers (clearances included) are the same to the bit.
+/// and again; each centre is moved into the shape's frame once, by [`in_shape_frame`] as
+/// [`centre_in_box`] moves it, so every box sees the same values as if it moved them itself,
+/// and the answers (clearances included) are the same to the bit.
 struct LocalCentres {
     rt: Matrix3<f64>,
     t: Vector3<f64>,
@@ -233,13 +239,13 @@ impl LocalCentres {
         }
     }
 
-    /// `rt · (s.centre − t)` and the radius of sphere `i` of `spheres`.
+    /// Sphere `i` of `spheres`: its centre in the shape's frame, and its radius.
     fn get(&mut self, i: u32, spheres: &[Sphere]) -> (Vector3<f64>, f64) {
         let slot = i as usize % LOCAL_CENTRES;
         if self.ids[slot] != i {
             let s = &spheres[i as usize];
             self.ids[slot] = i;
-            self.at[slot] = (self.rt * (s.center - self.t), s.radius);
+            self.at[slot] = (in_shape_frame(s, &self.rt, &self.t), s.radius);
         }
         self.at[slot]
     }
