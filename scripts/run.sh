@@ -1,9 +1,15 @@
 #!/usr/bin/env bash
-# The main job: builds rpar (release) and runs it. Without arguments it runs the headless demo;
-# any arguments are passed to rpar (for example `scripts/run.sh kin fk --q 0,0,0,0,0,0`).
+# The main job: builds rpar and runs it. Without arguments it opens the default scene in a window
+# (with no display: the headless tour and a screenshot); any arguments are passed to rpar (for
+# example `scripts/run.sh kin fk --q 0,0,0,0,0,0`).
+#
+# It builds the `test` profile, the one build the test suite (scripts/test.sh) reuses, so running
+# both builds once: rpar's core and tracking are optimised as in release there (the planner runs
+# within a few percent of release), the dependencies that run hot are optimised, the rest are not
+# (see Cargo.toml). `cargo build --release` makes a release build for timing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/deps.sh
 rpar_ensure_all
 # `cargo run` finds the binary wherever CARGO_TARGET_DIR puts it.
-exec cargo run --release --locked --bin rpar -- "$@"
+exec cargo run --profile test --locked --bin rpar -- "$@"

@@ -3,6 +3,7 @@
 //! shared by the `rpar` binary and the tests.
 
 pub mod app;
+pub mod error;
 pub mod export;
 pub mod plot;
 pub mod png;

@@ -5,7 +5,6 @@ mod cfv_cmd;
 mod cli;
 mod curve_cmd;
 mod demo;
-mod error;
 mod export_cmd;
 mod kin;
 mod plan_cmd;
@@ -17,7 +16,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-pub use error::{CliError, EXIT_BAD_INPUT, EXIT_NO_SOLUTION};
+pub use rpar::error::{CliError, EXIT_BAD_INPUT, EXIT_NO_SOLUTION};
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();

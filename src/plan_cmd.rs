@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use rpar_core::cfv::Cfv;
 use rpar_core::io::write_atomic;
 use rpar_core::job::JobControl;
-use rpar_core::plan::{Neighbourhood, PlanOutcome, TaskSettings, path_length, plan_task};
+use rpar_core::plan::{Neighbourhood, PlanOutcome, Search, TaskSettings, path_length, plan_task};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{Joints, RobotModel};
 use serde_json::{Value, json};
@@ -64,10 +64,15 @@ pub struct PlanArgs {
     /// Beam neighbourhood.
     #[arg(long, value_enum, default_value = "axis")]
     pub neighbourhood: NeighbourhoodChoice,
-    /// Beam: coarse to fine, searching at this multiple of ε first and refining at ε (0: the
-    /// plain §3.3 search).
-    #[arg(long, default_value_t = 0)]
+    /// Beam: coarse to fine, searching at this multiple of ε first and refining at ε; `auto`
+    /// (the default) picks it per leg (the largest C ≤ 4 at which the start and the goal can
+    /// take a C·ε step inside the CFV); 1: the plain search at ε alone.
+    #[arg(long, default_value = "auto", value_parser = parse_coarse)]
     pub coarse: u32,
+    /// Beam: the paper's §3.3 search exactly: no coarse stage, and "beam exhausted" when every
+    /// path dies (overrides --coarse and --no-backtrack).
+    #[arg(long)]
+    pub paper: bool,
     /// Beam: threads that check each iteration's candidates (0: one per core). The path is the
     /// same whatever the count.
     #[arg(long, default_value_t = 0)]
@@ -99,9 +104,24 @@ pub struct PlanArgs {
     pub report: Option<PathBuf>,
 }
 
+/// `--coarse`: `auto` (0) or a factor of at least 1.
+fn parse_coarse(s: &str) -> Result<u32, String> {
+    if s == "auto" {
+        return Ok(0);
+    }
+    match s.parse::<u32>() {
+        Ok(c) if c >= 1 => Ok(c),
+        _ => Err(format!(
+            "expected `auto` or a whole factor of at least 1 (1: no coarse stage), found `{s}`"
+        )),
+    }
+}
+
 fn leg_json(i: usize, o: &PlanOutcome, post: &[Joints]) -> Value {
     json!({
         "leg": i,
+        "search": o.stats.search,
+        "coarse": o.stats.coarse,
         "iterations": o.stats.iterations,
         "expanded": o.stats.expanded,
         "validity_checks": o.stats.validity_checks,
@@ -159,6 +179,11 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
                 coarse: a.coarse,
                 threads: a.threads,
                 backtrack: !a.no_backtrack,
+                search: if a.paper {
+                    Search::Paper
+                } else {
+                    Search::Default
+                },
             },
             PlannerChoice::RrtConnect => rpar_core::plan::PlannerChoice::RrtConnect,
         },

@@ -7,7 +7,7 @@ use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy_egui::egui;
 use rpar_cfv::{Brush, CfvCommand, CfvStatus, CfvVolume};
-use rpar_core::plan::{Neighbourhood, PlannerChoice};
+use rpar_core::plan::{Neighbourhood, PlannerChoice, Search};
 use rpar_markers::{Erase, LatchProbeAction, Paint, ProbeAction};
 use rpar_planner::{
     CurrentPlan, JobProgress, PlanCommand, PlanFailed, PlanJob, PlannedPath, PlannerSettings, Role,
@@ -417,6 +417,32 @@ pub(crate) fn selection_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiSt
 }
 
 /// The planner: settings, run, progress, cancel, statistics.
+/// The coarse factor: automatic (0), off (1) or a factor of 2 to 16.
+fn coarse_setting(ui: &mut egui::Ui, coarse: &mut u32) {
+    ui.horizontal(|ui| {
+        let label = match *coarse {
+            0 => "auto".to_string(),
+            1 => "off".to_string(),
+            c => format!("× {c}"),
+        };
+        egui::ComboBox::from_id_salt("coarse")
+            .selected_text(label)
+            .show_ui(ui, |ui| {
+                ui.selectable_value(coarse, 0, "auto")
+                    .on_hover_text("the largest factor ≤ 4 that the start and goal leave room for");
+                ui.selectable_value(coarse, 1, "off");
+                if ui.selectable_label(*coarse > 1, "factor").clicked() && *coarse < 2 {
+                    *coarse = 4;
+                }
+            })
+            .response
+            .on_hover_text("search at a multiple of ε first, then refine at ε");
+        if *coarse > 1 {
+            ui.add(egui::DragValue::new(coarse).range(2..=16).prefix("× "));
+        }
+    });
+}
+
 pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
     let (progress, running, planned, failed) = t
         .current_plan
@@ -448,8 +474,20 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             coarse,
             threads,
             backtrack,
+            search,
         } = &mut s.planner
         {
+            let mut paper = *search == Search::Paper;
+            ui.checkbox(&mut paper, "paper's search (§3.3)")
+                .on_hover_text(
+                    "the paper's beam search exactly: steps of ε only, and it stops with \"beam \
+                 exhausted\" when every path dies (slower; the default plans coarse to fine)",
+                );
+            *search = if paper {
+                Search::Paper
+            } else {
+                Search::Default
+            };
             egui::Grid::new("beam").show(ui, |ui| {
                 ui.label("beam width k");
                 ui.add(egui::DragValue::new(k).range(1..=200));
@@ -484,20 +522,8 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                         ui.selectable_value(neighbourhood, Neighbourhood::Full, "{−ε,0,ε}⁶ (728)");
                     });
                 ui.end_row();
-                ui.label("coarse to fine");
-                let mut on = *coarse > 1;
-                ui.horizontal(|ui| {
-                    ui.checkbox(&mut on, "")
-                        .on_hover_text("search at a multiple of ε first, then refine at ε");
-                    if on {
-                        if *coarse < 2 {
-                            *coarse = 4;
-                        }
-                        ui.add(egui::DragValue::new(coarse).range(2..=16).prefix("× "));
-                    } else {
-                        *coarse = 0;
-                    }
-                });
+                ui.add_enabled_ui(!paper, |ui| ui.label("coarse to fine"));
+                ui.add_enabled_ui(!paper, |ui| coarse_setting(ui, coarse));
                 ui.end_row();
                 ui.label("threads");
                 ui.add(egui::DragValue::new(threads).range(0..=rpar_core::plan::MAX_THREADS))
@@ -507,12 +533,15 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                     );
                 ui.end_row();
                 ui.label("when the beam dies");
-                ui.checkbox(backtrack, "go on from the frontier")
-                    .on_hover_text(
-                        "when every path is stuck, take the next candidates from all the nodes \
+                ui.add_enabled(
+                    !paper,
+                    egui::Checkbox::new(backtrack, "go on from the frontier"),
+                )
+                .on_hover_text(
+                    "when every path is stuck, take the next candidates from all the nodes \
                      kept so far instead of stopping (off: the paper's search, which stops \
                      with \"beam exhausted\")",
-                    );
+                );
                 ui.end_row();
             });
         }

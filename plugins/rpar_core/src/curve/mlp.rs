@@ -16,6 +16,9 @@ fn tanh(x: f64) -> f64 {
 /// Number of outputs (x, y, z).
 pub const NOUT: usize = 3;
 
+/// Hidden units whose activations a forward pass keeps on the stack.
+const STACK_HIDDEN: usize = 64;
+
 /// A 1-H-3 tanh network.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mlp {
@@ -67,19 +70,35 @@ impl Mlp {
         }
     }
 
+    /// Runs `f` on the hidden activations at `t`, on the stack for up to [`STACK_HIDDEN`]
+    /// units (the learner's forward passes run hundreds of thousands of times).
+    fn with_hidden<R>(&self, t: f64, f: impl FnOnce(&[f64]) -> R) -> R {
+        if self.hidden <= STACK_HIDDEN {
+            let mut z = [0.0; STACK_HIDDEN];
+            self.hidden_at(t, &mut z[..self.hidden]);
+            f(&z[..self.hidden])
+        } else {
+            let mut z = vec![0.0; self.hidden];
+            self.hidden_at(t, &mut z);
+            f(&z)
+        }
+    }
+
     /// The output `y(t)`.
     pub fn forward(&self, t: f64) -> Vector3<f64> {
-        let mut z = vec![0.0; self.hidden];
-        self.hidden_at(t, &mut z);
-        Vector3::from_fn(|k, _| {
-            self.b2(k) + (0..self.hidden).map(|h| self.w2(k, h) * z[h]).sum::<f64>()
+        self.with_hidden(t, |z| {
+            Vector3::from_fn(|k, _| {
+                self.b2(k) + (0..self.hidden).map(|h| self.w2(k, h) * z[h]).sum::<f64>()
+            })
         })
     }
 
     /// `dy/dt`.
     pub fn derivative(&self, t: f64) -> Vector3<f64> {
-        let mut z = vec![0.0; self.hidden];
-        self.hidden_at(t, &mut z);
+        self.with_hidden(t, |z| self.derivative_from(z))
+    }
+
+    fn derivative_from(&self, z: &[f64]) -> Vector3<f64> {
         Vector3::from_fn(|k, _| {
             (0..self.hidden)
                 .map(|h| self.w2(k, h) * (1.0 - z[h] * z[h]) * self.w1(h))

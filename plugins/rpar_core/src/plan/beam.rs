@@ -20,22 +20,24 @@
 //! backtracking it fails only when the frontier is empty, by which time it has kept every
 //! lattice point reachable from the start.
 //!
-//! Coarse to fine (an option, off by default): with `coarse = c > 1` the same search first runs
-//! at `c·ε`, whose lattice holds the fine one's every `c`-th point, and then refines the coarse
-//! path at `ε`: a fine search from each coarse waypoint to the next (a few iterations each,
-//! since they are at most `c·ε` apart per joint), the last to the exact goal. Every node and
-//! segment is checked as in the plain search, so the path is as valid; it is found in a fraction
-//! of the iterations when the plain search's `ε` steps would wander along a long CFV. When the
-//! coarse search finds nothing (a passage narrower than its steps), the plain search runs with
-//! what is left of the limits.
+//! Coarse to fine (the default): with `coarse = c > 1` the same search first runs at `c·ε`,
+//! whose lattice holds the fine one's every `c`-th point, and then refines the coarse path at
+//! `ε`: a fine search from each coarse waypoint to the next (a few iterations each, since they
+//! are at most `c·ε` apart per joint), the last to the exact goal. Every node and segment is
+//! checked as in the plain search, so the path is as valid; it is found in a fraction of the
+//! iterations when the plain search's `ε` steps would wander along a long CFV. When the coarse
+//! search finds nothing (a passage narrower than its steps), the plain search runs with what is
+//! left of the limits. `coarse = 0` (the default) picks `c` for the task ([`auto_coarse`]): the
+//! largest `c ≤ 4` at which both the start and the goal can take a `c·ε` step inside the CFV;
+//! `coarse = 1` is the plain search. [`BeamSearch::paper`] is the paper's search exactly: no
+//! coarse stage and no backtracking.
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, HashSet};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use serde::{Deserialize, Serialize};
 
+use super::checker::{Checker, MAX_THREADS};
 use super::{
     Budget, Closest, PlanError, PlanLimits, PlanOutcome, PlanProblem, PlanStats, Planner,
     check_ends, dist_to_goal, outcome,
@@ -65,8 +67,8 @@ pub struct BeamSearch {
     pub eps: Joints,
     /// The neighbourhood.
     pub neighbourhood: Neighbourhood,
-    /// Coarse to fine: search at `coarse·ε` first, then refine at `ε` (0 or 1: the plain §3.3
-    /// search).
+    /// Coarse to fine: search at `coarse·ε` first, then refine at `ε`; 0 (the default): the
+    /// factor [`auto_coarse`] picks for the task; 1: the plain search at `ε` alone.
     #[serde(default)]
     pub coarse: u32,
     /// Threads that check an iteration's candidates (0, the default: one per core; at most
@@ -93,44 +95,6 @@ pub(super) fn yes() -> bool {
     true
 }
 
-/// The most threads the beam search checks candidates on.
-pub const MAX_THREADS: usize = 8;
-
-/// Beam searches running in this process (each job of the window or of `rpar run` plans on its
-/// own task-pool thread). While several run, a search's helper threads share the cores with the
-/// others: helper `i` takes work only while `i` is less than the cores per running search, so
-/// two searches on two cores run side by side on one thread each instead of four threads
-/// contending for two cores. It changes who checks a candidate, never the path.
-static RUNNING: AtomicUsize = AtomicUsize::new(0);
-
-fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
-}
-
-/// Counts one running search while it lives.
-struct Running;
-
-impl Running {
-    fn start() -> Self {
-        RUNNING.fetch_add(1, Ordering::Relaxed);
-        Running
-    }
-}
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        RUNNING.fetch_sub(1, Ordering::Relaxed);
-    }
-}
-
-/// Whether helper `i` (1-based; the search's own thread is 0) may take work now: always while
-/// the search runs alone (it has the threads it asked for), else while `i` is less than its
-/// share of the cores.
-fn helper_may_work(i: usize) -> bool {
-    let running = RUNNING.load(Ordering::Relaxed);
-    running <= 1 || i < (cores() / running).max(1)
-}
-
 impl Default for BeamSearch {
     fn default() -> Self {
         Self {
@@ -144,143 +108,54 @@ impl Default for BeamSearch {
     }
 }
 
-/// Checks batches of candidate segments on the caller's thread and up to `workers` more. Every
-/// thread takes the batch's next unchecked candidate until none is left, so the caller never
-/// waits for a worker that the system has not scheduled, only for candidates a worker has in
-/// hand. A batch takes tens of microseconds, about as long as waking a parked thread, so the
-/// workers wait for the next one by polling (spinning, then yielding, then sleeping when the
-/// search pauses), and end with the search.
-struct Checker<'v, 'a> {
-    v: &'v Validator<'a>,
-    pool: Option<Arc<Pool>>,
-    threads: usize,
+/// The largest coarse factor [`auto_coarse`] picks.
+pub const AUTO_COARSE_MAX: u32 = 4;
+
+/// The coarse factor for a task when none is set: the largest `c` from [`AUTO_COARSE_MAX`] down
+/// to 2 at which the start and the goal each have a single-joint step of `±c·ε_j` whose segment
+/// is valid (so that the coarse lattice can be left at the start and entered near the goal);
+/// 1 (the plain search) when no such `c` exists. At most `2·n` segment checks per end and
+/// factor, a few milliseconds.
+pub fn auto_coarse(v: &Validator, start: &Joints, goal: &Joints, eps: &Joints) -> u32 {
+    let robot = v.robot();
+    let free_step = |q: &Joints, c: u32| {
+        (0..q.len()).any(|j| {
+            [1.0, -1.0].into_iter().any(|s| {
+                let mut to = *q;
+                to[j] += s * f64::from(c) * eps[j];
+                robot.within_limits(&to, 0.0) && v.segment_from_valid_ok(q, &to)
+            })
+        })
+    };
+    (2..=AUTO_COARSE_MAX)
+        .rev()
+        .find(|&c| free_step(start, c) && free_step(goal, c))
+        .unwrap_or(1)
 }
 
-/// What the search shares with its workers.
-#[derive(Default)]
-struct Pool {
-    /// Incremented for each batch posted; `usize::MAX` ends the workers.
-    posted: AtomicUsize,
-    batch: Mutex<Arc<Batch>>,
-}
-
-/// One batch of candidate segments and its answers.
-#[derive(Default)]
-struct Batch {
-    segs: Vec<(Joints, Joints)>,
-    /// The next candidate nobody has taken.
-    next: AtomicUsize,
-    /// Candidates whose answer is in `ok`.
-    done: AtomicUsize,
-    ok: Vec<AtomicBool>,
-}
-
-impl Batch {
-    /// Checks candidates until none is left untaken.
-    fn work(&self, v: &Validator) {
-        loop {
-            let i = self.next.fetch_add(1, Ordering::Relaxed);
-            let Some((a, b)) = self.segs.get(i) else {
-                return;
-            };
-            self.ok[i].store(Checker::one(v, a, b), Ordering::Relaxed);
-            self.done.fetch_add(1, Ordering::Release);
+impl BeamSearch {
+    /// The paper's search exactly (§3.3): width `k` and steps `eps`, no coarse stage, and no
+    /// backtracking, so it stops with "beam exhausted" when every path dies.
+    pub fn paper(k: usize, eps: Joints) -> Self {
+        Self {
+            k,
+            eps,
+            neighbourhood: Neighbourhood::Axis,
+            coarse: 1,
+            threads: 0,
+            backtrack: false,
         }
     }
-}
 
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
-}
-
-impl Pool {
-    /// Helper `index`'s loop: takes each posted batch's unchecked candidates while it may work
-    /// ([`helper_may_work`]); the search's own thread checks whatever no helper takes.
-    fn serve(&self, v: &Validator, index: usize) {
-        let mut seen = 0;
-        let mut polls = 0u32;
-        loop {
-            let posted = self.posted.load(Ordering::Acquire);
-            if posted == usize::MAX {
-                return;
-            }
-            if polls.is_multiple_of(64) && !helper_may_work(index) {
-                // Benched while other searches share the cores: no spinning.
-                seen = posted;
-                std::thread::sleep(std::time::Duration::from_micros(200));
-                continue;
-            }
-            if posted == seen {
-                polls = polls.saturating_add(1);
-                if polls < 256 {
-                    std::hint::spin_loop();
-                } else if polls < 4096 {
-                    std::thread::yield_now();
-                } else {
-                    std::thread::sleep(std::time::Duration::from_micros(100));
-                }
-                continue;
-            }
-            seen = posted;
-            polls = 0;
-            let batch = lock(&self.batch).clone();
-            batch.work(v);
-        }
-    }
-}
-
-impl Checker<'_, '_> {
-    fn threads(&self) -> usize {
-        self.threads
-    }
-
-    fn one(v: &Validator, a: &Joints, b: &Joints) -> bool {
-        v.segment_from_valid_ok(a, b)
-    }
-
-    /// Whether each segment `a → b` (with `a` valid) is valid, in order. With helpers, the
-    /// search's thread calls `meanwhile` after posting the batch and while it waits for a
-    /// helper's last candidate, until it returns false (work of the search's own that does not
-    /// depend on the answers).
-    fn check(&self, segs: Vec<(Joints, Joints)>, meanwhile: &mut dyn FnMut() -> bool) -> Vec<bool> {
-        let Some(pool) = self.pool.as_ref().filter(|_| segs.len() > 1) else {
-            return segs.iter().map(|(a, b)| Self::one(self.v, a, b)).collect();
-        };
-        let n = segs.len();
-        let batch = Arc::new(Batch {
-            ok: (0..n).map(|_| AtomicBool::new(false)).collect(),
-            segs,
-            ..Batch::default()
-        });
-        *lock(&pool.batch) = batch.clone();
-        pool.posted.fetch_add(1, Ordering::Release);
-        let mut more = meanwhile();
-        while more && batch.next.load(Ordering::Relaxed) < n {
-            more = meanwhile();
-        }
-        batch.work(self.v);
-        // Only candidates a worker has in hand are left; meanwhile the search works on.
-        let mut polls = 0u32;
-        while batch.done.load(Ordering::Acquire) < n {
-            if more {
-                more = meanwhile();
-                continue;
-            }
-            polls = polls.saturating_add(1);
-            if polls < 256 {
-                std::hint::spin_loop();
-            } else {
-                std::thread::yield_now();
-            }
-        }
-        batch.ok.iter().map(|b| b.load(Ordering::Relaxed)).collect()
-    }
-}
-
-impl Drop for Checker<'_, '_> {
-    fn drop(&mut self) {
-        if let Some(pool) = &self.pool {
-            pool.posted.store(usize::MAX, Ordering::Release);
+    /// Which search this is, as reports name it: `paper`, `plain` (at `ε` with backtracking) or
+    /// `coarse_to_fine`.
+    pub fn search_name(&self, coarse: u32) -> &'static str {
+        if coarse > 1 {
+            "coarse_to_fine"
+        } else if self.backtrack {
+            "plain"
+        } else {
+            "paper"
         }
     }
 }
@@ -402,29 +277,47 @@ impl BeamSearch {
         control: &JobControl,
         checker: &Checker,
     ) -> Result<PlanOutcome, PlanError> {
-        if self.coarse <= 1 {
-            return self.plain(problem, control, checker);
-        }
         let started = std::time::Instant::now();
         let v = problem.validator;
         let checks0 = v.checks();
         let n = v.robot().dof();
         let eps = self.eps_for(n)?;
+        let factor = match self.coarse {
+            0 => {
+                check_ends(problem)?;
+                auto_coarse(v, &problem.start, &problem.goal, &eps)
+            }
+            c => c,
+        };
+        let named = |mut o: PlanOutcome, search: &'static str| {
+            o.stats.search = search;
+            o.stats.coarse = factor;
+            o.stats.validity_checks = v.checks() - checks0;
+            o.stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
+            o
+        };
+        if factor <= 1 {
+            return self
+                .plain(problem, control, checker)
+                .map(|o| named(o, self.search_name(1)));
+        }
         // The coarse stage stops when its beam dies: the plain search then takes over at ε,
         // where a narrow passage the coarse steps cannot enter is searched properly.
         let coarse = BeamSearch {
-            eps: eps * f64::from(self.coarse),
-            coarse: 0,
+            eps: eps * f64::from(factor),
+            coarse: 1,
             backtrack: false,
             ..self.clone()
         };
         let fine = BeamSearch {
             eps,
-            coarse: 0,
+            coarse: 1,
             ..self.clone()
         };
         let mut stats = PlanStats {
             planner: self.name(),
+            search: "coarse_to_fine",
+            coarse: factor,
             ..Default::default()
         };
         let add = |stats: &mut PlanStats, s: &PlanStats| {
@@ -460,10 +353,8 @@ impl BeamSearch {
                 let rest = sub(problem.start, problem.goal, left(&stats));
                 return fine.plain(&rest, control, checker).map(|mut o| {
                     add(&mut stats, &o.stats);
-                    stats.validity_checks = v.checks() - checks0;
-                    stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
                     o.stats = stats;
-                    o
+                    named(o, "coarse_to_fine_fell_back")
                 });
             }
         };
@@ -493,9 +384,7 @@ impl BeamSearch {
                 }
             }
         }
-        stats.validity_checks = v.checks() - checks0;
-        stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
-        Ok(outcome(problem, path, stats))
+        Ok(named(outcome(problem, path, stats), "coarse_to_fine"))
     }
 }
 
@@ -513,30 +402,13 @@ impl BeamSearch {
     /// Runs `f` with a checker on [`Self::thread_count`] threads, made once for the whole plan
     /// (coarse to fine runs many short searches).
     fn with_checker<R>(&self, v: &Validator, f: impl FnOnce(&Checker) -> R) -> R {
-        let _running = Running::start();
-        let t = self.thread_count();
-        if t <= 1 {
-            return f(&Checker {
-                v,
-                pool: None,
-                threads: 1,
-            });
-        }
-        std::thread::scope(|scope| {
-            let pool = Arc::new(Pool::default());
-            for i in 1..t {
-                let p = pool.clone();
-                scope.spawn(move || p.serve(v, i));
-            }
-            f(&Checker {
-                v,
-                pool: Some(pool),
-                threads: t,
-            })
-        })
+        Checker::scoped(v, self.thread_count(), f)
     }
 
-    /// The plain §3.3 search at `ε`.
+    /// The plain §3.3 search at `ε`: each iteration joins a beam node near the goal to it
+    /// (eq. (5)), or builds the beam's neighbourhood ([`PlainSearch::candidates`]), keeps the `k`
+    /// best valid candidates ([`PlainSearch::select`]), and, when every path has died, goes on from
+    /// the frontier or stops ([`PlainSearch::after_dead_beam`]).
     fn plain(
         &self,
         problem: &PlanProblem,
@@ -554,196 +426,32 @@ impl BeamSearch {
             });
         }
         let v = problem.validator;
-        let robot = v.robot();
         let checks0 = v.checks();
         let budget = Budget::new(problem.limits);
         check_ends(problem)?;
-        let (start, goal) = (problem.start, problem.goal);
-        let n = robot.dof();
-        let eps = self.eps_for(n)?;
-        let offsets = self.offsets(n);
-        let q_of = |k: &Key| Joints::from_fn(n, |j| start[j] + f64::from(k[j]) * eps[j]);
-        let within = |k: &Key| robot.within_limits(&q_of(k), 0.0);
-        let mut nodes = vec![Node {
-            key: [0; MAX_DOF],
-            q: start,
-            parent: None,
-            cost: 0.0,
-        }];
-        let mut visited = Visited::default();
-        visited.insert([0; MAX_DOF], 0.0);
-        let mut beam = vec![0usize];
-        let mut closest = Closest {
-            q: start,
-            distance: dist_to_goal(&start, &goal),
-        };
-        let mut stats = PlanStats {
-            planner: self.name(),
-            ..Default::default()
-        };
-        let finish = |stats: &mut PlanStats| {
+        let mut run = PlainSearch::new(self, problem)?;
+        let finish = |stats: &mut PlanStats, it: usize| {
+            stats.iterations = it;
             stats.validity_checks = v.checks() - checks0;
             stats.planning_ms = budget.elapsed_ms();
         };
-        // Candidates checked and refused, by parent and offset: the frontier leaves them out.
-        let mut refused: Vec<(u32, u16)> = Vec::new();
-        let mut frontier: Option<Frontier> = None;
         let mut it = 0;
         loop {
-            // eq. (5), then the exact connection to the goal.
-            for &b in &beam {
-                let nd = &nodes[b];
-                let near = (0..n).all(|j| (nd.q[j] - goal[j]).abs() <= eps[j] + 1e-12);
-                if near && v.check_segment(&nd.q, &goal).is_ok() {
-                    let mut path = vec![goal];
-                    let mut at = Some(b);
-                    while let Some(i) = at {
-                        path.push(nodes[i].q);
-                        at = nodes[i].parent;
-                    }
-                    path.reverse();
-                    if path.len() >= 2 && (path[path.len() - 2] - goal).norm() == 0.0 {
-                        path.pop();
-                    }
-                    stats.iterations = it;
-                    finish(&mut stats);
-                    return Ok(outcome(problem, path, stats));
-                }
+            if let Some(path) = run.joined_to_goal() {
+                finish(&mut run.stats, it);
+                return Ok(outcome(problem, path, run.stats));
             }
             if let Some(err) = budget.exceeded(it, control) {
-                stats.iterations = it;
-                finish(&mut stats);
-                return Err(err(closest, stats));
+                finish(&mut run.stats, it);
+                return Err(err(run.closest, run.stats));
             }
             it += 1;
-            // The neighbourhood of every path's latest node, in the order the beam holds it; or,
-            // when every path has died, the frontier's best.
-            let mut cands: Vec<(f64, Key, usize, u16)> =
-                Vec::with_capacity(beam.len().max(self.k) * offsets.len());
-            let refill = beam.is_empty();
-            if let Some(f) = frontier.as_mut().filter(|_| refill) {
-                stats.refills += 1;
-                f.take(self.k * offsets.len(), &nodes, &offsets, &visited, |key| {
-                    dist_to_goal(&q_of(key), &goal)
-                })
-                .for_each(|c| cands.push(c));
-            }
-            for &b in &beam {
-                stats.expanded += 1;
-                let bkey = nodes[b].key;
-                for (o, off) in offsets.iter().enumerate() {
-                    let key = add(&bkey, off);
-                    let q = q_of(&key);
-                    if robot.within_limits(&q, 0.0) {
-                        cands.push((dist_to_goal(&q, &goal), key, b, o as u16));
-                    }
-                }
-            }
-            // Rank by dist-to-goal; at equal distance the cheaper path first, then the lattice
-            // index. The path cost (an RNE per candidate) is only needed where the ranking
-            // reaches: it is worked out one group of equal distance at a time (a lattice point
-            // reached from several parents lies in one group), which gives the order a full
-            // sort by (distance, cost, index) would, after dropping candidates no cheaper than
-            // a path already at their point and keeping the cheapest of each point (the first
-            // of equals in the beam's order).
-            cands.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let mut groups = cands.chunk_by(|a, b| a.0.total_cmp(&b.0).is_eq());
-            let mut ranked: Vec<(f64, f64, Key, usize, u16)> = Vec::new();
-            // Ranks the next group; false when none is left. A group's ranking does not depend
-            // on the checks of the groups before it (a point lies in one group only), so it
-            // may run ahead while helpers check.
-            let mut rank_group = |ranked: &mut Vec<(f64, f64, Key, usize, u16)>,
-                                  visited: &Visited,
-                                  nodes: &[Node]| {
-                let Some(group) = groups.next() else {
-                    return false;
-                };
-                let mut g: Vec<(f64, f64, Key, usize, u16)> = group
-                    .iter()
-                    .filter_map(|&(dist, key, b, o)| {
-                        let there = visited.get(&key).copied();
-                        // A point reached at no more than the parent's cost is beaten
-                        // whatever the segment costs (costs are never negative, and adding
-                        // one never rounds below the parent's): no RNE for it. Most
-                        // candidates of a search that circles a pocket are such points.
-                        if there.is_some_and(|c| c <= nodes[b].cost) {
-                            return None;
-                        }
-                        let cost =
-                            nodes[b].cost + problem.cost.segment(robot, &nodes[b].q, &q_of(&key));
-                        let beaten = there.is_some_and(|c| c <= cost);
-                        (!beaten).then_some((dist, cost, key, b, o))
-                    })
-                    .collect();
-                g.sort_by(|a, b| a.2.cmp(&b.2).then(a.1.total_cmp(&b.1)));
-                g.dedup_by(|later, earlier| later.2 == earlier.2);
-                g.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
-                ranked.extend(g);
-                true
-            };
-            let mut next = Vec::with_capacity(self.k);
-            let mut at = 0;
-            // In rank order, as many candidates as paths are still wanted (at least one per
-            // thread) are checked at a time, until `k` are valid: the same `k` as one by one.
-            while next.len() < self.k {
-                let want = (self.k - next.len()).max(checker.threads());
-                while ranked.len() < at + want && rank_group(&mut ranked, &visited, &nodes) {}
-                if at >= ranked.len() {
-                    break;
-                }
-                let end = ranked.len().min(at + want);
-                let segs: Vec<(Joints, Joints)> = ranked[at..end]
-                    .iter()
-                    .map(|c| (nodes[c.3].q, q_of(&c.2)))
-                    .collect();
-                // While helpers check, the next batch's candidates are ranked.
-                let ahead = end + want;
-                let ok = checker.check(segs.clone(), &mut || {
-                    ranked.len() < ahead && rank_group(&mut ranked, &visited, &nodes)
-                });
-                let batch = &ranked[at..end];
-                for (&(dist, cost, key, parent, o), (ok, (_, q))) in
-                    batch.iter().zip(ok.into_iter().zip(segs))
-                {
-                    if next.len() == self.k {
-                        break;
-                    }
-                    if !ok {
-                        match frontier.as_mut() {
-                            Some(f) => f.refuse(parent, o),
-                            None => refused.push((parent as u32, o)),
-                        }
-                        continue;
-                    }
-                    visited.insert(key, cost);
-                    nodes.push(Node {
-                        key,
-                        q,
-                        parent: Some(parent),
-                        cost,
-                    });
-                    next.push(nodes.len() - 1);
-                    if dist < closest.distance {
-                        closest = Closest { q, distance: dist };
-                    }
-                }
-                at = end;
-            }
-            if let Some(f) = frontier.as_mut() {
-                // What a refill took and did not check goes back; the new nodes' neighbours
-                // join.
-                if refill {
-                    f.put_back(&cands, &visited);
-                }
-                for &i in &next {
-                    f.add_node(i, &nodes, &offsets, &visited, &within, |key| {
-                        dist_to_goal(&q_of(key), &goal)
-                    });
-                }
-            }
+            let (mut cands, refill) = run.candidates();
+            let next = run.select(&mut cands, checker);
+            run.grow_frontier(&cands, refill, &next);
             control.report(&Progress {
                 iteration: it,
-                best: closest.distance,
+                best: run.closest.distance,
                 phase: if refill {
                     "beam (from the frontier)"
                 } else {
@@ -751,29 +459,293 @@ impl BeamSearch {
                 },
                 ..Default::default()
             });
-            if next.is_empty() {
-                if self.backtrack && frontier.is_none() {
-                    frontier = Some(Frontier::new(
-                        std::mem::take(&mut refused),
-                        &nodes,
-                        &offsets,
-                        &visited,
-                        &within,
-                        |key| dist_to_goal(&q_of(key), &goal),
-                    ));
-                }
-                if frontier.as_ref().is_none_or(Frontier::is_empty) {
-                    stats.iterations = it;
-                    finish(&mut stats);
-                    return Err(PlanError::BeamExhausted {
-                        closest,
-                        stats: Box::new(stats),
-                        searched_all: frontier.is_some(),
-                    });
+            if next.is_empty() && run.after_dead_beam() {
+                finish(&mut run.stats, it);
+                return Err(PlanError::BeamExhausted {
+                    closest: run.closest,
+                    stats: Box::new(run.stats),
+                    searched_all: run.frontier.is_some(),
+                });
+            }
+            run.beam = next;
+        }
+    }
+}
+
+/// A candidate: its dist-to-goal, lattice key, parent node and offset index.
+type Candidate = (f64, Key, usize, u16);
+
+/// A ranked candidate: dist-to-goal, path cost, key, parent and offset.
+type Ranked = (f64, f64, Key, usize, u16);
+
+/// One plain search's state on the lattice `start + ε ⊙ ℤⁿ`: the nodes kept, the cheapest cost
+/// at every point reached, the beam, the closest approach, and the frontier once the beam has
+/// died.
+struct PlainSearch<'s, 'p> {
+    search: &'s BeamSearch,
+    problem: &'s PlanProblem<'p>,
+    eps: Joints,
+    offsets: Vec<Key>,
+    nodes: Vec<Node>,
+    visited: Visited,
+    beam: Vec<usize>,
+    closest: Closest,
+    stats: PlanStats,
+    /// Candidates checked and refused, by parent and offset, before the frontier exists: it
+    /// leaves them out.
+    refused: Vec<(u32, u16)>,
+    frontier: Option<Frontier>,
+}
+
+impl<'s, 'p> PlainSearch<'s, 'p> {
+    fn new(search: &'s BeamSearch, problem: &'s PlanProblem<'p>) -> Result<Self, PlanError> {
+        let n = problem.validator.robot().dof();
+        let eps = search.eps_for(n)?;
+        let start = problem.start;
+        let mut visited = Visited::default();
+        visited.insert([0; MAX_DOF], 0.0);
+        Ok(Self {
+            search,
+            problem,
+            eps,
+            offsets: search.offsets(n),
+            nodes: vec![Node {
+                key: [0; MAX_DOF],
+                q: start,
+                parent: None,
+                cost: 0.0,
+            }],
+            visited,
+            beam: vec![0],
+            closest: Closest {
+                q: start,
+                distance: dist_to_goal(&start, &problem.goal),
+            },
+            stats: PlanStats {
+                planner: search.name(),
+                ..Default::default()
+            },
+            refused: Vec::new(),
+            frontier: None,
+        })
+    }
+
+    fn n(&self) -> usize {
+        self.eps.len()
+    }
+
+    /// The configuration of lattice point `k`.
+    fn q_of(&self, k: &Key) -> Joints {
+        let (start, eps) = (self.problem.start, self.eps);
+        Joints::from_fn(self.n(), |j| start[j] + f64::from(k[j]) * eps[j])
+    }
+
+    fn dist(&self, k: &Key) -> f64 {
+        dist_to_goal(&self.q_of(k), &self.problem.goal)
+    }
+
+    fn within(&self, k: &Key) -> bool {
+        self.problem
+            .validator
+            .robot()
+            .within_limits(&self.q_of(k), 0.0)
+    }
+
+    /// eq. (5), then the exact connection to the goal: the path through the first beam node
+    /// within `ε_j` of the goal in every joint whose segment to the goal is valid.
+    fn joined_to_goal(&self) -> Option<Vec<Joints>> {
+        let (v, goal, eps) = (self.problem.validator, self.problem.goal, self.eps);
+        let b = self.beam.iter().copied().find(|&b| {
+            let nd = &self.nodes[b];
+            let near = (0..self.n()).all(|j| (nd.q[j] - goal[j]).abs() <= eps[j] + 1e-12);
+            near && v.check_segment(&nd.q, &goal).is_ok()
+        })?;
+        let mut path = vec![goal];
+        let mut at = Some(b);
+        while let Some(i) = at {
+            path.push(self.nodes[i].q);
+            at = self.nodes[i].parent;
+        }
+        path.reverse();
+        if path.len() >= 2 && (path[path.len() - 2] - goal).norm() == 0.0 {
+            path.pop();
+        }
+        Some(path)
+    }
+
+    /// The neighbourhood of every path's latest node inside the joint limits, in the order the
+    /// beam holds it; or, when every path has died, the frontier's best first. Whether the
+    /// frontier refilled it.
+    fn candidates(&mut self) -> (Vec<Candidate>, bool) {
+        let k = self.search.k;
+        let mut cands: Vec<Candidate> =
+            Vec::with_capacity(self.beam.len().max(k) * self.offsets.len());
+        let refill = self.beam.is_empty();
+        if let Some(mut f) = self.frontier.take_if(|_| refill) {
+            self.stats.refills += 1;
+            let count = k * self.offsets.len();
+            cands.extend(
+                f.take(count, &self.nodes, &self.offsets, &self.visited, |key| {
+                    self.dist(key)
+                }),
+            );
+            self.frontier = Some(f);
+        }
+        let robot = self.problem.validator.robot();
+        for &b in &self.beam {
+            self.stats.expanded += 1;
+            let bkey = self.nodes[b].key;
+            for (o, off) in self.offsets.iter().enumerate() {
+                let key = add(&bkey, off);
+                let q = self.q_of(&key);
+                if robot.within_limits(&q, 0.0) {
+                    cands.push((dist_to_goal(&q, &self.problem.goal), key, b, o as u16));
                 }
             }
-            beam = next;
         }
+        (cands, refill)
+    }
+
+    /// The candidates of one group of equal dist-to-goal, ranked: candidates no cheaper than a
+    /// path already at their point dropped, the cheapest of each point kept (the first of
+    /// equals in the beam's order), then by cost and lattice index.
+    fn rank_group(&self, group: &[Candidate]) -> Vec<Ranked> {
+        let robot = self.problem.validator.robot();
+        let nodes = &self.nodes;
+        let mut g: Vec<Ranked> = group
+            .iter()
+            .filter_map(|&(dist, key, b, o)| {
+                let there = self.visited.get(&key).copied();
+                // A point reached at no more than the parent's cost is beaten whatever the
+                // segment costs (costs are never negative, and adding one never rounds below
+                // the parent's): no RNE for it. Most candidates of a search that circles a
+                // pocket are such points.
+                if there.is_some_and(|c| c <= nodes[b].cost) {
+                    return None;
+                }
+                let cost = nodes[b].cost
+                    + self
+                        .problem
+                        .cost
+                        .segment(robot, &nodes[b].q, &self.q_of(&key));
+                let beaten = there.is_some_and(|c| c <= cost);
+                (!beaten).then_some((dist, cost, key, b, o))
+            })
+            .collect();
+        g.sort_by(|a, b| a.2.cmp(&b.2).then(a.1.total_cmp(&b.1)));
+        g.dedup_by(|later, earlier| later.2 == earlier.2);
+        g.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+        g
+    }
+
+    /// Ranks by dist-to-goal; at equal distance the cheaper path first, then the lattice index.
+    /// The path cost (an RNE per candidate) is only needed where the ranking reaches, so it is
+    /// worked out one group of equal distance at a time (a lattice point reached from several
+    /// parents lies in one group), which gives the order a full sort by (distance, cost, index)
+    /// would. In rank order, as many candidates as paths are still wanted (at least one per
+    /// thread) are checked at a time until `k` are valid: the same `k` as one by one. While
+    /// helpers check, the next batch is ranked. The valid ones become nodes; the new beam.
+    fn select(&mut self, cands: &mut [Candidate], checker: &Checker) -> Vec<usize> {
+        let k = self.search.k;
+        cands.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut groups = cands.chunk_by(|a, b| a.0.total_cmp(&b.0).is_eq());
+        let mut ranked: Vec<Ranked> = Vec::new();
+        let mut next = Vec::with_capacity(k);
+        let mut at = 0;
+        while next.len() < k {
+            let want = (k - next.len()).max(checker.threads());
+            // A group's ranking does not depend on the checks of the groups before it (a point
+            // lies in one group only), so it may run ahead while helpers check.
+            let mut rank_next = |ranked: &mut Vec<Ranked>, this: &Self| match groups.next() {
+                Some(group) => {
+                    ranked.extend(this.rank_group(group));
+                    true
+                }
+                None => false,
+            };
+            while ranked.len() < at + want && rank_next(&mut ranked, self) {}
+            if at >= ranked.len() {
+                break;
+            }
+            let end = ranked.len().min(at + want);
+            let segs: Vec<(Joints, Joints)> = ranked[at..end]
+                .iter()
+                .map(|c| (self.nodes[c.3].q, self.q_of(&c.2)))
+                .collect();
+            let ahead = end + want;
+            let ok = {
+                let this = &*self;
+                checker.check(segs.clone(), &mut || {
+                    ranked.len() < ahead && rank_next(&mut ranked, this)
+                })
+            };
+            for (i, (ok, (_, q))) in (at..end).zip(ok.into_iter().zip(segs)) {
+                if next.len() == k {
+                    break;
+                }
+                let (dist, cost, key, parent, o) = ranked[i];
+                if !ok {
+                    match self.frontier.as_mut() {
+                        Some(f) => f.refuse(parent, o),
+                        None => self.refused.push((parent as u32, o)),
+                    }
+                    continue;
+                }
+                self.visited.insert(key, cost);
+                self.nodes.push(Node {
+                    key,
+                    q,
+                    parent: Some(parent),
+                    cost,
+                });
+                next.push(self.nodes.len() - 1);
+                if dist < self.closest.distance {
+                    self.closest = Closest { q, distance: dist };
+                }
+            }
+            at = end;
+        }
+        next
+    }
+
+    /// Keeps the frontier up: what a refill took and did not check goes back, and the new
+    /// nodes' neighbours join.
+    fn grow_frontier(&mut self, cands: &[Candidate], refill: bool, next: &[usize]) {
+        let Some(mut f) = self.frontier.take() else {
+            return;
+        };
+        if refill {
+            f.put_back(cands, &self.visited);
+        }
+        for &i in next {
+            f.add_node(
+                i,
+                &self.nodes,
+                &self.offsets,
+                &self.visited,
+                &|k| self.within(k),
+                |k| self.dist(k),
+            );
+        }
+        self.frontier = Some(f);
+    }
+
+    /// Every path has died: with backtracking the frontier is built the first time (from every
+    /// node kept, less the candidates refused so far). Whether the search must stop: no
+    /// backtracking, or nothing left on the frontier.
+    fn after_dead_beam(&mut self) -> bool {
+        if self.search.backtrack && self.frontier.is_none() {
+            let refused = std::mem::take(&mut self.refused);
+            self.frontier = Some(Frontier::new(
+                refused,
+                &self.nodes,
+                &self.offsets,
+                &self.visited,
+                &|k| self.within(k),
+                |k| self.dist(k),
+            ));
+        }
+        self.frontier.as_ref().is_none_or(Frontier::is_empty)
     }
 }
 

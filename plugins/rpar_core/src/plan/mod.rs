@@ -3,6 +3,7 @@
 //! intermediate goals, shortening and smoothing, and time parameterisation.
 
 mod beam;
+mod checker;
 mod post;
 mod rrt;
 mod task;
@@ -17,10 +18,11 @@ use crate::job::JobControl;
 use crate::robot::{Joints, MAX_DOF, MIN_DOF, RobotModel};
 use crate::validity::{Invalid, Validator};
 
-pub use beam::{BeamSearch, MAX_THREADS, Neighbourhood};
+pub use beam::{AUTO_COARSE_MAX, BeamSearch, Neighbourhood, auto_coarse};
+pub use checker::MAX_THREADS;
 pub use post::{shortcut, smooth};
 pub use rrt::RrtConnect;
-pub use task::{PlannerChoice, TaskPlan, TaskSettings, plan_task};
+pub use task::{PlannerChoice, Search, TaskPlan, TaskSettings, fewest_waypoints, plan_task};
 pub use timing::{Profile, TimedPath, time_parameterise};
 
 /// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths
@@ -88,6 +90,12 @@ pub struct PlanProblem<'a> {
 pub struct PlanStats {
     /// The planner's name.
     pub planner: &'static str,
+    /// Beam search: which search ran, `paper` (§3.3 exactly), `plain` (at `ε`, going on from the
+    /// frontier when the beam dies), `coarse_to_fine`, or `coarse_to_fine_fell_back` (the coarse
+    /// stage found nothing and the plain search ran); empty for other planners.
+    pub search: &'static str,
+    /// Beam search: the coarse factor `C` the search ran at (1: none).
+    pub coarse: u32,
     /// Iterations run.
     pub iterations: usize,
     /// Nodes expanded (beam: nodes whose neighbourhood was built; RRT: extensions tried).

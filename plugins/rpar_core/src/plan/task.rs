@@ -29,7 +29,8 @@ pub enum PlannerChoice {
         /// Neighbourhood.
         #[serde(default)]
         neighbourhood: Neighbourhood,
-        /// Coarse to fine: search at `coarse·ε`, then refine at `ε` (0: the plain search).
+        /// Coarse to fine: search at `coarse·ε`, then refine at `ε`; 0 (the default): the factor
+        /// picked for each leg ([`super::auto_coarse`]); 1: the plain search at `ε`.
         #[serde(default)]
         coarse: u32,
         /// Threads that check each iteration's candidates (0, the default: one per core).
@@ -40,6 +41,10 @@ pub enum PlannerChoice {
         /// false: the paper's search exactly, which stops with "beam exhausted").
         #[serde(default = "super::beam::yes")]
         backtrack: bool,
+        /// `paper`: the paper's search exactly (§3.3), whatever `coarse` and `backtrack` say:
+        /// no coarse stage, no backtracking.
+        #[serde(default)]
+        search: Search,
     },
     /// RRT-Connect.
     RrtConnect,
@@ -55,6 +60,7 @@ impl Default for PlannerChoice {
             coarse: b.coarse,
             threads: b.threads,
             backtrack: b.backtrack,
+            search: Search::Default,
         }
     }
 }
@@ -70,6 +76,7 @@ impl PlannerChoice {
                 coarse,
                 threads,
                 backtrack,
+                search,
             } => {
                 if *k == 0 {
                     return Err(PlanError::Settings {
@@ -77,18 +84,38 @@ impl PlannerChoice {
                     });
                 }
                 let eps: Vec<f64> = eps_deg.iter().map(|d| d.to_radians()).collect();
-                Box::new(BeamSearch {
-                    k: *k,
-                    eps: super::eps_from(&eps)?,
-                    neighbourhood: *neighbourhood,
-                    coarse: *coarse,
-                    threads: *threads,
-                    backtrack: *backtrack,
+                let eps = super::eps_from(&eps)?;
+                Box::new(match search {
+                    Search::Paper => BeamSearch {
+                        neighbourhood: *neighbourhood,
+                        threads: *threads,
+                        ..BeamSearch::paper(*k, eps)
+                    },
+                    Search::Default => BeamSearch {
+                        k: *k,
+                        eps,
+                        neighbourhood: *neighbourhood,
+                        coarse: *coarse,
+                        threads: *threads,
+                        backtrack: *backtrack,
+                    },
                 })
             }
             Self::RrtConnect => Box::new(RrtConnect::default()),
         })
     }
+}
+
+/// Which beam search runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Search {
+    /// rpar's search: coarse to fine as `coarse` says, going on from the frontier as
+    /// `backtrack` says.
+    #[default]
+    Default,
+    /// The paper's §3.3 search exactly: at `ε` only, stopping when every path dies.
+    Paper,
 }
 
 /// Settings of a whole task.
@@ -197,6 +224,20 @@ impl TaskPlan {
     }
 }
 
+/// A leg's path as a programmer would write it: shortcut, corners cut by `smooth` rounds of
+/// validated corner cutting, then shortcut again over the cut corners, so that the fewest
+/// waypoints remain whose segments pass the planner's own segment check. The robot stops at
+/// every waypoint of the timed path and a program blends through them, so each waypoint left
+/// costs cycle time and a line of the program. Never longer than the search's path.
+pub fn fewest_waypoints(
+    validator: &Validator,
+    path: &[Joints],
+    smooth_rounds: usize,
+) -> Vec<Joints> {
+    let cut = smooth(validator, &shortcut(validator, path), smooth_rounds, 0.25);
+    shortcut(validator, &cut)
+}
+
 /// Plans `configurations` (start, intermediates, goal) leg by leg in `validator`'s CFV.
 pub fn plan_task(
     robot: &RobotModel,
@@ -222,12 +263,7 @@ pub fn plan_task(
     let mut waypoints: Vec<Joints> = Vec::new();
     let mut leg_waypoints = Vec::new();
     for o in &legs {
-        let post = smooth(
-            validator,
-            &shortcut(validator, &o.waypoints),
-            settings.smooth,
-            0.25,
-        );
+        let post = fewest_waypoints(validator, &o.waypoints, settings.smooth);
         let skip = usize::from(!waypoints.is_empty());
         waypoints.extend(post.iter().skip(skip).copied());
         leg_waypoints.push(post);

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::Value;
 
-mod common;
+use crate::common;
 
 fn rpar(args: &[&str]) -> (i32, String, String) {
     common::run(args)

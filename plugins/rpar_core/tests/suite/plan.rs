@@ -260,7 +260,7 @@ fn where_two_branches_meet_the_cheaper_is_kept() {
         k: 4,
         eps: Joints::repeat(6, eps),
         neighbourhood: Neighbourhood::Axis,
-        coarse: 0,
+        coarse: 1,
         threads: 1,
         backtrack: true,
     };
@@ -312,7 +312,7 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
         k: 4,
         eps: Joints::repeat(6, 0.08),
         neighbourhood: Neighbourhood::Full,
-        coarse: 0,
+        coarse: 1,
         threads: 1,
         backtrack: true,
     };
@@ -457,7 +457,10 @@ fn time_parameterisation_respects_every_limit() {
 fn coarse_to_fine_keeps_to_the_fine_lattice_and_falls_back_to_the_plain_search() {
     let (robot, a, b, cfv) = reference_task().expect("task");
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-    let plain = BeamSearch::default();
+    let plain = BeamSearch {
+        coarse: 1,
+        ..BeamSearch::default()
+    };
     let eps = plain.eps[0];
     let coarse = BeamSearch {
         coarse: 4,
@@ -543,7 +546,7 @@ fn the_beam_finds_the_same_path_on_any_number_of_threads() {
     // once.) Each run has a fresh validator, so that no run inherits another's remembered
     // checks.
     let (robot, a, b, cfv) = reference_task().expect("task");
-    for (coarse, k) in [(0, 8), (0, 3), (4, 8)] {
+    for (coarse, k) in [(1, 8), (1, 3), (4, 8), (0, 8)] {
         let run = |threads: usize| {
             let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
             let beam = BeamSearch {
@@ -582,6 +585,7 @@ fn the_beam_goes_on_from_the_frontier_where_the_papers_search_dies() {
         let beam = BeamSearch {
             k,
             eps: Joints::repeat(6, eps),
+            coarse: 1,
             threads: 1,
             backtrack,
             ..BeamSearch::default()
@@ -677,6 +681,7 @@ fn with_no_path_the_frontier_runs_dry_after_every_reachable_point() {
     let beam = BeamSearch {
         k: 4,
         eps: Joints::repeat(6, eps),
+        coarse: 1,
         threads: 1,
         ..BeamSearch::default()
     };

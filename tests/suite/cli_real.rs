@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde_json::Value;
 
-mod common;
+use crate::common;
 
 fn tmp(name: &str) -> PathBuf {
     common::tmp("cli-real", name)

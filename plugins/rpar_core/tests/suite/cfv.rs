@@ -2,7 +2,7 @@
 //! index, no boxes) for containment and swept checks, closed-form and Monte Carlo volumes, and
 //! round trips of painting, undo and files.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

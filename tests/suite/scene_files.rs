@@ -2,7 +2,7 @@
 //! scenes fail before anything is rendered or written, naming the file, line and column or the
 //! field, and what was expected.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! Jacobian and the potential energy of the shipped `ur5e` and `panda`; IK round trips on every
 //! solver family; and each bad URDF's own error.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{FRAC_PI_4, PI};
 use std::path::{Path, PathBuf};

@@ -2,7 +2,7 @@
 //! the numerical gradient of the potential energy, and the power balance of the full
 //! Newton–Euler dynamics against energy computed from finite differences of FK.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{FRAC_PI_4, PI};
 

@@ -5,7 +5,7 @@
 //! Fig. 14 scene is drawn where its spheres are; a URDF robot is drawn with its meshes; and the
 //! CPU render path draws the picture the full path draws.
 
-mod common;
+use crate::common;
 
 use bevy::asset::RenderAssetUsages;
 use bevy::image::{CompressedImageFormats, Image, ImageSampler, ImageType};

@@ -10,7 +10,7 @@ use rpar_core::follow::{rotation_minimising_frames, start_frame, tangents};
 use rpar_core::{Joints, RobotModel};
 use serde_json::Value;
 
-mod common;
+use crate::common;
 
 fn rpar(args: &[&str]) -> (i32, Value, String) {
     common::run_json(args)

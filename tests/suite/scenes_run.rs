@@ -4,7 +4,7 @@
 //! the formats each robot gets) and the PLY are well formed. A failing expectation exits 3; the
 //! scene parser never panics on mutated input.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 
@@ -243,4 +243,44 @@ fn the_scene_parser_never_panics_on_mutated_input() {
         let text = String::from_utf8_lossy(&b);
         let _ = Scene::from_str(&text, path);
     }
+}
+
+/// `search: paper` is the paper's §3.3 search; on Fig. 14 its beam never dies, so it is the
+/// search every scene ran before coarse to fine became the default (`coarse: 1`, going on from
+/// the frontier), node for node: the same waypoints, iterations and expansions, no refill. The
+/// default plans the same leg coarse to fine and says so.
+#[test]
+fn the_papers_search_on_fig_14_is_the_former_default_node_for_node() {
+    use rpar_core::job::JobControl;
+    use rpar_core::plan::{TaskSettings, plan_task};
+    let scene = Scene::load(Path::new("scenes/pick_place_full.ron")).expect("Fig. 14");
+    let (_, qs) = &scene.tasks[0];
+    let plan = |settings: &str| {
+        let settings: TaskSettings = ron::from_str(settings).expect("settings");
+        let v = Validator::new(&scene.robot, &scene.cfv, &[], CheckSettings::default());
+        plan_task(&scene.robot, &v, qs, &settings, &JobControl::none()).expect("a path")
+    };
+    let paper = plan("(planner: beam(k: 8, eps_deg: [3.0], search: paper))");
+    let former = plan("(planner: beam(k: 8, eps_deg: [3.0], coarse: 1))");
+    let default = plan("(planner: beam(k: 8, eps_deg: [3.0]))");
+    let (p, f) = (&paper.legs[0], &former.legs[0]);
+    assert_eq!(p.waypoints, f.waypoints, "node for node");
+    assert_eq!(p.stats.iterations, f.stats.iterations);
+    assert_eq!(p.stats.expanded, f.stats.expanded);
+    assert_eq!((p.stats.refills, f.stats.refills), (0, 0));
+    assert_eq!((p.stats.search, f.stats.search), ("paper", "plain"));
+    assert_eq!((p.stats.coarse, f.stats.coarse), (1, 1));
+    let d = &default.legs[0];
+    assert!(
+        d.stats.search.starts_with("coarse_to_fine"),
+        "{}",
+        d.stats.search
+    );
+    assert!((2..=4).contains(&d.stats.coarse), "C = {}", d.stats.coarse);
+    assert!(
+        d.stats.iterations < p.stats.iterations / 2,
+        "{} vs {}",
+        d.stats.iterations,
+        p.stats.iterations
+    );
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use rpar_core::{Joints, RobotModel};
 use serde_json::Value;
 
-mod common;
+use crate::common;
 
 fn rpar(args: &[&str]) -> (i32, Value, String) {
     common::run_json(args)

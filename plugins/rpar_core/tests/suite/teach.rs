@@ -2,7 +2,7 @@
 //! is reachable, refused targets leave the joints untouched, and crossing a wrist singularity
 //! never makes a joint move faster than its speed limit.
 
-mod common;
+use crate::common;
 
 use rpar_core::rng::SplitMix64;
 use rpar_core::teach::{TeachSettings, TeachState, teach_step};

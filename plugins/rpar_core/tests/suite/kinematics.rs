@@ -2,7 +2,7 @@
 //! textbook DH implementation fed the Robotics Toolbox's PUMA 560 table, hand-derived poses,
 //! finite differences of FK, and FK→IK→FK round trips over every branch.
 
-mod common;
+use crate::common;
 
 use std::collections::HashSet;
 use std::f64::consts::{FRAC_PI_2, PI};

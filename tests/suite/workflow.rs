@@ -4,7 +4,7 @@
 //! cancel, playback, Cartesian jogging, recording and learning a curve, the workflow states,
 //! and saving and loading the session.
 
-mod harness;
+use crate::harness;
 
 use bevy::prelude::*;
 use harness::{FakeCamera, at};

@@ -2,11 +2,11 @@
 //! pool to a `PlannedPath` whose every segment the CFV check accepts, progress is reported, and
 //! cancelling stops the job and leaves no job behind. The CFV's spheres become entities.
 
-mod harness;
+use crate::harness;
 
 use bevy::prelude::*;
 use rpar_cfv::{CfvSphere, CfvVolume};
-use rpar_core::plan::{PlanError, PlannerChoice, TaskSettings};
+use rpar_core::plan::{PlanError, PlannerChoice, Search, TaskSettings};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_planner::{CancelJob, JobProgress, PlanFailed, PlanJob, PlanRequest, PlannedPath};
 
@@ -73,9 +73,10 @@ fn cancelling_stops_the_job_and_leaves_none_behind() {
             k: 8,
             eps_deg: vec![0.01],
             neighbourhood: Default::default(),
-            coarse: 0,
+            coarse: 1,
             threads: 1,
             backtrack: true,
+            search: Search::Default,
         },
         max_iterations: 10_000_000,
         max_time_s: 600.0,

@@ -3,7 +3,7 @@
 //! freezes when B is lost, the probe drives the robot through IK, an unreachable pose is refused
 //! and flagged, and robots can be swapped at the base.
 
-mod harness;
+use crate::harness;
 
 use bevy::prelude::*;
 use harness::{DT, FakeCamera, at};

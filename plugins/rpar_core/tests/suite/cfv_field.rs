@@ -9,7 +9,7 @@ use rpar_core::cfv::{Cfv, ContainSettings, Shape, Sphere};
 use rpar_core::pose::{self, Pose};
 use rpar_core::rng::SplitMix64;
 
-mod common;
+use crate::common;
 
 /// Oracle: the largest one-sphere depth of `p` (negative: outside every sphere).
 fn one_sphere_depth(spheres: &[Sphere], p: &Vector3<f64>) -> f64 {

@@ -9,7 +9,7 @@ use rpar_core::cfv::{Cfv, ContainSettings};
 use rpar_core::scenario::reference_task;
 use serde_json::Value;
 
-mod common;
+use crate::common;
 
 fn rpar(args: &[&str]) -> (i32, Value, String) {
     common::run_json(args)

@@ -1,0 +1,4 @@
+//! rpar_planner's integration tests as one test binary (one link instead of one per file): each
+//! module is one area, run with `cargo test -p rpar_planner --test suite AREA::`.
+
+mod planner;

@@ -1,0 +1,19 @@
+//! The app's integration tests as one test binary (one link instead of one per file): each
+//! module is one area, run with `cargo test -p rpar --test suite AREA::`.
+
+mod ar_view;
+mod cli_cfv;
+mod cli_curve;
+mod cli_errors;
+mod cli_kin;
+mod cli_plan;
+mod cli_real;
+mod cli_track;
+mod common;
+mod harness;
+mod jobs;
+mod perturbed;
+mod scene_files;
+mod scenes_run;
+mod screenshot;
+mod workflow;
