@@ -158,3 +158,50 @@ fn demo_runs_and_passes_its_checks() {
         out.status.code()
     );
 }
+
+/// Hand-edited copies of the UR5e's URDF that cannot be right: `rpar kin fk` and `rpar kin
+/// gravity` exit 2 naming the file, the line, the joint or link and what was expected, and
+/// print nothing on stdout (they used to print `null` poses and torques with exit 0).
+#[test]
+fn robot_files_that_cannot_be_right_exit_2_with_their_line() {
+    let text = std::fs::read_to_string("assets/robots/ur5e/ur5e.urdf").expect("urdf");
+    let dir = crate::common::tmp("cli_kin", "bad_urdf");
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let q = "0,-1.2,1.2,0,1.5,0";
+    for (name, from, to, expected) in [
+        (
+            "nan_origin.urdf",
+            "xyz=\"0 0 0.1625\"",
+            "xyz=\"0 0 nan\"",
+            "joint 'shoulder_pan_joint'",
+        ),
+        (
+            "nan_mass.urdf",
+            "<mass value=\"3.7\"/>",
+            "<mass value=\"nan\"/>",
+            "link 'shoulder_link'",
+        ),
+        (
+            "negative_mass.urdf",
+            "<mass value=\"3.7\"/>",
+            "<mass value=\"-8\"/>",
+            "at least 0 kg",
+        ),
+    ] {
+        let at = text.find(from).expect("needle");
+        let line = text[..at].lines().count();
+        let file = dir.join(name);
+        std::fs::write(&file, text.replacen(from, to, 1)).expect("write");
+        let robot = file.to_str().expect("utf-8");
+        for verb in ["fk", "gravity"] {
+            let (code, out, stderr) = rpar(&["kin", verb, "--robot", robot, "--q", q]);
+            assert_eq!(code, 2, "{name} {verb}: {stderr}");
+            assert_eq!(out, Value::Null, "{name} {verb}: nothing on stdout");
+            assert!(
+                stderr.contains(&format!("{name}:{line}:")),
+                "{name}: {stderr}"
+            );
+            assert!(stderr.contains(expected), "{name}: {stderr}");
+        }
+    }
+}

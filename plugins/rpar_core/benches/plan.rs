@@ -1,8 +1,9 @@
 //! Criterion benchmarks of the Class I planners side by side on the reference task: a PUMA 560
 //! move through a tube of 40 spheres (radius 0.12 m) arcing between two end-effector positions.
 //! Path quality and validity checks are printed once per planner before timing. `beam` is the
-//! plain §3.3 search on one thread, `beam_2_threads` the same search with its candidates checked
-//! on two, `beam_coarse4` the coarse-to-fine option at 4ε.
+//! plain §3.3 search at ε on one thread (`coarse: 1`), `beam_2_threads` the same search with its
+//! candidates checked on two, `beam_coarse4` coarse to fine at 4ε, `beam_default` the default
+//! search (coarse to fine at the factor it picks).
 
 use std::hint::black_box;
 
@@ -20,11 +21,17 @@ fn bench(c: &mut Criterion) {
     };
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
     let beam = BeamSearch {
+        coarse: 1,
         threads: 1,
         ..BeamSearch::default()
     };
     let beam2 = BeamSearch {
+        coarse: 1,
         threads: 2,
+        ..BeamSearch::default()
+    };
+    let default = BeamSearch {
+        threads: 1,
         ..BeamSearch::default()
     };
     let coarse = BeamSearch {
@@ -43,6 +50,7 @@ fn bench(c: &mut Criterion) {
         ("beam_2_threads", &beam2),
         ("beam_coarse4", &coarse),
         ("beam_coarse4_2_threads", &coarse2),
+        ("beam_default", &default),
         ("rrt-connect", &rrt),
     ] {
         let problem = PlanProblem {

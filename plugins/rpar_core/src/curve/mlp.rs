@@ -53,9 +53,6 @@ impl Mlp {
     fn w1(&self, h: usize) -> f64 {
         self.w[h]
     }
-    fn b1(&self, h: usize) -> f64 {
-        self.w[self.hidden + h]
-    }
     fn w2(&self, k: usize, h: usize) -> f64 {
         self.w[2 * self.hidden + k * self.hidden + h]
     }
@@ -65,8 +62,10 @@ impl Mlp {
 
     /// Hidden activations `z_h = tanh(w1_h·t + b1_h)`.
     fn hidden_at(&self, t: f64, z: &mut [f64]) {
-        for (h, zh) in z.iter_mut().enumerate() {
-            *zh = tanh(self.w1(h) * t + self.b1(h));
+        let w = self.w.as_slice();
+        let (w1, b1) = (&w[..self.hidden], &w[self.hidden..2 * self.hidden]);
+        for ((zh, w1h), b1h) in z.iter_mut().zip(w1).zip(b1) {
+            *zh = tanh(w1h * t + b1h);
         }
     }
 
@@ -87,8 +86,15 @@ impl Mlp {
     /// The output `y(t)`.
     pub fn forward(&self, t: f64) -> Vector3<f64> {
         self.with_hidden(t, |z| {
+            let hn = self.hidden;
+            let w2 = &self.w.as_slice()[2 * hn..5 * hn];
             Vector3::from_fn(|k, _| {
-                self.b2(k) + (0..self.hidden).map(|h| self.w2(k, h) * z[h]).sum::<f64>()
+                self.b2(k)
+                    + w2[k * hn..(k + 1) * hn]
+                        .iter()
+                        .zip(z)
+                        .map(|(w, zh)| w * zh)
+                        .sum::<f64>()
             })
         })
     }
@@ -173,26 +179,41 @@ impl Mlp {
             }
             ed += 0.5 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
             let t2 = tn * tn;
+            // The same sums in the same order as indexing would, over slices (no bounds checks
+            // in the inner loops, which the compiler can then vectorise).
             for a in 0..hn {
                 let sa = s[a];
                 let row = a * hn;
-                for b in a..hn {
-                    let p = sa * s[b];
-                    a0[row + b] += p;
-                    a1[row + b] += p * tn;
-                    a2[row + b] += p * t2;
+                let tail = &s[a..hn];
+                let (r0, r1, r2) = (
+                    &mut a0[row + a..row + hn],
+                    &mut a1[row + a..row + hn],
+                    &mut a2[row + a..row + hn],
+                );
+                for (((x0, x1), x2), sb) in r0
+                    .iter_mut()
+                    .zip(r1.iter_mut())
+                    .zip(r2.iter_mut())
+                    .zip(tail)
+                {
+                    let p = sa * sb;
+                    *x0 += p;
+                    *x1 += p * tn;
+                    *x2 += p * t2;
                 }
                 let rowq = a * (hn + 1);
                 let (sa0, sa1) = (sa, sa * tn);
-                for b in 0..=hn {
-                    q0[rowq + b] += sa0 * v[b];
-                    q1[rowq + b] += sa1 * v[b];
+                let (p0, p1) = (&mut q0[rowq..rowq + hn + 1], &mut q1[rowq..rowq + hn + 1]);
+                for ((x0, x1), vb) in p0.iter_mut().zip(p1.iter_mut()).zip(&v[..=hn]) {
+                    *x0 += sa0 * vb;
+                    *x1 += sa1 * vb;
                 }
             }
             for a in 0..=hn {
                 let row = a * (hn + 1);
-                for b in a..=hn {
-                    vv[row + b] += v[a] * v[b];
+                let va = v[a];
+                for (x, vb) in vv[row + a..row + hn + 1].iter_mut().zip(&v[a..=hn]) {
+                    *x += va * vb;
                 }
             }
             for h in 0..hn {

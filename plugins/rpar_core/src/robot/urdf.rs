@@ -92,6 +92,25 @@ pub enum UrdfError {
         /// Their names.
         joints: String,
     },
+    /// A number that cannot be right: not finite, a negative mass, an inertia tensor that is
+    /// not positive semi-definite.
+    #[error("{path}:{line}: {owner}: <{element}> {attribute}=\"{value}\": {message}")]
+    Value {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line of the element.
+        line: u32,
+        /// The joint or link it belongs to, as `joint 'name'` or `link 'name'`.
+        owner: String,
+        /// The element.
+        element: String,
+        /// The attribute.
+        attribute: String,
+        /// The attribute as written.
+        value: String,
+        /// What was expected.
+        message: String,
+    },
     /// A joint on the chain that rpar cannot use.
     #[error("{path}:{line}: joint '{joint}': {message}")]
     Joint {
@@ -349,6 +368,7 @@ fn check(text: &str, path: &Path) -> Result<Checked, UrdfError> {
                 name,
             });
         }
+        check_numbers(n, path, line_of(n))?;
         match tag.name() {
             // Top-level joints only: a <transmission> names joints too.
             "joint" if ns.is_empty() && n.parent_element() == Some(doc.root_element()) => {
@@ -380,6 +400,127 @@ fn check(text: &str, path: &Path) -> Result<Checked, UrdfError> {
         with_inertial,
         fixed_text: fixed,
     })
+}
+
+/// The joint or link an element belongs to, for errors: `joint 'name'`, `link 'name'`, or the
+/// element itself.
+fn owner_of(n: roxmltree::Node) -> String {
+    n.ancestors()
+        .filter(|a| a.is_element())
+        .find(|a| matches!(a.tag_name().name(), "joint" | "link"))
+        .map_or_else(
+            || format!("<{}>", n.tag_name().name()),
+            |a| {
+                format!(
+                    "{} '{}'",
+                    a.tag_name().name(),
+                    a.attribute("name").unwrap_or("?")
+                )
+            },
+        )
+}
+
+/// The numeric attributes of URDF elements that rpar reads (origins, axes, limits, dynamics,
+/// inertials, geometry), each checked to be finite; masses not negative and inertia tensors
+/// positive semi-definite, so that a hand-edited file with `nan` or a sign slip is refused with
+/// its line instead of giving `null` poses or negative torques.
+fn check_numbers(n: roxmltree::Node, path: &Path, line: u32) -> Result<(), UrdfError> {
+    const NUMERIC: &[(&str, &[&str])] = &[
+        ("origin", &["xyz", "rpy"]),
+        ("axis", &["xyz"]),
+        ("limit", &["lower", "upper", "effort", "velocity"]),
+        ("dynamics", &["damping", "friction"]),
+        ("mass", &["value"]),
+        ("inertia", &["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]),
+        ("box", &["size"]),
+        ("cylinder", &["radius", "length"]),
+        ("sphere", &["radius"]),
+        ("mesh", &["scale"]),
+        (
+            "safety_controller",
+            &[
+                "soft_lower_limit",
+                "soft_upper_limit",
+                "k_position",
+                "k_velocity",
+            ],
+        ),
+    ];
+    let tag = n.tag_name().name();
+    let Some((_, attrs)) = NUMERIC.iter().find(|(t, _)| *t == tag) else {
+        return Ok(());
+    };
+    let err = |attribute: &str, value: &str, message: String| UrdfError::Value {
+        path: path.to_path_buf(),
+        line,
+        owner: owner_of(n),
+        element: tag.to_string(),
+        attribute: attribute.to_string(),
+        value: value.to_string(),
+        message,
+    };
+    let mut values = HashMap::new();
+    for &a in *attrs {
+        let Some(v) = n.attribute(a) else { continue };
+        for tok in v.split_whitespace() {
+            // A malformed number is urdf-rs's to report; a parsed `nan` or `inf` is ours.
+            if let Ok(x) = tok.parse::<f64>() {
+                if !x.is_finite() {
+                    return Err(err(
+                        a,
+                        v,
+                        format!("expected a finite number, found `{tok}`"),
+                    ));
+                }
+                values.insert(a, x);
+            }
+        }
+    }
+    match tag {
+        "mass" => {
+            if let Some(&m) = values.get("value")
+                && m < 0.0
+            {
+                return Err(err(
+                    "value",
+                    n.attribute("value").unwrap_or(""),
+                    format!("expected a mass of at least 0 kg, found {m} kg"),
+                ));
+            }
+        }
+        "inertia" => {
+            let g = |k: &str| values.get(k).copied().unwrap_or(0.0);
+            let m = Matrix3::new(
+                g("ixx"),
+                g("ixy"),
+                g("ixz"),
+                g("ixy"),
+                g("iyy"),
+                g("iyz"),
+                g("ixz"),
+                g("iyz"),
+                g("izz"),
+            );
+            let eig = m.symmetric_eigenvalues();
+            let scale = eig.iter().fold(0.0f64, |a, e| a.max(e.abs())).max(1e-12);
+            if let Some(min) = eig.iter().copied().reduce(f64::min)
+                && min < -1e-9 * scale
+            {
+                return Err(err(
+                    "ixx",
+                    n.attribute("ixx").unwrap_or(""),
+                    format!(
+                        "the inertia tensor is not positive semi-definite (eigenvalues {:.3e}, \
+                         {:.3e}, {:.3e} kg·m²); expected ixx, iyy, izz ≥ 0 that satisfy the \
+                         triangle inequality, with small products",
+                        eig[0], eig[1], eig[2]
+                    ),
+                ));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -474,11 +615,31 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
                 )));
             }
         }
-        if parent_joint.insert(j.child.link.as_str(), k).is_some() {
+        if let Some(first) = parent_joint.insert(j.child.link.as_str(), k) {
             return Err(tree_err(format!(
-                "link '{}' is the child of two joints",
-                j.child.link
+                "link '{}' has two parents: it is the child of joint '{}' and of joint '{}'; \
+                 expected one parent joint per link (a tree)",
+                j.child.link, robot.joints[first].name, j.name
             )));
+        }
+    }
+    // A loop of joints: walking up from any of its links comes back to it.
+    for l in &robot.links {
+        let mut seen = vec![l.name.as_str()];
+        let mut cur = l.name.as_str();
+        while let Some(&k) = parent_joint.get(cur) {
+            cur = robot.joints[k].parent.link.as_str();
+            if let Some(at) = seen.iter().position(|s| *s == cur) {
+                let mut cycle: Vec<&str> = seen[at..].to_vec();
+                cycle.reverse();
+                cycle.push(cycle[0]);
+                return Err(tree_err(format!(
+                    "the joints form a cycle: {} (each link is the parent of the next); \
+                     expected a tree",
+                    cycle.join(" → ")
+                )));
+            }
+            seen.push(cur);
         }
     }
     let roots: Vec<&str> = robot

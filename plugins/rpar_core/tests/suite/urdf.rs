@@ -355,3 +355,110 @@ fn a_negative_axis_turns_its_joint_the_other_way_and_keeps_the_closed_form() {
         }
     }
 }
+
+/// The shipped UR5e's URDF with one edit, loaded where its meshes are.
+fn edited_ur5e(edit: impl Fn(&str) -> String) -> Result<RobotModel, UrdfError> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/ur5e");
+    let text = std::fs::read_to_string(dir.join("ur5e.urdf")).expect("urdf");
+    let edited = edit(&text);
+    assert_ne!(edited, text, "the edit applies");
+    from_urdf_str(&edited, &dir.join("edited.urdf"), &LoadOptions::default())
+}
+
+/// The 1-based line of the first occurrence of `needle` in the shipped UR5e's URDF.
+fn ur5e_line(needle: &str) -> u32 {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/ur5e");
+    let text = std::fs::read_to_string(dir.join("ur5e.urdf")).expect("urdf");
+    let at = text.find(needle).expect("needle");
+    text[..at].lines().count() as u32 + u32::from(text[..at].ends_with('\n'))
+}
+
+#[test]
+fn numbers_that_cannot_be_right_are_refused_with_their_line_and_owner() {
+    // A joint origin of `0 0 nan`, a mass of nan, a mass of −8 kg, an infinite axis, and an
+    // inertia tensor with a negative moment: each names its line, its joint or link and what
+    // was expected.
+    let cases: [(&str, &str, &str, &str); 5] = [
+        (
+            "<origin rpy=\"0 0 0\" xyz=\"0 0 0.1625\"/>",
+            "<origin rpy=\"0 0 0\" xyz=\"0 0 nan\"/>",
+            "joint 'shoulder_pan_joint'",
+            "expected a finite number, found `nan`",
+        ),
+        (
+            "<mass value=\"3.7\"/>",
+            "<mass value=\"nan\"/>",
+            "link 'shoulder_link'",
+            "expected a finite number",
+        ),
+        (
+            "<mass value=\"3.7\"/>",
+            "<mass value=\"-8\"/>",
+            "link 'shoulder_link'",
+            "expected a mass of at least 0 kg, found -8 kg",
+        ),
+        (
+            "<axis xyz=\"0 0 1\"/>",
+            "<axis xyz=\"0 0 inf\"/>",
+            "joint 'shoulder_pan_joint'",
+            "expected a finite number, found `inf`",
+        ),
+        (
+            "ixx=\"0.00443333156\"",
+            "ixx=\"-0.00443333156\"",
+            "link 'base_link_inertia'",
+            "not positive semi-definite",
+        ),
+    ];
+    for (from, to, owner, expected) in cases {
+        let line = ur5e_line(from);
+        let e = edited_ur5e(|t| t.replacen(from, to, 1)).expect_err(to);
+        let text = e.to_string();
+        match &e {
+            UrdfError::Value {
+                line: l, owner: o, ..
+            } => {
+                assert_eq!((*l, o.as_str()), (line, owner), "{text}");
+            }
+            other => panic!("{to}: expected a value error, got {other}"),
+        }
+        assert!(text.contains(expected), "{text}");
+        assert!(text.contains(&format!("edited.urdf:{line}:")), "{text}");
+    }
+}
+
+#[test]
+fn a_cycle_and_a_link_with_two_parents_are_named_as_such() {
+    // Re-parenting base_link under tool0 closes a loop through the whole arm.
+    let cycle = edited_ur5e(|t| {
+        t.replacen(
+            "<link name=\"tool0\"/>",
+            "<link name=\"tool0\"/>\n    <joint name=\"loop\" type=\"fixed\"><parent link=\"tool0\"/><child link=\"base_link\"/></joint>",
+            1,
+        )
+    })
+    .expect_err("a cycle");
+    let text = cycle.to_string();
+    assert!(matches!(cycle, UrdfError::Tree { .. }), "{text}");
+    assert!(text.contains("the joints form a cycle: "), "{text}");
+    assert!(text.contains("tool0 → base_link"), "{text}");
+    assert!(!text.contains("movable joints"), "{text}");
+    // A second parent for the shoulder.
+    let two = edited_ur5e(|t| {
+        t.replacen(
+            "<link name=\"tool0\"/>",
+            "<link name=\"tool0\"/>\n    <joint name=\"second\" type=\"fixed\"><parent link=\"tool0\"/><child link=\"shoulder_link\"/></joint>",
+            1,
+        )
+    })
+    .expect_err("two parents");
+    let text = two.to_string();
+    assert!(
+        text.contains("link 'shoulder_link' has two parents"),
+        "{text}"
+    );
+    assert!(
+        text.contains("joint 'shoulder_pan_joint'") && text.contains("joint 'second'"),
+        "{text}"
+    );
+}
