@@ -615,6 +615,10 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
         let refilled = plan.legs.iter().any(|l| l.stats.refills > 0);
         egui::Grid::new("legs").striped(true).show(ui, |ui| {
             ui.label("leg");
+            ui.label("search").on_hover_text(
+                "coarse to fine at C·ε (C picked per leg unless set), the plain search at ε, or \
+                 the paper's search",
+            );
             ui.label("iterations");
             ui.label("checks");
             ui.label("ms");
@@ -626,6 +630,12 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             ui.end_row();
             for (i, l) in plan.legs.iter().enumerate() {
                 ui.label(format!("{}", i + 1));
+                ui.label(match l.stats.search {
+                    "coarse_to_fine" => format!("{}ε, then ε", l.stats.coarse),
+                    "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
+                    "" => "—".to_string(),
+                    other => other.to_string(),
+                });
                 ui.label(format!("{}", l.stats.iterations));
                 ui.label(format!("{}", l.stats.validity_checks));
                 ui.label(format!("{:.0}", l.stats.planning_ms));
