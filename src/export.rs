@@ -69,12 +69,14 @@ pub fn write(
 /// Writes `path_NAME.csv`, `joints_NAME.png` and every program format the robot gets
 /// ([`Format::for_robot`]: `NAME.json`, `NAME.ros2.yaml`, `NAME.moveit.yaml`, and `NAME.mod`,
 /// `NAME.src`/`.dat`, `NAME.script` or `NAME.ls`) into `dir`. Every program is rendered before
-/// the first is written.
+/// the first is written. Returns the waypoints that must be fine points although the task does
+/// not stop there: where no blend radius keeps the cut corner inside the CFV (empty without a
+/// CFV, when every waypoint is a fine point by choice).
 pub fn write_path_files(
     dir: &Path,
     f: &PathFiles,
     written: &mut Vec<String>,
-) -> Result<(), ExportError> {
+) -> Result<Vec<usize>, ExportError> {
     let blends = match f.cfv {
         Some(cfv) if !cfv.is_empty() => {
             let v = Validator::new(f.robot, cfv, &[], CheckSettings::default());
@@ -82,6 +84,12 @@ pub fn write_path_files(
         }
         _ => Vec::new(),
     };
+    let forced: Vec<usize> = blends
+        .iter()
+        .enumerate()
+        .filter(|&(i, r)| *r <= 0.0 && i > 0 && i + 1 < f.waypoints.len() && !f.stops.contains(&i))
+        .map(|(i, _)| i)
+        .collect();
     let program = ProgramPath {
         name: f.name,
         robot: f.robot,
@@ -120,5 +128,5 @@ pub fn write_path_files(
         Ok(png) => write(dir, &format!("joints_{}.png", f.name), &png, written)?,
         Err(err) => eprintln!("rpar: joints_{}.png not drawn: {err}", f.name),
     }
-    Ok(())
+    Ok(forced)
 }

@@ -245,7 +245,7 @@ fn task_report(
     Ok(match outcome {
         Outcome::Found(p) => {
             let plan = &p.plan;
-            write_path_files(
+            let forced = write_path_files(
                 out,
                 &PathFiles {
                     name: &spec.name,
@@ -270,6 +270,13 @@ fn task_report(
                 "validity_checks": plan.legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
                 "planning_ms": plan.legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
                 "refills": plan.legs.iter().map(|l| l.stats.refills).sum::<usize>(),
+                // Fine points the CFV forces between the task's stops: corners no blend radius
+                // down to 0.5 mm can cut inside it.
+                "forced_fine_stops": forced.len(),
+                "forced_fine_stops_at": forced.iter().map(|&i| json!({
+                    "waypoint": i,
+                    "tool_xyz": p.robot.fk(&plan.waypoints[i]).translation.vector.as_slice(),
+                })).collect::<Vec<_>>(),
                 "legs": plan.legs.iter().zip(&plan.leg_waypoints).map(|(l, post)| json!({
                     "search": l.stats.search,
                     "coarse": l.stats.coarse,

@@ -284,3 +284,38 @@ fn the_papers_search_on_fig_14_is_the_former_default_node_for_node() {
         p.stats.iterations
     );
 }
+
+/// The programs of the case studies stop only where the task does: every mid-path waypoint of
+/// Figs. 14 and 15 (and Fig. 14 on the UR5e) blends inside the CFV, so the report counts no
+/// forced fine stop, and the leg's waypoints are no more than a programmer would write.
+#[test]
+fn case_study_programs_have_no_forced_fine_stop_and_few_waypoints() {
+    for (scene, most) in [
+        ("scenes/pick_place_full.ron", 5),
+        ("scenes/pick_place_miniature.ron", 8),
+        ("scenes/pick_place_ur5e.ron", 7),
+    ] {
+        let out = common::tmp("scenes_run_stops", scene.trim_start_matches("scenes/"));
+        let (code, _, stderr) = common::run(&["run", scene, "--out", out.to_str().expect("utf-8")]);
+        assert_eq!(code, 0, "{scene}: {stderr}");
+        let report: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("report.json")).expect("report"),
+        )
+        .expect("json");
+        for task in report["tasks"].as_array().expect("tasks") {
+            let name = &task["name"];
+            assert_eq!(task["forced_fine_stops"], 0, "{scene} {name}: {task}");
+            assert_eq!(
+                task["forced_fine_stops_at"].as_array().map(Vec::len),
+                Some(0)
+            );
+            for leg in task["legs"].as_array().expect("legs") {
+                let n = leg["waypoints"].as_u64().expect("waypoints");
+                assert!(
+                    n <= most,
+                    "{scene} {name}: {n} waypoints in a leg (at most {most})"
+                );
+            }
+        }
+    }
+}

@@ -8,7 +8,8 @@
 //! controllers' joint blends follow closely); it and its chord must pass the same segment check
 //! as the planned path. The radius starts at the smaller of `max_radius` and half of each
 //! neighbouring move's tool travel (so that neighbouring blends never overlap) and is halved
-//! until the check passes, three times at most, else the waypoint is a fine point.
+//! until the check passes or the radius is below [`MIN_RADIUS`]; only then is the waypoint a fine
+//! point (the CFV forces it).
 
 use crate::robot::Joints;
 use crate::validity::Validator;
@@ -80,11 +81,10 @@ pub fn blend_radii(
             let travel = (tool[i] - tool[i - 1])
                 .norm()
                 .min((tool[i + 1] - tool[i]).norm());
+            // Halved until it fits or is below MIN_RADIUS: a corner is a fine point only where
+            // the CFV forces it.
             let mut r = max_radius.min(0.5 * travel);
-            for _ in 0..4 {
-                if r < MIN_RADIUS {
-                    return 0.0;
-                }
+            while r >= MIN_RADIUS {
                 if blend_valid(v, waypoints, i, r) {
                     return r;
                 }
