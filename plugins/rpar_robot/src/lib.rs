@@ -328,7 +328,7 @@ pub struct MeshLoading(
     bevy::tasks::Task<
         Vec<(
             mesh::MeshRequest,
-            Result<rpar_core::robot::collision::Triangles, String>,
+            Result<rpar_core::robot::collision::Triangles, rpar_core::robot::collision::MeshError>,
         )>,
     >,
 );

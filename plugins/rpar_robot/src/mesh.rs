@@ -91,7 +91,7 @@ pub fn read_meshes(
     requests: Vec<MeshRequest>,
 ) -> Vec<(
     MeshRequest,
-    Result<rpar_core::robot::collision::Triangles, String>,
+    Result<rpar_core::robot::collision::Triangles, rpar_core::robot::collision::MeshError>,
 )> {
     requests
         .into_iter()
@@ -105,7 +105,10 @@ pub fn read_meshes(
 /// The part of a mesh that was read, or a small sphere where it could not be.
 pub fn mesh_part(
     request: &MeshRequest,
-    triangles: &Result<rpar_core::robot::collision::Triangles, String>,
+    triangles: &Result<
+        rpar_core::robot::collision::Triangles,
+        rpar_core::robot::collision::MeshError,
+    >,
 ) -> Part {
     let (mesh, rgba) = match triangles {
         // The description's colour wins; else the file's colours, on a white material.

@@ -3,18 +3,57 @@
 //! box in its own frame that holds every vertex (the mesh lies in the convex hull of its
 //! vertices, which that box contains).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::urdf::LoadOptions;
 use super::{CriticalPart, RobotModel};
 use crate::cfv::Shape;
 use crate::pose::{self, Pose};
 
+/// Why a mesh or a link's collision geometry cannot be used: the file, the link and what was
+/// expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MeshError {
+    /// The mesh file cannot be read.
+    #[error("{path}: cannot read mesh: {message} (expected an STL, COLLADA or OBJ file)")]
+    Read {
+        /// The mesh file.
+        path: PathBuf,
+        /// The reader's message.
+        message: String,
+    },
+    /// The mesh file holds nothing to draw or bound.
+    #[error("{path}: the mesh has no {what}; expected at least one")]
+    Empty {
+        /// The mesh file.
+        path: PathBuf,
+        /// `vertices` or `triangles`.
+        what: &'static str,
+    },
+    /// The robot's URDF cannot be read again for its collision elements.
+    #[error("{path}: {message}")]
+    Urdf {
+        /// The URDF file.
+        path: PathBuf,
+        /// The reader's message.
+        message: String,
+    },
+    /// A link named as a collision part is not usable.
+    #[error("{path}: link '{link}': {message}")]
+    Link {
+        /// The URDF file.
+        path: PathBuf,
+        /// The link.
+        link: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+}
+
 /// The vertices of a mesh file (STL, COLLADA or OBJ), scaled.
-pub fn mesh_vertices(path: &Path, scale: [f64; 3]) -> Result<Vec<[f64; 3]>, String> {
-    let scene = mesh_loader::Loader::default()
-        .load(path)
-        .map_err(|e| format!("{}: cannot read mesh: {e}", path.display()))?;
+pub fn mesh_vertices(path: &Path, scale: [f64; 3]) -> Result<Vec<[f64; 3]>, MeshError> {
+    let scene = read(path)?;
     let v: Vec<[f64; 3]> = scene
         .meshes
         .iter()
@@ -28,9 +67,21 @@ pub fn mesh_vertices(path: &Path, scale: [f64; 3]) -> Result<Vec<[f64; 3]>, Stri
         })
         .collect();
     if v.is_empty() {
-        return Err(format!("{}: the mesh has no vertices", path.display()));
+        return Err(MeshError::Empty {
+            path: path.to_path_buf(),
+            what: "vertices",
+        });
     }
     Ok(v)
+}
+
+fn read(path: &Path) -> Result<mesh_loader::Scene, MeshError> {
+    mesh_loader::Loader::default()
+        .load(path)
+        .map_err(|e| MeshError::Read {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
 }
 
 /// The smallest box in the mesh's frame that holds every vertex: its centre and half extents.
@@ -57,18 +108,30 @@ pub(super) fn parts_of(
     opts: &LoadOptions,
     model: &RobotModel,
     link: &str,
-) -> Result<Vec<CriticalPart>, String> {
-    let robot = urdf_rs::read_from_string(&super::urdf::declared(urdf_text))
-        .map_err(|e| format!("{}: {e}", urdf_path.display()))?;
+) -> Result<Vec<CriticalPart>, MeshError> {
+    let link_err = |message: String| MeshError::Link {
+        path: urdf_path.to_path_buf(),
+        link: link.to_string(),
+        message,
+    };
+    let robot = urdf_rs::read_from_string(&super::urdf::declared(urdf_text)).map_err(|e| {
+        MeshError::Urdf {
+            path: urdf_path.to_path_buf(),
+            message: e.to_string(),
+        }
+    })?;
     let l = robot
         .links
         .iter()
         .find(|l| l.name == link)
-        .ok_or_else(|| format!("no link named '{link}' in {}", urdf_path.display()))?;
-    let (frame, t) = super::urdf::frame_of(model, link)
-        .ok_or_else(|| format!("link '{link}' is not attached to the chain"))?;
+        .ok_or_else(|| link_err("no such link; expected one of the URDF's links".into()))?;
+    let (frame, t) = super::urdf::frame_of(model, link).ok_or_else(|| {
+        link_err("not attached to the chain; expected a link of the base → tip chain".into())
+    })?;
     if l.collision.is_empty() {
-        return Err(format!("link '{link}' has no <collision> geometry"));
+        return Err(link_err(
+            "no <collision> geometry; expected at least one <collision> element".into(),
+        ));
     }
     let base = urdf_path.parent().unwrap_or(Path::new("."));
     let mut out = Vec::new();
@@ -100,7 +163,10 @@ pub(super) fn parts_of(
             urdf_rs::Geometry::Sphere { radius } => (Shape::Ball { radius: *radius }, origin),
             urdf_rs::Geometry::Mesh { filename, scale } => {
                 let path = opts.packages.resolve(filename, base).ok_or_else(|| {
-                    format!("link '{link}': collision mesh '{filename}' not found")
+                    link_err(format!(
+                        "collision mesh '{filename}' not found; expected a file beside the \
+                         URDF or under a --package-path"
+                    ))
                 })?;
                 let v = mesh_vertices(&path, scale.map(|s| s.0).unwrap_or([1.0; 3]))?;
                 let (centre, half) = bounding_box(&v);
@@ -111,7 +177,9 @@ pub(super) fn parts_of(
             }
         };
         if !shape.is_valid() {
-            return Err(format!("link '{link}': collision {k} has zero size"));
+            return Err(link_err(format!(
+                "collision {k} has zero size; expected positive dimensions"
+            )));
         }
         out.push(CriticalPart {
             name,
@@ -142,10 +210,8 @@ pub struct Triangles {
 }
 
 /// Reads a mesh file (STL, COLLADA or OBJ) as one triangle mesh.
-pub fn triangles(path: &Path, scale: [f64; 3]) -> Result<Triangles, String> {
-    let scene = mesh_loader::Loader::default()
-        .load(path)
-        .map_err(|e| format!("{}: cannot read mesh: {e}", path.display()))?;
+pub fn triangles(path: &Path, scale: [f64; 3]) -> Result<Triangles, MeshError> {
+    let scene = read(path)?;
     let mut out = Triangles::default();
     let s = scale.map(|v| v as f32);
     let mut colors: Vec<[f32; 4]> = Vec::new();
@@ -195,7 +261,10 @@ pub fn triangles(path: &Path, scale: [f64; 3]) -> Result<Triangles, String> {
         out.colors = Some(colors);
     }
     if out.indices.is_empty() {
-        return Err(format!("{}: the mesh has no triangles", path.display()));
+        return Err(MeshError::Empty {
+            path: path.to_path_buf(),
+            what: "triangles",
+        });
     }
     Ok(out)
 }

@@ -1163,7 +1163,7 @@ pub fn from_wrapper_str(
     }
     for (i, link) in w.collision_parts.iter().enumerate() {
         let parts = super::collision::parts_of(&urdf_text, &urdf_path, &opts, &m, link)
-            .map_err(|message| invalid(&format!("collision_parts[{i}]"), message))?;
+            .map_err(|e| invalid(&format!("collision_parts[{i}]"), e.to_string()))?;
         m.critical_parts.extend(parts);
     }
     Ok(m)
