@@ -443,6 +443,85 @@ fn coarse_setting(ui: &mut egui::Ui, coarse: &mut u32) {
     });
 }
 
+/// The beam search's settings: the paper's switch, k, ε, the neighbourhood, coarse to fine,
+/// threads and what to do when the beam dies (nothing for RRT-Connect).
+fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
+    if let PlannerChoice::Beam {
+        k,
+        eps_deg,
+        neighbourhood,
+        coarse,
+        threads,
+        backtrack,
+        search,
+    } = planner
+    {
+        let mut paper = *search == Search::Paper;
+        ui.checkbox(&mut paper, "paper's search (§3.3)")
+            .on_hover_text(
+                "the paper's beam search exactly: steps of ε only, and it stops with \"beam \
+             exhausted\" when every path dies (slower; the default plans coarse to fine)",
+            );
+        *search = if paper {
+            Search::Paper
+        } else {
+            Search::Default
+        };
+        egui::Grid::new("beam").show(ui, |ui| {
+            ui.label("beam width k");
+            ui.add(egui::DragValue::new(k).range(1..=200));
+            ui.end_row();
+            ui.label("ε per joint");
+            if eps_deg.is_empty() {
+                eps_deg.push(2.0);
+            }
+            ui.horizontal(|ui| {
+                for e in eps_deg.iter_mut() {
+                    ui.add(
+                        egui::DragValue::new(e)
+                            .range(0.1..=20.0)
+                            .speed(0.1)
+                            .suffix("°"),
+                    );
+                }
+            });
+            ui.end_row();
+            ui.label("neighbourhood");
+            egui::ComboBox::from_id_salt("nbh")
+                .selected_text(match neighbourhood {
+                    Neighbourhood::Axis => "±ε one joint (12)",
+                    Neighbourhood::Full => "{−ε,0,ε}⁶ (728)",
+                })
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(neighbourhood, Neighbourhood::Axis, "±ε one joint (12)");
+                    ui.selectable_value(neighbourhood, Neighbourhood::Full, "{−ε,0,ε}⁶ (728)");
+                });
+            ui.end_row();
+            ui.add_enabled_ui(!paper, |ui| ui.label("coarse to fine"));
+            ui.add_enabled_ui(!paper, |ui| coarse_setting(ui, coarse));
+            ui.end_row();
+            ui.label("threads");
+            ui.add(egui::DragValue::new(threads).range(0..=rpar_core::plan::MAX_THREADS))
+                .on_hover_text(
+                    "threads that check each iteration's candidates (0: one per core); \
+                     the path is the same whatever the count",
+                );
+            ui.end_row();
+            ui.label("when the beam dies");
+            ui.add_enabled(
+                !paper,
+                egui::Checkbox::new(backtrack, "go on from the frontier"),
+            )
+            .on_hover_text(
+                "when every path is stuck, take the next candidates from all the nodes \
+                 kept so far instead of stopping (off: the paper's search, which stops \
+                 with \"beam exhausted\")",
+            );
+            ui.end_row();
+        });
+    }
+}
+
 pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
     let (progress, running, planned, failed) = t
         .current_plan
@@ -467,84 +546,7 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                     s.planner = PlannerChoice::RrtConnect;
                 }
             });
-        if let PlannerChoice::Beam {
-            k,
-            eps_deg,
-            neighbourhood,
-            coarse,
-            threads,
-            backtrack,
-            search,
-        } = &mut s.planner
-        {
-            let mut paper = *search == Search::Paper;
-            ui.checkbox(&mut paper, "paper's search (§3.3)")
-                .on_hover_text(
-                    "the paper's beam search exactly: steps of ε only, and it stops with \"beam \
-                 exhausted\" when every path dies (slower; the default plans coarse to fine)",
-                );
-            *search = if paper {
-                Search::Paper
-            } else {
-                Search::Default
-            };
-            egui::Grid::new("beam").show(ui, |ui| {
-                ui.label("beam width k");
-                ui.add(egui::DragValue::new(k).range(1..=200));
-                ui.end_row();
-                ui.label("ε per joint");
-                if eps_deg.is_empty() {
-                    eps_deg.push(2.0);
-                }
-                ui.horizontal(|ui| {
-                    for e in eps_deg.iter_mut() {
-                        ui.add(
-                            egui::DragValue::new(e)
-                                .range(0.1..=20.0)
-                                .speed(0.1)
-                                .suffix("°"),
-                        );
-                    }
-                });
-                ui.end_row();
-                ui.label("neighbourhood");
-                egui::ComboBox::from_id_salt("nbh")
-                    .selected_text(match neighbourhood {
-                        Neighbourhood::Axis => "±ε one joint (12)",
-                        Neighbourhood::Full => "{−ε,0,ε}⁶ (728)",
-                    })
-                    .show_ui(ui, |ui| {
-                        ui.selectable_value(
-                            neighbourhood,
-                            Neighbourhood::Axis,
-                            "±ε one joint (12)",
-                        );
-                        ui.selectable_value(neighbourhood, Neighbourhood::Full, "{−ε,0,ε}⁶ (728)");
-                    });
-                ui.end_row();
-                ui.add_enabled_ui(!paper, |ui| ui.label("coarse to fine"));
-                ui.add_enabled_ui(!paper, |ui| coarse_setting(ui, coarse));
-                ui.end_row();
-                ui.label("threads");
-                ui.add(egui::DragValue::new(threads).range(0..=rpar_core::plan::MAX_THREADS))
-                    .on_hover_text(
-                        "threads that check each iteration's candidates (0: one per core); \
-                         the path is the same whatever the count",
-                    );
-                ui.end_row();
-                ui.label("when the beam dies");
-                ui.add_enabled(
-                    !paper,
-                    egui::Checkbox::new(backtrack, "go on from the frontier"),
-                )
-                .on_hover_text(
-                    "when every path is stuck, take the next candidates from all the nodes \
-                     kept so far instead of stopping (off: the paper's search, which stops \
-                     with \"beam exhausted\")",
-                );
-                ui.end_row();
-            });
-        }
+        beam_settings(ui, &mut s.planner);
         egui::Grid::new("limits").show(ui, |ui| {
             ui.label("iterations per leg");
             ui.add(egui::DragValue::new(&mut s.max_iterations).range(10..=1_000_000));

@@ -586,14 +586,13 @@ fn geometry(g: &urdf_rs::Geometry, base: &Path, packages: &PackagePaths) -> Geom
     }
 }
 
-/// Loads a URDF robot from its text; `path` names it in errors and anchors relative URIs.
-pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<RobotModel, UrdfError> {
-    let checked = check(text, path)?;
-    let robot = urdf_rs::read_from_string(&checked.fixed_text).map_err(|e| UrdfError::Format {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+/// The link tree of a URDF: each link's index and parent joint, and the one root. A link named
+/// by a joint but not defined, a link with two parents, a cycle of joints and more than one root
+/// are each named as such.
+fn link_tree<'r>(
+    robot: &'r urdf_rs::Robot,
+    path: &Path,
+) -> Result<(HashMap<&'r str, usize>, HashMap<&'r str, usize>, &'r str), UrdfError> {
     let tree_err = |message: String| UrdfError::Tree {
         path: path.to_path_buf(),
         message,
@@ -659,6 +658,18 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
             )));
         }
     };
+    Ok((link_index, parent_joint, root))
+}
+
+/// Loads a URDF robot from its text; `path` names it in errors and anchors relative URIs.
+pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<RobotModel, UrdfError> {
+    let checked = check(text, path)?;
+    let robot = urdf_rs::read_from_string(&checked.fixed_text).map_err(|e| UrdfError::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let (link_index, parent_joint, root) = link_tree(&robot, path)?;
     let depth = |l: &str| {
         let mut d = 0;
         let mut cur = l;
