@@ -122,6 +122,7 @@ fn leg_json(i: usize, o: &PlanOutcome, post: &[Joints]) -> Value {
         "leg": i,
         "search": o.stats.search,
         "coarse": o.stats.coarse,
+        "also_tried_coarse": o.stats.also_tried,
         "iterations": o.stats.iterations,
         "expanded": o.stats.expanded,
         "validity_checks": o.stats.validity_checks,

@@ -280,6 +280,7 @@ fn task_report(
                 "legs": plan.legs.iter().zip(&plan.leg_waypoints).map(|(l, post)| json!({
                     "search": l.stats.search,
                     "coarse": l.stats.coarse,
+                    "also_tried_coarse": l.stats.also_tried,
                     "planning_ms": l.stats.planning_ms,
                     "iterations": l.stats.iterations,
                     "raw_waypoints": l.waypoints.len(),

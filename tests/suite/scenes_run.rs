@@ -283,6 +283,64 @@ fn the_papers_search_on_fig_14_is_the_former_default_node_for_node() {
         d.stats.iterations,
         p.stats.iterations
     );
+    as_good_as_plain("Fig. 14", &default, &former);
+}
+
+/// The default's path after post-processing against the plain search's: joint path length,
+/// cycle time and gravity effort each within 5 % of it, or better.
+fn as_good_as_plain(
+    what: &str,
+    default: &rpar_core::plan::TaskPlan,
+    plain: &rpar_core::plan::TaskPlan,
+) {
+    for (measure, d, p) in [
+        ("joint path length", default.joint_path_length, plain.joint_path_length),
+        ("cycle time", default.timed.duration, plain.timed.duration),
+        ("gravity effort", default.effort.effort, plain.effort.effort),
+    ] {
+        assert!(
+            d <= 1.05 * p,
+            "{what}: the default's {measure} is {d:.3}, the plain search's {p:.3}"
+        );
+    }
+}
+
+/// Fig. 15's two legs and Fig. 14 on the UR5e (Fig. 14 on the PUMA is above): the default
+/// search's paths are as good as the plain search's after post-processing, leg by leg.
+#[test]
+fn the_default_paths_are_as_good_as_the_plain_searchs() {
+    use rpar_core::job::JobControl;
+    use rpar_core::plan::{PlannerChoice, TaskSettings, plan_task};
+    for file in ["scenes/pick_place_miniature.ron", "scenes/pick_place_ur5e.ron"] {
+        let scene = Scene::load(Path::new(file)).expect(file);
+        for (i, (spec, qs)) in scene.tasks.iter().enumerate() {
+            let settings = &spec.settings;
+            let plain = TaskSettings {
+                planner: match settings.planner.clone() {
+                    PlannerChoice::Beam { k, eps_deg, .. } => PlannerChoice::Beam {
+                        k,
+                        eps_deg,
+                        neighbourhood: Default::default(),
+                        coarse: 1,
+                        threads: 0,
+                        backtrack: true,
+                        search: Default::default(),
+                    },
+                    other => other,
+                },
+                ..settings.clone()
+            };
+            let v = Validator::new(&scene.robot, &scene.cfv, &[], CheckSettings::default());
+            for (leg, ends) in qs.windows(2).enumerate() {
+                let plan = |s: &TaskSettings| {
+                    plan_task(&scene.robot, &v, ends, s, &JobControl::none()).expect("a path")
+                };
+                let (d, p) = (plan(settings), plan(&plain));
+                assert!(d.legs[0].stats.search.starts_with("coarse_to_fine"));
+                as_good_as_plain(&format!("{file} task {i} leg {leg}"), &d, &p);
+            }
+        }
+    }
 }
 
 /// The programs of the case studies stop only where the task does: every mid-path waypoint of

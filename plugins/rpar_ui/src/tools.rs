@@ -633,6 +633,10 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             for (i, l) in plan.legs.iter().enumerate() {
                 ui.label(format!("{}", i + 1));
                 ui.label(match l.stats.search {
+                    "coarse_to_fine" if l.stats.also_tried > 0 => format!(
+                        "{}ε, then ε (kept over {}ε)",
+                        l.stats.coarse, l.stats.also_tried
+                    ),
                     "coarse_to_fine" => format!("{}ε, then ε", l.stats.coarse),
                     "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
                     "" => "—".to_string(),

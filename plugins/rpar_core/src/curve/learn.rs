@@ -404,20 +404,15 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
 }
 
-/// Learns a curve from demonstrations and an optional polyline picked by the user.
-pub fn learn(
-    demos: &[Demo],
-    polyline: Option<&[Vector3<f64>]>,
-    s: &LearnSettings,
-    control: &JobControl,
-) -> Result<(LearnedCurve, LearnReport), CurveError> {
-    if s.hidden.is_empty() || s.hidden.contains(&0) {
-        return Err(CurveError::Settings {
-            message: "the hidden-unit candidates must be positive".into(),
-        });
-    }
-    let mut rejected = Vec::new();
-    let mut usable: Vec<Demo> = Vec::new();
+/// The median of `v` (the upper one for an even count); `v` is not empty.
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The demonstrations with enough points; the others are rejected.
+fn usable_demos(demos: &[Demo], s: &LearnSettings, rejected: &mut Vec<Rejection>) -> Vec<Demo> {
+    let mut usable = Vec::new();
     for d in demos {
         if d.points.len() < s.min_points {
             rejected.push(Rejection {
@@ -428,102 +423,123 @@ pub fn learn(
             usable.push(d.clone());
         }
     }
-    if usable.is_empty() {
-        return Err(CurveError::NoDemonstrations {
-            rejected: rejected.len(),
-        });
+    usable
+}
+
+/// The polyline of the initial parameterisation, with its cumulative lengths.
+struct Guide {
+    poly: Vec<Vector3<f64>>,
+    cum: Vec<f64>,
+    how: String,
+}
+
+impl Guide {
+    /// The user's polyline, or one built from the demonstrations.
+    fn new(usable: &[Demo], polyline: Option<&[Vector3<f64>]>) -> Result<Self, CurveError> {
+        let (poly, how) = match polyline {
+            Some(p) => (
+                p.to_vec(),
+                format!("picked by the user ({} points)", p.len()),
+            ),
+            None => polyline_from_demos(usable, 12).ok_or(CurveError::Polyline)?,
+        };
+        let cum = cumulative_length(&poly);
+        if poly.len() < 2 || cum.last().copied().unwrap_or(0.0) <= 0.0 {
+            return Err(CurveError::Polyline);
+        }
+        Ok(Self { poly, cum, how })
     }
-    let (poly, how) = match polyline {
-        Some(p) => (
-            p.to_vec(),
-            format!("picked by the user ({} points)", p.len()),
-        ),
-        None => polyline_from_demos(&usable, 12).ok_or(CurveError::Polyline)?,
-    };
-    let cum = cumulative_length(&poly);
-    if poly.len() < 2 || cum.last().copied().unwrap_or(0.0) <= 0.0 {
-        return Err(CurveError::Polyline);
+
+    /// `t` of the closest point and the distance to it.
+    fn project(&self, p: &Vector3<f64>) -> (f64, f64) {
+        project_on_polyline(&self.poly, &self.cum, p)
     }
-    // Direction: traces run the way most of them run; the others are reversed.
-    let mut poly = poly;
-    let backwards = |poly: &[Vector3<f64>], cum: &[f64], d: &Demo| {
-        let (t0, _) = project_on_polyline(poly, cum, &d.points[0]);
-        let (t1, _) = project_on_polyline(poly, cum, &d.points[d.points.len() - 1]);
+
+    fn backwards(&self, d: &Demo) -> bool {
+        let (t0, _) = self.project(&d.points[0]);
+        let (t1, _) = self.project(&d.points[d.points.len() - 1]);
         t0 > t1
-    };
-    if 2 * usable.iter().filter(|d| backwards(&poly, &cum, d)).count() > usable.len()
-        && polyline.is_none()
-    {
-        poly.reverse();
     }
-    let cum = cumulative_length(&poly);
-    let mut reversed = Vec::new();
-    for d in &mut usable {
-        if backwards(&poly, &cum, d) {
-            d.points.reverse();
-            reversed.push(d.id);
+
+    /// Direction: traces run the way most of them run (a polyline built from the demonstrations
+    /// is turned round to match); the others are reversed. Returns the reversed ids.
+    fn orient(&mut self, usable: &mut [Demo], picked: bool) -> Vec<u32> {
+        if 2 * usable.iter().filter(|d| self.backwards(d)).count() > usable.len() && !picked {
+            self.poly.reverse();
+            self.cum = cumulative_length(&self.poly);
         }
-    }
-    // Mismatch: a trace whose median distance to the polyline is far above the others'.
-    let med = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let dists: Vec<f64> = usable
-        .iter()
-        .map(|d| {
-            med(d
-                .points
-                .iter()
-                .map(|p| project_on_polyline(&poly, &cum, p).1)
-                .collect())
-        })
-        .collect();
-    let typical = med(dists.clone());
-    let poly_len = cum.last().copied().unwrap_or(0.0);
-    let mut kept = Vec::new();
-    for (d, dist) in usable.into_iter().zip(dists) {
-        if dist > 4.0 * typical.max(0.005 * poly_len) && dist > 0.02 * poly_len {
-            rejected.push(Rejection {
-                demo: d.id,
-                reason: format!("does not match the others: median distance {:.1} mm from the curve, typical {:.1} mm", dist * 1e3, typical * 1e3),
-            });
-        } else {
-            kept.push(d);
+        let mut reversed = Vec::new();
+        for d in usable {
+            if self.backwards(d) {
+                d.points.reverse();
+                reversed.push(d.id);
+            }
         }
+        reversed
     }
-    if kept.is_empty() {
-        return Err(CurveError::NoDemonstrations {
-            rejected: rejected.len(),
-        });
+
+    /// Mismatch: a trace whose median distance to the polyline is far above the others'.
+    fn reject_mismatched(&self, usable: Vec<Demo>, rejected: &mut Vec<Rejection>) -> Vec<Demo> {
+        let dists: Vec<f64> = usable
+            .iter()
+            .map(|d| median(d.points.iter().map(|p| self.project(p).1).collect()))
+            .collect();
+        let typical = median(dists.clone());
+        let poly_len = self.cum.last().copied().unwrap_or(0.0);
+        let mut kept = Vec::new();
+        for (d, dist) in usable.into_iter().zip(dists) {
+            if dist > 4.0 * typical.max(0.005 * poly_len) && dist > 0.02 * poly_len {
+                rejected.push(Rejection {
+                    demo: d.id,
+                    reason: format!("does not match the others: median distance {:.1} mm from the curve, typical {:.1} mm", dist * 1e3, typical * 1e3),
+                });
+            } else {
+                kept.push(d);
+            }
+        }
+        kept
     }
-    // Data with the initial parameterisation, centred.
-    let build = |ds: &[Demo]| {
+
+    /// Every point with its initial parameter.
+    fn data(&self, ds: &[Demo]) -> (Vec<f64>, Vec<Vector3<f64>>) {
         let mut t = Vec::new();
         let mut x = Vec::new();
         for d in ds {
             for p in &d.points {
-                t.push(project_on_polyline(&poly, &cum, p).0);
+                t.push(self.project(p).0);
                 x.push(*p);
             }
         }
         (t, x)
-    };
-    let (t_all, x_all) = build(&kept);
-    let mean = x_all.iter().sum::<Vector3<f64>>() / x_all.len() as f64;
-    // Outliers: residuals of a first fit beyond 5 robust standard deviations.
+    }
+}
+
+/// Every `stride`-th element, with `stride` chosen to keep at most 400.
+fn thinned<T: Copy>(v: &[T]) -> Vec<T> {
+    v.iter().step_by(v.len().div_ceil(400).max(1)).copied().collect()
+}
+
+/// Outliers: residuals of a first fit beyond 5 robust standard deviations are dropped, and a
+/// demonstration with too many of them is rejected. Returns the demonstrations left and how many
+/// points were dropped.
+fn drop_outliers(
+    kept: Vec<Demo>,
+    guide: &Guide,
+    mean: &Vector3<f64>,
+    s: &LearnSettings,
+    control: &JobControl,
+    rejected: &mut Vec<Rejection>,
+) -> Result<(Vec<Demo>, usize), CurveError> {
+    let (t_all, x_all) = guide.data(&kept);
     let xc: Vec<Vector3<f64>> = x_all.iter().map(|p| p - mean).collect();
     let quick = LearnSettings {
         cycles: 1,
         ..s.clone()
     };
-    let pstride = xc.len().div_ceil(400).max(1);
-    let tp: Vec<f64> = t_all.iter().step_by(pstride).copied().collect();
-    let xp: Vec<Vector3<f64>> = xc.iter().step_by(pstride).copied().collect();
     let probe = fit(
         s.hidden[s.hidden.len().min(3) - 1],
-        &tp,
-        &xp,
+        &thinned(&t_all),
+        &thinned(&xc),
         &quick,
         control,
     )?;
@@ -533,7 +549,7 @@ pub fn learn(
         .zip(&xc)
         .map(|(&t, p)| (probe.mlp.forward(t) - p).norm())
         .collect();
-    let sigma = 1.4826 * med(resid.clone()).max(1e-9);
+    let sigma = 1.4826 * median(resid.clone()).max(1e-9);
     let mut outliers_dropped = 0;
     let mut final_demos = Vec::new();
     let mut offset = 0;
@@ -564,52 +580,85 @@ pub fn learn(
             .collect();
         final_demos.push(Demo { id: d.id, points });
     }
-    if final_demos.is_empty() {
-        return Err(CurveError::NoDemonstrations {
-            rejected: rejected.len(),
-        });
-    }
-    let (mut t, x) = build(&final_demos);
-    let x: Vec<Vector3<f64>> = x.iter().map(|p| p - mean).collect();
-    // Model selection by the log evidence.
-    // Model selection by the log evidence, on at most 400 of the points (every k-th), so that
-    // trying many sizes stays cheap; the chosen size is then refined on all of them.
-    let stride = x.len().div_ceil(400).max(1);
-    let ts: Vec<f64> = t.iter().step_by(stride).copied().collect();
-    let xs: Vec<Vector3<f64>> = x.iter().step_by(stride).copied().collect();
+    Ok((final_demos, outliers_dropped))
+}
+
+/// Model selection by the log evidence, on at most 400 of the points (every k-th), so that
+/// trying many sizes stays cheap. Candidates are tried in order until the log evidence has
+/// fallen twice in a row below the best so far.
+///
+/// The candidates are independent fits, so they run side by side, as many at a time as there
+/// are cores; the results are then read in the candidates' order, exactly as one at a time
+/// would (a fit past the stopping point is thrown away), so the choice does not depend on the
+/// number of cores.
+fn select_hidden(
+    t: &[f64],
+    x: &[Vector3<f64>],
+    s: &LearnSettings,
+    control: &JobControl,
+) -> Result<(usize, Fit, Vec<(usize, f64)>), CurveError> {
+    let (ts, xs) = (thinned(t), thinned(x));
+    let width = std::thread::available_parallelism().map_or(1, |n| n.get().clamp(1, 4));
     let mut best: Option<(usize, Fit)> = None;
     let mut tried = Vec::new();
     let mut worse = 0;
-    for &h in &s.hidden {
-        let f = fit(h, &ts, &xs, s, control)?;
-        tried.push((h, f.step.log_evidence));
-        if best
-            .as_ref()
-            .is_none_or(|(_, b)| f.step.log_evidence > b.step.log_evidence)
-        {
-            best = Some((h, f));
-            worse = 0;
+    for group in s.hidden.chunks(width) {
+        let fits: Vec<Result<Fit, CurveError>> = if group.len() == 1 {
+            vec![fit(group[0], &ts, &xs, s, control)]
         } else {
-            worse += 1;
-            if worse >= 2 {
-                break;
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = group
+                    .iter()
+                    .map(|&h| {
+                        let (ts, xs) = (&ts, &xs);
+                        scope.spawn(move || fit(h, ts, xs, s, control))
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|j| {
+                        j.join().unwrap_or(Err(CurveError::Settings {
+                            message: "a model-selection fit panicked".into(),
+                        }))
+                    })
+                    .collect()
+            })
+        };
+        for (&h, f) in group.iter().zip(fits) {
+            let f = f?;
+            tried.push((h, f.step.log_evidence));
+            if best
+                .as_ref()
+                .is_none_or(|(_, b)| f.step.log_evidence > b.step.log_evidence)
+            {
+                best = Some((h, f));
+                worse = 0;
+            } else {
+                worse += 1;
+                if worse >= 2 {
+                    break;
+                }
             }
         }
+        if worse >= 2 {
+            break;
+        }
     }
-    let (hidden, mut f) = best.ok_or(CurveError::Settings {
+    let (hidden, f) = best.ok_or(CurveError::Settings {
         message: "no candidate".into(),
     })?;
-    if stride > 1 {
-        // β was estimated on 1/stride of the data; the noise level is the same.
-        train(&mut f.mlp, &t, &x, f.alpha, f.beta, s.lm_steps);
-        let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta);
-        f.alpha = step.alpha;
-        f.beta = step.beta;
-        f.step = step;
-        f.ed = ed;
-        f.ew = ew;
-    }
-    // Re-parameterisation (eq. (8)).
+    Ok((hidden, f, tried))
+}
+
+/// Re-parameterisation (eq. (8)) until SSE, SSW and γ have settled `reparam_patience` times in
+/// a row. Returns every iteration's numbers and the final parameters.
+fn reparameterisation(
+    f: &mut Fit,
+    mut t: Vec<f64>,
+    x: &[Vector3<f64>],
+    s: &LearnSettings,
+    control: &JobControl,
+) -> Result<(Vec<ReparamIteration>, Vec<f64>), CurveError> {
     let mut iterations = vec![ReparamIteration {
         iteration: 0,
         sse: 2.0 * f.ed,
@@ -621,9 +670,9 @@ pub fn learn(
         if control.cancelled() {
             return Err(CurveError::Cancelled);
         }
-        t = reparameterise(&f.mlp, &x, s.dense);
-        train(&mut f.mlp, &t, &x, f.alpha, f.beta, s.lm_steps.min(10));
-        let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta);
+        t = reparameterise(&f.mlp, x, s.dense);
+        train(&mut f.mlp, &t, x, f.alpha, f.beta, s.lm_steps.min(10));
+        let (step, ed, ew) = evidence(&f.mlp, &t, x, f.alpha, f.beta);
         let prev = iterations[iterations.len() - 1];
         let r = ReparamIteration {
             iteration: it,
@@ -653,19 +702,76 @@ pub fn learn(
             break;
         }
     }
-    // Posterior covariance for the error bars.
+    Ok((iterations, t))
+}
+
+/// Posterior covariance of the weights for the error bars, `(βH + αI)⁻¹` with the exact data
+/// Hessian, or with the Gauss–Newton matrix where the exact one is not positive definite.
+fn posterior_covariance(f: &Fit, t: &[f64], x: &[Vector3<f64>]) -> DMatrix<f64> {
     let nw = f.mlp.w.len();
-    let hess = f.mlp.data_hessian(&t, &x);
+    let hess = f.mlp.data_hessian(t, x);
     let a = &hess * f.beta + DMatrix::identity(nw, nw) * f.alpha;
-    let covariance = match a.clone().cholesky() {
+    match a.cholesky() {
         Some(c) => c.inverse(),
         None => {
             let gn =
-                f.mlp.normal_equations(&t, &x).jtj * f.beta + DMatrix::identity(nw, nw) * f.alpha;
+                f.mlp.normal_equations(t, x).jtj * f.beta + DMatrix::identity(nw, nw) * f.alpha;
             gn.cholesky()
                 .map_or_else(|| DMatrix::zeros(nw, nw), |c| c.inverse())
         }
+    }
+}
+
+/// Learns a curve from demonstrations and an optional polyline picked by the user.
+pub fn learn(
+    demos: &[Demo],
+    polyline: Option<&[Vector3<f64>]>,
+    s: &LearnSettings,
+    control: &JobControl,
+) -> Result<(LearnedCurve, LearnReport), CurveError> {
+    if s.hidden.is_empty() || s.hidden.contains(&0) {
+        return Err(CurveError::Settings {
+            message: "the hidden-unit candidates must be positive".into(),
+        });
+    }
+    let mut rejected = Vec::new();
+    let none_left = |rejected: &Vec<Rejection>| CurveError::NoDemonstrations {
+        rejected: rejected.len(),
     };
+    let mut usable = usable_demos(demos, s, &mut rejected);
+    if usable.is_empty() {
+        return Err(none_left(&rejected));
+    }
+    let mut guide = Guide::new(&usable, polyline)?;
+    let reversed = guide.orient(&mut usable, polyline.is_some());
+    let kept = guide.reject_mismatched(usable, &mut rejected);
+    if kept.is_empty() {
+        return Err(none_left(&rejected));
+    }
+    // Targets are centred on the mean of the kept points.
+    let (_, x_all) = guide.data(&kept);
+    let mean = x_all.iter().sum::<Vector3<f64>>() / x_all.len() as f64;
+    let (final_demos, outliers_dropped) =
+        drop_outliers(kept, &guide, &mean, s, control, &mut rejected)?;
+    if final_demos.is_empty() {
+        return Err(none_left(&rejected));
+    }
+    let (t, x) = guide.data(&final_demos);
+    let x: Vec<Vector3<f64>> = x.iter().map(|p| p - mean).collect();
+    let (hidden, mut f, tried) = select_hidden(&t, &x, s, control)?;
+    if x.len().div_ceil(400) > 1 {
+        // The chosen size refined on all the points. β was estimated on a subset; the noise
+        // level is the same.
+        train(&mut f.mlp, &t, &x, f.alpha, f.beta, s.lm_steps);
+        let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta);
+        f.alpha = step.alpha;
+        f.beta = step.beta;
+        f.step = step;
+        f.ed = ed;
+        f.ew = ew;
+    }
+    let (iterations, t) = reparameterisation(&mut f, t, &x, s, control)?;
+    let covariance = posterior_covariance(&f, &t, &x);
     let last = f.step;
     let report = LearnReport {
         hidden_tried: tried,
@@ -679,7 +785,7 @@ pub fn learn(
         reversed,
         outliers_dropped,
         points: x.len(),
-        polyline: how,
+        polyline: guide.how,
         noise_sd: 1.0 / f.beta.sqrt(),
     };
     Ok((

@@ -143,108 +143,69 @@ impl Mlp {
         0.5 * self.w.norm_squared()
     }
 
-    /// `E_D`, `Jᵀr` and `JᵀJ`, accumulated block by block (see the module docs for the layout).
+    /// `E_D`, `Jᵀr` and `JᵀJ`, from the layer structure (see the module docs for the layout).
+    ///
+    /// Every block of `JᵀJ` is a sum over the points of products of three per-point features:
+    /// `s_h·t`, `s_h` (with `s = 1 − z²`) and `[z, 1]`. They are the columns of one `N × (3H+1)`
+    /// matrix `F`, so all the sums are the one product `FᵀF`, and `Jᵀr` comes from `FᵀR` with the
+    /// residuals `R` (`N × 3`). Both are matrix products, which nalgebra hands to a SIMD kernel.
     pub fn normal_equations(&self, t: &[f64], x: &[Vector3<f64>]) -> NormalEquations {
         let hn = self.hidden;
         let nw = Self::weight_count(hn);
+        let n = t.len().min(x.len());
+        let (cut, cs, cv) = (0, hn, 2 * hn); // column offsets of s·t, s and [z, 1] in F
+        let kf = 3 * hn + 1;
+        let mut f = DMatrix::<f64>::zeros(n, kf);
+        let mut z = vec![0.0; hn];
+        for (row, &tn) in t.iter().take(n).enumerate() {
+            self.hidden_at(tn, &mut z);
+            for (h, &zh) in z.iter().enumerate() {
+                let sh = 1.0 - zh * zh;
+                f[(row, cut + h)] = sh * tn;
+                f[(row, cs + h)] = sh;
+                f[(row, cv + h)] = zh;
+            }
+            f[(row, cv + hn)] = 1.0;
+        }
+        // Output weights with the bias as the last row: y = [z, 1] · W.
+        let wout = DMatrix::from_fn(hn + 1, NOUT, |h, k| {
+            if h < hn { self.w2(k, h) } else { self.b2(k) }
+        });
+        let mut r = f.columns(cv, hn + 1) * &wout;
+        for (row, xn) in x.iter().take(n).enumerate() {
+            for k in 0..NOUT {
+                r[(row, k)] -= xn[k];
+            }
+        }
+        let ed = 0.5 * r.norm_squared();
+        let g = f.transpose() * &f;
+        let p = f.transpose() * &r;
+        let mut grad = DVector::<f64>::zeros(nw);
+        for h in 0..hn {
+            for k in 0..NOUT {
+                let w = self.w2(k, h);
+                grad[h] += w * p[(cut + h, k)];
+                grad[hn + h] += w * p[(cs + h, k)];
+                grad[2 * hn + k * hn + h] = p[(cv + h, k)];
+            }
+        }
+        for k in 0..NOUT {
+            grad[5 * hn + k] = p[(cv + hn, k)];
+        }
         // C_hh' = Σ_k w2_kh w2_kh' is the same for every point.
         let c = DMatrix::from_fn(hn, hn, |a, b| {
             (0..NOUT)
                 .map(|k| self.w2(k, a) * self.w2(k, b))
                 .sum::<f64>()
         });
-        // Flat accumulators; the symmetric ones only for b ≥ a.
-        let mut a2 = vec![0.0; hn * hn];
-        let mut a1 = vec![0.0; hn * hn];
-        let mut a0 = vec![0.0; hn * hn];
-        let mut vv = vec![0.0; (hn + 1) * (hn + 1)];
-        let mut q1 = vec![0.0; hn * (hn + 1)];
-        let mut q0 = vec![0.0; hn * (hn + 1)];
-        let mut grad = DVector::<f64>::zeros(nw);
-        let mut ed = 0.0;
-        let mut z = vec![0.0; hn];
-        let mut s = vec![0.0; hn];
-        let mut v = vec![1.0; hn + 1];
-        let w2: Vec<f64> = (0..NOUT * hn).map(|i| self.w[2 * hn + i]).collect();
-        for (&tn, xn) in t.iter().zip(x) {
-            self.hidden_at(tn, &mut z);
-            for h in 0..hn {
-                s[h] = 1.0 - z[h] * z[h];
-                v[h] = z[h];
-            }
-            let mut r = [0.0; NOUT];
-            for (k, rk) in r.iter_mut().enumerate() {
-                let row = &w2[k * hn..(k + 1) * hn];
-                *rk = self.b2(k) + row.iter().zip(&z).map(|(a, b)| a * b).sum::<f64>() - xn[k];
-            }
-            ed += 0.5 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
-            let t2 = tn * tn;
-            // The same sums in the same order as indexing would, over slices (no bounds checks
-            // in the inner loops, which the compiler can then vectorise).
-            for a in 0..hn {
-                let sa = s[a];
-                let row = a * hn;
-                let tail = &s[a..hn];
-                let (r0, r1, r2) = (
-                    &mut a0[row + a..row + hn],
-                    &mut a1[row + a..row + hn],
-                    &mut a2[row + a..row + hn],
-                );
-                for (((x0, x1), x2), sb) in r0
-                    .iter_mut()
-                    .zip(r1.iter_mut())
-                    .zip(r2.iter_mut())
-                    .zip(tail)
-                {
-                    let p = sa * sb;
-                    *x0 += p;
-                    *x1 += p * tn;
-                    *x2 += p * t2;
-                }
-                let rowq = a * (hn + 1);
-                let (sa0, sa1) = (sa, sa * tn);
-                let (p0, p1) = (&mut q0[rowq..rowq + hn + 1], &mut q1[rowq..rowq + hn + 1]);
-                for ((x0, x1), vb) in p0.iter_mut().zip(p1.iter_mut()).zip(&v[..=hn]) {
-                    *x0 += sa0 * vb;
-                    *x1 += sa1 * vb;
-                }
-            }
-            for a in 0..=hn {
-                let row = a * (hn + 1);
-                let va = v[a];
-                for (x, vb) in vv[row + a..row + hn + 1].iter_mut().zip(&v[a..=hn]) {
-                    *x += va * vb;
-                }
-            }
-            for h in 0..hn {
-                let rw = (r[0] * w2[h] + r[1] * w2[hn + h] + r[2] * w2[2 * hn + h]) * s[h];
-                grad[h] += rw * tn;
-                grad[hn + h] += rw;
-            }
-            for k in 0..NOUT {
-                for h in 0..hn {
-                    grad[2 * hn + k * hn + h] += r[k] * z[h];
-                }
-                grad[5 * hn + k] += r[k];
-            }
-        }
-        let sym = |m: &[f64], n: usize, a: usize, b: usize| {
-            if a <= b { m[a * n + b] } else { m[b * n + a] }
-        };
-        let a2 = DMatrix::from_fn(hn, hn, |a, b| sym(&a2, hn, a, b));
-        let a1 = DMatrix::from_fn(hn, hn, |a, b| sym(&a1, hn, a, b));
-        let a0 = DMatrix::from_fn(hn, hn, |a, b| sym(&a0, hn, a, b));
-        let vv = DMatrix::from_fn(hn + 1, hn + 1, |a, b| sym(&vv, hn + 1, a, b));
-        let q1 = DMatrix::from_row_slice(hn, hn + 1, &q1);
-        let q0 = DMatrix::from_row_slice(hn, hn + 1, &q0);
         let mut jtj = DMatrix::<f64>::zeros(nw, nw);
         for a in 0..hn {
             for b in 0..hn {
                 let cab = c[(a, b)];
-                jtj[(a, b)] = cab * a2[(a, b)];
-                jtj[(a, hn + b)] = cab * a1[(a, b)];
-                jtj[(hn + a, b)] = cab * a1[(a, b)];
-                jtj[(hn + a, hn + b)] = cab * a0[(a, b)];
+                jtj[(a, b)] = cab * g[(cut + a, cut + b)];
+                jtj[(a, hn + b)] = cab * g[(cut + a, cs + b)];
+                jtj[(hn + a, b)] = cab * g[(cs + a, cut + b)];
+                jtj[(hn + a, hn + b)] = cab * g[(cs + a, cs + b)];
             }
         }
         for k in 0..NOUT {
@@ -257,17 +218,18 @@ impl Mlp {
             };
             for a in 0..=hn {
                 for b in 0..=hn {
-                    jtj[(out(a), out(b))] = vv[(a, b)];
+                    jtj[(out(a), out(b))] = g[(cv + a, cv + b)];
                 }
             }
             for a in 0..hn {
                 let w = self.w2(k, a);
                 for b in 0..=hn {
                     let (i1, i0, o) = (a, hn + a, out(b));
-                    jtj[(i1, o)] = w * q1[(a, b)];
-                    jtj[(o, i1)] = w * q1[(a, b)];
-                    jtj[(i0, o)] = w * q0[(a, b)];
-                    jtj[(o, i0)] = w * q0[(a, b)];
+                    let (q1, q0) = (g[(cut + a, cv + b)], g[(cs + a, cv + b)]);
+                    jtj[(i1, o)] = w * q1;
+                    jtj[(o, i1)] = w * q1;
+                    jtj[(i0, o)] = w * q0;
+                    jtj[(o, i0)] = w * q0;
                 }
             }
         }

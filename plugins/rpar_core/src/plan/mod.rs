@@ -20,10 +20,10 @@ use crate::validity::{Invalid, Validator};
 
 pub use beam::{AUTO_COARSE_MAX, BeamSearch, Neighbourhood, auto_coarse};
 pub use checker::MAX_THREADS;
-pub use post::{shortcut, smooth};
+pub use post::{refine, shortcut, smooth};
 pub use rrt::RrtConnect;
 pub use task::{PlannerChoice, Search, TaskPlan, TaskSettings, fewest_waypoints, plan_task};
-pub use timing::{Profile, TimedPath, time_parameterise};
+pub use timing::{Profile, TimedPath, path_duration, time_parameterise};
 
 /// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths
 /// that meet.
@@ -96,6 +96,10 @@ pub struct PlanStats {
     pub search: &'static str,
     /// Beam search: the coarse factor `C` the search ran at (1: none).
     pub coarse: u32,
+    /// Beam search with the factor left to rpar: the other factor whose path was also planned
+    /// and post-processed, and lost on effort and cycle time (0: none was tried). `planning_ms`
+    /// then counts both searches.
+    pub also_tried: u32,
     /// Iterations run.
     pub iterations: usize,
     /// Nodes expanded (beam: nodes whose neighbourhood was built; RRT: extensions tried).

@@ -101,3 +101,72 @@ pub fn smooth(v: &Validator, path: &[Joints], rounds: usize, f: f64) -> Vec<Join
     }
     p
 }
+
+/// What [`refine`] trades: the path's gravity effort (the paper's cost) and its cycle time,
+/// each relative to the path it starts from, so that neither unit dominates.
+pub(super) fn refine_cost(
+    robot: &crate::robot::RobotModel,
+    path: &[Joints],
+    speed: f64,
+    e0: f64,
+    t0: f64,
+) -> f64 {
+    let e = crate::dynamics::path_effort(robot, path).effort;
+    let t = super::timing::path_duration(robot, path, speed);
+    e / e0 + t / t0
+}
+
+/// Moves the interior waypoints of a shortcut path to lower its effort and cycle time
+/// (`E/E₀ + T/T₀`), keeping its waypoint count, its ends and every segment valid by the
+/// validator's own check.
+///
+/// Shortcutting keeps the fewest waypoints but leaves them where the search happened to put
+/// them; a coarser search puts them on a coarser lattice. This is a pattern search: each interior
+/// waypoint's joints are nudged by `±step`, a nudge is kept when it lowers the cost and both of
+/// the waypoint's segments stay valid, and the step halves from 8° to 0.5° when nothing is
+/// gained. `max_moves` bounds the segment checks it may spend.
+pub fn refine(v: &Validator, path: &[Joints], speed: f64, max_moves: usize) -> Vec<Joints> {
+    let robot = v.robot();
+    let mut p = path.to_vec();
+    if p.len() <= 2 {
+        return p;
+    }
+    let e0 = crate::dynamics::path_effort(robot, &p).effort.max(1e-9);
+    let t0 = super::timing::path_duration(robot, &p, speed).max(1e-9);
+    let mut cost = refine_cost(robot, &p, speed, e0, t0);
+    let mut spent = 0;
+    let mut step = 8f64.to_radians();
+    while step >= 0.5f64.to_radians() - 1e-12 {
+        let mut gained = false;
+        for i in 1..p.len() - 1 {
+            for j in 0..p[i].len() {
+                for sign in [1.0, -1.0] {
+                    if spent >= max_moves {
+                        return p;
+                    }
+                    let mut trial = p.clone();
+                    trial[i][j] += sign * step;
+                    let c = refine_cost(robot, &trial, speed, e0, t0);
+                    if c >= cost - 1e-9 {
+                        continue;
+                    }
+                    spent += 1;
+                    let q = trial[i];
+                    if v.check(&q).is_ok()
+                        && v.segment_from_valid_ok(&p[i - 1], &q)
+                        && v.segment_from_valid_ok(&q, &p[i + 1])
+                    {
+                        p = trial;
+                        cost = c;
+                        gained = true;
+                        break;
+                    }
+                }
+            }
+        }
+        if !gained {
+            step *= 0.5;
+        }
+    }
+    p
+}

@@ -8,9 +8,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     BeamSearch, GravityEffort, Neighbourhood, PlanError, PlanLimits, PlanOutcome, Planner,
-    RrtConnect, TimedPath, path_cost, path_length, plan_sequence, shortcut, smooth,
-    time_parameterise,
+    PlanProblem, RrtConnect, TimedPath, path_cost, path_duration, path_length, plan_sequence,
+    refine, shortcut, smooth, time_parameterise,
 };
+use super::post::refine_cost;
 use crate::dynamics::{Effort, path_effort};
 use crate::job::JobControl;
 use crate::robot::{Joints, RobotModel};
@@ -224,18 +225,60 @@ impl TaskPlan {
     }
 }
 
+/// Segment checks that [`refine`] may spend on one leg.
+const REFINE_MOVES: usize = 400;
+
 /// A leg's path as a programmer would write it: shortcut, corners cut by `smooth` rounds of
 /// validated corner cutting, then shortcut again over the cut corners, so that the fewest
 /// waypoints remain whose segments pass the planner's own segment check. The robot stops at
 /// every waypoint of the timed path and a program blends through them, so each waypoint left
-/// costs cycle time and a line of the program. Never longer than the search's path.
+/// costs cycle time and a line of the program. Never longer than the search's path. Last, the
+/// waypoints left are moved to lower the effort and the cycle time at `speed` ([`refine`]).
 pub fn fewest_waypoints(
     validator: &Validator,
     path: &[Joints],
     smooth_rounds: usize,
+    speed: f64,
 ) -> Vec<Joints> {
     let cut = smooth(validator, &shortcut(validator, path), smooth_rounds, 0.25);
-    shortcut(validator, &cut)
+    refine(validator, &shortcut(validator, &cut), speed, REFINE_MOVES)
+}
+
+/// With the coarse factor left to rpar and the largest factor picked, the search one factor
+/// lower (still coarse, so still fast): the lattices differ, and so do the paths left after
+/// post-processing. `None` when the user set the factor, for the paper's search and for other
+/// planners.
+fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<PlannerChoice> {
+    let lower = leg.stats.coarse.checked_sub(1).filter(|&c| c >= 3)?;
+    match choice {
+        PlannerChoice::Beam {
+            coarse: 0,
+            search: Search::Default,
+            ..
+        } => {
+            let mut other = choice.clone();
+            if let PlannerChoice::Beam { coarse, .. } = &mut other {
+                *coarse = lower;
+            }
+            Some(other)
+        }
+        _ => None,
+    }
+}
+
+/// The leg planned at the factor below the one picked, post-processed, when that exists and
+/// plans; `None` otherwise (a failure there is no failure of the task).
+fn second_search(
+    choice: &PlannerChoice,
+    leg: &PlanOutcome,
+    problem: &PlanProblem,
+    settings: &TaskSettings,
+    control: &JobControl,
+) -> Option<(PlanOutcome, Vec<Joints>)> {
+    let planner = lower_factor(choice, leg)?.planner().ok()?;
+    let other = planner.plan(problem, control).ok()?;
+    let post = fewest_waypoints(problem.validator, &other.waypoints, settings.smooth, settings.speed);
+    Some((other, post))
 }
 
 /// Plans `configurations` (start, intermediates, goal) leg by leg in `validator`'s CFV.
@@ -260,10 +303,34 @@ pub fn plan_task(
         &GravityEffort,
         control,
     )?;
+    let mut legs = legs;
     let mut waypoints: Vec<Joints> = Vec::new();
     let mut leg_waypoints = Vec::new();
-    for o in &legs {
-        let post = fewest_waypoints(validator, &o.waypoints, settings.smooth);
+    for (o, ends) in legs.iter_mut().zip(configurations.windows(2)) {
+        let mut post = fewest_waypoints(validator, &o.waypoints, settings.smooth, settings.speed);
+        let problem = PlanProblem {
+            validator,
+            start: ends[0],
+            goal: ends[1],
+            limits,
+            cost: &GravityEffort,
+        };
+        if let Some((other, other_post)) =
+            second_search(&settings.planner, o, &problem, settings, control)
+        {
+            // Kept: the lower effort and cycle time, each relative to the first path's.
+            let e0 = path_effort(robot, &post).effort.max(1e-9);
+            let t0 = path_duration(robot, &post, settings.speed).max(1e-9);
+            let better = refine_cost(robot, &other_post, settings.speed, e0, t0) < 2.0 - 1e-9;
+            let both_ms = o.stats.planning_ms + other.stats.planning_ms;
+            let first_coarse = o.stats.coarse;
+            if better {
+                *o = other;
+                post = other_post;
+            }
+            o.stats.planning_ms = both_ms;
+            o.stats.also_tried = if better { first_coarse } else { o.stats.coarse - 1 };
+        }
         let skip = usize::from(!waypoints.is_empty());
         waypoints.extend(post.iter().skip(skip).copied());
         leg_waypoints.push(post);

@@ -127,6 +127,17 @@ fn s_at(p: &Profile, t: f64) -> f64 {
     }
 }
 
+/// The duration of [`time_parameterise`]'s path without sampling it (s).
+pub fn path_duration(robot: &RobotModel, waypoints: &[Joints], speed: f64) -> f64 {
+    let scale = speed.clamp(1e-3, 1.0);
+    let vmax = robot.vmax() * scale;
+    let amax = robot.amax() * scale * scale;
+    waypoints
+        .windows(2)
+        .map(|w| profile(&(w[1] - w[0]), &vmax, &amax).total)
+        .sum()
+}
+
 /// Times `waypoints` under the robot's limits, sampled every `dt` seconds (plus each waypoint).
 /// `speed` scales the velocity limits and `speed²` the acceleration limits (1 = full).
 pub fn time_parameterise(

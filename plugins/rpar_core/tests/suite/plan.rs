@@ -10,7 +10,8 @@ use rpar_core::cfv::{Cfv, ContainSettings, Sphere};
 use rpar_core::job::JobControl;
 use rpar_core::plan::{
     BeamSearch, GravityEffort, JointDistance, Neighbourhood, PathCost, PlanError, PlanLimits,
-    PlanProblem, Planner, RrtConnect, plan_sequence, shortcut, smooth, time_parameterise,
+    PlanProblem, Planner, RrtConnect, path_duration, plan_sequence, refine, shortcut, smooth,
+    time_parameterise,
 };
 use rpar_core::scenario::{arc_tube, reference_task};
 use rpar_core::validity::{CheckSettings, Validator};
@@ -357,6 +358,43 @@ fn sequential_tasks_chain_legs_and_cancel_stops() {
     assert!(matches!(e, PlanError::Cancelled { .. }), "{e}");
 }
 
+/// The refinement of a shortcut path keeps its ends and waypoint count, never raises effort plus
+/// cycle time (each relative to where it starts), and stays inside the CFV by the dense oracle.
+/// Started from the plain beam's path on the reference task, it lowers them.
+#[test]
+fn refining_waypoints_lowers_effort_and_cycle_time_and_stays_inside() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let beam = BeamSearch {
+        coarse: 1,
+        ..BeamSearch::default()
+    };
+    let out = beam
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("a path");
+    let short = smooth(&v, &shortcut(&v, &out.waypoints), 2, 0.25);
+    let short = shortcut(&v, &short);
+    assert!(short.len() > 2, "the reference task's path bends");
+    let measure = |p: &[Joints]| {
+        (
+            rpar_core::dynamics::path_effort(&robot, p).effort,
+            path_duration(&robot, p, 1.0),
+        )
+    };
+    let (e0, t0) = measure(&short);
+    let fine = refine(&v, &short, 1.0, 400);
+    assert_eq!(fine.len(), short.len());
+    assert_eq!((fine.first(), fine.last()), (Some(&a), Some(&b)));
+    let (e1, t1) = measure(&fine);
+    assert!(
+        e1 / e0 + t1 / t0 < 2.0 - 1e-6,
+        "effort {e0:.3} → {e1:.3} J, cycle {t0:.3} → {t1:.3} s"
+    );
+    assert_path_inside(&robot, &cfv, &fine);
+    // With no budget it changes nothing.
+    assert_eq!(refine(&v, &short, 1.0, 0), short);
+}
+
 #[test]
 fn time_parameterisation_respects_every_limit() {
     let robot = RobotModel::load("kr6r900").expect("kr6");
@@ -368,6 +406,7 @@ fn time_parameterisation_respects_every_limit() {
     ];
     let dt = 0.001;
     let timed = time_parameterise(&robot, &path, dt, 1.0);
+    assert!((path_duration(&robot, &path, 1.0) - timed.duration).abs() < 1e-12);
     let (vmax, amax) = (robot.vmax(), robot.amax());
     assert_eq!(timed.q.first(), path.first());
     assert_eq!(timed.q.last(), path.last());
