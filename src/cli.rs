@@ -49,6 +49,9 @@ pub enum Command {
     /// Convert a joint path (`t,q1..qn` CSV) into a robot program: URScript, ROS 2, MoveIt,
     /// Fanuc TP, ABB RAPID, KUKA KRL, JSON or CSV.
     Export(crate::export_cmd::ExportArgs),
+    /// Register the real robot to base B: from robot poses with marker observations
+    /// (AX = ZB) or touched points; writes the mount, its residuals and σ.
+    Register(crate::register_cmd::RegisterArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -69,6 +72,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Pivot(args)) => crate::track_cmd::run_pivot(args),
         Some(Command::Calibrate(args)) => crate::track_cmd::run_calibrate(args),
         Some(Command::Markers(args)) => crate::track_cmd::run_markers(args),
+        Some(Command::Register(args)) => crate::register_cmd::run(args),
         Some(Command::Robots) => crate::kin::robots(),
         Some(Command::Open(args)) => crate::view_cmd::run_open(args),
         Some(Command::Screenshot(args)) => crate::view_cmd::run_screenshot(args),

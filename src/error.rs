@@ -72,6 +72,10 @@ pub enum CliError {
     /// An output could not be serialised.
     #[error("cannot format the output: {0}")]
     Json(#[from] serde_json::Error),
+    /// A registration's data cannot determine the answer (too few, one axis, collinear, not
+    /// rigid).
+    #[error("cannot register the robot: {0}")]
+    Register(#[from] rpar_core::register::RegisterError),
 }
 
 impl CliError {
@@ -96,7 +100,7 @@ impl CliError {
     /// The process exit code.
     pub fn code(&self) -> u8 {
         match self {
-            Self::NoSolution(_) => EXIT_NO_SOLUTION,
+            Self::NoSolution(_) | Self::Register(_) => EXIT_NO_SOLUTION,
             Self::Ik(IkError::OutOfReach { .. } | IkError::JointLimits { .. }) => EXIT_NO_SOLUTION,
             Self::Internal(_) | Self::Json(_) | Self::Image(_) => EXIT_INTERNAL,
             Self::Tracking(TrackingError::OpenCv(_)) => EXIT_INTERNAL,

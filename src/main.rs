@@ -8,6 +8,7 @@ mod demo;
 mod export_cmd;
 mod kin;
 mod plan_cmd;
+mod register_cmd;
 mod run_cmd;
 mod track_cmd;
 mod view_cmd;

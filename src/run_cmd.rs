@@ -202,6 +202,23 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         "files": written,
         "run_s": t0.elapsed().as_secs_f64(),
     });
+    let mut report = report;
+    if let Some(reg) = &scene.file.registration {
+        // The robot stands where it was registered: every task was solved and planned there.
+        report["registration"] = json!({
+            "from": reg.from,
+            "rms_mm": reg.rms_mm,
+            "rms_deg": reg.rms_deg,
+            "sigma_mm": reg.sigma_mm,
+            "sigma_deg": reg.sigma_deg,
+            "mount": scene.file.robot.mount,
+            "previous_mount": reg.previous_mount,
+            "configurations_moved_rad": scene.registration_moves.iter().map(|(task, moved)| json!({
+                "task": task,
+                "moved_rad": moved,
+            })).collect::<Vec<_>>(),
+        });
+    }
     write(
         &a.out,
         "report.json",

@@ -167,6 +167,26 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, SessionError> {
         file.robot.name = model.name.clone();
     }
     file.robot.start_deg = Some(q.iter().map(|v| v.to_degrees()).collect());
+    // A registration accepted in the window: the mount it gave and how it was made.
+    if let Some(reg) = world.get_resource::<rpar_robot::RobotRegistration>()
+        && let Some(a) = &reg.accepted
+    {
+        file.robot.mount = Some(rpar_scene::PoseSpec::from_pose(&model.mount));
+        file.registration = Some(rpar_scene::RegistrationSpec {
+            from: "pairs".into(),
+            samples: reg.pairs.len(),
+            outliers: a.outliers.clone(),
+            rms_mm: a.rms_mm,
+            rms_deg: a.rms_deg,
+            sigma_mm: a.sigma_mm,
+            sigma_deg: a.sigma_deg,
+            previous_mount: file
+                .registration
+                .as_ref()
+                .and_then(|r| r.previous_mount.clone())
+                .or_else(|| reg.previous_mount.map(|m| rpar_scene::PoseSpec::from_pose(&m))),
+        });
+    }
     let volume = &world.resource::<CfvVolume>().0;
     let brush = *world.resource::<Brush>();
     file.cfv = if volume.is_empty() {

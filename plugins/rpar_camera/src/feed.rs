@@ -27,6 +27,8 @@ pub enum FeedEvent {
 pub enum FeedCommand {
     /// Synthetic camera only: place the probe marker at `base_T_probe`.
     PlaceProbe(Pose),
+    /// Synthetic camera only: place marker `id` of the bench at `base_T_marker`.
+    PlaceMarker(u32, Pose),
     /// Stop the thread.
     Stop,
 }
@@ -74,6 +76,7 @@ fn run(
             match cmd {
                 FeedCommand::Stop => return Ok(()),
                 FeedCommand::PlaceProbe(base_t_probe) => feed.place_probe(&base_t_probe),
+                FeedCommand::PlaceMarker(id, base_t_marker) => feed.place_marker(id, &base_t_marker),
             }
         }
         if ended {

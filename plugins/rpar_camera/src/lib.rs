@@ -16,6 +16,7 @@
 //! | [`ArViewRect`], the AR camera's viewport | resource, component | this plugin, from the UI's [`ViewArea`] messages |
 //! | [`MarkerObservations`] | message | this plugin; the markers plugin reads it |
 //! | [`PlaceProbe`] | message | the markers plugin (mouse probe); this plugin forwards it |
+//! | [`PlaceMarker`] | message | tests (a marker on the real robot's flange); this plugin forwards it |
 
 pub mod feed;
 pub mod look;
@@ -104,6 +105,17 @@ pub struct MarkerObservations {
 /// Place the synthetic camera's probe marker at `base_T_probe` (ignored by real cameras).
 #[derive(Message, Clone, Copy, Debug)]
 pub struct PlaceProbe(pub Pose);
+
+/// Place marker `id` of the synthetic camera's bench at `base_T_marker` (ignored by real
+/// cameras): a marker that moves with something the app does not track, such as the real
+/// robot's flange in a registration test.
+#[derive(Message, Clone, Copy, Debug)]
+pub struct PlaceMarker {
+    /// Marker id (one of the bench's markers).
+    pub id: u32,
+    /// `base_T_marker`.
+    pub base_t_marker: Pose,
+}
 
 /// What the feed is doing, for the status panel.
 #[derive(Resource, Clone, Debug, Default)]
@@ -230,6 +242,7 @@ impl Plugin for CameraFeedPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<MarkerObservations>()
             .add_message::<PlaceProbe>()
+            .add_message::<PlaceMarker>()
             .add_message::<ViewArea>()
             .init_resource::<CameraStatus>()
             .init_resource::<ArViewRect>()
@@ -244,7 +257,7 @@ impl Plugin for CameraFeedPlugin {
             .add_systems(
                 Update,
                 (
-                    (place_probe, read_frames)
+                    (place_probe, place_markers, read_frames)
                         .chain()
                         .in_set(CameraSystems::Read),
                     fit_view.in_set(CameraSystems::View),
@@ -374,6 +387,17 @@ fn fit_view(
 fn place_probe(feed: Option<Res<CameraFeed>>, mut requests: MessageReader<PlaceProbe>) {
     if let (Some(feed), Some(p)) = (feed, requests.read().last()) {
         feed.send(FeedCommand::PlaceProbe(p.0));
+    }
+}
+
+/// Hands marker placements to the worker, in order.
+fn place_markers(feed: Option<Res<CameraFeed>>, mut requests: MessageReader<PlaceMarker>) {
+    let Some(feed) = feed else {
+        requests.clear();
+        return;
+    };
+    for p in requests.read() {
+        feed.send(FeedCommand::PlaceMarker(p.id, p.base_t_marker));
     }
 }
 

@@ -123,6 +123,22 @@ fn bench(c: &mut Criterion) {
         });
     });
     group.finish();
+    // Registration of the robot to B from 20 robot poses with marker observations (0.5 mm,
+    // 0.1° of noise): the closed form and the robust refinement with its σ.
+    let pairs = rpar_core::register::synthetic_pairs(
+        &rpar_core::pose::from_xyz_rpy([0.03, -0.02, 0.005], [0.0, 0.0, 0.05]),
+        &rpar_core::pose::from_xyz_rpy([0.02, -0.01, 0.06], [0.2, -0.1, 1.5]),
+        20,
+        0.5,
+        0.1,
+        3,
+    );
+    let settings = rpar_core::register::RegisterSettings::default();
+    c.bench_function("register/20_pairs", |b| {
+        b.iter(|| {
+            black_box(rpar_core::register::register_pairs(black_box(&pairs), &settings).map(|r| r.rms_mm))
+        });
+    });
 }
 
 criterion_group!(benches, bench);

@@ -77,4 +77,9 @@ pub trait FrameFeed {
     fn place_probe(&mut self, base_t_probe: &Pose) {
         let _ = base_t_probe;
     }
+    /// Places marker `id` of the bench at `base_T_marker` (a marker on the real robot's flange,
+    /// say); only a synthetic camera can.
+    fn place_marker(&mut self, id: u32, base_t_marker: &Pose) {
+        let _ = (id, base_t_marker);
+    }
 }

@@ -17,6 +17,7 @@ pub mod kinematics;
 pub mod plan;
 pub mod pose;
 pub mod program;
+pub mod register;
 pub mod rng;
 pub mod robot;
 pub mod scenario;

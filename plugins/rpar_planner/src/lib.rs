@@ -116,6 +116,7 @@ impl Plugin for PlannerPlugin {
                 Update,
                 (
                     restore,
+                    recheck_on_new_mount,
                     select,
                     plan_commands,
                     spawn_jobs,
@@ -297,6 +298,54 @@ fn restore(
             current.0 = Some(commands.spawn((Name::new("plan (loaded)"), tr)).id());
         }
     }
+}
+
+/// When the robot moves to a new mount (a registration accepted), every selected
+/// configuration and the current plan are checked again against the CFV, and the selection's
+/// message says which no longer holds.
+fn recheck_on_new_mount(
+    mut last: Local<Option<rpar_core::Pose>>,
+    mut selection: ResMut<Selection>,
+    robots: Query<&Robot>,
+    volume: Option<Res<CfvVolume>>,
+    current: Res<CurrentPlan>,
+    paths: Query<&Trajectory>,
+) {
+    let Some(robot) = robots.iter().next() else {
+        return;
+    };
+    let mount = robot.model.mount;
+    let moved = last.is_some_and(|m| m != mount);
+    *last = Some(mount);
+    let Some(cfv) = volume.as_deref().filter(|v| moved && !v.0.is_empty()) else {
+        return;
+    };
+    let v = Validator::new(&robot.model, &cfv.0, &[], CheckSettings::default());
+    let mut lost = Vec::new();
+    let named = [("start", selection.start), ("goal", selection.goal)];
+    for (name, q) in named.into_iter().filter_map(|(n, q)| q.map(|q| (n, q))) {
+        if let Err(e) = v.check(&q) {
+            lost.push(format!("the {name} ({e})"));
+        }
+    }
+    for (i, q) in selection.intermediates.iter().enumerate() {
+        if let Err(e) = v.check(q) {
+            lost.push(format!("intermediate {} ({e})", i + 1));
+        }
+    }
+    if let Some(tr) = current.0.and_then(|e| paths.get(e).ok())
+        && tr.q.windows(2).any(|w| v.check_segment(&w[0], &w[1]).is_err())
+    {
+        lost.push("the planned path (plan again)".into());
+    }
+    selection.message = Some(if lost.is_empty() {
+        Ok("on the new mount every selected configuration and the plan are still inside the CFV".into())
+    } else {
+        Err(format!(
+            "on the new mount these are no longer inside the CFV: {}",
+            lost.join("; ")
+        ))
+    });
 }
 
 fn select(

@@ -8,15 +8,18 @@
 //! | [`RobotLibrary`], [`RobotChoice`], [`TeachConfig`] | resources | the app, from the scene, before start-up |
 //! | [`ProbeTool`] | resource | the app inserts it; this plugin on [`DriveByProbe`] |
 //! | [`Playback`] | resource | this plugin, on [`PlaybackCommand`]s |
+//! | [`RobotRegistration`] | resource | this plugin, on [`RegisterCommand`]s (the robot's mount too) |
 //! | [`Robot`], [`JointState`], [`ToolTarget`], [`RobotStatus`], [`VolumeCheck`], link entities | components | this plugin, on [`SelectRobot`], [`SetJoints`], [`Jog`], [`VolumeVerdict`] |
 //! | [`Trajectory`] | component | the planner and curves plugins, on their result entities |
 
 pub mod control;
 pub mod mesh;
 pub mod playback;
+pub mod register;
 
 pub use control::{Jog, JogFrame, SetJoints};
 pub use playback::{Playback, PlaybackCommand, Trajectory};
+pub use register::{RecordedPair, RegisterCommand, RobotRegistration};
 
 use bevy::prelude::*;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
@@ -278,6 +281,8 @@ impl Plugin for RobotPlugin {
             .add_message::<PlaybackCommand>()
             .add_message::<VolumeVerdict>()
             .add_message::<DriveByProbe>()
+            .add_message::<RegisterCommand>()
+            .init_resource::<RobotRegistration>()
             .init_resource::<TeachConfig>()
             .init_resource::<Playback>()
             .configure_sets(
@@ -295,6 +300,7 @@ impl Plugin for RobotPlugin {
                     probe_target.in_set(RobotSystems::Target),
                     (
                         select_robot,
+                        register::registration,
                         control::direct_control,
                         playback::play,
                         teach,

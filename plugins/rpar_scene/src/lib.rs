@@ -104,6 +104,66 @@ pub struct SceneFile {
     /// Where a saved window session was: its methodology, step, brush and planned path.
     #[serde(default)]
     pub session: Option<SessionSpec>,
+    /// How `robot.mount` was registered to the real robot (`rpar register`), if it was.
+    #[serde(default)]
+    pub registration: Option<RegistrationSpec>,
+}
+
+/// A registration of the real robot to B, as saved in a scene: how it was solved, its residual
+/// and uncertainty, and the mount it replaced (so that `rpar run` can say how far each task
+/// configuration moved in joint space).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegistrationSpec {
+    /// `pairs` (robot poses and marker observations) or `touch` (touched points).
+    pub from: String,
+    /// Pairs or points used.
+    pub samples: usize,
+    /// Pairs or points left out as outliers (0-based).
+    #[serde(default)]
+    pub outliers: Vec<usize>,
+    /// RMS residual (mm).
+    pub rms_mm: f64,
+    /// RMS rotation residual (degrees; 0 for touched points).
+    #[serde(default)]
+    pub rms_deg: f64,
+    /// 1σ of the mount's position (mm).
+    pub sigma_mm: f64,
+    /// 1σ of the mount's rotation (degrees).
+    pub sigma_deg: f64,
+    /// The mount before the registration (none: the robot file's).
+    #[serde(default)]
+    pub previous_mount: Option<PoseSpec>,
+}
+
+impl SceneFile {
+    /// The same scene with every file it names (markers, robot files, the camera's files, CFV
+    /// files, demonstrations, a saved plan) made absolute against `dir`, so that it can be
+    /// written into another folder. A robot name is rebased only when it names a file there.
+    pub fn rebased(&self, dir: &Path) -> Self {
+        let mut f = self.clone();
+        let abs = |p: &str| absolute(dir, p);
+        f.markers = abs(&f.markers);
+        f.robot_files = f.robot_files.iter().map(|p| abs(p)).collect();
+        if dir.join(&f.robot.name).is_file() {
+            f.robot.name = abs(&f.robot.name);
+        }
+        f.camera = f.camera.rebased(dir);
+        if let Some(c) = &mut f.cfv {
+            c.files = c.files.iter().map(|p| abs(p)).collect();
+        }
+        for c in &mut f.curves {
+            if let DemoSource::File(p) = &mut c.demos {
+                *p = abs(p);
+            }
+        }
+        if let Some(sess) = &mut f.session
+            && let Some(p) = &mut sess.plan_path
+        {
+            *p = abs(p);
+        }
+        f
+    }
 }
 
 /// The workflow state of a saved window session.
@@ -474,6 +534,10 @@ pub struct Scene {
     pub curves: Vec<(CurveSpec, Vec<Demo>, Option<KnownCurve>)>,
     /// A saved session's planned path: times (s) and joints (rad).
     pub plan_path: Option<(Vec<f64>, Vec<Joints>)>,
+    /// With a registration that replaced a mount: for each task, how far each configuration
+    /// moved in joint space (rad, `|q − q_before|`) from where the robot on the previous mount
+    /// reached the same tool pose; `None` where the previous mount could not reach it.
+    pub registration_moves: Vec<(String, Vec<Option<f64>>)>,
 }
 
 /// A scene that cannot be used: the file, the field and what was expected.
@@ -676,6 +740,38 @@ fn resolve(robot: &RobotModel, c: &ConfigSpec, seed: &Joints) -> Result<Joints, 
     }
 }
 
+/// How far each task configuration moved in joint space between the robot on `before` and on
+/// its mount now: each pose configuration solved again on the previous mount, seeded as the
+/// tasks are.
+fn moves_since(
+    robot: &RobotModel,
+    before: &rpar_core::Pose,
+    start: &Joints,
+    tasks: &[(TaskSpec, Vec<Joints>)],
+) -> Vec<(String, Vec<Option<f64>>)> {
+    let mut old = robot.clone();
+    old.mount = *before;
+    tasks
+        .iter()
+        .map(|(spec, qs)| {
+            let mut seed = *start;
+            let moved = spec
+                .configurations
+                .iter()
+                .zip(qs)
+                .map(|(c, q)| {
+                    let was = resolve(&old, c, &seed).ok();
+                    if let Some(w) = was {
+                        seed = w;
+                    }
+                    was.map(|w| (q - w).norm())
+                })
+                .collect();
+            (spec.name.clone(), moved)
+        })
+        .collect()
+}
+
 /// Joint angles in degrees as joints, inside the robot's limits.
 fn joints_deg(robot: &RobotModel, d: &[f64]) -> Result<Joints, ConfigError> {
     if d.len() != robot.dof() {
@@ -768,7 +864,12 @@ impl Reader {
             Some(sess) => self.session(sess)?,
             None => None,
         };
+        let registration_moves = match file.registration.as_ref().and_then(|r| r.previous_mount.as_ref()) {
+            Some(before) => moves_since(&robot, &before.pose(), &start, &tasks),
+            None => Vec::new(),
+        };
         Ok(Scene {
+            registration_moves,
             plan_path,
             tracking: file.tracking.unwrap_or_default(),
             probe_tool: file.probe_tool.map(|p| p.pose()),

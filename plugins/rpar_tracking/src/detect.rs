@@ -86,6 +86,21 @@ pub const ARUCO3_CANONICAL_PX: f64 = 32.0;
 pub struct Detector {
     dict: Ptr<Dictionary>,
     params: Ptr<DetectorParameters>,
+    /// Refine each marker's corners in a window scaled with its size ([`refine_window`]).
+    subpix: bool,
+}
+
+/// The half-size (px) of the sub-pixel corner window for a marker whose shortest side is
+/// `side_px` with `bits` cells across (the dictionary's bits plus the two border cells): half of
+/// one cell, at least 2 px and at most 5 (OpenCV 4.6's fixed window, which on a small marker
+/// reaches into its inner cells and drags the corner inside the black square; OpenCV 4.8+
+/// scales it with the cell too, by 0.3). Half a cell keeps the window inside the black border
+/// and, measured on the synthetic camera, keeps the 8 cm marker at 0.5 m at 1.2 mm (as before)
+/// and at 1 m at 6.2 mm (5.2 mm with the fixed window, 7.6 mm with a third of a cell), while at
+/// 1.5 m it is 17 mm where the fixed window gave 141 mm.
+pub fn refine_window(side_px: f64, bits: u32) -> i32 {
+    let cell = side_px / f64::from(bits.max(3));
+    ((cell / 2.0).round() as i32).clamp(2, 5)
 }
 
 impl Detector {
@@ -93,8 +108,13 @@ impl Detector {
     pub fn new(dictionary_name: &str) -> Result<Self, TrackingError> {
         let dict = dictionary(dictionary_name)?;
         let mut params = DetectorParameters::create()?;
-        params.set_corner_refinement_method(aruco::CORNER_REFINE_SUBPIX);
-        Ok(Self { dict, params })
+        // The contour corners; they are refined here, in a window that fits the marker.
+        params.set_corner_refinement_method(aruco::CORNER_REFINE_NONE);
+        Ok(Self {
+            dict,
+            params,
+            subpix: true,
+        })
     }
 
     /// A detector for the markers of a ChArUco board: no sub-pixel refinement of the marker
@@ -106,7 +126,11 @@ impl Detector {
         let dict = dictionary(dictionary_name)?;
         let mut params = DetectorParameters::create()?;
         params.set_corner_refinement_method(aruco::CORNER_REFINE_NONE);
-        Ok(Self { dict, params })
+        Ok(Self {
+            dict,
+            params,
+            subpix: false,
+        })
     }
 
     /// A detector using ArUco3 (Romero-Ramirez et al., "Speeded up detection of squared
@@ -174,10 +198,19 @@ impl Detector {
             &mut rejected,
         )?;
         let mut out = Vec::with_capacity(ids.len());
+        let grey = if self.subpix && !ids.is_empty() {
+            Some(grey_of(image)?)
+        } else {
+            None
+        };
+        let bits = u32::try_from(self.dict.marker_size()).unwrap_or(4) + 2;
         for (i, id) in ids.iter().enumerate() {
-            let c = corners.get(i)?;
+            let mut c = corners.get(i)?;
             if c.len() != 4 || id < 0 {
                 continue;
+            }
+            if let Some(g) = &grey {
+                refine_corners(g, &mut c, bits)?;
             }
             let mut cs = [[0.0; 2]; 4];
             for (k, p) in c.iter().enumerate() {
@@ -191,6 +224,49 @@ impl Detector {
         out.sort_by_key(|d| d.id);
         Ok(out)
     }
+}
+
+/// The image as 8-bit grey (a copy only when it has colour).
+fn grey_of(image: &impl opencv::core::ToInputArray) -> Result<Mat, TrackingError> {
+    let input = image.input_array()?;
+    let m = input.get_mat(-1)?;
+    if m.channels() == 1 {
+        return Ok(m);
+    }
+    let mut g = Mat::default();
+    let code = if m.channels() == 4 {
+        opencv::imgproc::COLOR_BGRA2GRAY
+    } else {
+        opencv::imgproc::COLOR_BGR2GRAY
+    };
+    opencv::imgproc::cvt_color_def(&m, &mut g, code)?;
+    Ok(g)
+}
+
+/// Sub-pixel refinement of one marker's four corners, in a window of [`refine_window`] for its
+/// shortest side (30 iterations or 0.01 px, as OpenCV's aruco module iterates).
+fn refine_corners(grey: &Mat, c: &mut Vector<Point2f>, bits: u32) -> Result<(), TrackingError> {
+    let p: Vec<Point2f> = c.iter().collect();
+    let side = (0..4)
+        .map(|k| {
+            let (a, b) = (p[k], p[(k + 1) % 4]);
+            f64::from((a.x - b.x).hypot(a.y - b.y))
+        })
+        .fold(f64::INFINITY, f64::min);
+    let w = refine_window(side, bits);
+    let criteria = opencv::core::TermCriteria::new(
+        opencv::core::TermCriteria_Type::COUNT as i32 + opencv::core::TermCriteria_Type::EPS as i32,
+        30,
+        0.01,
+    )?;
+    opencv::imgproc::corner_sub_pix(
+        grey,
+        c,
+        opencv::core::Size::new(w, w),
+        opencv::core::Size::new(-1, -1),
+        criteria,
+    )?;
+    Ok(())
 }
 
 /// The pose of a detected square marker of side `size` (m): both IPPE solutions, the one

@@ -425,6 +425,17 @@ impl FrameFeed for TrackingFeed {
             camera.set_marker_pose(*id, Some(*camera_t_base * base_t_probe));
         }
     }
+
+    fn place_marker(&mut self, id: u32, base_t_marker: &Pose) {
+        if let Source::Bench {
+            camera,
+            camera_t_base,
+            ..
+        } = &mut self.source
+        {
+            camera.set_marker_pose(id, Some(*camera_t_base * base_t_marker));
+        }
+    }
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@ pub mod bench;
 pub mod calib;
 pub mod detect;
 pub mod feed;
+pub mod handeye;
 pub mod source;
 pub mod synthetic;
 

@@ -17,6 +17,7 @@
 
 mod curves;
 mod plots;
+pub mod register;
 mod tools;
 
 use bevy::camera::RenderTarget;
@@ -78,6 +79,8 @@ pub struct UiState {
     pub jog_deg: f64,
     /// The learner's hidden-unit candidates as typed.
     pub hidden_text: String,
+    /// The real robot's joints as typed in the registration tool (degrees).
+    pub register_joints: String,
 }
 
 impl Default for UiState {
@@ -90,6 +93,7 @@ impl Default for UiState {
             jog_mm: 10.0,
             jog_deg: 5.0,
             hidden_text: "4, 8, 12".into(),
+            register_joints: String::new(),
         }
     }
 }

@@ -14,8 +14,9 @@ use rpar_planner::{
     SelectCommand, Selection, SetPlannerSettings,
 };
 use rpar_robot::{
-    DriveByProbe, Jog, JogFrame, JointState, Playback, PlaybackCommand, ProbeTool, Robot,
-    RobotLibrary, RobotStatus, SelectRobot, SetJoints, Trajectory, VolumeCheck,
+    DriveByProbe, Jog, JogFrame, JointState, Playback, PlaybackCommand, ProbeTool, RegisterCommand,
+    Robot, RobotLibrary, RobotRegistration, RobotStatus, SelectRobot, SetJoints, Trajectory,
+    VolumeCheck,
 };
 use rpar_schedule::{Navigate, SessionCommand, Step};
 
@@ -70,6 +71,9 @@ pub(crate) struct Tools<'w, 's> {
     pub paths: Query<'w, 's, &'static Trajectory>,
     pub navigate: MessageWriter<'w, Navigate>,
     pub session: MessageWriter<'w, SessionCommand>,
+    pub registration: Res<'w, RobotRegistration>,
+    pub register: MessageWriter<'w, RegisterCommand>,
+    pub markers: Query<'w, 's, (&'static rpar_markers::Marker, &'static rpar_markers::MarkerState)>,
 }
 
 pub(crate) fn message(ui: &mut egui::Ui, m: &Option<Result<String, String>>) {
@@ -230,6 +234,27 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
             ui.end_row();
         }
     });
+    ui.separator();
+    egui::CollapsingHeader::new("Register the robot")
+        .default_open(!t.registration.pairs.is_empty())
+        .show(ui, |ui| {
+            let wrist = t
+                .markers
+                .iter()
+                .find(|(m, _)| m.role == rpar_core::tracking::MarkerRole::Wrist)
+                .map(|(m, s)| (m.id, s.base_t_marker, s.status));
+            let view = crate::register::RegistrationView {
+                dof: model.dof(),
+                current_q: joints.q,
+                wrist,
+                pairs: &t.registration.pairs,
+                result: t.registration.result.as_ref(),
+                message: t.registration.message.as_ref(),
+            };
+            for c in crate::register::registration_panel(ui, &view, &mut state.register_joints) {
+                t.register.write(c);
+            }
+        });
 }
 
 /// The CFV panel.

@@ -587,10 +587,8 @@ fn drop_outliers(
 /// trying many sizes stays cheap. Candidates are tried in order until the log evidence has
 /// fallen twice in a row below the best so far.
 ///
-/// The candidates are independent fits, so they run side by side, as many at a time as there
-/// are cores; the results are then read in the candidates' order, exactly as one at a time
-/// would (a fit past the stopping point is thrown away), so the choice does not depend on the
-/// number of cores.
+/// One at a time: run side by side on two cores (measured), the pairs of candidates wait for
+/// the larger one and the last pair fits a size the order would never try, which made it slower.
 fn select_hidden(
     t: &[f64],
     x: &[Vector3<f64>],
@@ -598,50 +596,23 @@ fn select_hidden(
     control: &JobControl,
 ) -> Result<(usize, Fit, Vec<(usize, f64)>), CurveError> {
     let (ts, xs) = (thinned(t), thinned(x));
-    let width = std::thread::available_parallelism().map_or(1, |n| n.get().clamp(1, 4));
     let mut best: Option<(usize, Fit)> = None;
     let mut tried = Vec::new();
     let mut worse = 0;
-    for group in s.hidden.chunks(width) {
-        let fits: Vec<Result<Fit, CurveError>> = if group.len() == 1 {
-            vec![fit(group[0], &ts, &xs, s, control)]
+    for &h in &s.hidden {
+        let f = fit(h, &ts, &xs, s, control)?;
+        tried.push((h, f.step.log_evidence));
+        if best
+            .as_ref()
+            .is_none_or(|(_, b)| f.step.log_evidence > b.step.log_evidence)
+        {
+            best = Some((h, f));
+            worse = 0;
         } else {
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = group
-                    .iter()
-                    .map(|&h| {
-                        let (ts, xs) = (&ts, &xs);
-                        scope.spawn(move || fit(h, ts, xs, s, control))
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|j| {
-                        j.join().unwrap_or(Err(CurveError::Settings {
-                            message: "a model-selection fit panicked".into(),
-                        }))
-                    })
-                    .collect()
-            })
-        };
-        for (&h, f) in group.iter().zip(fits) {
-            let f = f?;
-            tried.push((h, f.step.log_evidence));
-            if best
-                .as_ref()
-                .is_none_or(|(_, b)| f.step.log_evidence > b.step.log_evidence)
-            {
-                best = Some((h, f));
-                worse = 0;
-            } else {
-                worse += 1;
-                if worse >= 2 {
-                    break;
-                }
+            worse += 1;
+            if worse >= 2 {
+                break;
             }
-        }
-        if worse >= 2 {
-            break;
         }
     }
     let (hidden, f) = best.ok_or(CurveError::Settings {

@@ -16,3 +16,4 @@ mod robot_files;
 mod teach;
 mod tracking;
 mod urdf;
+mod register;

@@ -3,3 +3,4 @@
 
 mod calibration_files;
 mod synthetic;
+mod handeye;
