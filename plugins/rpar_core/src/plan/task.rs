@@ -225,6 +225,10 @@ impl TaskPlan {
     }
 }
 
+/// The most iterations a first search may have taken for the second, one factor lower, to be
+/// tried ([`second_search`]).
+pub const SECOND_SEARCH_MAX_ITERATIONS: usize = 1500;
+
 /// Segment checks that [`refine`] may spend on one leg.
 const REFINE_MOVES: usize = 400;
 
@@ -267,7 +271,12 @@ fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<PlannerChoi
 }
 
 /// The leg planned at the factor below the one picked, post-processed, when that exists and
-/// plans; `None` otherwise (a failure there is no failure of the task).
+/// plans within its budget: as many iterations as the first search took, at least 200 (a lower
+/// factor that wanders, or falls back to the plain search, is not waited for; iterations, not
+/// time, so the path kept is the same on any machine). Not tried when the first search needed
+/// more than [`SECOND_SEARCH_MAX_ITERATIONS`]: a leg that hard has a narrow passage, where a
+/// finer coarse lattice is no cheaper and the wait would double. `None` otherwise (a failure
+/// there is no failure of the task).
 fn second_search(
     choice: &PlannerChoice,
     leg: &PlanOutcome,
@@ -276,7 +285,25 @@ fn second_search(
     control: &JobControl,
 ) -> Option<(PlanOutcome, Vec<Joints>)> {
     let planner = lower_factor(choice, leg)?.planner().ok()?;
-    let other = planner.plan(problem, control).ok()?;
+    if leg.stats.iterations > SECOND_SEARCH_MAX_ITERATIONS {
+        return None;
+    }
+    let budget = leg
+        .stats
+        .iterations
+        .max(200)
+        .min(problem.limits.max_iterations);
+    let capped = PlanProblem {
+        validator: problem.validator,
+        start: problem.start,
+        goal: problem.goal,
+        limits: PlanLimits {
+            max_iterations: budget,
+            ..problem.limits
+        },
+        cost: problem.cost,
+    };
+    let other = planner.plan(&capped, control).ok()?;
     let post = fewest_waypoints(problem.validator, &other.waypoints, settings.smooth, settings.speed);
     Some((other, post))
 }
