@@ -52,6 +52,9 @@ pub enum Command {
     /// Register the real robot to base B: from robot poses with marker observations
     /// (AX = ZB) or touched points; writes the mount, its residuals and σ.
     Register(crate::register_cmd::RegisterArgs),
+    /// Compare candidate robots on a scene's tasks and curves: reach, cycle time, effort,
+    /// margins; writes a table, a bar chart and each candidate's run.
+    Compare(crate::compare_cmd::CompareArgs),
     /// List the built-in robots.
     Robots,
     /// Headless tour of what is built: every robot's kinematics and torque, checked.
@@ -73,6 +76,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Calibrate(args)) => crate::track_cmd::run_calibrate(args),
         Some(Command::Markers(args)) => crate::track_cmd::run_markers(args),
         Some(Command::Register(args)) => crate::register_cmd::run(args),
+        Some(Command::Compare(args)) => crate::compare_cmd::run(args),
         Some(Command::Robots) => crate::kin::robots(),
         Some(Command::Open(args)) => crate::view_cmd::run_open(args),
         Some(Command::Screenshot(args)) => crate::view_cmd::run_screenshot(args),

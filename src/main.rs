@@ -3,6 +3,7 @@
 
 mod cfv_cmd;
 mod cli;
+mod compare_cmd;
 mod curve_cmd;
 mod demo;
 mod export_cmd;

@@ -140,3 +140,65 @@ pub fn joint_profiles(
     }
     crate::png::encode_rgb(&buf, w, h)
 }
+
+/// Bars per robot for each measure (one panel per measure, each on its own scale; a robot
+/// without a value has no bar); PNG bytes. `measures` are `(name, unit, value per robot)`.
+pub fn comparison_bars(
+    title: &str,
+    robots: &[String],
+    measures: &[(&str, &str, Vec<Option<f64>>)],
+) -> Result<Vec<u8>, ImageError> {
+    font()?;
+    let panels = measures.len().max(1) as u32;
+    let (w, h) = (340 * panels, 380u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let e = |x: &dyn std::fmt::Display| ImageError::Draw(x.to_string());
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let root = root
+            .titled(title, ("sans-serif", 18))
+            .map_err(|x| e(&x))?;
+        let areas = root.split_evenly((1, panels as usize));
+        let n = robots.len().max(1);
+        for (area, (name, unit, values)) in areas.iter().zip(measures) {
+            let top = values
+                .iter()
+                .flatten()
+                .fold(0.0f64, |a, &b| a.max(b))
+                .max(1e-9)
+                * 1.15;
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{name} ({unit})"), ("sans-serif", 14))
+                .margin(10)
+                .x_label_area_size(60)
+                .y_label_area_size(48)
+                .build_cartesian_2d((0..n).into_segmented(), 0.0..top)
+                .map_err(|x| e(&x))?;
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_label_formatter(&|x| match x {
+                    SegmentValue::CenterOf(i) => robots.get(*i).cloned().unwrap_or_default(),
+                    _ => String::new(),
+                })
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(|x| e(&x))?;
+            chart
+                .draw_series(values.iter().enumerate().filter_map(|(i, v)| {
+                    v.map(|v| {
+                        let mut bar = Rectangle::new(
+                            [(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), v)],
+                            RGBColor(31, 119, 180).filled(),
+                        );
+                        bar.set_margin(0, 0, 8, 8);
+                        bar
+                    })
+                }))
+                .map_err(|x| e(&x))?;
+        }
+        root.present().map_err(|x| e(&x))?;
+    }
+    crate::png::encode_rgb(&buf, w, h)
+}

@@ -167,26 +167,7 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, SessionError> {
         file.robot.name = model.name.clone();
     }
     file.robot.start_deg = Some(q.iter().map(|v| v.to_degrees()).collect());
-    // A registration accepted in the window: the mount it gave and how it was made.
-    if let Some(reg) = world.get_resource::<rpar_robot::RobotRegistration>()
-        && let Some(a) = &reg.accepted
-    {
-        file.robot.mount = Some(rpar_scene::PoseSpec::from_pose(&model.mount));
-        file.registration = Some(rpar_scene::RegistrationSpec {
-            from: "pairs".into(),
-            samples: reg.pairs.len(),
-            outliers: a.outliers.clone(),
-            rms_mm: a.rms_mm,
-            rms_deg: a.rms_deg,
-            sigma_mm: a.sigma_mm,
-            sigma_deg: a.sigma_deg,
-            previous_mount: file
-                .registration
-                .as_ref()
-                .and_then(|r| r.previous_mount.clone())
-                .or_else(|| reg.previous_mount.map(|m| rpar_scene::PoseSpec::from_pose(&m))),
-        });
-    }
+    record_registration(world, &model, &mut file);
     let volume = &world.resource::<CfvVolume>().0;
     let brush = *world.resource::<Brush>();
     file.cfv = if volume.is_empty() {
@@ -264,6 +245,32 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, SessionError> {
     write_file(path, text.as_bytes())?;
     Scene::load(path).map_err(SessionError::ReadBack)?;
     Ok(format!("saved {}", path.display()))
+}
+
+/// A registration accepted in the window: the mount it gave and how it was made.
+fn record_registration(world: &World, model: &rpar_core::RobotModel, file: &mut rpar_scene::SceneFile) {
+    let Some(reg) = world.get_resource::<rpar_robot::RobotRegistration>() else {
+        return;
+    };
+    let Some(a) = &reg.accepted else {
+        return;
+    };
+    file.robot.mount = Some(rpar_scene::PoseSpec::from_pose(&model.mount));
+    let previous = file
+        .registration
+        .as_ref()
+        .and_then(|r| r.previous_mount.clone())
+        .or_else(|| reg.previous_mount.map(|m| rpar_scene::PoseSpec::from_pose(&m)));
+    file.registration = Some(rpar_scene::RegistrationSpec {
+        from: "pairs".into(),
+        samples: reg.pairs.len(),
+        outliers: a.outliers.clone(),
+        rms_mm: a.rms_mm,
+        rms_deg: a.rms_deg,
+        sigma_mm: a.sigma_mm,
+        sigma_deg: a.sigma_deg,
+        previous_mount: previous,
+    });
 }
 
 /// Writes the path being played (or else the current plan's or curve's) into `dir`.

@@ -3,6 +3,7 @@
 
 mod ar_view;
 mod cli_cfv;
+mod cli_compare;
 mod cli_curve;
 mod cli_errors;
 mod cli_kin;

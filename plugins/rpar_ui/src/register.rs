@@ -111,33 +111,67 @@ pub fn registration_panel(
         out.push(RegisterCommand::Record { q, observed });
     }
     let solved = view.result.and_then(|r| r.as_ref().ok());
-    if !view.pairs.is_empty() {
-        egui::Grid::new("register_pairs").striped(true).show(ui, |ui| {
-            ui.label("pair");
-            ui.label("mm");
-            ui.label("°");
-            ui.label("");
-            ui.end_row();
-            for i in 0..view.pairs.len() {
-                ui.label(format!("{}", i + 1));
-                match solved.and_then(|s| s.per_pair.get(i).map(|r| (r, s.outliers.contains(&i)))) {
-                    Some((r, outlier)) => {
-                        let color = if outlier { RED } else { ui.visuals().text_color() };
-                        ui.colored_label(color, format!("{:.2}", r.mm));
-                        ui.colored_label(color, format!("{:.3}", r.deg));
-                    }
-                    None => {
-                        ui.label("—");
-                        ui.label("—");
-                    }
-                }
-                if ui.small_button(format!("drop {}", i + 1)).clicked() {
-                    out.push(RegisterCommand::Drop(i));
-                }
-                ui.end_row();
-            }
-        });
+    pairs_table(ui, view, solved, &mut out);
+    solve_buttons(ui, view, solved, &mut out);
+    if let Some(s) = solved {
+        solved_lines(ui, s);
     }
+    match view.message {
+        Some(Ok(t)) => {
+            ui.colored_label(GREEN, t);
+        }
+        Some(Err(t)) => {
+            ui.colored_label(RED, t);
+        }
+        None => {}
+    }
+    out
+}
+
+/// Each pair with its residual after a solve (outliers in red) and its drop button.
+fn pairs_table(
+    ui: &mut egui::Ui,
+    view: &RegistrationView,
+    solved: Option<&Registration>,
+    out: &mut Vec<RegisterCommand>,
+) {
+    if view.pairs.is_empty() {
+        return;
+    }
+    egui::Grid::new("register_pairs").striped(true).show(ui, |ui| {
+        ui.label("pair");
+        ui.label("mm");
+        ui.label("°");
+        ui.label("");
+        ui.end_row();
+        for i in 0..view.pairs.len() {
+            ui.label(format!("{}", i + 1));
+            match solved.and_then(|s| s.per_pair.get(i).map(|r| (r, s.outliers.contains(&i)))) {
+                Some((r, outlier)) => {
+                    let color = if outlier { RED } else { ui.visuals().text_color() };
+                    ui.colored_label(color, format!("{:.2}", r.mm));
+                    ui.colored_label(color, format!("{:.3}", r.deg));
+                }
+                None => {
+                    ui.label("—");
+                    ui.label("—");
+                }
+            }
+            if ui.small_button(format!("drop {}", i + 1)).clicked() {
+                out.push(RegisterCommand::Drop(i));
+            }
+            ui.end_row();
+        }
+    });
+}
+
+/// Solve (three pairs at least), Accept (a solve), Clear.
+fn solve_buttons(
+    ui: &mut egui::Ui,
+    view: &RegistrationView,
+    solved: Option<&Registration>,
+    out: &mut Vec<RegisterCommand>,
+) {
     ui.horizontal(|ui| {
         if ui
             .add_enabled(view.pairs.len() >= 3, egui::Button::new("Solve"))
@@ -159,29 +193,21 @@ pub fn registration_panel(
             out.push(RegisterCommand::Clear);
         }
     });
-    if let Some(s) = solved {
-        let t = s.mount.translation.vector * 1e3;
-        let (r, p, y) = s.mount.rotation.euler_angles();
-        ui.monospace(format!("mount {:7.1} {:7.1} {:7.1} mm", t.x, t.y, t.z));
-        ui.monospace(format!(
-            "      {:7.2} {:7.2} {:7.2} °",
-            r.to_degrees(),
-            p.to_degrees(),
-            y.to_degrees()
-        ));
-        if !s.outliers.is_empty() {
-            let list: Vec<String> = s.outliers.iter().map(|i| (i + 1).to_string()).collect();
-            ui.colored_label(RED, format!("outliers, left out: pair {}", list.join(", ")));
-        }
+}
+
+/// The solved mount and the outliers left out.
+fn solved_lines(ui: &mut egui::Ui, s: &Registration) {
+    let t = s.mount.translation.vector * 1e3;
+    let (r, p, y) = s.mount.rotation.euler_angles();
+    ui.monospace(format!("mount {:7.1} {:7.1} {:7.1} mm", t.x, t.y, t.z));
+    ui.monospace(format!(
+        "      {:7.2} {:7.2} {:7.2} °",
+        r.to_degrees(),
+        p.to_degrees(),
+        y.to_degrees()
+    ));
+    if !s.outliers.is_empty() {
+        let list: Vec<String> = s.outliers.iter().map(|i| (i + 1).to_string()).collect();
+        ui.colored_label(RED, format!("outliers, left out: pair {}", list.join(", ")));
     }
-    match view.message {
-        Some(Ok(t)) => {
-            ui.colored_label(GREEN, t);
-        }
-        Some(Err(t)) => {
-            ui.colored_label(RED, t);
-        }
-        None => {}
-    }
-    out
 }

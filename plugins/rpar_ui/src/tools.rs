@@ -235,6 +235,12 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
         }
     });
     ui.separator();
+    let (dof, q) = (model.dof(), joints.q);
+    register_tool(ui, t, state, dof, q);
+}
+
+/// The "Register the robot" tool under the robot panel, with the flange marker's state.
+fn register_tool(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState, dof: usize, q: rpar_core::Joints) {
     egui::CollapsingHeader::new("Register the robot")
         .default_open(!t.registration.pairs.is_empty())
         .show(ui, |ui| {
@@ -244,8 +250,8 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
                 .find(|(m, _)| m.role == rpar_core::tracking::MarkerRole::Wrist)
                 .map(|(m, s)| (m.id, s.base_t_marker, s.status));
             let view = crate::register::RegistrationView {
-                dof: model.dof(),
-                current_q: joints.q,
+                dof,
+                current_q: q,
                 wrist,
                 pairs: &t.registration.pairs,
                 result: t.registration.result.as_ref(),

@@ -1,0 +1,71 @@
+//! `rpar compare`: a row agrees with `rpar run` of a scene that has that robot and mount; a
+//! robot placed out of reach says which configuration and why; a robot that cannot be loaded is
+//! a row with its error, not a crash; the table, chart and each candidate's run are written.
+
+use serde_json::Value;
+
+use crate::common::{run, run_json, tmp};
+
+fn report(dir: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report"))
+        .expect("json")
+}
+
+#[test]
+fn a_row_agrees_with_rpar_run_and_an_out_of_reach_robot_names_its_configuration() {
+    let out = tmp("cli_compare", "fig14");
+    let (code, v, err) = run_json(&[
+        "compare",
+        "scenes/pick_place_full.ron",
+        "--robots",
+        "puma560,no_such_robot",
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["best"], "puma560");
+    let rows = v["robots"].as_array().expect("rows");
+    assert_eq!(rows[1]["status"], "error", "{}", rows[1]);
+    assert!(rows[1]["error"].as_str().is_some_and(|e| e.contains("no_such_robot")));
+    // The scene's own robot at its own mount: the same numbers as `rpar run` of the scene.
+    let own = tmp("cli_compare", "fig14_run");
+    let (code, _, err) = run(&["run", "scenes/pick_place_full.ron", "--out", own.to_str().expect("utf-8")]);
+    assert_eq!(code, 0, "{err}");
+    let r = report(&own);
+    let task = &r["tasks"][0];
+    let row = &rows[0];
+    assert_eq!(row["status"], "ok");
+    assert_eq!((row["legs_found"].as_u64(), row["legs"].as_u64()), (Some(1), Some(1)));
+    let close = |a: &Value, b: &Value| (a.as_f64().expect("a") - b.as_f64().expect("b")).abs() < 1e-9;
+    assert!(close(&row["cycle_s"], &task["duration_s"]), "{} vs {}", row["cycle_s"], task["duration_s"]);
+    assert!(close(&row["effort"], &task["effort"]["effort"]));
+    assert!(close(&row["joint_path_rad"], &task["joint_path_length"]));
+    assert!(row["min_manipulability"].as_f64().is_some_and(|m| m > 0.0));
+    for f in ["compare.json", "compare.md", "compare.png", "puma560/report.json", "puma560/path_transfer.csv"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let md = std::fs::read_to_string(out.join("compare.md")).expect("md");
+    assert!(md.contains("| puma560 | ok | 1/1 |"), "{md}");
+    // Bolted 2 m away, nothing is reached: named, with the reason, and exit 3.
+    let far = tmp("cli_compare", "far");
+    let (code, v, err) = run_json(&[
+        "compare",
+        "scenes/pick_place_full.ron",
+        "--robots",
+        "puma560",
+        "--mount",
+        "2.0,0,0,0",
+        "--out",
+        far.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, 3, "{err}");
+    assert!(v["best"].is_null());
+    let row = &v["robots"][0];
+    assert_eq!(row["status"], "unreachable");
+    assert_eq!(row["configurations_reachable"], serde_json::json!([false, false]));
+    let first = &row["unreachable"][0];
+    assert_eq!((first["task"].as_str(), first["configuration"].as_u64()), (Some("transfer"), Some(0)));
+    assert!(first["why"].as_str().is_some_and(|w| w.starts_with("out of reach")), "{first}");
+}
