@@ -93,7 +93,7 @@ fn default_scene(c: &mut Criterion) {
     let Ok(mut cam) = rpar_tracking::bench::camera(bench, &scene.map) else {
         return;
     };
-    let Ok(Some(frame)) = cam.next_frame() else {
+    let Ok(Some(mut frame)) = cam.next_frame() else {
         return;
     };
     let calib = rpar_tracking::bench::calibration(bench);
@@ -151,6 +151,8 @@ fn default_scene(c: &mut Criterion) {
             |b| {
                 b.iter(|| {
                     i += 1;
+                    // Frames at 30 fps of video time, for the full-frame search's clock.
+                    frame.time = i as f64 / 30.0;
                     black_box(p.process(i, &frame).map(|f| f.observations.len()))
                 });
             },

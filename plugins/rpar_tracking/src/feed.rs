@@ -69,16 +69,23 @@ pub fn pinhole(c: &Calibration) -> Pinhole {
     }
 }
 
-/// A full-frame search at least this often (frames), so that markers coming into view are found
-/// while the others are searched where they were.
-pub const FULL_SEARCH_EVERY: u32 = 10;
+/// A full-frame search at least this often (s of video time), so that markers coming into view
+/// are found while the others are searched where they were: every frame at 5 fps, every third
+/// at 30 fps.
+pub const FULL_SEARCH_PERIOD_S: f64 = 0.1;
+
+/// A marker seen within this long (s of video time) is expected: while it is not found in the
+/// windows, every frame is searched whole, so a marker that leaves the view and comes back is
+/// found in the first frame it is back.
+pub const EXPECTED_FOR_S: f64 = 1.0;
 
 /// Detection, pose and display conversion of frames from one calibrated camera.
 ///
-/// Markers are searched first where they were in the previous frame: in a window around each
-/// one's corners (its size plus 60 %, and at least 24 px, either side, for motion at camera
-/// rate). A full-frame pass runs when one of them is not found there, when none was seen, and
-/// every [`FULL_SEARCH_EVERY`] frames. The windows skip the rest of the image, whose texture
+/// Markers are searched first where they were last seen: in a window around each one's corners
+/// (its size plus 60 %, and at least 24 px, either side, for motion at camera rate). A
+/// full-frame pass runs when a marker seen in the last [`EXPECTED_FOR_S`] is not found there,
+/// when the set of markers seen changed in the previous frame, when none was seen, and every
+/// [`FULL_SEARCH_PERIOD_S`] of video time. The windows skip the rest of the image, whose texture
 /// (a cutting mat's grid) gives the detector many candidate quads to reject.
 pub struct Processor {
     calib: Calibration,
@@ -87,10 +94,14 @@ pub struct Processor {
     previous: BTreeMap<u32, Pose>,
     undistort: Option<(Mat, Mat)>,
     display: bool,
-    /// Each mapped marker's corners in the last frame it was searched for.
-    last_seen: BTreeMap<u32, [[f64; 2]; 4]>,
-    /// Frames since the last full-frame search.
-    since_full: u32,
+    /// Each mapped marker seen in the last [`EXPECTED_FOR_S`]: when, and its corners then.
+    last_seen: BTreeMap<u32, (f64, [[f64; 2]; 4])>,
+    /// The ids found in the previous frame.
+    previous_ids: Vec<u32>,
+    /// Video time of the last full-frame search.
+    last_full: Option<f64>,
+    /// The previous frame's set of markers differed from the one before.
+    set_changed: bool,
     /// Whether to search the previous frame's windows first.
     windows: bool,
     /// How many of the frames so far took the full-frame search.
@@ -170,7 +181,9 @@ impl Processor {
             undistort,
             display,
             last_seen: BTreeMap::new(),
-            since_full: 0,
+            previous_ids: Vec::new(),
+            last_full: None,
+            set_changed: false,
             windows: true,
             full_searches: 0,
         })
@@ -187,11 +200,20 @@ impl Processor {
         self.full_searches
     }
 
-    /// This frame's detections: in the previous frame's windows when they find every marker
-    /// seen there, else in the whole frame.
-    fn find(&mut self, image: &Mat) -> Result<Vec<crate::detect::Detection>, TrackingError> {
-        if self.windows && !self.last_seen.is_empty() && self.since_full + 1 < FULL_SEARCH_EVERY {
-            let rects = merge(self.last_seen.values().map(window).collect());
+    /// This frame's detections: in the windows of the markers expected when they find every one
+    /// of them, else in the whole frame (see [`Processor`]).
+    fn find(
+        &mut self,
+        image: &Mat,
+        time: f64,
+    ) -> Result<Vec<crate::detect::Detection>, TrackingError> {
+        self.last_seen
+            .retain(|_, (t, _)| time - *t <= EXPECTED_FOR_S && *t <= time);
+        let due = self
+            .last_full
+            .is_none_or(|t| time - t >= FULL_SEARCH_PERIOD_S - 1e-9 || time < t);
+        if self.windows && !self.last_seen.is_empty() && !due && !self.set_changed {
+            let rects = merge(self.last_seen.values().map(|(_, c)| window(c)).collect());
             let mut found: Vec<crate::detect::Detection> = Vec::new();
             for r in rects {
                 for d in self.detector.detect_in(image, r)? {
@@ -205,12 +227,11 @@ impl Processor {
                 .keys()
                 .all(|id| found.iter().any(|d| d.id == *id))
             {
-                self.since_full += 1;
                 found.sort_by_key(|d| d.id);
                 return Ok(found);
             }
         }
-        self.since_full = 0;
+        self.last_full = Some(time);
         self.full_searches += 1;
         self.detector.detect(image)
     }
@@ -228,8 +249,10 @@ impl Processor {
         let t0 = Instant::now();
         let mut observations = Vec::new();
         let mut unmapped = Vec::new();
-        let found = self.find(&frame.image)?;
-        self.last_seen.clear();
+        let found = self.find(&frame.image, frame.time)?;
+        let ids: Vec<u32> = found.iter().map(|d| d.id).collect();
+        self.set_changed = ids != self.previous_ids;
+        self.previous_ids = ids;
         for det in found {
             let Some(spec) = self.map.by_id(det.id) else {
                 unmapped.push((det.id, det.corners));
@@ -242,7 +265,7 @@ impl Processor {
                 self.previous.get(&det.id),
             )?;
             self.previous.insert(det.id, obs.camera_t_marker);
-            self.last_seen.insert(det.id, det.corners);
+            self.last_seen.insert(det.id, (frame.time, det.corners));
             observations.push(Observation {
                 id: det.id,
                 corners: det.corners,

@@ -262,7 +262,7 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
 #[test]
 fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
     use rpar_core::tracking::{MarkerMap, MarkerRole, MarkerSpec};
-    use rpar_tracking::feed::{FULL_SEARCH_EVERY, Processor};
+    use rpar_tracking::feed::{FULL_SEARCH_PERIOD_S, Processor};
     // Two markers moving across the view over 1.5 s, and a third that comes into view from the
     // right half way through.
     let moving = |x0: f64, x1: f64, z: f64, roll: f64| {
@@ -374,8 +374,11 @@ fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
         first_seen[0].expect("the third marker comes into view"),
         first_seen[1].expect("and the windowed search finds it"),
     );
-    assert!(seen_windowed - seen_whole < u64::from(FULL_SEARCH_EVERY));
-    assert!(windowed.full_searches() < whole.full_searches() / 3);
+    // A marker never seen is found by the next clocked full search: within 0.1 s (3 frames).
+    assert!(seen_windowed - seen_whole <= (FULL_SEARCH_PERIOD_S * 30.0).ceil() as u64);
+    // The 100 ms clock alone searches a third of the frames whole at 30 fps; the third marker
+    // flickering in at the edge adds a few (measured: 22 of 45).
+    assert!(windowed.full_searches() * 10 < whole.full_searches() * 6);
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -431,4 +434,66 @@ fn small_markers_keep_their_corners_on_the_outer_corner() {
     assert!(worst < 1.0, "a corner {worst:.2} px from where the ink is");
     // With the fixed window: 4.3 px and a marker 9.7 % too near; the rest is the renderer's.
     assert!(median.abs() < 0.02, "the marker seems {:.1} % further than it is", median * 100.0);
+}
+
+/// The fault of real video: a marker that leaves the view and comes back was missed for up to
+/// ten frames, while the whole-frame search found it. Now a marker seen in the last second is
+/// expected, and the windowed search reports as many markers as the whole-frame search in every
+/// frame, at 30 fps and at 5.
+#[test]
+fn a_marker_that_comes_back_is_found_in_the_first_frame_it_is_back() {
+    use rpar_core::tracking::{MarkerMap, MarkerRole, MarkerSpec};
+    use rpar_tracking::feed::Processor;
+    for fps in [30.0, 5.0] {
+        let still = |x: f64, id: u32| SyntheticMarker {
+            id,
+            size: 0.07,
+            keyframes: vec![facing(id, 0.6, x, [5.0, -5.0], 0.0)],
+        };
+        let leaving = SyntheticMarker {
+            id: 2,
+            size: 0.07,
+            keyframes: vec![
+                facing(2, 0.6, 0.12, [0.0, 10.0], 0.0),
+                facing(2, 0.6, 0.12, [0.0, 10.0], 0.3),
+                facing(2, 0.6, 0.9, [0.0, 10.0], 0.45),
+                facing(2, 0.6, 0.9, [0.0, 10.0], 0.8),
+                facing(2, 0.6, 0.1, [0.0, 10.0], 0.95),
+                facing(2, 0.6, 0.1, [0.0, 10.0], 2.0),
+            ],
+        };
+        let mut s = scene(vec![still(-0.15, 0), still(-0.02, 1), leaving], (1.5 * fps) as usize, 2.0, vec![0.0; 5]);
+        s.fps = fps;
+        let mut cam = SyntheticCamera::new(s).expect("camera");
+        let calib = cam.calibration().clone();
+        let spec = |id, role| MarkerSpec {
+            id,
+            role,
+            size: 0.07,
+            tip: None,
+        };
+        let map = MarkerMap {
+            dictionary: "DICT_4X4_50".into(),
+            markers: vec![
+                spec(0, MarkerRole::Base),
+                spec(1, MarkerRole::Other),
+                spec(2, MarkerRole::Other),
+            ],
+        };
+        let mut whole = Processor::new(calib.clone(), map.clone(), false).expect("processor");
+        whole.set_windows(false);
+        let mut windowed = Processor::new(calib, map, false).expect("processor");
+        let (mut fewer, mut frames, mut gone) = (0, 0, 0);
+        let mut i = 0;
+        while let Some(f) = cam.next_frame().expect("render") {
+            let a = whole.process(i, &f).expect("whole").observations.len();
+            let b = windowed.process(i, &f).expect("windowed").observations.len();
+            fewer += usize::from(b < a);
+            gone += usize::from(a == 2);
+            frames += 1;
+            i += 1;
+        }
+        assert!(gone > 0, "the third marker leaves the view at {fps} fps");
+        assert_eq!(fewer, 0, "{fewer} of {frames} frames at {fps} fps report fewer markers");
+    }
 }
