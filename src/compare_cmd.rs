@@ -31,15 +31,20 @@ pub struct CompareArgs {
     #[arg(long)]
     pub tip: Option<String>,
     /// Where every candidate stands instead of the scene's mount: `x,y,z,yaw_deg` (m, degrees).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub mount: Option<String>,
     /// Output folder: `compare.json`, `compare.md`, `compare.png` and a `rpar run` folder per
     /// candidate.
     #[arg(long)]
     pub out: PathBuf,
-    /// Candidates run side by side (0: one per core).
+    /// Candidates (or placements) run side by side (0: one per core).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
+    /// Search base placements of the one robot given inside this rectangle of B:
+    /// `x0,y0,x1,y1[,step[,yaw_step_deg]]` (m, degrees; defaults 0.1 m and 90°). Writes
+    /// `placement.json`, `placement.png` and the best placement as `best.ron`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub place: Option<String>,
 }
 
 /// A folder name for a candidate.
@@ -55,12 +60,16 @@ fn slug(name: &str) -> String {
 /// The scene as every candidate runs it: its files absolute, its configurations as the tool
 /// poses its own robot reaches (so another arm can solve them), no expectations (the table is
 /// the comparison).
-fn task_in_tool_poses(scene: &Scene) -> SceneFile {
+fn task_in_tool_poses(scene: &Scene, original: &SceneFile) -> SceneFile {
     let mut file = scene.file.rebased(&scene.dir);
-    for (spec, (_, qs)) in file.tasks.iter_mut().zip(&scene.tasks) {
-        for (c, q) in spec.configurations.iter_mut().zip(qs) {
-            if let ConfigSpec::Joints(_) = c {
-                let p = PoseSpec::from_pose(&scene.robot.fk(q));
+    file.tasks = original.tasks.clone();
+    for spec in &mut file.tasks {
+        for c in &mut spec.configurations {
+            if let ConfigSpec::Joints(d) = c
+                && d.len() == scene.robot.dof()
+            {
+                let q = Joints::from_fn(d.len(), |i| d[i].to_radians());
+                let p = PoseSpec::from_pose(&scene.robot.fk(&q));
                 *c = ConfigSpec::Pose {
                     xyz: p.xyz,
                     rpy_deg: p.rpy_deg,
@@ -73,6 +82,31 @@ fn task_in_tool_poses(scene: &Scene) -> SceneFile {
     file.session = None;
     file.registration = None;
     file
+}
+
+/// The scene for a comparison: as `rpar run` loads it, or, when its own robot cannot reach its
+/// tasks (a placement search's reason to be), with its tasks set aside while the rest loads.
+/// Returns the scene and the file as written.
+fn load_for_comparison(path: &Path) -> Result<(Scene, SceneFile), CliError> {
+    match Scene::load(path) {
+        Ok(s) => {
+            let f = s.file.clone();
+            Ok((s, f))
+        }
+        Err(rpar_scene::SceneError::Invalid { field, .. }) if field.starts_with("tasks") => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
+            let file: SceneFile = ron::from_str(&text)
+                .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
+            let mut stripped = file.clone();
+            stripped.tasks.clear();
+            stripped.expect.clear();
+            let text = ron::ser::to_string_pretty(&stripped, ron::ser::PrettyConfig::default())
+                .map_err(|e| CliError::Internal(format!("cannot format the scene: {e}")))?;
+            Ok((Scene::from_str(&text, path)?, file))
+        }
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// Whether each task configuration is reachable by `robot` inside the CFV, and why not.
@@ -199,7 +233,7 @@ fn candidate(name: &str, a: &CompareArgs, scene: &Scene, base: &SceneFile) -> Va
         .and_then(|text| write_atomic(&dir.join("scene.ron"), text.as_bytes()).map_err(|e| e.to_string()))
         .and_then(|()| run_child(&dir));
     match run {
-        Ok(report) => measure(row, &report, &robot, scene, &dir),
+        Ok(report) => measure(row, &report, &robot, (scene, &file), &dir),
         Err(e) => {
             row["status"] = json!("error");
             row["error"] = json!(e);
@@ -229,7 +263,13 @@ fn run_child(dir: &Path) -> Result<Value, String> {
 }
 
 /// The row's numbers from the candidate's `rpar run` report and paths.
-fn measure(mut row: Value, report: &Value, robot: &RobotModel, scene: &Scene, dir: &Path) -> Value {
+fn measure(
+    mut row: Value,
+    report: &Value,
+    robot: &RobotModel,
+    (scene, file): (&Scene, &SceneFile),
+    dir: &Path,
+) -> Value {
     let empty = Vec::new();
     let tasks = report["tasks"].as_array().unwrap_or(&empty);
     let curves = report["curves"].as_array().unwrap_or(&empty);
@@ -237,7 +277,7 @@ fn measure(mut row: Value, report: &Value, robot: &RobotModel, scene: &Scene, di
         (0usize, 0usize, 0.0, 0.0, 0.0, 0.0);
     let mut peak = vec![0.0f64; robot.dof()];
     let (mut manip, mut clearance) = (f64::INFINITY, None::<f64>);
-    for (t, spec) in tasks.iter().zip(&scene.file.tasks) {
+    for (t, spec) in tasks.iter().zip(&file.tasks) {
         let n = spec.configurations.len().saturating_sub(1);
         legs += n;
         if t["status"] != "found" {
@@ -349,6 +389,43 @@ fn markdown(scene: &Path, rows: &[Value], best: Option<&str>) -> String {
     s
 }
 
+/// `--place`: the placement search of the one robot.
+fn place(
+    a: &CompareArgs,
+    scene: &Scene,
+    base: &SceneFile,
+    grid: &crate::placement::Grid,
+    jobs: usize,
+) -> Result<(), CliError> {
+    let name = a.robots[0].trim();
+    let mut file = base.clone();
+    file.robot.name = if Path::new(name).is_file() {
+        rpar_scene::absolute(Path::new("."), name)
+    } else {
+        name.to_string()
+    };
+    file.robot.tip = if rpar_core::robot::is_builtin(name) {
+        None
+    } else {
+        a.tip.clone()
+    };
+    file.robot.start_deg = None;
+    let mut opts = rpar_core::robot::urdf::LoadOptions::from_env();
+    opts.tip = file.robot.tip.clone();
+    let mut robot = RobotModel::load_with(&file.robot.name, &opts)?;
+    if let Some(m) = &file.robot.mount {
+        robot.mount = m.pose();
+    }
+    let report = crate::placement::search(&robot, name, scene, &file, grid, jobs, &a.out)?;
+    print_json(&report)?;
+    if report["best"].is_null() {
+        return Err(CliError::no_solution(format!(
+            "no placement in the rectangle lets {name} do every task (see placement.json)"
+        )));
+    }
+    Ok(())
+}
+
 /// Runs `rpar compare`.
 pub fn run(a: CompareArgs) -> Result<(), CliError> {
     if let Some(m) = &a.mount {
@@ -357,10 +434,17 @@ pub fn run(a: CompareArgs) -> Result<(), CliError> {
     if a.robots.iter().any(|r| r.trim().is_empty()) {
         return Err(CliError::bad_input("--robots: an empty robot name"));
     }
-    let scene = Scene::load(&a.scene)?;
+    let grid = a.place.as_deref().map(crate::placement::Grid::parse).transpose()?;
+    if grid.is_some() && a.robots.len() != 1 {
+        return Err(CliError::bad_input("--place searches the placements of one robot: give one in --robots"));
+    }
+    let (scene, original) = load_for_comparison(&a.scene)?;
     std::fs::create_dir_all(&a.out).map_err(|e| CliError::write(&a.out, e))?;
-    let base = task_in_tool_poses(&scene);
+    let base = task_in_tool_poses(&scene, &original);
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    if let Some(grid) = grid {
+        return place(&a, &scene, &base, &grid, if a.jobs == 0 { cores } else { a.jobs });
+    }
     let jobs = if a.jobs == 0 { cores } else { a.jobs }.clamp(1, a.robots.len().max(1));
     let rows: Mutex<Vec<Option<Value>>> = Mutex::new(vec![None; a.robots.len()]);
     let next = AtomicUsize::new(0);

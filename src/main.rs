@@ -8,6 +8,7 @@ mod curve_cmd;
 mod demo;
 mod export_cmd;
 mod kin;
+mod placement;
 mod plan_cmd;
 mod register_cmd;
 mod run_cmd;

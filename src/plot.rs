@@ -202,3 +202,89 @@ pub fn comparison_bars(
     }
     crate::png::encode_rgb(&buf, w, h)
 }
+
+/// A heat map of a value over a grid of cells (`xs` × `ys`, row by row, x fastest; `None`
+/// drawn grey), the `best` cell outlined; PNG bytes.
+pub fn placement_heat_map(
+    title: &str,
+    xs: &[f64],
+    ys: &[f64],
+    values: &[Option<f64>],
+    best: Option<usize>,
+) -> Result<Vec<u8>, ImageError> {
+    font()?;
+    let (w, h) = (640u32, 600u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let e = |x: &dyn std::fmt::Display| ImageError::Draw(x.to_string());
+    let half = |v: &[f64]| {
+        if v.len() > 1 {
+            (v[1] - v[0]) / 2.0
+        } else {
+            0.05
+        }
+    };
+    let (hx, hy) = (half(xs), half(ys));
+    let (lo, hi) = values.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+        (a.min(v), b.max(v))
+    });
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let (x0, x1) = (xs.first().copied().unwrap_or(0.0) - hx, xs.last().copied().unwrap_or(0.0) + hx);
+        let (y0, y1) = (ys.first().copied().unwrap_or(0.0) - hy, ys.last().copied().unwrap_or(0.0) + hy);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(52)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("x in B (m)")
+            .y_desc("y in B (m)")
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|x| e(&x))?;
+        let colour = |v: Option<f64>| match v {
+            None => RGBColor(200, 200, 200),
+            Some(v) => {
+                // Short cycles green, long ones red.
+                let f = if hi > lo { (v - lo) / (hi - lo) } else { 0.0 };
+                RGBColor((40.0 + 200.0 * f) as u8, (190.0 - 130.0 * f) as u8, 70)
+            }
+        };
+        let mut k = 0;
+        for &y in ys {
+            for &x in xs {
+                let v = values.get(k).copied().flatten();
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x - hx, y - hy), (x + hx, y + hy)],
+                        colour(v).filled(),
+                    )))
+                    .map_err(|x| e(&x))?;
+                if let Some(v) = v {
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            format!("{v:.1}"),
+                            (x - hx * 0.5, y),
+                            ("sans-serif", 11),
+                        )))
+                        .map_err(|x| e(&x))?;
+                }
+                if best == Some(k) {
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            [(x - hx, y - hy), (x + hx, y + hy)],
+                            BLACK.stroke_width(3),
+                        )))
+                        .map_err(|x| e(&x))?;
+                }
+                k += 1;
+            }
+        }
+        root.present().map_err(|x| e(&x))?;
+    }
+    crate::png::encode_rgb(&buf, w, h)
+}
