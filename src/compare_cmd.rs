@@ -53,7 +53,13 @@ fn slug(name: &str) -> String {
         .file_stem()
         .map_or_else(|| name.to_string(), |s| s.to_string_lossy().into_owned());
     stem.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -230,7 +236,9 @@ fn candidate(name: &str, a: &CompareArgs, scene: &Scene, base: &SceneFile) -> Va
             ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default())
                 .map_err(|e| e.to_string())
         })
-        .and_then(|text| write_atomic(&dir.join("scene.ron"), text.as_bytes()).map_err(|e| e.to_string()))
+        .and_then(|text| {
+            write_atomic(&dir.join("scene.ron"), text.as_bytes()).map_err(|e| e.to_string())
+        })
         .and_then(|()| run_child(&dir));
     match run {
         Ok(report) => measure(row, &report, &robot, (scene, &file), &dir),
@@ -284,9 +292,9 @@ fn measure(
             continue;
         }
         found += n;
-        ms += t["legs"]
-            .as_array()
-            .map_or(0.0, |l| l.iter().filter_map(|x| x["planning_ms"].as_f64()).sum());
+        ms += t["legs"].as_array().map_or(0.0, |l| {
+            l.iter().filter_map(|x| x["planning_ms"].as_f64()).sum()
+        });
         cycle += t["duration_s"].as_f64().unwrap_or(0.0);
         length += t["joint_path_length"].as_f64().unwrap_or(0.0);
         effort += t["effort"]["effort"].as_f64().unwrap_or(0.0);
@@ -362,7 +370,14 @@ fn markdown(scene: &Path, rows: &[Value], best: Option<&str>) -> String {
         let why = r["unreachable"]
             .as_array()
             .and_then(|u| u.first())
-            .map(|u| format!(": {} #{} {}", u["task"].as_str().unwrap_or(""), u["configuration"], u["why"].as_str().unwrap_or("")))
+            .map(|u| {
+                format!(
+                    ": {} #{} {}",
+                    u["task"].as_str().unwrap_or(""),
+                    u["configuration"],
+                    u["why"].as_str().unwrap_or("")
+                )
+            })
             .or_else(|| r["error"].as_str().map(|e| format!(": {e}")))
             .unwrap_or_default();
         s.push_str(&format!(
@@ -370,15 +385,21 @@ fn markdown(scene: &Path, rows: &[Value], best: Option<&str>) -> String {
             r["robot"].as_str().unwrap_or(""),
             r["status"].as_str().unwrap_or(""),
             why,
-            r["legs_found"].as_u64().map_or("—".into(), |x| x.to_string()),
+            r["legs_found"]
+                .as_u64()
+                .map_or("—".into(), |x| x.to_string()),
             r["legs"].as_u64().map_or("—".into(), |x| x.to_string()),
             cell(&r["cycle_s"], 2),
             cell(&r["effort"], 1),
             cell(&r["joint_path_rad"], 2),
             cell(&r["planning_ms"], 0),
             cell(&r["min_manipulability"], 4),
-            r["min_clearance_m"].as_f64().map_or("—".into(), |c| format!("{:.0}", c * 1e3)),
-            r["curves_followed"].as_u64().map_or("—".into(), |x| x.to_string()),
+            r["min_clearance_m"]
+                .as_f64()
+                .map_or("—".into(), |c| format!("{:.0}", c * 1e3)),
+            r["curves_followed"]
+                .as_u64()
+                .map_or("—".into(), |x| x.to_string()),
             r["curves"].as_u64().map_or("—".into(), |x| x.to_string()),
         ));
     }
@@ -434,16 +455,28 @@ pub fn run(a: CompareArgs) -> Result<(), CliError> {
     if a.robots.iter().any(|r| r.trim().is_empty()) {
         return Err(CliError::bad_input("--robots: an empty robot name"));
     }
-    let grid = a.place.as_deref().map(crate::placement::Grid::parse).transpose()?;
+    let grid = a
+        .place
+        .as_deref()
+        .map(crate::placement::Grid::parse)
+        .transpose()?;
     if grid.is_some() && a.robots.len() != 1 {
-        return Err(CliError::bad_input("--place searches the placements of one robot: give one in --robots"));
+        return Err(CliError::bad_input(
+            "--place searches the placements of one robot: give one in --robots",
+        ));
     }
     let (scene, original) = load_for_comparison(&a.scene)?;
     std::fs::create_dir_all(&a.out).map_err(|e| CliError::write(&a.out, e))?;
     let base = task_in_tool_poses(&scene, &original);
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
     if let Some(grid) = grid {
-        return place(&a, &scene, &base, &grid, if a.jobs == 0 { cores } else { a.jobs });
+        return place(
+            &a,
+            &scene,
+            &base,
+            &grid,
+            if a.jobs == 0 { cores } else { a.jobs },
+        );
     }
     let jobs = if a.jobs == 0 { cores } else { a.jobs }.clamp(1, a.robots.len().max(1));
     let rows: Mutex<Vec<Option<Value>>> = Mutex::new(vec![None; a.robots.len()]);

@@ -180,7 +180,9 @@ pub fn search(
     let mut per_cell: Vec<(Option<(f64, f64)>, String)> = vec![(None, String::new()); cells.len()];
     for ((c, yaw), r) in all.iter().zip(&results) {
         match r {
-            Ok(t) if per_cell[*c].0.is_none_or(|(b, _)| *t < b) => per_cell[*c].0 = Some((*t, *yaw)),
+            Ok(t) if per_cell[*c].0.is_none_or(|(b, _)| *t < b) => {
+                per_cell[*c].0 = Some((*t, *yaw))
+            }
             Err(e) if per_cell[*c].1.is_empty() => per_cell[*c].1 = e.clone(),
             _ => {}
         }
@@ -198,9 +200,8 @@ pub fn search(
             None => json!({"x": x, "y": y, "cycle_s": Value::Null, "why": why}),
         })
         .collect();
-    let best_json = best.map(|(c, t, yaw)| {
-        json!({"x": cells[c].0, "y": cells[c].1, "yaw_deg": yaw, "cycle_s": t})
-    });
+    let best_json = best
+        .map(|(c, t, yaw)| json!({"x": cells[c].0, "y": cells[c].1, "yaw_deg": yaw, "cycle_s": t}));
     let report = json!({
         "robot": name,
         "grid": {"x0": grid.x0, "y0": grid.y0, "x1": grid.x1, "y1": grid.y1, "step": grid.step, "yaw_step_deg": grid.yaw_step},
@@ -217,7 +218,8 @@ pub fn search(
     });
     let text = serde_json::to_string_pretty(&report)?;
     let write = |f: &str, bytes: &[u8]| {
-        rpar_core::io::write_atomic(&out.join(f), bytes).map_err(|e| CliError::write(out.join(f), e))
+        rpar_core::io::write_atomic(&out.join(f), bytes)
+            .map_err(|e| CliError::write(out.join(f), e))
     };
     write("placement.json", text.as_bytes())?;
     let heat: Vec<Option<f64>> = per_cell.iter().map(|(b, _)| b.map(|(t, _)| t)).collect();

@@ -156,9 +156,7 @@ pub fn comparison_bars(
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(&x))?;
-        let root = root
-            .titled(title, ("sans-serif", 18))
-            .map_err(|x| e(&x))?;
+        let root = root.titled(title, ("sans-serif", 18)).map_err(|x| e(&x))?;
         let areas = root.split_evenly((1, panels as usize));
         let n = robots.len().max(1);
         for (area, (name, unit, values)) in areas.iter().zip(measures) {
@@ -189,7 +187,10 @@ pub fn comparison_bars(
                 .draw_series(values.iter().enumerate().filter_map(|(i, v)| {
                     v.map(|v| {
                         let mut bar = Rectangle::new(
-                            [(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), v)],
+                            [
+                                (SegmentValue::Exact(i), 0.0),
+                                (SegmentValue::Exact(i + 1), v),
+                            ],
                             RGBColor(31, 119, 180).filled(),
                         );
                         bar.set_margin(0, 0, 8, 8);
@@ -224,14 +225,23 @@ pub fn placement_heat_map(
         }
     };
     let (hx, hy) = (half(xs), half(ys));
-    let (lo, hi) = values.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-        (a.min(v), b.max(v))
-    });
+    let (lo, hi) = values
+        .iter()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(&x))?;
-        let (x0, x1) = (xs.first().copied().unwrap_or(0.0) - hx, xs.last().copied().unwrap_or(0.0) + hx);
-        let (y0, y1) = (ys.first().copied().unwrap_or(0.0) - hy, ys.last().copied().unwrap_or(0.0) + hy);
+        let (x0, x1) = (
+            xs.first().copied().unwrap_or(0.0) - hx,
+            xs.last().copied().unwrap_or(0.0) + hx,
+        );
+        let (y0, y1) = (
+            ys.first().copied().unwrap_or(0.0) - hy,
+            ys.last().copied().unwrap_or(0.0) + hy,
+        );
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 16))
             .margin(12)

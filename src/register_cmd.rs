@@ -78,7 +78,9 @@ fn pose_from_rows(v: &Value, what: &str) -> Result<Pose, String> {
     }
     let last = m.row(3);
     if (last - nalgebra::RowVector4::new(0.0, 0.0, 0.0, 1.0)).norm() > 1e-9 {
-        return Err(format!("{what}: the last row must be 0 0 0 1, found {last}"));
+        return Err(format!(
+            "{what}: the last row must be 0 0 0 1, found {last}"
+        ));
     }
     let r = m.fixed_view::<3, 3>(0, 0).into_owned();
     let off = (r.transpose() * r - nalgebra::Matrix3::identity()).norm();
@@ -149,7 +151,12 @@ fn joint_columns(n: usize, extra: &[&str], first: &[&str]) -> Vec<String> {
         .collect()
 }
 
-fn checked_joints(robot: &RobotModel, q: &[f64], path: &Path, line: usize) -> Result<Joints, CliError> {
+fn checked_joints(
+    robot: &RobotModel,
+    q: &[f64],
+    path: &Path,
+    line: usize,
+) -> Result<Joints, CliError> {
     let q = Joints::from_slice(q);
     if !robot.within_limits(&q, 1e-9) {
         return Err(CliError::bad_input(format!(
@@ -198,21 +205,29 @@ fn pairs_from_track(
                 index + 1
             ))
         })?;
-        let seen = v["markers"]
-            .as_array()
-            .and_then(|ms| ms.iter().find(|m| m["id"].as_u64() == Some(u64::from(marker))));
+        let seen = v["markers"].as_array().and_then(|ms| {
+            ms.iter()
+                .find(|m| m["id"].as_u64() == Some(u64::from(marker)))
+        });
         let observed = match seen.map(|m| &m["base_T"]) {
             Some(rows) if !rows.is_null() => pose_from_rows(
                 rows,
-                &format!("{}:{}: marker {marker}'s base_T", track.display(), index + 1),
+                &format!(
+                    "{}:{}: marker {marker}'s base_T",
+                    track.display(),
+                    index + 1
+                ),
             )
             .map_err(CliError::bad_input)?,
             Some(_) => {
-                skipped.push(json!({"frame": index, "reason": "the marker was seen but not the base"}));
+                skipped.push(
+                    json!({"frame": index, "reason": "the marker was seen but not the base"}),
+                );
                 continue;
             }
             None => {
-                skipped.push(json!({"frame": index, "reason": format!("marker {marker} not seen")}));
+                skipped
+                    .push(json!({"frame": index, "reason": format!("marker {marker} not seen")}));
                 continue;
             }
         };
@@ -266,13 +281,24 @@ fn report(reg: &Registration, from: &str, samples: usize, skipped: &[Value]) -> 
         v["per_pair"] = json!(reg.per_pair);
         v["skipped"] = json!(skipped);
     } else {
-        v["per_point"] = json!(reg.per_pair.iter().map(|r| json!({"mm": r.mm})).collect::<Vec<_>>());
+        v["per_point"] = json!(
+            reg.per_pair
+                .iter()
+                .map(|r| json!({"mm": r.mm}))
+                .collect::<Vec<_>>()
+        );
     }
     v
 }
 
 /// The scene with the registered mount, written atomically and read back.
-fn write_scene(scene: &Path, out: &Path, reg: &Registration, from: &str, samples: usize) -> Result<(), CliError> {
+fn write_scene(
+    scene: &Path,
+    out: &Path,
+    reg: &Registration,
+    from: &str,
+    samples: usize,
+) -> Result<(), CliError> {
     let loaded = Scene::load(scene)?;
     let mut file: SceneFile = loaded.file.clone();
     let out_dir = out
@@ -316,19 +342,36 @@ pub fn run(a: RegisterArgs) -> Result<(), CliError> {
         ..RegisterSettings::default()
     };
     if !(a.max_rms_mm.is_finite() && a.max_rms_mm > 0.0) {
-        return Err(CliError::bad_input("--max-rms-mm must be a positive number"));
+        return Err(CliError::bad_input(
+            "--max-rms-mm must be a positive number",
+        ));
     }
     let (reg, from, samples, skipped) = if let Some(p) = &a.pairs {
         let pairs = read_pairs(p)?;
-        (register_pairs(&pairs, &settings)?, "pairs", pairs.len(), vec![])
+        (
+            register_pairs(&pairs, &settings)?,
+            "pairs",
+            pairs.len(),
+            vec![],
+        )
     } else if let Some(j) = &a.joints {
         let robot = a.robot.load()?;
         let (pairs, skipped) = pairs_from_track(&a, &robot, j)?;
-        (register_pairs(&pairs, &settings)?, "pairs", pairs.len(), skipped)
+        (
+            register_pairs(&pairs, &settings)?,
+            "pairs",
+            pairs.len(),
+            skipped,
+        )
     } else if let Some(t) = &a.touch {
         let robot = a.robot.load()?;
         let (tool, probe) = touch_points(&robot, t)?;
-        (register_points(&tool, &probe, &settings)?, "touch", tool.len(), vec![])
+        (
+            register_points(&tool, &probe, &settings)?,
+            "touch",
+            tool.len(),
+            vec![],
+        )
     } else {
         return Err(CliError::bad_input(
             "give --pairs FILE, --joints FILE --track FILE --marker ID, or --touch FILE",

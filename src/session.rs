@@ -248,7 +248,11 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, SessionError> {
 }
 
 /// A registration accepted in the window: the mount it gave and how it was made.
-fn record_registration(world: &World, model: &rpar_core::RobotModel, file: &mut rpar_scene::SceneFile) {
+fn record_registration(
+    world: &World,
+    model: &rpar_core::RobotModel,
+    file: &mut rpar_scene::SceneFile,
+) {
     let Some(reg) = world.get_resource::<rpar_robot::RobotRegistration>() else {
         return;
     };
@@ -260,7 +264,10 @@ fn record_registration(world: &World, model: &rpar_core::RobotModel, file: &mut 
         .registration
         .as_ref()
         .and_then(|r| r.previous_mount.clone())
-        .or_else(|| reg.previous_mount.map(|m| rpar_scene::PoseSpec::from_pose(&m)));
+        .or_else(|| {
+            reg.previous_mount
+                .map(|m| rpar_scene::PoseSpec::from_pose(&m))
+        });
     file.registration = Some(rpar_scene::RegistrationSpec {
         from: "pairs".into(),
         samples: reg.pairs.len(),

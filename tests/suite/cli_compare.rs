@@ -28,22 +28,46 @@ fn a_row_agrees_with_rpar_run_and_an_out_of_reach_robot_names_its_configuration(
     assert_eq!(v["best"], "puma560");
     let rows = v["robots"].as_array().expect("rows");
     assert_eq!(rows[1]["status"], "error", "{}", rows[1]);
-    assert!(rows[1]["error"].as_str().is_some_and(|e| e.contains("no_such_robot")));
+    assert!(
+        rows[1]["error"]
+            .as_str()
+            .is_some_and(|e| e.contains("no_such_robot"))
+    );
     // The scene's own robot at its own mount: the same numbers as `rpar run` of the scene.
     let own = tmp("cli_compare", "fig14_run");
-    let (code, _, err) = run(&["run", "scenes/pick_place_full.ron", "--out", own.to_str().expect("utf-8")]);
+    let (code, _, err) = run(&[
+        "run",
+        "scenes/pick_place_full.ron",
+        "--out",
+        own.to_str().expect("utf-8"),
+    ]);
     assert_eq!(code, 0, "{err}");
     let r = report(&own);
     let task = &r["tasks"][0];
     let row = &rows[0];
     assert_eq!(row["status"], "ok");
-    assert_eq!((row["legs_found"].as_u64(), row["legs"].as_u64()), (Some(1), Some(1)));
-    let close = |a: &Value, b: &Value| (a.as_f64().expect("a") - b.as_f64().expect("b")).abs() < 1e-9;
-    assert!(close(&row["cycle_s"], &task["duration_s"]), "{} vs {}", row["cycle_s"], task["duration_s"]);
+    assert_eq!(
+        (row["legs_found"].as_u64(), row["legs"].as_u64()),
+        (Some(1), Some(1))
+    );
+    let close =
+        |a: &Value, b: &Value| (a.as_f64().expect("a") - b.as_f64().expect("b")).abs() < 1e-9;
+    assert!(
+        close(&row["cycle_s"], &task["duration_s"]),
+        "{} vs {}",
+        row["cycle_s"],
+        task["duration_s"]
+    );
     assert!(close(&row["effort"], &task["effort"]["effort"]));
     assert!(close(&row["joint_path_rad"], &task["joint_path_length"]));
     assert!(row["min_manipulability"].as_f64().is_some_and(|m| m > 0.0));
-    for f in ["compare.json", "compare.md", "compare.png", "puma560/report.json", "puma560/path_transfer.csv"] {
+    for f in [
+        "compare.json",
+        "compare.md",
+        "compare.png",
+        "puma560/report.json",
+        "puma560/path_transfer.csv",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     let md = std::fs::read_to_string(out.join("compare.md")).expect("md");
@@ -64,10 +88,21 @@ fn a_row_agrees_with_rpar_run_and_an_out_of_reach_robot_names_its_configuration(
     assert!(v["best"].is_null());
     let row = &v["robots"][0];
     assert_eq!(row["status"], "unreachable");
-    assert_eq!(row["configurations_reachable"], serde_json::json!([false, false]));
+    assert_eq!(
+        row["configurations_reachable"],
+        serde_json::json!([false, false])
+    );
     let first = &row["unreachable"][0];
-    assert_eq!((first["task"].as_str(), first["configuration"].as_u64()), (Some("transfer"), Some(0)));
-    assert!(first["why"].as_str().is_some_and(|w| w.starts_with("out of reach")), "{first}");
+    assert_eq!(
+        (first["task"].as_str(), first["configuration"].as_u64()),
+        (Some("transfer"), Some(0))
+    );
+    assert!(
+        first["why"]
+            .as_str()
+            .is_some_and(|w| w.starts_with("out of reach")),
+        "{first}"
+    );
 }
 
 /// The placement search: on Fig. 14 with the PUMA bolted 0.4 m behind where it can work, the
@@ -75,17 +110,26 @@ fn a_row_agrees_with_rpar_run_and_an_out_of_reach_robot_names_its_configuration(
 /// `rpar run` plans, and names why the others fail.
 #[test]
 fn the_placement_search_finds_where_a_badly_placed_robot_can_work() {
-    let scene = rpar_scene::Scene::load(std::path::Path::new("scenes/pick_place_full.ron")).expect("Fig. 14");
+    let scene = rpar_scene::Scene::load(std::path::Path::new("scenes/pick_place_full.ron"))
+        .expect("Fig. 14");
     let mut file = scene.file.rebased(&scene.dir);
     file.robot.mount = Some(rpar_scene::PoseSpec {
         xyz: [-0.4, 0.0, 0.0],
         rpy_deg: [0.0, 0.0, 0.0],
     });
     let bad = tmp("cli_compare", "badly_placed.ron");
-    std::fs::write(&bad, ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default()).expect("ron"))
-        .expect("write");
+    std::fs::write(
+        &bad,
+        ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default()).expect("ron"),
+    )
+    .expect("write");
     let as_given = tmp("cli_compare", "as_given");
-    let (code, _, _) = run(&["run", bad.to_str().expect("utf-8"), "--out", as_given.to_str().expect("utf-8")]);
+    let (code, _, _) = run(&[
+        "run",
+        bad.to_str().expect("utf-8"),
+        "--out",
+        as_given.to_str().expect("utf-8"),
+    ]);
     assert_ne!(code, 0, "the given mount cannot do the task");
     let out = tmp("cli_compare", "place");
     let (code, v, err) = run_json(&[
@@ -103,17 +147,33 @@ fn the_placement_search_finds_where_a_badly_placed_robot_can_work() {
     let best = &v["best"];
     assert!(best["x"].as_f64().is_some_and(|x| x > -0.3), "{best}");
     let cells = v["cells"].as_array().expect("cells");
-    let behind = cells.iter().find(|c| c["x"].as_f64() == Some(-0.4)).expect("a cell at x = -0.4");
+    let behind = cells
+        .iter()
+        .find(|c| c["x"].as_f64() == Some(-0.4))
+        .expect("a cell at x = -0.4");
     assert!(behind["cycle_s"].is_null());
-    assert!(behind["why"].as_str().is_some_and(|w| w.contains("out of reach")), "{behind}");
+    assert!(
+        behind["why"]
+            .as_str()
+            .is_some_and(|w| w.contains("out of reach")),
+        "{behind}"
+    );
     for f in ["placement.json", "placement.png", "best.ron"] {
         assert!(out.join(f).is_file(), "{f}");
     }
     let run_best = tmp("cli_compare", "best_run");
-    let (code, _, err) = run(&["run", out.join("best.ron").to_str().expect("utf-8"), "--out", run_best.to_str().expect("utf-8")]);
+    let (code, _, err) = run(&[
+        "run",
+        out.join("best.ron").to_str().expect("utf-8"),
+        "--out",
+        run_best.to_str().expect("utf-8"),
+    ]);
     assert_eq!(code, 0, "{err}");
     let r = report(&run_best);
     assert_eq!(r["tasks"][0]["status"], "found");
     let cycle = r["tasks"][0]["duration_s"].as_f64().expect("duration");
-    assert!((cycle - best["cycle_s"].as_f64().expect("cycle")).abs() < 1e-9, "{cycle} vs {best}");
+    assert!(
+        (cycle - best["cycle_s"].as_f64().expect("cycle")).abs() < 1e-9,
+        "{cycle} vs {best}"
+    );
 }

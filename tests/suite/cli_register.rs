@@ -65,7 +65,10 @@ fn pairs_give_the_mount_and_name_the_corrupted_pair() {
     assert_eq!(v["per_pair"].as_array().map(Vec::len), Some(12));
     assert!(v["per_pair"][3]["mm"].as_f64().expect("mm") > 10.0);
     for key in ["rms_mm", "rms_deg", "sigma_mm", "sigma_deg", "margin_a_mm"] {
-        assert!(v[key].as_f64().is_some_and(|x| x > 0.0 && x < 5.0), "{key}: {v}");
+        assert!(
+            v[key].as_f64().is_some_and(|x| x > 0.0 && x < 5.0),
+            "{key}: {v}"
+        );
     }
     let written: Value =
         serde_json::from_str(&std::fs::read_to_string(&out).expect("reg.json")).expect("json");
@@ -77,7 +80,10 @@ fn inputs_that_cannot_fix_the_mount_exit_3_and_write_nothing() {
     // Every pose turned about the same vertical axis.
     let pairs: Vec<Value> = (0..8)
         .map(|i| {
-            let a = from_xyz_rpy([0.4, 0.1 * f64::from(i) - 0.3, 0.3], [0.0, 0.0, 0.25 * f64::from(i)]);
+            let a = from_xyz_rpy(
+                [0.4, 0.1 * f64::from(i) - 0.3, 0.3],
+                [0.0, 0.0, 0.25 * f64::from(i)],
+            );
             json!({"robot": to_rows(&a), "observed": to_rows(&(true_mount() * a * marker()))})
         })
         .collect();
@@ -118,14 +124,20 @@ fn inputs_that_cannot_fix_the_mount_exit_3_and_write_nothing() {
         out.to_str().expect("utf-8"),
     ]);
     assert_eq!(code, 3, "{err}");
-    assert!(err.contains("coincident") || err.contains("collinear"), "{err}");
+    assert!(
+        err.contains("coincident") || err.contains("collinear"),
+        "{err}"
+    );
     assert!(!out.exists());
     // A rotation that is not one is bad input, named.
     let bad = json!({"pairs": [{"robot": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], "observed": to_rows(&Pose::identity())}]});
     std::fs::write(&input, bad.to_string()).expect("write");
     let (code, _, err) = run(&["register", "--pairs", input.to_str().expect("utf-8")]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("pairs[0].robot") && err.contains("orthonormal"), "{err}");
+    assert!(
+        err.contains("pairs[0].robot") && err.contains("orthonormal"),
+        "{err}"
+    );
 }
 
 /// Random PUMA joints around a pose in front of it, the wrist turned about all its axes.
@@ -161,7 +173,13 @@ fn touched_points_give_the_mount() {
         .collect();
     let touch = tmp("cli_register", "touch.csv");
     std::fs::write(&touch, format!("q1,q2,q3,q4,q5,q6,x,y,z\n{rows}")).expect("write");
-    let (code, v, err) = run_json(&["register", "--robot", "puma560", "--touch", touch.to_str().expect("utf-8")]);
+    let (code, v, err) = run_json(&[
+        "register",
+        "--robot",
+        "puma560",
+        "--touch",
+        touch.to_str().expect("utf-8"),
+    ]);
     assert_eq!(code, 0, "{err}");
     assert_mount(&pose_of(&v["x"]).inverse(), 2.0, 0.2);
     assert_eq!(v["per_point"].as_array().map(Vec::len), Some(6));
@@ -185,7 +203,8 @@ fn joints_and_track_lines_register_a_scene_that_runs_on_the_real_mount() {
         let seen = true_mount() * flange.fk(q) * marker();
         let noisy = Pose::from_parts(
             nalgebra::Translation3::from(
-                seen.translation.vector + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 3e-4,
+                seen.translation.vector
+                    + Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 3e-4,
             ),
             seen.rotation,
         );
@@ -199,7 +218,10 @@ fn joints_and_track_lines_register_a_scene_that_runs_on_the_real_mount() {
         let q: Vec<String> = q.iter().map(|v| format!("{v}")).collect();
         joints.push_str(&format!("{i},{}\n", q.join(",")));
     }
-    let (tf, jf) = (tmp("cli_register", "poses.jsonl"), tmp("cli_register", "joints.csv"));
+    let (tf, jf) = (
+        tmp("cli_register", "poses.jsonl"),
+        tmp("cli_register", "joints.csv"),
+    );
     std::fs::write(&tf, track).expect("write");
     std::fs::write(&jf, joints).expect("write");
     let scene_out = tmp("cli_register", "registered.ron");
@@ -225,13 +247,23 @@ fn joints_and_track_lines_register_a_scene_that_runs_on_the_real_mount() {
     // The scene: its mount is the registered one, and rpar run re-solves and plans there.
     let scene = rpar_scene::Scene::load(&scene_out).expect("the written scene loads");
     assert_mount(&scene.robot.mount, 2.0, 0.2);
-    let reg = scene.file.registration.as_ref().expect("registration recorded");
+    let reg = scene
+        .file
+        .registration
+        .as_ref()
+        .expect("registration recorded");
     assert_eq!((reg.from.as_str(), reg.samples), ("pairs", 11));
     let dir = tmp("cli_register", "run");
-    let (code, _, err) = run(&["run", scene_out.to_str().expect("utf-8"), "--out", dir.to_str().expect("utf-8")]);
+    let (code, _, err) = run(&[
+        "run",
+        scene_out.to_str().expect("utf-8"),
+        "--out",
+        dir.to_str().expect("utf-8"),
+    ]);
     assert_eq!(code, 0, "{err}");
     let report: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report")).expect("json");
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report"))
+            .expect("json");
     let moved = &report["registration"]["configurations_moved_rad"][0];
     assert_eq!(moved["task"], "transfer");
     let moved: Vec<f64> = moved["moved_rad"]
@@ -242,5 +274,9 @@ fn joints_and_track_lines_register_a_scene_that_runs_on_the_real_mount() {
         .collect();
     // 3° of yaw and 37 mm move every joint solution, by a few degrees, not by a branch change.
     assert!(moved.iter().all(|&m| m > 0.01 && m < 0.3), "{moved:?}");
-    assert_eq!(report["tasks"][0]["status"], "found", "{}", report["tasks"][0]);
+    assert_eq!(
+        report["tasks"][0]["status"], "found",
+        "{}",
+        report["tasks"][0]
+    );
 }

@@ -113,8 +113,13 @@ fn real_poses(n: usize) -> Vec<(rpar_core::Joints, Pose)> {
     let mut rng = SplitMix64::new(12);
     let mut out = Vec::new();
     while out.len() < n {
-        let p = Vector3::new(rng.range(0.3, 0.55), rng.range(-0.25, 0.2), rng.range(0.2, 0.45));
-        let face = UnitQuaternion::rotation_between(&Vector3::z(), &(eye - p)).expect("a direction");
+        let p = Vector3::new(
+            rng.range(0.3, 0.55),
+            rng.range(-0.25, 0.2),
+            rng.range(0.2, 0.45),
+        );
+        let face =
+            UnitQuaternion::rotation_between(&Vector3::z(), &(eye - p)).expect("a direction");
         let axis = Vector3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
         let turn = UnitQuaternion::from_scaled_axis(axis * rng.range(10.0, 30.0).to_radians());
         let b_t_marker = Pose::from_parts(Translation3::from(p), turn * face);
@@ -150,7 +155,9 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
         });
         run_for(&mut app, 0.6);
         let seen = wrist(&mut app);
-        let Some(observed) = seen.base_t_marker.filter(|_| seen.status == MarkerStatus::Seen)
+        let Some(observed) = seen
+            .base_t_marker
+            .filter(|_| seen.status == MarkerStatus::Seen)
         else {
             continue;
         };
@@ -184,7 +191,10 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
     app.update();
     let reg = app.world().resource::<RobotRegistration>().clone();
     assert_eq!(reg.pairs.len(), recorded);
-    let accepted = reg.accepted.clone().unwrap_or_else(|| panic!("accepted: {:?}", reg.message));
+    let accepted = reg
+        .accepted
+        .clone()
+        .unwrap_or_else(|| panic!("accepted: {:?}", reg.message));
     // In the frame the app works in, the tracked B: within 2 mm and 0.2°.
     let (dp, da) = distance(&accepted.mount, &(tracked_t_true * true_mount()));
     eprintln!(
@@ -196,7 +206,10 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
         b_mm * 1e3,
         b_rad.to_degrees()
     );
-    assert!(dp * 1e3 < 2.0 && da.to_degrees() < 0.2, "mount in the tracked B");
+    assert!(
+        dp * 1e3 < 2.0 && da.to_degrees() < 0.2,
+        "mount in the tracked B"
+    );
     // Against the true B, the base marker's own error adds, and no more.
     let (tp, ta) = distance(&accepted.mount, &true_mount());
     let reach = true_mount().translation.vector.norm() + 0.1;
@@ -211,7 +224,10 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
         let mut q = w.query::<&Robot>();
         q.single(w).expect("one robot").model.clone()
     };
-    assert_eq!(robot.mount, accepted.mount, "the robot stands on the new mount");
+    assert_eq!(
+        robot.mount, accepted.mount,
+        "the robot stands on the new mount"
+    );
     app.update();
     let message = app.world().resource::<Selection>().message.clone();
     assert!(
@@ -233,7 +249,11 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
         let rpar_scene::ConfigSpec::Pose { xyz, rpy_deg, .. } = c else {
             panic!("Fig. 14's task is given as tool poses");
         };
-        let target = PoseSpec { xyz: *xyz, rpy_deg: *rpy_deg }.pose();
+        let target = PoseSpec {
+            xyz: *xyz,
+            rpy_deg: *rpy_deg,
+        }
+        .pose();
         let q = robot
             .ik(&target, &seed)
             .ok()
@@ -243,7 +263,10 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
         seed = q;
         qs.push(q);
     }
-    assert!((qs[0] - configs[0]).norm() > 1e-3, "the solution moved with the mount");
+    assert!(
+        (qs[0] - configs[0]).norm() > 1e-3,
+        "the solution moved with the mount"
+    );
     let e = app
         .world_mut()
         .spawn(PlanRequest {

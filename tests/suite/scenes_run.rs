@@ -294,7 +294,11 @@ fn as_good_as_plain(
     plain: &rpar_core::plan::TaskPlan,
 ) {
     for (measure, d, p) in [
-        ("joint path length", default.joint_path_length, plain.joint_path_length),
+        (
+            "joint path length",
+            default.joint_path_length,
+            plain.joint_path_length,
+        ),
         ("cycle time", default.timed.duration, plain.timed.duration),
         ("gravity effort", default.effort.effort, plain.effort.effort),
     ] {
@@ -311,7 +315,10 @@ fn as_good_as_plain(
 fn the_default_paths_are_as_good_as_the_plain_searchs() {
     use rpar_core::job::JobControl;
     use rpar_core::plan::{PlannerChoice, TaskSettings, plan_task};
-    for file in ["scenes/pick_place_miniature.ron", "scenes/pick_place_ur5e.ron"] {
+    for file in [
+        "scenes/pick_place_miniature.ron",
+        "scenes/pick_place_ur5e.ron",
+    ] {
         let scene = Scene::load(Path::new(file)).expect(file);
         for (i, (spec, qs)) in scene.tasks.iter().enumerate() {
             let settings = &spec.settings;

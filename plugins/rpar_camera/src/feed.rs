@@ -76,7 +76,9 @@ fn run(
             match cmd {
                 FeedCommand::Stop => return Ok(()),
                 FeedCommand::PlaceProbe(base_t_probe) => feed.place_probe(&base_t_probe),
-                FeedCommand::PlaceMarker(id, base_t_marker) => feed.place_marker(id, &base_t_marker),
+                FeedCommand::PlaceMarker(id, base_t_marker) => {
+                    feed.place_marker(id, &base_t_marker)
+                }
             }
         }
         if ended {

@@ -136,7 +136,9 @@ fn bench(c: &mut Criterion) {
     let settings = rpar_core::register::RegisterSettings::default();
     c.bench_function("register/20_pairs", |b| {
         b.iter(|| {
-            black_box(rpar_core::register::register_pairs(black_box(&pairs), &settings).map(|r| r.rms_mm))
+            black_box(
+                rpar_core::register::register_pairs(black_box(&pairs), &settings).map(|r| r.rms_mm),
+            )
         });
     });
 }

@@ -209,7 +209,11 @@ pub fn rotation_axis_spread_deg(robot: &[Pose]) -> f64 {
     if n < 2.0 {
         return 0.0;
     }
-    let mut ev: Vec<f64> = (scatter / n).symmetric_eigenvalues().iter().copied().collect();
+    let mut ev: Vec<f64> = (scatter / n)
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
     ev.sort_by(|a, b| b.total_cmp(a));
     ev[1].clamp(0.0, 1.0).sqrt().asin().to_degrees()
 }
@@ -320,13 +324,7 @@ fn residuals_and_jacobian(
 }
 
 /// Levenberg–Marquardt over the mount and `Y`, with the pairs' weights fixed.
-fn refine_pairs(
-    mount: &mut Pose,
-    y: &mut Pose,
-    pairs: &[Pair],
-    weights: &[f64],
-    lever: f64,
-) {
+fn refine_pairs(mount: &mut Pose, y: &mut Pose, pairs: &[Pair], weights: &[f64], lever: f64) {
     let mut mu = 1e-6;
     for _ in 0..50 {
         let (r, j) = residuals_and_jacobian(mount, y, pairs, weights, lever);
@@ -341,7 +339,10 @@ fn refine_pairs(
                 continue;
             };
             let d = ch.solve(&(-&g));
-            let (m2, y2) = (nudged(mount, &d.as_slice()[..6]), nudged(y, &d.as_slice()[6..]));
+            let (m2, y2) = (
+                nudged(mount, &d.as_slice()[..6]),
+                nudged(y, &d.as_slice()[6..]),
+            );
             let (r2, _) = residuals_and_jacobian(&m2, &y2, pairs, weights, lever);
             if r2.norm_squared() < f {
                 *mount = m2;
@@ -497,7 +498,11 @@ fn point_spread(p: &[Vector3<f64>]) -> (f64, f64) {
     let n = p.len().max(1) as f64;
     let c = p.iter().sum::<Vector3<f64>>() / n;
     let scatter: Matrix3<f64> = p.iter().map(|q| (q - c) * (q - c).transpose()).sum();
-    let mut ev: Vec<f64> = (scatter / n).symmetric_eigenvalues().iter().copied().collect();
+    let mut ev: Vec<f64> = (scatter / n)
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
     ev.sort_by(|a, b| b.total_cmp(a));
     (ev[0].max(0.0).sqrt(), ev[1].max(0.0).sqrt())
 }

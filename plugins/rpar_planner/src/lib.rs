@@ -334,12 +334,18 @@ fn recheck_on_new_mount(
         }
     }
     if let Some(tr) = current.0.and_then(|e| paths.get(e).ok())
-        && tr.q.windows(2).any(|w| v.check_segment(&w[0], &w[1]).is_err())
+        && tr
+            .q
+            .windows(2)
+            .any(|w| v.check_segment(&w[0], &w[1]).is_err())
     {
         lost.push("the planned path (plan again)".into());
     }
     selection.message = Some(if lost.is_empty() {
-        Ok("on the new mount every selected configuration and the plan are still inside the CFV".into())
+        Ok(
+            "on the new mount every selected configuration and the plan are still inside the CFV"
+                .into(),
+        )
     } else {
         Err(format!(
             "on the new mount these are no longer inside the CFV: {}",

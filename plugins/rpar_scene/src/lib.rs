@@ -864,7 +864,11 @@ impl Reader {
             Some(sess) => self.session(sess)?,
             None => None,
         };
-        let registration_moves = match file.registration.as_ref().and_then(|r| r.previous_mount.as_ref()) {
+        let registration_moves = match file
+            .registration
+            .as_ref()
+            .and_then(|r| r.previous_mount.as_ref())
+        {
             Some(before) => moves_since(&robot, &before.pose(), &start, &tasks),
             None => Vec::new(),
         };

@@ -22,7 +22,9 @@ pub enum Method {
 
 fn rotation_mat(p: &Pose) -> Result<Mat, TrackingError> {
     let r = p.rotation.to_rotation_matrix().into_inner();
-    let rows: Vec<Vec<f64>> = (0..3).map(|i| (0..3).map(|j| r[(i, j)]).collect()).collect();
+    let rows: Vec<Vec<f64>> = (0..3)
+        .map(|i| (0..3).map(|j| r[(i, j)]).collect())
+        .collect();
     Ok(Mat::from_slice_2d(&rows)?)
 }
 
@@ -59,17 +61,28 @@ pub fn robot_world_hand_eye(pairs: &[Pair], method: Method) -> Result<(Pose, Pos
             pairs.len()
         )));
     }
-    let (mut ra, mut ta, mut rb, mut tb) =
-        (Vector::<Mat>::new(), Vector::<Mat>::new(), Vector::<Mat>::new(), Vector::<Mat>::new());
+    let (mut ra, mut ta, mut rb, mut tb) = (
+        Vector::<Mat>::new(),
+        Vector::<Mat>::new(),
+        Vector::<Mat>::new(),
+        Vector::<Mat>::new(),
+    );
     for p in pairs {
         ra.push(rotation_mat(&p.robot)?);
         ta.push(translation_mat(&p.robot)?);
         rb.push(rotation_mat(&p.observed)?);
         tb.push(translation_mat(&p.observed)?);
     }
-    let (mut r_y, mut t_y, mut r_x, mut t_x) = (Mat::default(), Mat::default(), Mat::default(), Mat::default());
+    let (mut r_y, mut t_y, mut r_x, mut t_x) = (
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+    );
     let method = match method {
-        Method::Shah => calib3d::RobotWorldHandEyeCalibrationMethod::CALIB_ROBOT_WORLD_HAND_EYE_SHAH,
+        Method::Shah => {
+            calib3d::RobotWorldHandEyeCalibrationMethod::CALIB_ROBOT_WORLD_HAND_EYE_SHAH
+        }
         Method::Li => calib3d::RobotWorldHandEyeCalibrationMethod::CALIB_ROBOT_WORLD_HAND_EYE_LI,
     };
     calib3d::calibrate_robot_world_hand_eye(

@@ -138,31 +138,37 @@ fn pairs_table(
     if view.pairs.is_empty() {
         return;
     }
-    egui::Grid::new("register_pairs").striped(true).show(ui, |ui| {
-        ui.label("pair");
-        ui.label("mm");
-        ui.label("°");
-        ui.label("");
-        ui.end_row();
-        for i in 0..view.pairs.len() {
-            ui.label(format!("{}", i + 1));
-            match solved.and_then(|s| s.per_pair.get(i).map(|r| (r, s.outliers.contains(&i)))) {
-                Some((r, outlier)) => {
-                    let color = if outlier { RED } else { ui.visuals().text_color() };
-                    ui.colored_label(color, format!("{:.2}", r.mm));
-                    ui.colored_label(color, format!("{:.3}", r.deg));
-                }
-                None => {
-                    ui.label("—");
-                    ui.label("—");
-                }
-            }
-            if ui.small_button(format!("drop {}", i + 1)).clicked() {
-                out.push(RegisterCommand::Drop(i));
-            }
+    egui::Grid::new("register_pairs")
+        .striped(true)
+        .show(ui, |ui| {
+            ui.label("pair");
+            ui.label("mm");
+            ui.label("°");
+            ui.label("");
             ui.end_row();
-        }
-    });
+            for i in 0..view.pairs.len() {
+                ui.label(format!("{}", i + 1));
+                match solved.and_then(|s| s.per_pair.get(i).map(|r| (r, s.outliers.contains(&i)))) {
+                    Some((r, outlier)) => {
+                        let color = if outlier {
+                            RED
+                        } else {
+                            ui.visuals().text_color()
+                        };
+                        ui.colored_label(color, format!("{:.2}", r.mm));
+                        ui.colored_label(color, format!("{:.3}", r.deg));
+                    }
+                    None => {
+                        ui.label("—");
+                        ui.label("—");
+                    }
+                }
+                if ui.small_button(format!("drop {}", i + 1)).clicked() {
+                    out.push(RegisterCommand::Drop(i));
+                }
+                ui.end_row();
+            }
+        });
 }
 
 /// Solve (three pairs at least), Accept (a solve), Clear.

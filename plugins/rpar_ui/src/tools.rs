@@ -73,7 +73,14 @@ pub(crate) struct Tools<'w, 's> {
     pub session: MessageWriter<'w, SessionCommand>,
     pub registration: Res<'w, RobotRegistration>,
     pub register: MessageWriter<'w, RegisterCommand>,
-    pub markers: Query<'w, 's, (&'static rpar_markers::Marker, &'static rpar_markers::MarkerState)>,
+    pub markers: Query<
+        'w,
+        's,
+        (
+            &'static rpar_markers::Marker,
+            &'static rpar_markers::MarkerState,
+        ),
+    >,
 }
 
 pub(crate) fn message(ui: &mut egui::Ui, m: &Option<Result<String, String>>) {
@@ -240,7 +247,13 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
 }
 
 /// The "Register the robot" tool under the robot panel, with the flange marker's state.
-fn register_tool(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState, dof: usize, q: rpar_core::Joints) {
+fn register_tool(
+    ui: &mut egui::Ui,
+    t: &mut Tools,
+    state: &mut UiState,
+    dof: usize,
+    q: rpar_core::Joints,
+) {
     egui::CollapsingHeader::new("Register the robot")
         .default_open(!t.registration.pairs.is_empty())
         .show(ui, |ui| {

@@ -516,7 +516,10 @@ impl Guide {
 
 /// Every `stride`-th element, with `stride` chosen to keep at most 400.
 fn thinned<T: Copy>(v: &[T]) -> Vec<T> {
-    v.iter().step_by(v.len().div_ceil(400).max(1)).copied().collect()
+    v.iter()
+        .step_by(v.len().div_ceil(400).max(1))
+        .copied()
+        .collect()
 }
 
 /// Outliers: residuals of a first fit beyond 5 robust standard deviations are dropped, and a

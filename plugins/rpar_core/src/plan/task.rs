@@ -6,12 +6,12 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::{
-    BeamSearch, GravityEffort, Neighbourhood, PlanError, PlanLimits, PlanOutcome, Planner,
-    PlanProblem, RrtConnect, TimedPath, path_cost, path_duration, path_length, plan_sequence,
-    refine, shortcut, smooth, time_parameterise,
-};
 use super::post::refine_cost;
+use super::{
+    BeamSearch, GravityEffort, Neighbourhood, PlanError, PlanLimits, PlanOutcome, PlanProblem,
+    Planner, RrtConnect, TimedPath, path_cost, path_duration, path_length, plan_sequence, refine,
+    shortcut, smooth, time_parameterise,
+};
 use crate::dynamics::{Effort, path_effort};
 use crate::job::JobControl;
 use crate::robot::{Joints, RobotModel};
@@ -304,7 +304,12 @@ fn second_search(
         cost: problem.cost,
     };
     let other = planner.plan(&capped, control).ok()?;
-    let post = fewest_waypoints(problem.validator, &other.waypoints, settings.smooth, settings.speed);
+    let post = fewest_waypoints(
+        problem.validator,
+        &other.waypoints,
+        settings.smooth,
+        settings.speed,
+    );
     Some((other, post))
 }
 
@@ -356,7 +361,11 @@ pub fn plan_task(
                 post = other_post;
             }
             o.stats.planning_ms = both_ms;
-            o.stats.also_tried = if better { first_coarse } else { o.stats.coarse - 1 };
+            o.stats.also_tried = if better {
+                first_coarse
+            } else {
+                o.stats.coarse - 1
+            };
         }
         let skip = usize::from(!waypoints.is_empty());
         waypoints.extend(post.iter().skip(skip).copied());

@@ -54,11 +54,17 @@ fn noisy_pairs_with_one_corrupted_recover_both_transforms_and_name_it() {
     for seed in 1..=5 {
         let mut p = pairs(15, 0.5, 0.1, seed);
         let bad = 6;
-        p[bad].observed = from_xyz_rpy([0.025, 0.0, 0.0], [0.0, 4f64.to_radians(), 0.0])
-            * p[bad].observed;
+        p[bad].observed =
+            from_xyz_rpy([0.025, 0.0, 0.0], [0.0, 4f64.to_radians(), 0.0]) * p[bad].observed;
         let reg = register_pairs(&p, &RegisterSettings::default()).expect("solves");
         assert_close("mount", &reg.mount, &true_mount(), 2.0, 0.2);
-        assert_close("marker in flange", &reg.marker_in_flange, &true_marker(), 2.0, 0.2);
+        assert_close(
+            "marker in flange",
+            &reg.marker_in_flange,
+            &true_marker(),
+            2.0,
+            0.2,
+        );
         assert_eq!(reg.outliers, vec![bad], "seed {seed}: {:?}", reg.per_pair);
         assert!(reg.per_pair[bad].mm > 10.0);
         // The noise is 0.87 mm and 0.17° in 3-D; the inliers' RMS says so.
@@ -66,8 +72,16 @@ fn noisy_pairs_with_one_corrupted_recover_both_transforms_and_name_it() {
         assert!((0.08..0.3).contains(&reg.rms_deg), "rms {}°", reg.rms_deg);
         // The 1σ bound is of the size of the error actually made.
         let (dp, da) = distance(&reg.mount, &true_mount());
-        assert!(reg.sigma_mm > 0.0 && dp * 1e3 < 4.0 * reg.sigma_mm, "{dp} vs {}", reg.sigma_mm);
-        assert!(da.to_degrees() < 4.0 * reg.sigma_deg, "{da} vs {}", reg.sigma_deg);
+        assert!(
+            reg.sigma_mm > 0.0 && dp * 1e3 < 4.0 * reg.sigma_mm,
+            "{dp} vs {}",
+            reg.sigma_mm
+        );
+        assert!(
+            da.to_degrees() < 4.0 * reg.sigma_deg,
+            "{da} vs {}",
+            reg.sigma_deg
+        );
         assert!(reg.sigma_mm < 2.0 && reg.sigma_deg < 0.2, "{reg:?}");
     }
 }
@@ -97,14 +111,24 @@ fn rotations_about_one_axis_or_too_few_poses_are_refused() {
     assert!(msg.contains("two independent axes"), "{msg}");
     assert!(matches!(
         register_pairs(&pairs(2, 0.0, 0.0, 3), &RegisterSettings::default()),
-        Err(RegisterError::TooFew { needed: 3, found: 2, .. })
+        Err(RegisterError::TooFew {
+            needed: 3,
+            found: 2,
+            ..
+        })
     ));
 }
 
 fn touch_points(mount: &Pose, noise_mm: f64, seed: u64) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     let mut rng = SplitMix64::new(seed);
     let robot: Vec<Vector3<f64>> = (0..6)
-        .map(|_| Vector3::new(rng.range(0.3, 0.7), rng.range(-0.3, 0.3), rng.range(0.0, 0.2)))
+        .map(|_| {
+            Vector3::new(
+                rng.range(0.3, 0.7),
+                rng.range(-0.3, 0.3),
+                rng.range(0.0, 0.2),
+            )
+        })
         .collect();
     let probe = robot
         .iter()
@@ -125,9 +149,15 @@ fn touched_points_give_the_mount_with_each_residual() {
     // millimetre; σ says so.
     assert_close("mount", &reg.mount, &true_mount(), 2.0, 0.2);
     assert_eq!(reg.per_pair.len(), 6);
-    assert!(reg.rms_mm < 0.6 && reg.per_pair.iter().all(|r| r.mm < 1.5), "{reg:?}");
+    assert!(
+        reg.rms_mm < 0.6 && reg.per_pair.iter().all(|r| r.mm < 1.5),
+        "{reg:?}"
+    );
     let (dp, da) = distance(&reg.mount, &true_mount());
-    assert!(dp * 1e3 < 4.0 * reg.sigma_mm && da.to_degrees() < 4.0 * reg.sigma_deg, "{reg:?}");
+    assert!(
+        dp * 1e3 < 4.0 * reg.sigma_mm && da.to_degrees() < 4.0 * reg.sigma_deg,
+        "{reg:?}"
+    );
     // Exact points: the mount itself.
     let (robot, probe) = touch_points(&true_mount(), 0.0, 10);
     let reg = register_points(&robot, &probe, &RegisterSettings::default()).expect("fits");
@@ -147,12 +177,18 @@ fn touch_points_that_cannot_fix_the_mount_are_refused() {
     };
     assert!(matches!(
         register_points(&line, &on(&line), &s),
-        Err(RegisterError::Degenerate { shape: "collinear", .. })
+        Err(RegisterError::Degenerate {
+            shape: "collinear",
+            ..
+        })
     ));
     let same = vec![Vector3::new(0.4, 0.1, 0.0); 4];
     assert!(matches!(
         register_points(&same, &on(&same), &s),
-        Err(RegisterError::Degenerate { shape: "coincident", .. })
+        Err(RegisterError::Degenerate {
+            shape: "coincident",
+            ..
+        })
     ));
     assert!(matches!(
         register_points(&line[..2], &on(&line[..2]), &s),

@@ -24,7 +24,10 @@ fn the_registration_agrees_with_opencvs_robot_world_hand_eye() {
                 da.to_degrees()
             );
             let (dp, da) = distance(&y, &ours.marker_in_flange);
-            assert!(dp * 1e3 < tol_mm && da.to_degrees() < tol_deg, "{method:?}: Y");
+            assert!(
+                dp * 1e3 < tol_mm && da.to_degrees() < tol_deg,
+                "{method:?}: Y"
+            );
             // And both near the truth.
             let (dp, _) = distance(&x.inverse(), &mount);
             assert!(dp * 1e3 < 2.0, "{method:?}: {dp}");

@@ -2,5 +2,5 @@
 //! module is one area, run with `cargo test -p rpar_tracking --test suite AREA::`.
 
 mod calibration_files;
-mod synthetic;
 mod handeye;
+mod synthetic;

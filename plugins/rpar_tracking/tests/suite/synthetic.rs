@@ -402,7 +402,13 @@ fn small_markers_keep_their_corners_on_the_outer_corner() {
             vec![SyntheticMarker {
                 id: 3,
                 size: 0.08,
-                keyframes: vec![facing(3, z, -0.05 + 0.015 * f64::from(k), [10.0 - 3.0 * f64::from(k), 5.0], 0.0)],
+                keyframes: vec![facing(
+                    3,
+                    z,
+                    -0.05 + 0.015 * f64::from(k),
+                    [10.0 - 3.0 * f64::from(k), 5.0],
+                    0.0,
+                )],
             }],
             1,
             1.0,
@@ -426,14 +432,23 @@ fn small_markers_keep_their_corners_on_the_outer_corner() {
             worst = worst.max((c[0] - u).hypot(c[1] - v));
         }
         let obs = marker_pose(&d[0], 0.08, &calib, None).expect("pose");
-        depth_bias.push(obs.camera_t_marker.translation.vector.norm() / truth.translation.vector.norm() - 1.0);
+        depth_bias.push(
+            obs.camera_t_marker.translation.vector.norm() / truth.translation.vector.norm() - 1.0,
+        );
     }
     depth_bias.sort_by(f64::total_cmp);
     let median = depth_bias[depth_bias.len() / 2];
-    println!("worst corner {worst:.2} px, median depth bias {:.2} %", median * 100.0);
+    println!(
+        "worst corner {worst:.2} px, median depth bias {:.2} %",
+        median * 100.0
+    );
     assert!(worst < 1.0, "a corner {worst:.2} px from where the ink is");
     // With the fixed window: 4.3 px and a marker 9.7 % too near; the rest is the renderer's.
-    assert!(median.abs() < 0.02, "the marker seems {:.1} % further than it is", median * 100.0);
+    assert!(
+        median.abs() < 0.02,
+        "the marker seems {:.1} % further than it is",
+        median * 100.0
+    );
 }
 
 /// The fault of real video: a marker that leaves the view and comes back was missed for up to
@@ -462,7 +477,12 @@ fn a_marker_that_comes_back_is_found_in_the_first_frame_it_is_back() {
                 facing(2, 0.6, 0.1, [0.0, 10.0], 2.0),
             ],
         };
-        let mut s = scene(vec![still(-0.15, 0), still(-0.02, 1), leaving], (1.5 * fps) as usize, 2.0, vec![0.0; 5]);
+        let mut s = scene(
+            vec![still(-0.15, 0), still(-0.02, 1), leaving],
+            (1.5 * fps) as usize,
+            2.0,
+            vec![0.0; 5],
+        );
         s.fps = fps;
         let mut cam = SyntheticCamera::new(s).expect("camera");
         let calib = cam.calibration().clone();
@@ -487,13 +507,20 @@ fn a_marker_that_comes_back_is_found_in_the_first_frame_it_is_back() {
         let mut i = 0;
         while let Some(f) = cam.next_frame().expect("render") {
             let a = whole.process(i, &f).expect("whole").observations.len();
-            let b = windowed.process(i, &f).expect("windowed").observations.len();
+            let b = windowed
+                .process(i, &f)
+                .expect("windowed")
+                .observations
+                .len();
             fewer += usize::from(b < a);
             gone += usize::from(a == 2);
             frames += 1;
             i += 1;
         }
         assert!(gone > 0, "the third marker leaves the view at {fps} fps");
-        assert_eq!(fewer, 0, "{fewer} of {frames} frames at {fps} fps report fewer markers");
+        assert_eq!(
+            fewer, 0,
+            "{fewer} of {frames} frames at {fps} fps report fewer markers"
+        );
     }
 }

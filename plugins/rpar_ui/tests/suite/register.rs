@@ -4,11 +4,11 @@
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
+use rpar_core::Pose;
 use rpar_core::pose::from_xyz_rpy;
 use rpar_core::register::{RegisterSettings, Registration, register_pairs, synthetic_pairs};
 use rpar_core::robot::Joints;
 use rpar_core::tracking::MarkerStatus;
-use rpar_core::Pose;
 use rpar_robot::{RecordedPair, RegisterCommand};
 use rpar_ui::register::{RegistrationView, registration_panel};
 
@@ -103,7 +103,10 @@ fn record_waits_for_the_marker_and_the_joints_then_records_what_was_typed() {
         .collect();
     match h.state().sent.as_slice() {
         [RegisterCommand::Record { q, observed }] => {
-            assert!(q.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-12), "{q:?}");
+            assert!(
+                q.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-12),
+                "{q:?}"
+            );
             assert_eq!(*observed, marker_pose());
         }
         other => panic!("expected one Record, got {other:?}"),
@@ -118,7 +121,12 @@ fn record_waits_for_the_marker_and_the_joints_then_records_what_was_typed() {
         .split(',')
         .map(|v| v.trim().parse::<f64>().expect("a number"))
         .collect();
-    assert!(typed.iter().zip(current.iter()).all(|(t, q)| (t - q.to_degrees()).abs() < 0.01));
+    assert!(
+        typed
+            .iter()
+            .zip(current.iter())
+            .all(|(t, q)| (t - q.to_degrees()).abs() < 0.01)
+    );
 }
 
 #[test]
@@ -141,7 +149,14 @@ fn solve_needs_three_pairs_accept_needs_a_solve_and_a_pair_can_be_dropped() {
     );
     // A solve with an outlier: Accept is offered, the outlier named, each residual shown.
     let mount = from_xyz_rpy([0.03, -0.02, 0.005], [0.0, 0.0, 0.05]);
-    let mut pairs = synthetic_pairs(&mount, &from_xyz_rpy([0.0, 0.0, 0.06], [0.0, 0.0, 0.3]), 8, 0.3, 0.05, 4);
+    let mut pairs = synthetic_pairs(
+        &mount,
+        &from_xyz_rpy([0.0, 0.0, 0.06], [0.0, 0.0, 0.3]),
+        8,
+        0.3,
+        0.05,
+        4,
+    );
     pairs[1].observed = from_xyz_rpy([0.03, 0.0, 0.0], [0.0, 0.0, 0.0]) * pairs[1].observed;
     let solved = register_pairs(&pairs, &RegisterSettings::default()).expect("solves");
     assert_eq!(solved.outliers, vec![1]);
