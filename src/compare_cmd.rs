@@ -184,12 +184,17 @@ fn path_margins(robot: &RobotModel, scene: &Scene, q: &[Joints]) -> (f64, Option
     (manip, clearance)
 }
 
-/// One candidate: loaded, checked for reach, run through `rpar run`, measured.
-fn candidate(name: &str, a: &CompareArgs, scene: &Scene, base: &SceneFile) -> Value {
-    let dir = a.out.join(slug(name));
+/// The scene file with `name` as its robot (a file made absolute, `--tip` for a robot that is not
+/// built in, `mount` (`x,y,z,yaw_deg`) when given, no starting joints), and that robot loaded on
+/// the file's mount.
+fn with_robot(
+    name: &str,
+    a: &CompareArgs,
+    base: &SceneFile,
+    mount: Option<&str>,
+) -> (SceneFile, Result<RobotModel, rpar_core::RobotError>) {
     let mut file = base.clone();
-    let local = Path::new(name);
-    file.robot.name = if local.is_file() {
+    file.robot.name = if Path::new(name).is_file() {
         rpar_scene::absolute(Path::new("."), name)
     } else {
         name.to_string()
@@ -200,7 +205,7 @@ fn candidate(name: &str, a: &CompareArgs, scene: &Scene, base: &SceneFile) -> Va
         a.tip.clone()
     };
     file.robot.start_deg = None;
-    if let Some(m) = &a.mount
+    if let Some(m) = mount
         && let Ok(v) = parse_list("--mount", m, 4)
     {
         file.robot.mount = Some(PoseSpec {
@@ -210,13 +215,23 @@ fn candidate(name: &str, a: &CompareArgs, scene: &Scene, base: &SceneFile) -> Va
     }
     let mut opts = rpar_core::robot::urdf::LoadOptions::from_env();
     opts.tip = file.robot.tip.clone();
-    let mut robot = match RobotModel::load_with(&file.robot.name, &opts) {
+    let robot = RobotModel::load_with(&file.robot.name, &opts).map(|mut r| {
+        if let Some(m) = &file.robot.mount {
+            r.mount = m.pose();
+        }
+        r
+    });
+    (file, robot)
+}
+
+/// One candidate: loaded, checked for reach, run through `rpar run`, measured.
+fn candidate(name: &str, a: &CompareArgs, scene: &Scene, base: &SceneFile) -> Value {
+    let dir = a.out.join(slug(name));
+    let (file, robot) = with_robot(name, a, base, a.mount.as_deref());
+    let robot = match robot {
         Ok(r) => r,
         Err(e) => return json!({"robot": name, "status": "error", "error": e.to_string()}),
     };
-    if let Some(m) = &file.robot.mount {
-        robot.mount = m.pose();
-    }
     let reach = reachability(&robot, scene, &file);
     let reachable: Vec<bool> = reach.iter().map(|r| r["reachable"] == true).collect();
     let mut row = json!({
@@ -419,24 +434,8 @@ fn place(
     jobs: usize,
 ) -> Result<(), CliError> {
     let name = a.robots[0].trim();
-    let mut file = base.clone();
-    file.robot.name = if Path::new(name).is_file() {
-        rpar_scene::absolute(Path::new("."), name)
-    } else {
-        name.to_string()
-    };
-    file.robot.tip = if rpar_core::robot::is_builtin(name) {
-        None
-    } else {
-        a.tip.clone()
-    };
-    file.robot.start_deg = None;
-    let mut opts = rpar_core::robot::urdf::LoadOptions::from_env();
-    opts.tip = file.robot.tip.clone();
-    let mut robot = RobotModel::load_with(&file.robot.name, &opts)?;
-    if let Some(m) = &file.robot.mount {
-        robot.mount = m.pose();
-    }
+    let (file, robot) = with_robot(name, a, base, None);
+    let robot = robot?;
     let report = crate::placement::search(&robot, name, scene, &file, grid, jobs, &a.out)?;
     print_json(&report)?;
     if report["best"].is_null() {

@@ -272,121 +272,137 @@ fn workflow_panel(
         .show(&mut root, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("rpar");
-                let m = l.workflow.methodology;
-                egui::ComboBox::from_id_salt("methodology")
-                    .selected_text(m.title())
-                    .width(PANEL_WIDTH - 20.0)
-                    .show_ui(ui, |ui| {
-                        for o in [Methodology::ClassI, Methodology::ClassII] {
-                            if ui.selectable_label(o == m, o.title()).clicked() && o != m {
-                                l.navigate.write(Navigate::Follow(o));
-                            }
-                        }
-                    });
-                for (i, s) in m.steps().iter().enumerate() {
-                    let done = l.facts.done(*s);
-                    let here = *s == current;
-                    let mark = if here {
-                        "▶"
-                    } else if done {
-                        "✔"
-                    } else {
-                        "•"
-                    };
-                    let text = egui::RichText::new(format!("{mark} {}. {}", i + 1, s.title()));
-                    let text = if here { text.strong() } else { text };
-                    let r = ui.selectable_label(here, text);
-                    let r = match l.facts.missing(*s) {
-                        Some(why) => r.on_hover_text(why),
-                        None => r,
-                    };
-                    if r.clicked() && !here {
-                        l.navigate.write(Navigate::Goto(*s));
-                    }
-                }
-                ui.horizontal(|ui| {
-                    if ui.button("◀ Back").clicked() {
-                        l.navigate.write(Navigate::Back);
-                    }
-                    if ui.button("Next ▶").clicked() {
-                        l.navigate.write(Navigate::Next);
-                    }
-                });
-                if let Some(why) = &l.workflow.message {
-                    ui.colored_label(AMBER, why);
-                }
-                ui.separator();
-                ui.strong("Session");
-                ui.horizontal(|ui| {
-                    ui.add(
-                        egui::TextEdit::singleline(&mut state.session_path).desired_width(110.0),
-                    );
-                    if ui.button("Save").clicked() {
-                        l.session
-                            .write(SessionCommand::Save(state.session_path.clone().into()));
-                    }
-                    if ui.button("Load").clicked() {
-                        l.session
-                            .write(SessionCommand::Load(state.session_path.clone().into()));
-                    }
-                });
-                tools::message(ui, &l.session_status.message);
-                ui.separator();
-                ui.strong("Tracking");
-                ui.label(format!(
-                    "{} · {:.0} fps · detect {:.1} ms · view {:.0} fps",
-                    l.camera.source, l.camera.fps, l.camera.detect_ms, *view_fps
-                ));
-                if let Some(name) = &cpu {
-                    ui.colored_label(
-                        egui::Color32::from_rgb(255, 180, 30),
-                        format!(
-                            "rendering on the CPU ({name}); use a GPU for full speed and quality"
-                        ),
-                    );
-                }
-                if !l.camera.unmapped.is_empty() {
-                    let ids: Vec<String> = l.camera.unmapped.iter().map(u32::to_string).collect();
-                    ui.colored_label(
-                        egui::Color32::from_rgb(255, 180, 30),
-                        format!("seen, not in the marker map: {}", ids.join(", ")),
-                    );
-                }
-                if let Some(e) = &l.camera.error {
-                    ui.colored_label(RED, format!("camera: {e}"));
-                } else if l.camera.ended {
-                    ui.label("the source has ended");
-                }
-                if l.world.base_frozen {
-                    ui.colored_label(RED, "Base marker B not seen: the world is frozen");
-                }
-                let mut list: Vec<_> = l.markers.iter().collect();
-                list.sort_by_key(|(m, _)| m.id);
-                egui::Grid::new("markers").striped(true).show(ui, |ui| {
-                    for (m, s) in list {
-                        ui.label(format!("{} {:?}", m.id, m.role).to_lowercase());
-                        let (t, c) = status_text(&s.status);
-                        ui.colored_label(c, t);
-                        ui.end_row();
-                    }
-                });
-                ui.separator();
-                ui.strong("Probe");
-                let (t, c) = status_text(&l.probe.status);
-                ui.colored_label(c, t);
-                if let Some(tip) = l.probe.tip {
-                    ui.monospace(format!("tip {:6.3} {:6.3} {:6.3} m", tip.x, tip.y, tip.z));
-                }
-                if l.mouse.enabled {
-                    ui.small(
-                        "Mouse probe: left-drag moves the tip, wheel or PgUp/PgDn for depth, \
-                         Q/E W/S A/D turn it, Home resets. Space paints or records.",
-                    );
-                }
+                steps_list(ui, &mut l, current);
+                session_section(ui, &mut l, &mut state);
+                tracking_section(ui, &l, cpu.as_deref(), *view_fps);
+                probe_section(ui, &l);
             });
         });
     layout.panel_width = panel.response.rect.width();
     Ok(())
+}
+
+/// The methodology, its steps (done, here, why not yet) and Back / Next.
+fn steps_list(ui: &mut egui::Ui, l: &mut Left, current: Step) {
+    let m = l.workflow.methodology;
+    egui::ComboBox::from_id_salt("methodology")
+        .selected_text(m.title())
+        .width(PANEL_WIDTH - 20.0)
+        .show_ui(ui, |ui| {
+            for o in [Methodology::ClassI, Methodology::ClassII] {
+                if ui.selectable_label(o == m, o.title()).clicked() && o != m {
+                    l.navigate.write(Navigate::Follow(o));
+                }
+            }
+        });
+    for (i, s) in m.steps().iter().enumerate() {
+        let done = l.facts.done(*s);
+        let here = *s == current;
+        let mark = if here {
+            "▶"
+        } else if done {
+            "✔"
+        } else {
+            "•"
+        };
+        let text = egui::RichText::new(format!("{mark} {}. {}", i + 1, s.title()));
+        let text = if here { text.strong() } else { text };
+        let r = ui.selectable_label(here, text);
+        let r = match l.facts.missing(*s) {
+            Some(why) => r.on_hover_text(why),
+            None => r,
+        };
+        if r.clicked() && !here {
+            l.navigate.write(Navigate::Goto(*s));
+        }
+    }
+    ui.horizontal(|ui| {
+        if ui.button("◀ Back").clicked() {
+            l.navigate.write(Navigate::Back);
+        }
+        if ui.button("Next ▶").clicked() {
+            l.navigate.write(Navigate::Next);
+        }
+    });
+    if let Some(why) = &l.workflow.message {
+        ui.colored_label(AMBER, why);
+    }
+}
+
+/// Save and Load of the session file.
+fn session_section(ui: &mut egui::Ui, l: &mut Left, state: &mut UiState) {
+    ui.separator();
+    ui.strong("Session");
+    ui.horizontal(|ui| {
+        ui.add(egui::TextEdit::singleline(&mut state.session_path).desired_width(110.0));
+        if ui.button("Save").clicked() {
+            l.session
+                .write(SessionCommand::Save(state.session_path.clone().into()));
+        }
+        if ui.button("Load").clicked() {
+            l.session
+                .write(SessionCommand::Load(state.session_path.clone().into()));
+        }
+    });
+    tools::message(ui, &l.session_status.message);
+}
+
+/// The camera, the renderer, markers outside the map and each marker's state.
+fn tracking_section(ui: &mut egui::Ui, l: &Left, cpu: Option<&str>, view_fps: f64) {
+    ui.separator();
+    ui.strong("Tracking");
+    ui.label(format!(
+        "{} · {:.0} fps · detect {:.1} ms · view {:.0} fps",
+        l.camera.source, l.camera.fps, l.camera.detect_ms, view_fps
+    ));
+    if let Some(name) = cpu {
+        ui.colored_label(
+            egui::Color32::from_rgb(255, 180, 30),
+            format!("rendering on the CPU ({name}); use a GPU for full speed and quality"),
+        );
+    }
+    if !l.camera.unmapped.is_empty() {
+        let ids: Vec<String> = l.camera.unmapped.iter().map(u32::to_string).collect();
+        ui.colored_label(
+            egui::Color32::from_rgb(255, 180, 30),
+            format!("seen, not in the marker map: {}", ids.join(", ")),
+        );
+    }
+    if let Some(e) = &l.camera.error {
+        ui.colored_label(RED, format!("camera: {e}"));
+    } else if l.camera.ended {
+        ui.label("the source has ended");
+    }
+    if l.world.base_frozen {
+        ui.colored_label(RED, "Base marker B not seen: the world is frozen");
+    }
+    let mut list: Vec<_> = l.markers.iter().collect();
+    list.sort_by_key(|(m, _)| m.id);
+    egui::Grid::new("markers").striped(true).show(ui, |ui| {
+        for (m, s) in list {
+            ui.label(format!("{} {:?}", m.id, m.role).to_lowercase());
+            let (t, c) = status_text(&s.status);
+            ui.colored_label(c, t);
+            ui.end_row();
+        }
+    });
+}
+
+/// The probe's state and tip, and the mouse probe's keys.
+fn probe_section(ui: &mut egui::Ui, l: &Left) {
+    ui.separator();
+    ui.strong("Probe");
+    let (t, c) = status_text(&l.probe.status);
+    ui.colored_label(c, t);
+    if let Some(tip) = l.probe.tip {
+        ui.monospace(format!("tip {:6.3} {:6.3} {:6.3} m", tip.x, tip.y, tip.z));
+    }
+    if l.mouse.enabled {
+        ui.small(
+            "Mouse probe: left-drag moves the tip, wheel or PgUp/PgDn for depth, \
+             Q/E W/S A/D turn it, Home resets. Space paints or records.",
+        );
+    }
 }
 
 /// The right panel: the tools of the current step. Drawn after the left panel, it also tells

@@ -141,8 +141,27 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
         }
     }
     ui.separator();
+    if let Some(q) = joint_sliders(ui, model, &joints.q) {
+        t.set_joints.write(SetJoints(q));
+    }
+    ui.separator();
+    for jog in jog_buttons(ui, state) {
+        t.jog.write(jog);
+    }
+    pose_and_torque(ui, model, &joints.q);
+    ui.separator();
+    let (dof, q) = (model.dof(), joints.q);
+    register_tool(ui, t, state, dof, q);
+}
+
+/// The joint sliders, with the limits; the joints when the user moved one.
+fn joint_sliders(
+    ui: &mut egui::Ui,
+    model: &rpar_core::RobotModel,
+    q0: &rpar_core::Joints,
+) -> Option<rpar_core::Joints> {
     ui.strong("Joints");
-    let mut q = joints.q;
+    let mut q = *q0;
     let mut moved = false;
     for (i, link) in model.links.iter().enumerate() {
         let (lo, hi) = (link.limits.0.to_degrees(), link.limits.1.to_degrees());
@@ -166,10 +185,12 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
             moved = true;
         }
     }
-    if moved {
-        t.set_joints.write(SetJoints(q));
-    }
-    ui.separator();
+    moved.then_some(q)
+}
+
+/// Cartesian jogging in the base or tool frame, like a teach pendant: the jogs clicked.
+fn jog_buttons(ui: &mut egui::Ui, state: &mut UiState) -> Vec<Jog> {
+    let mut out = Vec::new();
     ui.strong("Jog the tool");
     ui.horizontal(|ui| {
         ui.radio_value(&mut state.jog_frame, JogFrame::Base, "base B");
@@ -205,7 +226,7 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
                         .on_hover_text(format!("{name} {label}"))
                         .clicked()
                     {
-                        t.jog.write(Jog {
+                        out.push(Jog {
                             frame: state.jog_frame,
                             axis,
                             amount: sign * amount,
@@ -216,7 +237,12 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
             }
         });
     }
-    let pose = model.fk(&joints.q);
+    out
+}
+
+/// The tool pose at `q` and the gravity torque bars.
+fn pose_and_torque(ui: &mut egui::Ui, model: &rpar_core::RobotModel, q: &rpar_core::Joints) {
+    let pose = model.fk(q);
     let p = pose.translation.vector * 1e3;
     let (r, pi, y) = pose.rotation.euler_angles();
     ui.monospace(format!("xyz {:7.1} {:7.1} {:7.1} mm", p.x, p.y, p.z));
@@ -228,7 +254,7 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
     ));
     ui.separator();
     ui.strong("Gravity torque");
-    let tau = model.gravity_torque(&joints.q);
+    let tau = model.gravity_torque(q);
     let max = tau.amax().max(1e-9);
     egui::Grid::new("torque").show(ui, |ui| {
         for (i, v) in tau.iter().enumerate() {
@@ -241,9 +267,6 @@ pub(crate) fn robot_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState)
             ui.end_row();
         }
     });
-    ui.separator();
-    let (dof, q) = (model.dof(), joints.q);
-    register_tool(ui, t, state, dof, q);
 }
 
 /// The "Register the robot" tool under the robot panel, with the flange marker's state.
@@ -591,27 +614,7 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                 }
             });
         beam_settings(ui, &mut s.planner);
-        egui::Grid::new("limits").show(ui, |ui| {
-            ui.label("iterations per leg");
-            ui.add(egui::DragValue::new(&mut s.max_iterations).range(10..=1_000_000));
-            ui.end_row();
-            ui.label("time per leg");
-            ui.add(
-                egui::DragValue::new(&mut s.max_time_s)
-                    .range(0.5..=600.0)
-                    .suffix(" s"),
-            );
-            ui.end_row();
-            ui.label("smoothing rounds");
-            ui.add(egui::DragValue::new(&mut s.smooth).range(0..=10));
-            ui.end_row();
-            ui.label("speed");
-            ui.add(
-                egui::Slider::new(&mut s.speed, 0.05..=1.0)
-                    .custom_formatter(|v, _| format!("{:.0} %", v * 100.0)),
-            );
-            ui.end_row();
-        });
+        planner_limits(ui, s);
     });
     if settings != t.planner.0 {
         t.set_planner.write(SetPlannerSettings(settings));
@@ -657,48 +660,77 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
                 plan.effort.effort
             ),
         );
-        // Iterations that went on from the frontier after the beam died, when there were any.
-        let refilled = plan.legs.iter().any(|l| l.stats.refills > 0);
-        egui::Grid::new("legs").striped(true).show(ui, |ui| {
-            ui.label("leg");
-            ui.label("search").on_hover_text(
-                "coarse to fine at C·ε (C picked per leg unless set), the plain search at ε, or \
-                 the paper's search",
-            );
-            ui.label("iterations");
-            ui.label("checks");
-            ui.label("ms");
-            if refilled {
-                ui.label("refills").on_hover_text(
-                    "iterations that went on from the frontier after every path died",
-                );
-            }
-            ui.end_row();
-            for (i, l) in plan.legs.iter().enumerate() {
-                ui.label(format!("{}", i + 1));
-                ui.label(match l.stats.search {
-                    "coarse_to_fine" if l.stats.also_tried > 0 => format!(
-                        "{}ε, then ε (kept over {}ε)",
-                        l.stats.coarse, l.stats.also_tried
-                    ),
-                    "coarse_to_fine" => format!("{}ε, then ε", l.stats.coarse),
-                    "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
-                    "" => "—".to_string(),
-                    other => other.to_string(),
-                });
-                ui.label(format!("{}", l.stats.iterations));
-                ui.label(format!("{}", l.stats.validity_checks));
-                ui.label(format!("{:.0}", l.stats.planning_ms));
-                if refilled {
-                    ui.label(format!("{}", l.stats.refills));
-                }
-                ui.end_row();
-            }
-        });
+        leg_table(ui, plan);
         if ui.button("Simulate ▶").clicked() {
             t.navigate.write(Navigate::Goto(Step::Simulate));
         }
     }
+}
+
+/// The limits per leg, the smoothing and the speed.
+fn planner_limits(ui: &mut egui::Ui, s: &mut rpar_core::plan::TaskSettings) {
+    egui::Grid::new("limits").show(ui, |ui| {
+        ui.label("iterations per leg");
+        ui.add(egui::DragValue::new(&mut s.max_iterations).range(10..=1_000_000));
+        ui.end_row();
+        ui.label("time per leg");
+        ui.add(
+            egui::DragValue::new(&mut s.max_time_s)
+                .range(0.5..=600.0)
+                .suffix(" s"),
+        );
+        ui.end_row();
+        ui.label("smoothing rounds");
+        ui.add(egui::DragValue::new(&mut s.smooth).range(0..=10));
+        ui.end_row();
+        ui.label("speed");
+        ui.add(
+            egui::Slider::new(&mut s.speed, 0.05..=1.0)
+                .custom_formatter(|v, _| format!("{:.0} %", v * 100.0)),
+        );
+        ui.end_row();
+    });
+}
+
+/// Each leg's search, iterations, checks, time and (when any) refills.
+fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
+    // Iterations that went on from the frontier after the beam died, when there were any.
+    let refilled = plan.legs.iter().any(|l| l.stats.refills > 0);
+    egui::Grid::new("legs").striped(true).show(ui, |ui| {
+        ui.label("leg");
+        ui.label("search").on_hover_text(
+            "coarse to fine at C·ε (C picked per leg unless set), the plain search at ε, or \
+             the paper's search",
+        );
+        ui.label("iterations");
+        ui.label("checks");
+        ui.label("ms");
+        if refilled {
+            ui.label("refills")
+                .on_hover_text("iterations that went on from the frontier after every path died");
+        }
+        ui.end_row();
+        for (i, l) in plan.legs.iter().enumerate() {
+            ui.label(format!("{}", i + 1));
+            ui.label(match l.stats.search {
+                "coarse_to_fine" if l.stats.also_tried > 0 => format!(
+                    "{}ε, then ε (kept over {}ε)",
+                    l.stats.coarse, l.stats.also_tried
+                ),
+                "coarse_to_fine" => format!("{}ε, then ε", l.stats.coarse),
+                "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
+                "" => "—".to_string(),
+                other => other.to_string(),
+            });
+            ui.label(format!("{}", l.stats.iterations));
+            ui.label(format!("{}", l.stats.validity_checks));
+            ui.label(format!("{:.0}", l.stats.planning_ms));
+            if refilled {
+                ui.label(format!("{}", l.stats.refills));
+            }
+            ui.end_row();
+        }
+    });
 }
 
 /// Play, pause, step, scrub, speed; export.

@@ -661,15 +661,26 @@ fn link_tree<'r>(
     Ok((link_index, parent_joint, root))
 }
 
-/// Loads a URDF robot from its text; `path` names it in errors and anchors relative URIs.
-pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<RobotModel, UrdfError> {
-    let checked = check(text, path)?;
-    let robot = urdf_rs::read_from_string(&checked.fixed_text).map_err(|e| UrdfError::Format {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let (link_index, parent_joint, root) = link_tree(&robot, path)?;
+/// Whether a joint moves (revolute, continuous or prismatic).
+fn movable(j: &urdf_rs::Joint) -> bool {
+    matches!(
+        j.joint_type,
+        urdf_rs::JointType::Revolute
+            | urdf_rs::JointType::Continuous
+            | urdf_rs::JointType::Prismatic
+    )
+}
+
+/// The tip link: the one asked for, else `tool0`, else the deepest link (the first in the file
+/// among equals).
+fn choose_tip(
+    robot: &urdf_rs::Robot,
+    opts: &LoadOptions,
+    path: &Path,
+    link_index: &HashMap<&str, usize>,
+    parent_joint: &HashMap<&str, usize>,
+    root: &str,
+) -> Result<String, UrdfError> {
     let depth = |l: &str| {
         let mut d = 0;
         let mut cur = l;
@@ -682,7 +693,7 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
         }
         d
     };
-    let tip = match &opts.tip {
+    Ok(match &opts.tip {
         Some(t) => {
             if !link_index.contains_key(t.as_str()) {
                 return Err(UrdfError::Tip {
@@ -706,30 +717,27 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
             .max_by_key(|l| (depth(l), std::cmp::Reverse(link_index[l])))
             .unwrap_or(root)
             .to_string(),
-    };
+    })
+}
+
+/// The joints from the root to the tip, each of a type a chain can have, with 6 or 7 of them
+/// moving.
+fn movable_chain(
+    robot: &urdf_rs::Robot,
+    parent_joint: &HashMap<&str, usize>,
+    root: &str,
+    tip: &str,
+    path: &Path,
+    joint_err: &dyn Fn(&urdf_rs::Joint, String) -> UrdfError,
+) -> Result<Vec<usize>, UrdfError> {
     // The joints from the root to the tip.
     let mut chain_joints = Vec::new();
-    let mut cur = tip.as_str();
+    let mut cur = tip;
     while let Some(&k) = parent_joint.get(cur) {
         chain_joints.push(k);
         cur = robot.joints[k].parent.link.as_str();
     }
     chain_joints.reverse();
-    let movable = |j: &urdf_rs::Joint| {
-        matches!(
-            j.joint_type,
-            urdf_rs::JointType::Revolute
-                | urdf_rs::JointType::Continuous
-                | urdf_rs::JointType::Prismatic
-        )
-    };
-    let line = |j: &str| checked.joint_lines.get(j).copied().unwrap_or(0);
-    let joint_err = |j: &urdf_rs::Joint, message: String| UrdfError::Joint {
-        path: path.to_path_buf(),
-        line: line(&j.name),
-        joint: j.name.clone(),
-        message,
-    };
     for &k in &chain_joints {
         let j = &robot.joints[k];
         if matches!(
@@ -755,7 +763,7 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
         return Err(UrdfError::JointCount {
             path: path.to_path_buf(),
             root: root.to_string(),
-            tip: tip.clone(),
+            tip: tip.to_string(),
             found: n_movable,
             joints: chain_joints
                 .iter()
@@ -766,92 +774,86 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
         });
     }
 
-    // Walk the chain: `pending` is the fixed transform since the last chain frame.
-    let mut warnings = Vec::new();
-    let mut links: Vec<Link> = Vec::new();
-    let mut pending = Pose::identity();
-    // Where each link of the file sits: (chain frame, frame_T_link).
-    let mut placed: HashMap<String, (usize, Pose)> = HashMap::new();
-    placed.insert(root.to_string(), (0, Pose::identity()));
-    let mut bodies: Vec<(f64, Vector3<f64>, Matrix3<f64>)> =
-        vec![(0.0, Vector3::zeros(), Matrix3::zeros()); n_movable + 1];
-    for &k in &chain_joints {
-        let j = &robot.joints[k];
-        let origin = urdf_pose(&j.origin);
-        if !movable(j) {
-            pending *= origin;
-            let frame = links.len();
-            placed.insert(j.child.link.clone(), (frame, pending));
-            continue;
-        }
-        let axis = Vector3::from(j.axis.xyz.0);
-        if axis.norm() < 1e-9 || !axis.iter().all(|v| v.is_finite()) {
-            return Err(joint_err(
-                j,
-                format!("axis {:?}; expected a non-zero direction", j.axis.xyz.0),
-            ));
-        }
-        let axis = axis.normalize();
-        let lim = &j.limit;
-        let kind = match j.joint_type {
-            urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-            _ => JointKind::Revolute,
-        };
-        let limits = if j.joint_type == urdf_rs::JointType::Continuous {
-            let turn = 2.0 * std::f64::consts::PI;
-            let (lo, hi) = (lim.lower, lim.upper);
-            if lo.is_finite() && hi.is_finite() && lo < hi {
-                (lo, hi)
-            } else {
-                (-turn, turn)
-            }
-        } else if lim.lower.is_finite() && lim.upper.is_finite() && lim.lower < lim.upper {
-            (lim.lower, lim.upper)
-        } else {
-            return Err(joint_err(
-                j,
-                format!(
-                    "{:?} joint with no usable <limit lower=… upper=…> (found lower {} upper {}); expected lower < upper",
-                    j.joint_type, lim.lower, lim.upper
-                ),
-            ));
-        };
-        let vmax = if lim.velocity > 0.0 && lim.velocity.is_finite() {
-            lim.velocity
-        } else {
-            warnings.push(format!(
-                "joint '{}' has no velocity limit: 1 rad/s assumed",
-                j.name
-            ));
-            1.0
-        };
-        let amax = if lim.acceleration > 0.0 && lim.acceleration.is_finite() {
-            lim.acceleration
-        } else {
-            4.0 * vmax
-        };
-        links.push(Link {
-            joint: j.name.clone(),
-            name: j.child.link.clone(),
-            kind,
-            origin: pending * origin,
-            origin_frame: crate::kinematics::LinkFrame::from_pose(&(pending * origin)),
-            axis_kind: crate::kinematics::AxisKind::of(&axis),
-            axis,
-            limits,
-            vmax,
-            amax,
-            mass: 0.0,
-            com: Vector3::zeros(),
-            inertia: Matrix3::zeros(),
-        });
-        pending = Pose::identity();
-        placed.insert(j.child.link.clone(), (links.len(), Pose::identity()));
+    Ok(chain_joints)
+}
+
+/// One moving joint of the chain as a link at `origin` (from the previous chain frame): its
+/// axis, limits, speed and acceleration; inertia comes later.
+fn chain_link(
+    j: &urdf_rs::Joint,
+    origin: Pose,
+    joint_err: &dyn Fn(&urdf_rs::Joint, String) -> UrdfError,
+    warnings: &mut Vec<String>,
+) -> Result<Link, UrdfError> {
+    let axis = Vector3::from(j.axis.xyz.0);
+    if axis.norm() < 1e-9 || !axis.iter().all(|v| v.is_finite()) {
+        return Err(joint_err(
+            j,
+            format!("axis {:?}; expected a non-zero direction", j.axis.xyz.0),
+        ));
     }
-    let n = links.len();
-    let flange = pending;
-    // Off-chain links, placed from their parents at zero joint positions (parents first: the
-    // joints are visited until nothing new is placed).
+    let axis = axis.normalize();
+    let lim = &j.limit;
+    let kind = match j.joint_type {
+        urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+        _ => JointKind::Revolute,
+    };
+    let limits = if j.joint_type == urdf_rs::JointType::Continuous {
+        let turn = 2.0 * std::f64::consts::PI;
+        let (lo, hi) = (lim.lower, lim.upper);
+        if lo.is_finite() && hi.is_finite() && lo < hi {
+            (lo, hi)
+        } else {
+            (-turn, turn)
+        }
+    } else if lim.lower.is_finite() && lim.upper.is_finite() && lim.lower < lim.upper {
+        (lim.lower, lim.upper)
+    } else {
+        return Err(joint_err(
+            j,
+            format!(
+                "{:?} joint with no usable <limit lower=… upper=…> (found lower {} upper {}); expected lower < upper",
+                j.joint_type, lim.lower, lim.upper
+            ),
+        ));
+    };
+    let vmax = if lim.velocity > 0.0 && lim.velocity.is_finite() {
+        lim.velocity
+    } else {
+        warnings.push(format!(
+            "joint '{}' has no velocity limit: 1 rad/s assumed",
+            j.name
+        ));
+        1.0
+    };
+    let amax = if lim.acceleration > 0.0 && lim.acceleration.is_finite() {
+        lim.acceleration
+    } else {
+        4.0 * vmax
+    };
+    Ok(Link {
+        joint: j.name.clone(),
+        name: j.child.link.clone(),
+        kind,
+        origin,
+        origin_frame: crate::kinematics::LinkFrame::from_pose(&origin),
+        axis_kind: crate::kinematics::AxisKind::of(&axis),
+        axis,
+        limits,
+        vmax,
+        amax,
+        mass: 0.0,
+        com: Vector3::zeros(),
+        inertia: Matrix3::zeros(),
+    })
+}
+
+/// Off-chain links, placed from their parents at zero joint positions (parents first: the
+/// joints are visited until nothing new is placed).
+fn place_off_chain(
+    robot: &urdf_rs::Robot,
+    placed: &mut HashMap<String, (usize, Pose)>,
+) -> Vec<OffChain> {
     let mut off_chain = Vec::new();
     loop {
         let mut progress = false;
@@ -874,7 +876,23 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
             break;
         }
     }
-    // Inertial data, visuals.
+    off_chain
+}
+
+/// Each placed link's inertia merged into its chain frame's body, and its visuals; warns of
+/// missing meshes and of moving links with no inertia.
+#[allow(clippy::too_many_arguments)]
+fn inertia_and_visuals(
+    robot: &urdf_rs::Robot,
+    checked: &Checked,
+    placed: &HashMap<String, (usize, Pose)>,
+    bodies: &mut [(f64, Vector3<f64>, Matrix3<f64>)],
+    links: &[Link],
+    base_dir: &Path,
+    opts: &LoadOptions,
+    warnings: &mut Vec<String>,
+) -> Vec<Visual> {
+    let n = links.len();
     let mut no_inertial = Vec::new();
     let mut visuals = Vec::new();
     for l in &robot.links {
@@ -887,7 +905,7 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
             no_inertial.push(l.name.clone());
         }
         for v in &l.visual {
-            let geometry = geometry(&v.geometry, &base_dir, &opts.packages);
+            let geometry = geometry(&v.geometry, base_dir, &opts.packages);
             if let Geometry::Mesh {
                 path: None, uri, ..
             } = &geometry
@@ -934,6 +952,67 @@ pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<Robo
             ));
         }
     }
+    visuals
+}
+
+/// Loads a URDF robot from its text; `path` names it in errors and anchors relative URIs.
+pub fn from_urdf_str(text: &str, path: &Path, opts: &LoadOptions) -> Result<RobotModel, UrdfError> {
+    let checked = check(text, path)?;
+    let robot = urdf_rs::read_from_string(&checked.fixed_text).map_err(|e| UrdfError::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let (link_index, parent_joint, root) = link_tree(&robot, path)?;
+    let tip = choose_tip(&robot, opts, path, &link_index, &parent_joint, root)?;
+    let line = |j: &str| checked.joint_lines.get(j).copied().unwrap_or(0);
+    let joint_err = |j: &urdf_rs::Joint, message: String| UrdfError::Joint {
+        path: path.to_path_buf(),
+        line: line(&j.name),
+        joint: j.name.clone(),
+        message,
+    };
+    let chain_joints = movable_chain(&robot, &parent_joint, root, &tip, path, &joint_err)?;
+    let n_movable = chain_joints
+        .iter()
+        .filter(|&&k| movable(&robot.joints[k]))
+        .count();
+
+    // Walk the chain: `pending` is the fixed transform since the last chain frame.
+    let mut warnings = Vec::new();
+    let mut links: Vec<Link> = Vec::new();
+    let mut pending = Pose::identity();
+    // Where each link of the file sits: (chain frame, frame_T_link).
+    let mut placed: HashMap<String, (usize, Pose)> = HashMap::new();
+    placed.insert(root.to_string(), (0, Pose::identity()));
+    let mut bodies: Vec<(f64, Vector3<f64>, Matrix3<f64>)> =
+        vec![(0.0, Vector3::zeros(), Matrix3::zeros()); n_movable + 1];
+    for &k in &chain_joints {
+        let j = &robot.joints[k];
+        let origin = urdf_pose(&j.origin);
+        if !movable(j) {
+            pending *= origin;
+            let frame = links.len();
+            placed.insert(j.child.link.clone(), (frame, pending));
+            continue;
+        }
+        links.push(chain_link(j, pending * origin, &joint_err, &mut warnings)?);
+        pending = Pose::identity();
+        placed.insert(j.child.link.clone(), (links.len(), Pose::identity()));
+    }
+    let n = links.len();
+    let flange = pending;
+    let off_chain = place_off_chain(&robot, &mut placed);
+    let visuals = inertia_and_visuals(
+        &robot,
+        &checked,
+        &placed,
+        &mut bodies,
+        &links,
+        &base_dir,
+        opts,
+        &mut warnings,
+    );
     for (i, l) in links.iter_mut().enumerate() {
         let (m, c, inertia) = bodies[i + 1];
         l.mass = m;
@@ -1052,69 +1131,13 @@ pub(super) fn frame_of(model: &RobotModel, link: &str) -> Option<(usize, Pose)> 
         .map(|o| (o.parent, o.origin))
 }
 
-/// Loads a robot RON file that wraps a URDF.
-pub fn from_wrapper_str(
-    text: &str,
-    path: &Path,
-    packages: &PackagePaths,
-) -> Result<RobotModel, RobotError> {
-    let w: WrapperFile = crate::io::from_ron(
-        text,
-        path,
-        "a robot file wrapping a URDF, see assets/robots/ur5e/ur5e.ron",
-    )?;
-    let invalid = |field: &str, message: String| RobotError::Invalid {
-        path: path.to_path_buf(),
-        field: field.to_string(),
-        message,
-    };
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let urdf_path = dir.join(&w.urdf);
-    let urdf_text = std::fs::read_to_string(&urdf_path).map_err(|source| RobotError::Io {
-        path: urdf_path.clone(),
-        source,
-    })?;
-    let mut packages = packages.clone();
-    for (n, d) in &w.package_paths {
-        packages.explicit.push((n.clone(), dir.join(d)));
-    }
-    let opts = LoadOptions {
-        packages,
-        tip: w.tip.clone(),
-    };
-    let mut m = from_urdf_str(&urdf_text, &urdf_path, &opts)?;
+/// The wrapper's home, speed and acceleration per joint, each checked.
+fn joint_overrides(
+    w: &WrapperFile,
+    m: &mut RobotModel,
+    invalid: &dyn Fn(&str, String) -> RobotError,
+) -> Result<(), RobotError> {
     let n = m.dof();
-    if let Some(v) = w.name {
-        m.name = v;
-    }
-    if let Some(v) = w.title {
-        m.title = v;
-    }
-    if let Some(v) = w.manufacturer {
-        m.manufacturer = v;
-    }
-    if let Some(v) = w.source {
-        m.source = v;
-    }
-    if let Some(p) = &w.mount {
-        m.mount = p.to_pose();
-    }
-    if let Some(p) = &w.tool {
-        m.tool = p.to_pose();
-    }
-    if let Some(c) = &w.end_effector {
-        if !(c.radius > 0.0 && c.length > 0.0 && c.radius.is_finite() && c.length.is_finite()) {
-            return Err(invalid(
-                "end_effector",
-                "expected a radius and a length > 0 m".into(),
-            ));
-        }
-        m.end_effector = BoundingCylinder {
-            radius: c.radius,
-            length: c.length,
-            tool_t_cylinder: pose::from_xyz_rpy(c.xyz, c.rpy_deg.map(f64::to_radians)),
-        };
-    }
     let per_joint = |v: &[f64], field: &str| -> Result<Option<Joints>, RobotError> {
         match v.len() {
             0 => Ok(None),
@@ -1155,9 +1178,19 @@ pub fn from_wrapper_str(
             l.amax = *x;
         }
     }
+    Ok(())
+}
+
+/// The wrapper's critical parts, and the collision parts from the URDF's meshes.
+fn critical_parts(
+    w: &WrapperFile,
+    m: &mut RobotModel,
+    (urdf_text, urdf_path, opts): (&str, &Path, &LoadOptions),
+    invalid: &dyn Fn(&str, String) -> RobotError,
+) -> Result<(), RobotError> {
     for (i, c) in w.critical.iter().enumerate() {
         let field = format!("critical[{i}].link");
-        let (frame, t) = frame_of(&m, &c.link)
+        let (frame, t) = frame_of(m, &c.link)
             .ok_or_else(|| invalid(&field, format!("no link named '{}' (or `tool`)", c.link)))?;
         if !c.shape.is_valid() {
             return Err(invalid(
@@ -1173,9 +1206,76 @@ pub fn from_wrapper_str(
         });
     }
     for (i, link) in w.collision_parts.iter().enumerate() {
-        let parts = super::collision::parts_of(&urdf_text, &urdf_path, &opts, &m, link)
+        let parts = super::collision::parts_of(urdf_text, urdf_path, opts, m, link)
             .map_err(|e| invalid(&format!("collision_parts[{i}]"), e.to_string()))?;
         m.critical_parts.extend(parts);
     }
+    Ok(())
+}
+
+/// Loads a robot RON file that wraps a URDF.
+pub fn from_wrapper_str(
+    text: &str,
+    path: &Path,
+    packages: &PackagePaths,
+) -> Result<RobotModel, RobotError> {
+    let w: WrapperFile = crate::io::from_ron(
+        text,
+        path,
+        "a robot file wrapping a URDF, see assets/robots/ur5e/ur5e.ron",
+    )?;
+    let invalid = |field: &str, message: String| RobotError::Invalid {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        message,
+    };
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let urdf_path = dir.join(&w.urdf);
+    let urdf_text = std::fs::read_to_string(&urdf_path).map_err(|source| RobotError::Io {
+        path: urdf_path.clone(),
+        source,
+    })?;
+    let mut packages = packages.clone();
+    for (n, d) in &w.package_paths {
+        packages.explicit.push((n.clone(), dir.join(d)));
+    }
+    let opts = LoadOptions {
+        packages,
+        tip: w.tip.clone(),
+    };
+    let mut m = from_urdf_str(&urdf_text, &urdf_path, &opts)?;
+    if let Some(v) = w.name.clone() {
+        m.name = v;
+    }
+    if let Some(v) = w.title.clone() {
+        m.title = v;
+    }
+    if let Some(v) = w.manufacturer.clone() {
+        m.manufacturer = v;
+    }
+    if let Some(v) = w.source.clone() {
+        m.source = v;
+    }
+    if let Some(p) = &w.mount {
+        m.mount = p.to_pose();
+    }
+    if let Some(p) = &w.tool {
+        m.tool = p.to_pose();
+    }
+    if let Some(c) = &w.end_effector {
+        if !(c.radius > 0.0 && c.length > 0.0 && c.radius.is_finite() && c.length.is_finite()) {
+            return Err(invalid(
+                "end_effector",
+                "expected a radius and a length > 0 m".into(),
+            ));
+        }
+        m.end_effector = BoundingCylinder {
+            radius: c.radius,
+            length: c.length,
+            tool_t_cylinder: pose::from_xyz_rpy(c.xyz, c.rpy_deg.map(f64::to_radians)),
+        };
+    }
+    joint_overrides(&w, &mut m, &invalid)?;
+    critical_parts(&w, &mut m, (&urdf_text, &urdf_path, &opts), &invalid)?;
     Ok(m)
 }
