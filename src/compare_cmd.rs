@@ -115,42 +115,69 @@ fn load_for_comparison(path: &Path) -> Result<(Scene, SceneFile), CliError> {
     }
 }
 
+/// Each task's configurations solved for `robot`, each seeded by the one before (the first by
+/// its home): the joints of the first IK solution inside the CFV, or why not (out of reach, no
+/// branch within the limits, outside the CFV, not a tool pose).
+pub(crate) fn solve_configurations(
+    robot: &RobotModel,
+    scene: &Scene,
+    file: &SceneFile,
+) -> Vec<Vec<Result<Joints, String>>> {
+    let v = Validator::new(robot, &scene.cfv, &[], CheckSettings::default());
+    file.tasks
+        .iter()
+        .map(|t| {
+            let mut seed = robot.home;
+            t.configurations
+                .iter()
+                .map(|c| {
+                    let ConfigSpec::Pose { xyz, rpy_deg, .. } = c else {
+                        return Err("not a tool pose".to_string());
+                    };
+                    let target = PoseSpec {
+                        xyz: *xyz,
+                        rpy_deg: *rpy_deg,
+                    }
+                    .pose();
+                    let q = match robot.ik(&target, &seed) {
+                        Err(IkError::OutOfReach { reason, shortfall }) => {
+                            return Err(format!(
+                                "out of reach: {reason} (short by {:.0} mm)",
+                                shortfall * 1e3
+                            ));
+                        }
+                        Err(e @ IkError::JointLimits { .. }) => {
+                            return Err(format!("no IK branch within the limits: {e}"));
+                        }
+                        Err(e) => return Err(format!("no IK solution: {e}")),
+                        Ok(sols) => match sols.first() {
+                            None => return Err("no IK branch within the limits".into()),
+                            Some(s) => s.q,
+                        },
+                    };
+                    seed = q;
+                    if !scene.cfv.is_empty()
+                        && let Err(e) = v.check(&q)
+                    {
+                        return Err(format!("outside the CFV: {e}"));
+                    }
+                    Ok(q)
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// Whether each task configuration is reachable by `robot` inside the CFV, and why not.
 fn reachability(robot: &RobotModel, scene: &Scene, file: &SceneFile) -> Vec<Value> {
-    let v = Validator::new(robot, &scene.cfv, &[], CheckSettings::default());
     let mut out = Vec::new();
-    for t in &file.tasks {
-        let mut seed = robot.home;
-        for (i, c) in t.configurations.iter().enumerate() {
-            let ConfigSpec::Pose { xyz, rpy_deg, .. } = c else {
-                continue;
-            };
-            let target = PoseSpec {
-                xyz: *xyz,
-                rpy_deg: *rpy_deg,
-            }
-            .pose();
-            let why = match robot.ik(&target, &seed) {
-                Err(IkError::OutOfReach { reason, shortfall }) => Some(format!(
-                    "out of reach: {reason} (short by {:.0} mm)",
-                    shortfall * 1e3
-                )),
-                Err(e @ IkError::JointLimits { .. }) => {
-                    Some(format!("no IK branch within the limits: {e}"))
-                }
-                Err(e) => Some(format!("no IK solution: {e}")),
-                Ok(sols) => match sols.first() {
-                    None => Some("no IK branch within the limits".into()),
-                    Some(s) => {
-                        seed = s.q;
-                        if scene.cfv.is_empty() {
-                            None
-                        } else {
-                            v.check(&s.q).err().map(|e| format!("outside the CFV: {e}"))
-                        }
-                    }
-                },
-            };
+    for (t, solved) in file
+        .tasks
+        .iter()
+        .zip(solve_configurations(robot, scene, file))
+    {
+        for (i, q) in solved.into_iter().enumerate() {
+            let why = q.err();
             out.push(json!({
                 "task": t.name,
                 "configuration": i,

@@ -13,7 +13,7 @@ use rpar_core::plan::plan_task;
 use rpar_core::pose::from_xyz_rpy;
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{Joints, RobotModel};
-use rpar_scene::{ConfigSpec, PoseSpec, Scene, SceneFile};
+use rpar_scene::{PoseSpec, Scene, SceneFile};
 use serde_json::{Value, json};
 
 use crate::CliError;
@@ -91,33 +91,17 @@ impl Grid {
 fn evaluate(robot: &RobotModel, scene: &Scene, file: &SceneFile) -> Result<f64, String> {
     let v = Validator::new(robot, &scene.cfv, &[], CheckSettings::default());
     let mut configs: Vec<Vec<Joints>> = Vec::new();
-    for t in &file.tasks {
-        let mut seed = robot.home;
-        let mut qs = Vec::new();
-        for (i, c) in t.configurations.iter().enumerate() {
-            let ConfigSpec::Pose { xyz, rpy_deg, .. } = c else {
-                return Err(format!("{} #{i}: not a tool pose", t.name));
-            };
-            let target = PoseSpec {
-                xyz: *xyz,
-                rpy_deg: *rpy_deg,
-            }
-            .pose();
-            let q = robot
-                .ik(&target, &seed)
-                .map_err(|e| format!("{} #{i}: {e}", t.name))?
-                .into_iter()
-                .next()
-                .ok_or_else(|| format!("{} #{i}: no IK branch within the limits", t.name))?
-                .q;
-            if !scene.cfv.is_empty() {
-                v.check(&q)
-                    .map_err(|e| format!("{} #{i}: outside the CFV: {e}", t.name))?;
-            }
-            seed = q;
-            qs.push(q);
-        }
-        configs.push(qs);
+    for (t, solved) in file
+        .tasks
+        .iter()
+        .zip(crate::compare_cmd::solve_configurations(robot, scene, file))
+    {
+        let qs: Result<Vec<Joints>, String> = solved
+            .into_iter()
+            .enumerate()
+            .map(|(i, q)| q.map_err(|why| format!("{} #{i}: {why}", t.name)))
+            .collect();
+        configs.push(qs?);
     }
     let mut cycle = 0.0;
     for (t, qs) in file.tasks.iter().zip(&configs) {
