@@ -170,15 +170,25 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, SessionError> {
     record_registration(world, &model, &mut file);
     let volume = &world.resource::<CfvVolume>().0;
     let brush = *world.resource::<Brush>();
-    file.cfv = if volume.is_empty() {
+    let measured = world
+        .get_resource::<rpar_markers::TrackingErrorMeasurement>()
+        .and_then(|m| m.result.clone())
+        .and_then(Result::ok);
+    file.cfv = if volume.is_empty() && measured.is_none() {
         None
     } else {
-        let name = format!("{stem}.cfv.json");
-        volume.save(&dir.join(&name))?;
+        let files = if volume.is_empty() {
+            vec![]
+        } else {
+            let name = format!("{stem}.cfv.json");
+            volume.save(&dir.join(&name))?;
+            vec![name]
+        };
         Some(CfvSpec {
-            files: vec![name],
+            files,
             strokes: vec![],
             margins: Some(brush.margins),
+            tracking_measured: measured,
         })
     };
     let selection = world.resource::<Selection>().clone();

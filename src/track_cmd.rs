@@ -49,6 +49,17 @@ pub struct TrackArgs {
     /// Marker side (m) when no map is given.
     #[arg(long, default_value_t = 0.08)]
     pub size: f64,
+    /// A board to track as the base B, without a map: its layout (the ArUco library's YAML or
+    /// rpar's RON), with the markers of `--dict`.
+    #[arg(long, conflicts_with = "markers")]
+    pub board: Option<PathBuf>,
+    /// The id the board's pose is reported under.
+    #[arg(long, default_value_t = 1000)]
+    pub board_id: u32,
+    /// A stretch `FROM,TO` (s of video time) in which the probe is held still: prints eq. (3)'s
+    /// tracking error `b` measured on it, with its parts, as JSON.
+    #[arg(long)]
+    pub still: Option<String>,
     /// Camera resolution and rate requested with `--device`.
     #[arg(long, default_value = "640x480@30")]
     pub mode: String,
@@ -91,12 +102,30 @@ fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> 
             "--size: expected the marker side in metres",
         ));
     }
-    // Every id of the dictionary, marker 0 as the base.
+    // Every id of the dictionary, marker 0 (or the board) as the base.
     let n = rpar_tracking::detect::dictionary_size(&args.dict)?;
+    let mut boards = Vec::new();
+    if let Some(file) = &args.board {
+        let layout =
+            rpar_core::board::read_layout(file).map_err(|e| CliError::bad_input(e.to_string()))?;
+        boards.push(rpar_core::board::BoardSpec {
+            id: args.board_id,
+            role: MarkerRole::Base,
+            layout: rpar_core::board::BoardLayout::Markers(layout),
+            origin: None,
+            tip: None,
+        });
+    }
+    let on_board = |id: u32| {
+        boards
+            .iter()
+            .any(|b| b.id == id || b.layout.markers().iter().any(|m| m.id == id))
+    };
     let mut markers: Vec<MarkerSpec> = (0..n)
+        .filter(|id| !on_board(*id))
         .map(|id| MarkerSpec {
             id,
-            role: if id == 0 {
+            role: if id == 0 && boards.is_empty() {
                 MarkerRole::Base
             } else {
                 MarkerRole::Other
@@ -110,10 +139,21 @@ fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> 
             m.size = *size;
         }
     }
-    Ok(MarkerMap {
+    let map = MarkerMap {
         dictionary: args.dict.clone(),
+        boards,
         markers,
-    })
+    };
+    map.validate().map_err(|e| {
+        CliError::bad_input(format!(
+            "{}: {e}",
+            args.board
+                .as_deref()
+                .unwrap_or(std::path::Path::new("--board"))
+                .display()
+        ))
+    })?;
+    Ok(map)
 }
 
 /// `rpar track`.
@@ -187,9 +227,14 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         );
     }
     let calib = file.sized(w, h)?;
+    let calib_fx_fy = (calib.k[(0, 0)], calib.k[(1, 1)]);
     let map = map_for(&a, &synthetic_ids)?;
     let processor = Processor::new(calib, map.clone(), false)?;
     let mut feed = TrackingFeed::from_source(source, processor);
+    let map_boards = map.boards.len();
+    let still = a.still.as_deref().map(still_stretch).transpose()?;
+    let mut still_frames = Vec::new();
+    let (fx, fy) = (calib_fx_fy.0, calib_fx_fy.1);
     let mut tracker = Tracker::new(map, TrackSettings::default());
     let mut out = String::new();
     let (mut frames, mut detections) = (0usize, 0usize);
@@ -215,13 +260,38 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         }
         detections += frame.observations.len();
         let tracked = tracker.update(&camera_poses, frame.time);
+        if let Some((t0, t1)) = still
+            && frame.time >= t0
+            && frame.time <= t1
+            && let Some(s) = still_frame(&frame, &tracked, &tracker, fx, fy)
+        {
+            still_frames.push(s);
+        }
         busy_ms += frame.detect_ms + started.elapsed().as_secs_f64() * 1e3;
         for (id, _) in &frame.unmapped {
             *unmapped.entry(*id).or_insert(0usize) += 1;
         }
+        let boards: Vec<Value> = frame
+            .observations
+            .iter()
+            .filter_map(|o| {
+                let (used, total) = o.members?;
+                let t = o.camera_t_marker.translation.vector;
+                Some(json!({
+                    "id": o.id,
+                    "rvec": rvec_from_rotation(&o.camera_t_marker.rotation),
+                    "tvec": [t.x, t.y, t.z],
+                    "markers_used": used,
+                    "markers": total,
+                    "reproj_px": o.reproj_px,
+                    "outline": o.corners,
+                }))
+            })
+            .collect();
         let mut markers: Vec<Value> = frame
             .observations
             .iter()
+            .filter(|o| o.members.is_none())
             .map(|o| {
                 let base_t = tracked
                     .markers
@@ -246,13 +316,25 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
                 .iter()
                 .map(|(id, corners)| json!({"id": id, "corners": corners, "in_map": false})),
         );
-        let line = json!({
+        let mut line = json!({
             "frame": frame.name,
             "time": frame.time,
             "markers": markers,
             "base_frozen": tracked.base_frozen,
             "probe_tip": tracked.probe_tip.map(<[f64; 3]>::from),
         });
+        if let Some(obj) = line.as_object_mut() {
+            // One board: its pose or null when unseen; several: a list of those seen.
+            match (map_boards, boards.first()) {
+                (0, _) => {}
+                (1, first) => {
+                    obj.insert("board".into(), first.cloned().unwrap_or(Value::Null));
+                }
+                _ => {
+                    obj.insert("board".into(), Value::Array(boards));
+                }
+            }
+        }
         out.push_str(&serde_json::to_string(&line)?);
         out.push('\n');
     }
@@ -285,7 +367,77 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         ));
     }
     eprintln!("{summary}");
+    if let Some((t0, t1)) = still {
+        let m = rpar_core::tracking::tracking_margin(&still_frames, t1 - t0, 0.0)
+            .map_err(|e| CliError::no_solution(format!("--still {t0},{t1}: {e}")))?;
+        print_json(&json!({ "still": { "from_s": t0, "to_s": t1, "margin": m } }))?;
+    }
     Ok(())
+}
+
+/// `--still FROM,TO`.
+fn still_stretch(text: &str) -> Result<(f64, f64), CliError> {
+    let bad =
+        || CliError::bad_input("--still: expected FROM,TO in seconds of video time, FROM < TO");
+    let (a, b) = text.split_once(',').ok_or_else(bad)?;
+    let (a, b): (f64, f64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if !(a.is_finite() && b.is_finite() && a < b) {
+        return Err(bad());
+    }
+    Ok((a, b))
+}
+
+/// A frame of the still stretch: the probe tip in B, `camera_T_base`, and the fits' covariance.
+fn still_frame(
+    frame: &rpar_core::camera::CameraFrame,
+    tracked: &rpar_core::tracking::TrackedFrame,
+    tracker: &Tracker,
+    fx: f64,
+    fy: f64,
+) -> Option<rpar_core::tracking::StillFrame> {
+    let map = tracker.map();
+    let probe = map.by_role(MarkerRole::Probe)?;
+    let seen = |id: u32| {
+        tracked
+            .markers
+            .iter()
+            .any(|m| m.id == id && m.status == rpar_core::tracking::MarkerStatus::Seen)
+    };
+    let base_id = map.base_id()?;
+    if !seen(probe.id) || !seen(base_id) {
+        return None;
+    }
+    let fit = |id: u32| {
+        let o = frame.observations.iter().find(|o| o.id == id)?;
+        let (object, origin) = map.fit_points(id, &o.used)?;
+        Some((
+            rpar_core::tracking::PoseFit {
+                camera_t_marker: o.camera_t_marker,
+                object,
+                reproj_px: o.reproj_px,
+            },
+            origin,
+        ))
+    };
+    let fit_covariance = match (fit(base_id), fit(probe.id), probe.tip) {
+        (Some((b, origin)), Some((p, _)), Some(tip)) => rpar_core::tracking::tip_covariance(
+            &b,
+            &p,
+            &origin,
+            &nalgebra::Vector3::from(tip),
+            fx,
+            fy,
+        ),
+        _ => None,
+    };
+    Some(rpar_core::tracking::StillFrame {
+        tip: tracked.probe_tip?,
+        camera_t_base: tracker.camera_t_base()?,
+        fit_covariance,
+    })
 }
 
 /// `rpar synth`.
@@ -395,6 +547,9 @@ pub struct MarkersArgs {
     /// Output folder for the printable marker kit.
     #[arg(long)]
     pub out: PathBuf,
+    /// The marker map to print (its markers and boards); the built-in default map without it.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
 }
 
 fn squares(text: &str) -> Result<(u32, u32), CliError> {
@@ -469,12 +624,33 @@ pub fn run_markers(a: MarkersArgs) -> Result<(), CliError> {
     use rpar_tracking::source::{charuco_image, marker_image, save_image};
     std::fs::create_dir_all(&a.out)
         .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
-    let map = MarkerMap::from_ron_str(
-        include_str!("../assets/markers/default.ron"),
-        std::path::Path::new("assets/markers/default.ron"),
-    )
-    .map_err(|e| CliError::Internal(format!("the built-in marker map: {e}")))?;
+    let map = match &a.map {
+        Some(p) => MarkerMap::load(p)?,
+        None => MarkerMap::from_ron_str(
+            include_str!("../assets/markers/default.ron"),
+            std::path::Path::new("assets/markers/default.ron"),
+        )
+        .map_err(|e| CliError::Internal(format!("the built-in marker map: {e}")))?,
+    };
     let mut files = Vec::new();
+    for b in &map.boards {
+        let role = format!("{:?}", b.role).to_lowercase();
+        let name = format!("{role}_board{}.png", b.id);
+        // 4,000 px a metre: a 6 cm marker is 240 px, 40 px a cell of a 4×4 marker.
+        let ppm = 4000.0;
+        save_image(
+            &a.out.join(&name),
+            &rpar_tracking::source::board_image(&map.dictionary, b, ppm)?,
+        )?;
+        files.push(json!({
+            "file": name,
+            "board": b.id,
+            "role": role,
+            "pixels_per_m": ppm,
+            "print_at_dpi": ppm * 0.0254,
+            "markers": b.layout.markers().iter().map(|m| m.id).collect::<Vec<_>>(),
+        }));
+    }
     for m in &map.markers {
         let role = format!("{:?}", m.role).to_lowercase();
         let name = format!("{role}_id{}.png", m.id);

@@ -285,3 +285,235 @@ fn calibrate_recovers_the_synthetic_camera_from_charuco_views() {
     }
     assert!(worst < 2.5, "the projections differ by up to {worst} px");
 }
+
+/// A printed board read back: `rpar markers` draws the base board of a map; seen square on by
+/// a pinhole camera of 2,000 px at 0.5 m (4,000 px a metre on the print), `rpar track` finds all
+/// twelve markers and puts the board frame where the print puts it.
+#[test]
+fn a_printed_board_is_tracked_where_it_was_drawn() {
+    let kit = tmp("board-kit");
+    let (code, out, err) = rpar(&[
+        "markers",
+        "--map",
+        &root("assets/markers/bench_board.ron"),
+        "--out",
+        &s(&kit),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).expect("json");
+    assert_eq!(v["files"][0]["file"], "base_board100.png", "{out}");
+    let ppm = v["files"][0]["pixels_per_m"].as_f64().expect("ppm");
+    let frames = tmp("board-frames");
+    std::fs::create_dir_all(&frames).expect("dir");
+    std::fs::copy(kit.join("base_board100.png"), frames.join("board.png")).expect("copy");
+    let png = image_size(&frames.join("board.png"));
+    let (z, f) = (0.5, ppm * 0.5);
+    let (cx, cy) = ((png.0 as f64 - 1.0) / 2.0, (png.1 as f64 - 1.0) / 2.0);
+    let calib = tmp("board-cam.yaml");
+    std::fs::write(
+        &calib,
+        format!(
+            "%YAML:1.0\nimage_width: {}\nimage_height: {}\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [{f}, 0., {cx}, 0., {f}, {cy}, 0., 0., 1.]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [0., 0., 0., 0., 0.]\n",
+            png.0, png.1
+        ),
+    )
+    .expect("calib");
+    let poses = tmp("board-poses.jsonl");
+    let (code, _, err) = rpar(&[
+        "track",
+        "--images",
+        &s(&frames),
+        "--calib",
+        &s(&calib),
+        "--markers",
+        &root("assets/markers/bench_board.ron"),
+        "--out",
+        &s(&poses),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let line: Value =
+        serde_json::from_str(std::fs::read_to_string(&poses).expect("poses").trim()).expect("json");
+    let b = &line["board"];
+    assert_eq!(b["id"], 100);
+    assert_eq!(b["markers_used"], 12, "{b}");
+    assert!(b["reproj_px"].as_f64().expect("reproj") < 0.5, "{b}");
+    let r: Vec<f64> = serde_json::from_value(b["rvec"].clone()).expect("rvec");
+    let t: Vec<f64> = serde_json::from_value(b["tvec"].clone()).expect("tvec");
+    // The board's top-left marker corner is the print's margin in from its corner.
+    let margin = (0.1 * 0.285 * ppm).round();
+    let want = [(margin - 0.5 - cx) * z / f, (margin - 0.5 - cy) * z / f, z];
+    let angle = Vector3::new(r[0], r[1], r[2]).norm().to_degrees();
+    assert!(angle < 0.1, "the print is square on: {angle}°");
+    for k in 0..3 {
+        assert!(
+            (t[k] - want[k]).abs() < 5e-4,
+            "tvec {t:?}, expected {want:?}"
+        );
+    }
+    assert_eq!(line["base_frozen"], false);
+    assert!(line["markers"].as_array().expect("markers").is_empty());
+}
+
+/// The ArUco library's real photograph of its 24-marker board, tracked from its own layout
+/// file with `--board`: one pose from 23 markers, under 1.5 px.
+#[test]
+fn track_a_real_board_from_its_layout_file() {
+    let data = root("plugins/rpar_tracking/tests/data/boards/aruco_board_24");
+    let frames = tmp("aruco24");
+    std::fs::create_dir_all(&frames).expect("dir");
+    std::fs::copy(
+        format!("{data}/image-test.png"),
+        frames.join("image-test.png"),
+    )
+    .expect("copy");
+    let poses = tmp("aruco24.jsonl");
+    let (code, _, err) = rpar(&[
+        "track",
+        "--images",
+        &s(&frames),
+        "--calib",
+        &format!("{data}/intrinsics.yml"),
+        "--board",
+        &format!("{data}/board_meters.yml"),
+        "--dict",
+        "DICT_ARUCO_ORIGINAL",
+        "--out",
+        &s(&poses),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let line: Value =
+        serde_json::from_str(std::fs::read_to_string(&poses).expect("poses").trim()).expect("json");
+    let b = &line["board"];
+    assert_eq!(
+        (b["id"].as_u64(), b["markers"].as_u64()),
+        (Some(1000), Some(24))
+    );
+    assert_eq!(b["markers_used"], 23, "{b}");
+    assert!(b["reproj_px"].as_f64().expect("reproj") < 1.5, "{b}");
+    let t: Vec<f64> = serde_json::from_value(b["tvec"].clone()).expect("tvec");
+    assert!(t[2] > 0.2 && t[2] < 1.0, "in front of the camera: {t:?}");
+    // A layout that is not one names its line.
+    let bad = tmp("bad_board.yml");
+    std::fs::write(
+        &bad,
+        "%YAML:1.0\naruco_bc_markers:\n   - { id:3, corners:[ [0, 0, 0], [1, 0] ] }\n",
+    )
+    .expect("write");
+    let (code, _, err) = rpar(&[
+        "track",
+        "--images",
+        &s(&frames),
+        "--calib",
+        &format!("{data}/intrinsics.yml"),
+        "--board",
+        &s(&bad),
+        "--dict",
+        "DICT_ARUCO_ORIGINAL",
+        "--out",
+        &s(&tmp("never.jsonl")),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("bad_board.yml:3") && err.contains("marker 3"),
+        "{err}"
+    );
+    assert!(!tmp("never.jsonl").exists());
+}
+
+/// Width and height of a PNG, from its header.
+fn image_size(p: &std::path::Path) -> (u32, u32) {
+    let b = std::fs::read(p).expect("png");
+    let be = |o: usize| u32::from_be_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    (be(16), be(20))
+}
+
+/// `rpar track --still`: on a synthetic camera with the probe held still, the tracking error `b`
+/// printed covers the true error of the probe tip in B in every frame of the stretch; on a
+/// probe that moves, it is refused, naming the movement.
+#[test]
+fn track_still_measures_a_tracking_error_that_covers_the_true_one() {
+    let scene = tmp("still.ron");
+    let text = std::fs::read_to_string(root("assets/synthetic/marker_sweep.ron")).expect("scene");
+    let still = text
+        .replace("frames: 60", "frames: 75")
+        .replace(
+            "            (t: 1.0, xyz: (0.06, -0.08, 0.42), rpy_deg: (175.0, -20.0, 40.0)),\n            (t: 2.0, xyz: (0.12, 0.0, 0.48), rpy_deg: (200.0, 5.0, 80.0)),\n",
+            "",
+        );
+    assert_ne!(
+        still,
+        text.replace("frames: 60", "frames: 75"),
+        "the probe's keyframes"
+    );
+    std::fs::write(&scene, &still).expect("write");
+    let out = tmp("still.jsonl");
+    let (code, stdout, err) = rpar(&[
+        "track",
+        "--synthetic",
+        &s(&scene),
+        "--markers",
+        &root("assets/markers/default.ron"),
+        "--still",
+        "0.5,2.5",
+        "--out",
+        &s(&out),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&stdout).expect("json");
+    let m = &v["still"]["margin"];
+    let b = m["b"].as_f64().expect("b");
+    let parts: f64 = [
+        "tip_3sigma",
+        "base_jitter_3sigma",
+        "fit_3sigma",
+        "pivot_residual",
+    ]
+    .iter()
+    .map(|k| m[k].as_f64().expect("part"))
+    .sum();
+    assert!(
+        (b - parts).abs() < 1e-12 && m["frames"].as_u64() >= Some(55),
+        "{m}"
+    );
+    // The truth: base and probe at their keyframes, the tip 12 cm behind the probe's face.
+    let base = rpar_core::pose::from_xyz_rpy(
+        [-0.02, 0.06, 0.5],
+        [215f64.to_radians(), 0.0, 5f64.to_radians()],
+    );
+    let probe = rpar_core::pose::from_xyz_rpy(
+        [-0.12, -0.05, 0.45],
+        [190f64.to_radians(), 15f64.to_radians(), 0.0],
+    );
+    let truth = (base.inverse() * probe * nalgebra::Point3::new(0.0, 0.0, -0.12)).coords;
+    let mut worst: f64 = 0.0;
+    for l in std::fs::read_to_string(&out).expect("jsonl").lines() {
+        let l: Value = serde_json::from_str(l).expect("json");
+        let t = l["time"].as_f64().expect("time");
+        if !(0.5..=2.5).contains(&t) {
+            continue;
+        }
+        let tip: Vec<f64> = serde_json::from_value(l["probe_tip"].clone()).expect("tip");
+        worst = worst.max((Vector3::new(tip[0], tip[1], tip[2]) - truth).norm());
+    }
+    assert!(
+        worst > 0.0 && worst <= b,
+        "true error up to {worst} m, b {b} m"
+    );
+    // The sweeping probe is not still.
+    let (code, _, err) = rpar(&[
+        "track",
+        "--synthetic",
+        &root("assets/synthetic/marker_sweep.ron"),
+        "--markers",
+        &root("assets/markers/default.ron"),
+        "--still",
+        "0.2,1.8",
+        "--out",
+        &s(&tmp("sweep.jsonl")),
+    ]);
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("--still 0.2,1.8") && err.contains("the tip moved"),
+        "{err}"
+    );
+}

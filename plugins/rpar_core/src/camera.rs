@@ -33,6 +33,11 @@ pub struct Observation {
     pub camera_t_marker: Pose,
     /// RMS reprojection error of that pose (px).
     pub reproj_px: f64,
+    /// For a board: how many of its markers gave the pose, and how many it has. Its corners are
+    /// then its outline's, and its pose is the board frame's.
+    pub members: Option<(u32, u32)>,
+    /// For a board: the ids of the markers that gave the pose (empty for a marker).
+    pub used: Vec<u32>,
 }
 
 /// A processed frame: the image for display and the markers found in it.

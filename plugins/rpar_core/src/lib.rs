@@ -4,6 +4,7 @@
 //! Units are SI (metres, radians, kilograms, N·m); frames are right-handed, and a pose names its
 //! frames (`base_T_tool` maps tool coordinates into base coordinates).
 
+pub mod board;
 pub mod camera;
 pub mod cfv;
 pub mod curve;

@@ -11,6 +11,7 @@ use std::collections::BTreeMap;
 use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+pub use crate::board::{BoardGeometry, BoardLayout, BoardMarker, BoardSpec};
 use crate::pose::Pose;
 
 /// What a marker stands for.
@@ -52,12 +53,102 @@ pub struct MarkerMap {
     pub dictionary: String,
     /// The markers.
     pub markers: Vec<MarkerSpec>,
+    /// Boards: rigid groups of markers tracked as one frame (the base may be one).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub boards: Vec<BoardSpec>,
+}
+
+/// One thing the tracker follows: a marker or a board.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackedEntry {
+    /// The marker's or the board's id.
+    pub id: u32,
+    /// Its role.
+    pub role: MarkerRole,
+    /// The probe tip in its frame.
+    pub tip: Option<[f64; 3]>,
+    /// `observed_T_frame`: the frame it stands for in the frame it is observed in (the
+    /// identity for a marker, [`BoardGeometry::origin`] for a board).
+    pub origin: Pose,
 }
 
 impl MarkerMap {
     /// The marker with `role` (the first, if several).
     pub fn by_role(&self, role: MarkerRole) -> Option<&MarkerSpec> {
         self.markers.iter().find(|m| m.role == role)
+    }
+
+    /// The id of the marker or board that is the base B.
+    pub fn base_id(&self) -> Option<u32> {
+        self.entries()
+            .into_iter()
+            .find(|e| e.role == MarkerRole::Base)
+            .map(|e| e.id)
+    }
+
+    /// The base, when it is a board.
+    pub fn base_board(&self) -> Option<&BoardSpec> {
+        self.boards.iter().find(|b| b.role == MarkerRole::Base)
+    }
+
+    /// Every marker and board the tracker follows, markers first. A board whose layout does
+    /// not check out (see [`MarkerMap::validate`]) is left out.
+    pub fn entries(&self) -> Vec<TrackedEntry> {
+        let mut out: Vec<TrackedEntry> = self
+            .markers
+            .iter()
+            .map(|m| TrackedEntry {
+                id: m.id,
+                role: m.role,
+                tip: m.tip,
+                origin: Pose::identity(),
+            })
+            .collect();
+        for (i, b) in self.boards.iter().enumerate() {
+            if let Ok(g) = b.geometry(&format!("boards[{i}]")) {
+                out.push(TrackedEntry {
+                    id: b.id,
+                    role: b.role,
+                    tip: b.tip,
+                    origin: g.origin,
+                });
+            }
+        }
+        out
+    }
+
+    /// The points a marker's or board's pose is fitted to, in its frame (a marker's four corners;
+    /// the corners of a board's markers `used`, all of them when empty), and the frame it stands
+    /// for in that frame: for [`tip_covariance`].
+    pub fn fit_points(&self, id: u32, used: &[u32]) -> Option<(Vec<Vector3<f64>>, Pose)> {
+        if let Some(m) = self.by_id(id) {
+            let h = m.size / 2.0;
+            let c = [(-h, h), (h, h), (h, -h), (-h, -h)];
+            return Some((
+                c.iter().map(|(x, y)| Vector3::new(*x, *y, 0.0)).collect(),
+                Pose::identity(),
+            ));
+        }
+        let (g, _) = self
+            .board_geometries()
+            .into_iter()
+            .find(|(g, _)| g.id == id)?;
+        let points = g
+            .markers
+            .iter()
+            .filter(|m| used.is_empty() || used.contains(&m.id))
+            .flat_map(|m| m.corners.map(Vector3::from))
+            .collect();
+        Some((points, g.origin))
+    }
+
+    /// The boards ready to track (those whose layout checks out).
+    pub fn board_geometries(&self) -> Vec<(BoardGeometry, MarkerRole)> {
+        self.boards
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| Some((b.geometry(&format!("boards[{i}]")).ok()?, b.role)))
+            .collect()
     }
 
     /// The marker with `id`.
@@ -68,18 +159,23 @@ impl MarkerMap {
     /// Checks the map: one base, distinct ids, positive sizes, a tip for the probe.
     pub fn validate(&self) -> Result<(), MapInvalid> {
         let invalid = |field: String, message: String| Err(MapInvalid { field, message });
-        if self
+        let bases = self
             .markers
             .iter()
             .filter(|m| m.role == MarkerRole::Base)
             .count()
-            != 1
-        {
+            + self
+                .boards
+                .iter()
+                .filter(|b| b.role == MarkerRole::Base)
+                .count();
+        if bases != 1 {
             return invalid(
                 "markers".into(),
-                "expected exactly one marker with role base".into(),
+                "expected exactly one marker or board with role base".into(),
             );
         }
+        self.validate_boards()?;
         for (i, m) in self.markers.iter().enumerate() {
             if !(m.size.is_finite() && m.size > 0.0) {
                 return invalid(
@@ -98,6 +194,48 @@ impl MarkerMap {
                     format!("markers[{i}].tip"),
                     "the probe needs its tip offset in the marker frame".into(),
                 );
+            }
+        }
+        Ok(())
+    }
+}
+
+impl MarkerMap {
+    /// Checks the boards: layouts that check out, board ids and board markers' ids that no other
+    /// marker or board of the map uses, a tip for a probe board.
+    fn validate_boards(&self) -> Result<(), MapInvalid> {
+        let mut used: Vec<(u32, String)> = self
+            .markers
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (m.id, format!("markers[{i}]")))
+            .collect();
+        for (i, b) in self.boards.iter().enumerate() {
+            let field = format!("boards[{i}]");
+            let g = b.geometry(&field).map_err(|e| MapInvalid {
+                field: e.field,
+                message: e.message,
+            })?;
+            let ids = std::iter::once((b.id, format!("{field}.id"))).chain(
+                g.markers
+                    .iter()
+                    .enumerate()
+                    .map(|(k, m)| (m.id, format!("{field}.layout[{k}]"))),
+            );
+            for (id, at) in ids {
+                if let Some((_, other)) = used.iter().find(|(u, _)| *u == id) {
+                    return Err(MapInvalid {
+                        field: at,
+                        message: format!("id {id} is already used by {other}"),
+                    });
+                }
+                used.push((id, at));
+            }
+            if b.role == MarkerRole::Probe && b.tip.is_none() {
+                return Err(MapInvalid {
+                    field: format!("{field}.tip"),
+                    message: "a probe board needs its tip offset".into(),
+                });
             }
         }
         Ok(())
@@ -345,22 +483,23 @@ impl MarkerTrack {
     }
 }
 
-/// All markers of a map over time, with poses in the base frame.
+/// All markers and boards of a map over time, with poses in the base frame.
 #[derive(Clone, Debug)]
 pub struct Tracker {
     map: MarkerMap,
+    entries: Vec<TrackedEntry>,
     tracks: BTreeMap<u32, MarkerTrack>,
     camera_t_base: Option<Pose>,
 }
 
-/// One marker's state after a frame.
+/// One marker's (or board's) state after a frame.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TrackedMarker {
     /// Id.
     pub id: u32,
     /// Role.
     pub role: MarkerRole,
-    /// Smoothed `camera_T_marker`.
+    /// Smoothed `camera_T_marker` (for a board, its board frame F as OpenCV gives it).
     pub camera_t_marker: Option<Pose>,
     /// `base_T_marker` (eq. (1)), with the frozen base when B is not seen.
     pub base_t_marker: Option<Pose>,
@@ -371,7 +510,7 @@ pub struct TrackedMarker {
 /// The result of one frame.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TrackedFrame {
-    /// Every marker of the map.
+    /// Every marker and board of the map.
     pub markers: Vec<TrackedMarker>,
     /// The base marker is not seen: the world is frozen at its last pose.
     pub base_frozen: bool,
@@ -382,13 +521,14 @@ pub struct TrackedFrame {
 impl Tracker {
     /// A tracker for `map`.
     pub fn new(map: MarkerMap, settings: TrackSettings) -> Self {
-        let tracks = map
-            .markers
+        let entries = map.entries();
+        let tracks = entries
             .iter()
             .map(|m| (m.id, MarkerTrack::new(settings)))
             .collect();
         Self {
             map,
+            entries,
             tracks,
             camera_t_base: None,
         }
@@ -399,42 +539,49 @@ impl Tracker {
         &self.map
     }
 
-    /// Feeds the detections of one frame (`id → camera_T_marker`) at time `t`.
+    /// `camera_T_base`, held while the base is not seen.
+    pub fn camera_t_base(&self) -> Option<Pose> {
+        self.camera_t_base
+    }
+
+    /// Feeds the detections of one frame (`id → camera_T_marker`, a board's id to its board
+    /// frame) at time `t`.
     pub fn update(&mut self, detections: &BTreeMap<u32, Pose>, t: f64) -> TrackedFrame {
         let mut out = Vec::new();
-        let base_id = self.map.by_role(MarkerRole::Base).map(|m| m.id);
         let mut base_seen = false;
-        let mut cam_poses = BTreeMap::new();
-        for m in &self.map.markers {
-            let Some(track) = self.tracks.get_mut(&m.id) else {
+        let mut cam_poses = Vec::new();
+        for e in &self.entries {
+            let Some(track) = self.tracks.get_mut(&e.id) else {
                 continue;
             };
-            let (pose, status) = track.update(detections.get(&m.id), t);
-            if Some(m.id) == base_id && status == MarkerStatus::Seen {
+            let (pose, status) = track.update(detections.get(&e.id), t);
+            if e.role == MarkerRole::Base && status == MarkerStatus::Seen {
                 base_seen = true;
-                self.camera_t_base = pose;
+                self.camera_t_base = pose.map(|p| p * e.origin);
             }
-            cam_poses.insert(m.id, (pose, status, m.role));
+            cam_poses.push((e, pose, status));
         }
         let mut probe_tip = None;
-        for (id, (pose, status, role)) in cam_poses {
+        for (e, pose, status) in cam_poses {
             let base_t = match (self.camera_t_base, pose) {
                 (Some(cb), Some(p)) => Some(in_base(&cb, &p)),
                 _ => None,
             };
-            if role == MarkerRole::Probe
-                && let (Some(bt), Some(tip)) = (base_t, self.map.by_id(id).and_then(|m| m.tip))
+            if e.role == MarkerRole::Probe
+                && let (Some(bt), Some(tip)) = (base_t, e.tip)
             {
-                probe_tip = Some((bt * nalgebra::Point3::from(Vector3::from(tip))).coords);
+                probe_tip =
+                    Some((bt * e.origin * nalgebra::Point3::from(Vector3::from(tip))).coords);
             }
             out.push(TrackedMarker {
-                id,
-                role,
+                id: e.id,
+                role: e.role,
                 camera_t_marker: pose,
                 base_t_marker: base_t,
                 status,
             });
         }
+        out.sort_by_key(|m| m.id);
         TrackedFrame {
             markers: out,
             base_frozen: !base_seen && self.camera_t_base.is_some(),
@@ -509,11 +656,22 @@ impl MarkerMap {
     /// Parses a marker map (RON; `tip` may be written without `Some`); `path` names the source
     /// in errors, which give the line and column or the field.
     pub fn from_ron_str(text: &str, path: &std::path::Path) -> Result<Self, MarkerMapError> {
-        let map: MarkerMap = crate::io::from_ron(
+        let mut map: MarkerMap = crate::io::from_ron(
             text,
             path,
             "(dictionary: \"DICT_4X4_50\", markers: [(id: 0, role: base, size: 0.08), …])",
         )?;
+        let dir = path.parent().unwrap_or(std::path::Path::new("."));
+        for (i, b) in map.boards.iter_mut().enumerate() {
+            b.read_files(dir, &format!("boards[{i}]"))
+                .map_err(|e| MarkerMapError::Invalid {
+                    path: path.to_path_buf(),
+                    invalid: MapInvalid {
+                        field: e.field,
+                        message: e.message,
+                    },
+                })?;
+        }
         map.validate().map_err(|invalid| MarkerMapError::Invalid {
             path: path.to_path_buf(),
             invalid,
@@ -529,4 +687,223 @@ impl MarkerMap {
         })?;
         Self::from_ron_str(&text, path)
     }
+}
+
+/// One frame of a probe held still: its tip in B (as the painter uses it) and `camera_T_base`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StillFrame {
+    /// The tip in B (m).
+    pub tip: Vector3<f64>,
+    /// `camera_T_base` of the frame.
+    pub camera_t_base: Pose,
+    /// The covariance (m²) of the tip in B that the frame's own corner fits imply
+    /// ([`tip_covariance`]), when known.
+    pub fit_covariance: Option<Matrix3<f64>>,
+}
+
+/// One marker's (or board's) pose fit in a frame, for [`tip_covariance`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseFit {
+    /// `camera_T_marker` as fitted.
+    pub camera_t_marker: Pose,
+    /// The points fitted, in the marker's frame (m): its four corners, or a board's.
+    pub object: Vec<Vector3<f64>>,
+    /// RMS distance (px) between the points seen and their reprojections.
+    pub reproj_px: f64,
+}
+
+/// `pose` moved by `d`: a rotation `d[0..3]` (axis × angle, in the outer frame) and a
+/// translation `d[3..6]`.
+fn nudge(pose: &Pose, d: &[f64; 6]) -> Pose {
+    let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2]));
+    Pose::from_parts(
+        (pose.translation.vector + Vector3::new(d[3], d[4], d[5])).into(),
+        r * pose.rotation,
+    )
+}
+
+/// The covariance of a pose fit (in [`nudge`]'s six parameters): the corner noise that its
+/// residual implies, `σ² = N·rms² / (2N − 6)` for N points, through the pinhole projection's
+/// Jacobian, `σ² (JᵀJ)⁻¹`. Corner errors that stay put while the probe is held still (a
+/// bias, which no spread over time shows) still show as a residual.
+fn fit_covariance(fit: &PoseFit, fx: f64, fy: f64) -> Option<nalgebra::Matrix6<f64>> {
+    let n = fit.object.len();
+    if n < 4 {
+        return None;
+    }
+    let project = |p: &Pose| -> Option<Vec<f64>> {
+        fit.object
+            .iter()
+            .map(|o| {
+                let x = p * nalgebra::Point3::from(*o);
+                (x.z > 0.0).then(|| [fx * x.x / x.z, fy * x.y / x.z])
+            })
+            .collect::<Option<Vec<_>>>()
+            .map(|v| v.into_iter().flatten().collect())
+    };
+    let base = project(&fit.camera_t_marker)?;
+    let h = 1e-6;
+    let mut j = DMatrix::<f64>::zeros(2 * n, 6);
+    for c in 0..6 {
+        let mut d = [0.0; 6];
+        d[c] = h;
+        let moved = project(&nudge(&fit.camera_t_marker, &d))?;
+        for (i, (a, b)) in moved.iter().zip(&base).enumerate() {
+            j[(i, c)] = (a - b) / h;
+        }
+    }
+    let sigma2 = n as f64 * fit.reproj_px.powi(2) / (2 * n - 6).max(1) as f64;
+    let jtj: nalgebra::Matrix6<f64> = (j.transpose() * &j).fixed_view::<6, 6>(0, 0).into_owned();
+    Some(jtj.try_inverse()? * sigma2)
+}
+
+/// The covariance (m²) of the probe tip in B implied by the two pose fits of a frame: each
+/// fit's covariance ([`fit_covariance`]) carried to the tip `base_T_probe · tip` to first order.
+/// `fx`, `fy` are the focal lengths (px).
+pub fn tip_covariance(
+    base: &PoseFit,
+    probe: &PoseFit,
+    base_origin: &Pose,
+    tip: &Vector3<f64>,
+    fx: f64,
+    fy: f64,
+) -> Option<Matrix3<f64>> {
+    let tip_at = |cb: &Pose, cp: &Pose| {
+        ((cb * base_origin).inverse() * cp * nalgebra::Point3::from(*tip)).coords
+    };
+    let (cb, cp) = (base.camera_t_marker, probe.camera_t_marker);
+    let t0 = tip_at(&cb, &cp);
+    let h = 1e-6;
+    let jac = |which: usize| {
+        let mut j = nalgebra::Matrix3x6::<f64>::zeros();
+        for c in 0..6 {
+            let mut d = [0.0; 6];
+            d[c] = h;
+            let t = if which == 0 {
+                tip_at(&nudge(&cb, &d), &cp)
+            } else {
+                tip_at(&cb, &nudge(&cp, &d))
+            };
+            j.set_column(c, &((t - t0) / h));
+        }
+        j
+    };
+    let (jb, jp) = (jac(0), jac(1));
+    let (sb, sp) = (
+        fit_covariance(base, fx, fy)?,
+        fit_covariance(probe, fx, fy)?,
+    );
+    Some(jb * sb * jb.transpose() + jp * sp * jp.transpose())
+}
+
+/// Eq. (3)'s tracking error `b`, measured on a probe held still.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackingMargin {
+    /// Frames used.
+    pub frames: usize,
+    /// How long the probe was held (s).
+    pub seconds: f64,
+    /// Three times the RMS distance of the tip from its mean position in B (m).
+    pub tip_3sigma: f64,
+    /// The base's own jitter where the probe is: three times the RMS distance, in the camera
+    /// frame, of the mean tip carried through each frame's `camera_T_base` from its mean (m).
+    pub base_jitter_3sigma: f64,
+    /// Three times the RMS tip error that the frames' own corner fits imply
+    /// ([`tip_covariance`]; m), 0 when the fits were not given.
+    pub fit_3sigma: f64,
+    /// The probe's pivot-calibration residual (m), 0 when the tip offset was not calibrated.
+    pub pivot_residual: f64,
+    /// The sum: eq. (3)'s `b` (m).
+    pub b: f64,
+}
+
+/// Why a still stretch gives no margin.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MarginError {
+    /// Too few frames with the probe and the base seen.
+    #[error(
+        "{frames} frames with the probe and the base seen; hold the probe still for at least {need}"
+    )]
+    TooFew {
+        /// Frames seen.
+        frames: usize,
+        /// Frames needed.
+        need: usize,
+    },
+    /// The tip moved: this is not a still stretch.
+    #[error(
+        "the tip moved {moved_mm:.0} mm while it should be held still (at most {limit_mm:.0} mm)"
+    )]
+    Moved {
+        /// How far the tip strayed from its mean (mm).
+        moved_mm: f64,
+        /// The limit (mm).
+        limit_mm: f64,
+    },
+}
+
+/// The fewest frames a margin is measured from.
+pub const MARGIN_MIN_FRAMES: usize = 20;
+
+/// A tip further than this from its mean (m) means the probe was not held still.
+pub const MARGIN_STILL_LIMIT: f64 = 0.02;
+
+/// Eq. (3)'s tracking error `b` from a stretch of frames of a probe held still: the tip's
+/// spread in B, the base's jitter where the tip is (each the 3σ of its RMS distance), the 3σ
+/// of the tip error that the corner fits imply (the part that stays put, which no spread
+/// shows), and the pivot residual, summed.
+pub fn tracking_margin(
+    frames: &[StillFrame],
+    seconds: f64,
+    pivot_residual: f64,
+) -> Result<TrackingMargin, MarginError> {
+    if frames.len() < MARGIN_MIN_FRAMES {
+        return Err(MarginError::TooFew {
+            frames: frames.len(),
+            need: MARGIN_MIN_FRAMES,
+        });
+    }
+    let n = frames.len() as f64;
+    let mean: Vector3<f64> = frames.iter().map(|f| f.tip).sum::<Vector3<f64>>() / n;
+    let far = frames
+        .iter()
+        .map(|f| (f.tip - mean).norm())
+        .fold(0.0, f64::max);
+    if far > MARGIN_STILL_LIMIT {
+        return Err(MarginError::Moved {
+            moved_mm: far * 1e3,
+            limit_mm: MARGIN_STILL_LIMIT * 1e3,
+        });
+    }
+    let rms = |v: &[Vector3<f64>]| {
+        let m: Vector3<f64> = v.iter().sum::<Vector3<f64>>() / v.len() as f64;
+        (v.iter().map(|p| (p - m).norm_squared()).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let tips: Vec<Vector3<f64>> = frames.iter().map(|f| f.tip).collect();
+    let in_camera: Vec<Vector3<f64>> = frames
+        .iter()
+        .map(|f| (f.camera_t_base * nalgebra::Point3::from(mean)).coords)
+        .collect();
+    let tip_3sigma = 3.0 * rms(&tips);
+    let base_jitter_3sigma = 3.0 * rms(&in_camera);
+    let pivot_residual = pivot_residual.max(0.0);
+    let fits: Vec<f64> = frames
+        .iter()
+        .filter_map(|f| f.fit_covariance.map(|c| c.trace().max(0.0)))
+        .collect();
+    let fit_3sigma = if fits.is_empty() {
+        0.0
+    } else {
+        3.0 * (fits.iter().sum::<f64>() / fits.len() as f64).sqrt()
+    };
+    Ok(TrackingMargin {
+        frames: frames.len(),
+        seconds,
+        tip_3sigma,
+        base_jitter_3sigma,
+        fit_3sigma,
+        pivot_residual,
+        b: tip_3sigma + base_jitter_3sigma + fit_3sigma + pivot_residual,
+    })
 }

@@ -10,10 +10,12 @@
 //! | [`MarkerTracker`], [`WorldState`], [`ProbeState`], [`MouseProbe`] | resources | this plugin |
 //! | [`Marker`], [`MarkerState`] | components | this plugin |
 //! | [`ProbeAction`] (paint, erase, record) | resources | this plugin, from keys and [`LatchProbeAction`] messages |
+//! | [`TrackingErrorMeasurement`] | resource | this plugin, from [`MeasureTrackingError`] messages |
 //! | `rpar_camera::MarkerObservations` | message | read here |
 //! | `rpar_camera::PlaceProbe` | message | written here (mouse probe) |
 
 pub mod action;
+pub mod margin;
 pub mod mouse;
 
 use std::collections::BTreeMap;
@@ -27,6 +29,7 @@ use rpar_schedule::AppSystems;
 use rpar_schedule::convert::{camera_transform, transform_from_pose};
 
 pub use action::{Erase, LatchProbeAction, Paint, ProbeAction, ProbeActionKind, Record};
+pub use margin::{MeasureTrackingError, TrackingErrorMeasurement};
 pub use mouse::MouseProbe;
 
 /// The marker map and the temporal settings of tracking, from the scene.
@@ -92,6 +95,8 @@ pub struct MarkerState {
     pub camera_t_marker: Option<Pose>,
     /// Seen, stale (with age), lost or never seen.
     pub status: MarkerStatus,
+    /// For a board: how many of its markers gave this frame's pose, and how many it has.
+    pub members: Option<(u32, u32)>,
 }
 
 impl Default for MarkerState {
@@ -100,6 +105,7 @@ impl Default for MarkerState {
             base_t_marker: None,
             camera_t_marker: None,
             status: MarkerStatus::Unseen,
+            members: None,
         }
     }
 }
@@ -164,6 +170,8 @@ impl Plugin for MarkersPlugin {
             .init_resource::<MouseProbe>()
             .add_message::<rpar_camera::PlaceProbe>()
             .init_resource::<PointerCaptured>()
+            .init_resource::<TrackingErrorMeasurement>()
+            .add_message::<MeasureTrackingError>()
             .add_message::<PanelCapture>()
             .configure_sets(
                 Update,
@@ -184,6 +192,7 @@ impl Plugin for MarkersPlugin {
             Update,
             (
                 (track, take_capture).in_set(MarkersSystems::Track),
+                margin::measure.in_set(MarkersSystems::Track).after(track),
                 mouse::drive_probe.in_set(MarkersSystems::Probe),
                 (place_camera, place_markers).in_set(MarkersSystems::Present),
                 draw_markers
@@ -218,6 +227,21 @@ fn spawn_markers(
             probe.tip_offset = m.tip.map_or(Vector3::zeros(), Vector3::from);
         }
     }
+    for (g, role) in config.map.board_geometries() {
+        let [a, _, c, _] = g.outline();
+        commands.spawn((
+            Name::new(format!("board {} ({role:?})", g.id)),
+            Marker {
+                id: g.id,
+                role,
+                size: (c[0] - a[0]).abs().max((c[1] - a[1]).abs()),
+            },
+            MarkerState {
+                members: Some((0, g.markers.len() as u32)),
+                ..Default::default()
+            },
+        ));
+    }
 }
 
 /// Feeds each frame's detections to the tracker and writes markers, world and probe.
@@ -240,6 +264,11 @@ fn track(
             .collect();
         let tracked = tracker.0.update(&detections, frame.time);
         let by_id: BTreeMap<u32, _> = tracked.markers.iter().map(|m| (m.id, m)).collect();
+        let members: BTreeMap<u32, (u32, u32)> = frame
+            .observations
+            .iter()
+            .filter_map(|o| Some((o.id, o.members?)))
+            .collect();
         for (marker, mut state) in &mut markers {
             let Some(t) = by_id.get(&marker.id) else {
                 continue;
@@ -248,11 +277,16 @@ fn track(
                 base_t_marker: t.base_t_marker,
                 camera_t_marker: t.camera_t_marker,
                 status: t.status,
+                // A board not seen this frame: none of its markers.
+                members: state
+                    .members
+                    .map(|(_, total)| members.get(&marker.id).copied().unwrap_or((0, total))),
             };
             state.set_if_neq(new);
             match marker.role {
                 MarkerRole::Base if t.status == MarkerStatus::Seen => {
-                    world.camera_t_base = t.camera_t_marker;
+                    // B itself: the base marker, or the frame a base board stands for.
+                    world.camera_t_base = tracker.0.camera_t_base();
                 }
                 MarkerRole::Probe => {
                     probe.base_t_probe = t.base_t_marker;
@@ -315,6 +349,10 @@ fn draw_markers(
         }
         let len = (m.size as f32).max(0.03);
         gizmos.axes(*tf, len);
+        if state.members.is_some() {
+            // A board's frame F is at its corner; its outline is the camera overlay's.
+            continue;
+        }
         let h = m.size as f32 / 2.0;
         let c = status_color(&state.status);
         let corners = [

@@ -208,6 +208,32 @@ pub struct SyntheticBench {
     /// Further static markers.
     #[serde(default)]
     pub extra_markers: Vec<BenchMarker>,
+    /// A box moving back and forth over the bench (a hand over the base board).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub occluder: Option<BenchOccluder>,
+}
+
+/// A hand-sized box that moves back and forth between two points of the base frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchOccluder {
+    /// Edge lengths along B's x, y and z (m).
+    #[serde(default = "d_hand")]
+    pub size: [f64; 3],
+    /// Where its centre starts, in B (m).
+    pub from: [f64; 3],
+    /// Where its centre turns back, in B (m).
+    pub to: [f64; 3],
+    /// Time for one way (s).
+    #[serde(default = "d_sweep")]
+    pub sweep_s: f64,
+}
+
+fn d_hand() -> [f64; 3] {
+    [0.09, 0.18, 0.03]
+}
+fn d_sweep() -> f64 {
+    3.0
 }
 
 impl Default for SyntheticBench {
@@ -228,6 +254,7 @@ impl Default for SyntheticBench {
             blur: d_blur(),
             probe: d_probe(),
             extra_markers: vec![],
+            occluder: None,
         }
     }
 }
@@ -256,6 +283,18 @@ pub struct Placement {
     pub size: f64,
     /// `base_T_marker`.
     pub base_t_marker: Pose,
+    /// For a marker of a board, the white around it (m): half the gap to its neighbours.
+    pub quiet: Option<f64>,
+}
+
+impl BenchOccluder {
+    /// Its centre in B at time `t`: from `from` to `to` and back, at constant speed.
+    pub fn centre_at(&self, t: f64) -> [f64; 3] {
+        let period = self.sweep_s.max(1e-3);
+        let phase = (t / period).rem_euclid(2.0);
+        let f = if phase <= 1.0 { phase } else { 2.0 - phase };
+        std::array::from_fn(|k| self.from[k] + (self.to[k] - self.from[k]) * f)
+    }
 }
 
 impl SyntheticBench {
@@ -274,11 +313,31 @@ impl SyntheticBench {
                     id,
                     size: spec.size,
                     base_t_marker,
+                    quiet: None,
                 })
                 .ok_or(BenchError::UnknownMarker(id))
         };
-        let base = map.by_role(MarkerRole::Base).ok_or(BenchError::NoBase)?;
-        let mut out = vec![place(base.id, Pose::identity())?];
+        let mut out = match (map.by_role(MarkerRole::Base), map.base_board()) {
+            (Some(base), _) => vec![place(base.id, Pose::identity())?],
+            (None, Some(board)) => {
+                let g = board
+                    .geometry("boards")
+                    .map_err(|_| BenchError::UnknownMarker(board.id))?;
+                let quiet = g.least_gap().map(|gap| gap / 2.0);
+                let base_t_board = g.origin.inverse();
+                g.marker_frames
+                    .iter()
+                    .zip(&g.markers)
+                    .map(|((size, board_t_marker), m)| Placement {
+                        id: m.id,
+                        size: *size,
+                        base_t_marker: base_t_board * board_t_marker,
+                        quiet,
+                    })
+                    .collect()
+            }
+            (None, None) => return Err(BenchError::NoBase),
+        };
         if let Some(p) = map.by_role(MarkerRole::Probe) {
             out.push(place(p.id, self.probe.pose())?);
         }

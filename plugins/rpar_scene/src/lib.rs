@@ -370,6 +370,10 @@ pub struct CfvSpec {
     /// The margins of eq. (3) (default 2, 5 and 5 mm).
     #[serde(default)]
     pub margins: Option<Margins>,
+    /// The tracking error measured in the window ("Measure tracking error": the probe held
+    /// still), with its parts and how long it was held; `margins.tracking` is what was used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracking_measured: Option<rpar_core::tracking::TrackingMargin>,
 }
 
 /// A configuration of a task.

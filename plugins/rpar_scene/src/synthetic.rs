@@ -61,6 +61,28 @@ pub struct SyntheticMarker {
     /// Trajectory; interpolated linearly (slerp for rotation), held before the first and after
     /// the last keyframe.
     pub keyframes: Vec<Keyframe>,
+    /// Width of the white quiet zone around it (m); by default one cell of its bitmap. On a
+    /// board it is half the gap to the next marker, so that neighbours do not overlap.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quiet: Option<f64>,
+}
+
+/// A box that hides what is behind it (a hand over the markers): its size and its trajectory,
+/// the box centred on the keyframes' poses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SyntheticOccluder {
+    /// Edge lengths along its x, y and z (m).
+    pub size: [f64; 3],
+    /// Grey level (0–255).
+    #[serde(default = "default_skin")]
+    pub grey: u8,
+    /// Trajectory, as for a marker.
+    pub keyframes: Vec<Keyframe>,
+}
+
+fn default_skin() -> u8 {
+    175
 }
 
 /// A synthetic camera scene file (RON).
@@ -108,6 +130,9 @@ pub struct SyntheticScene {
     /// An optional ChArUco board, for calibration images.
     #[serde(default)]
     pub charuco: Option<SyntheticBoard>,
+    /// Boxes that hide the markers behind them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub occluders: Vec<SyntheticOccluder>,
 }
 
 /// A ChArUco board in the synthetic scene (OpenCV's layout for its dictionary).
@@ -196,8 +221,14 @@ impl SyntheticScene {
                         xyz: p.translation.vector.into(),
                         rpy_deg: [r.to_degrees(), pch.to_degrees(), y.to_degrees()],
                     }],
+                    quiet: m.quiet,
                 }
             })
+            .collect();
+        let occluders = bench
+            .occluder
+            .iter()
+            .map(|o| occluder_keyframes(o, &camera_t_base))
             .collect();
         Ok(Self {
             width: bench.width,
@@ -217,7 +248,29 @@ impl SyntheticScene {
             seed: 7,
             markers,
             charuco: None,
+            occluders,
         })
+    }
+}
+
+/// The bench's occluder in the camera frame: a keyframe at each turn, for an hour of video.
+fn occluder_keyframes(o: &crate::camera::BenchOccluder, camera_t_base: &Pose) -> SyntheticOccluder {
+    let (r, p, y) = camera_t_base.rotation.euler_angles();
+    let rpy_deg = [r.to_degrees(), p.to_degrees(), y.to_degrees()];
+    let sweep = o.sweep_s.max(1e-3);
+    let turns = (3600.0 / sweep).ceil() as usize;
+    let keyframes = (0..=turns)
+        .map(|i| {
+            let t = i as f64 * sweep;
+            let c = o.centre_at(t);
+            let xyz = (camera_t_base * nalgebra::Point3::from(c)).coords.into();
+            Keyframe { t, xyz, rpy_deg }
+        })
+        .collect();
+    SyntheticOccluder {
+        size: o.size,
+        grey: default_skin(),
+        keyframes,
     }
 }
 

@@ -41,14 +41,17 @@ fn scene(w: u32, h: u32, f: f64) -> SyntheticScene {
                 id: 0,
                 size: 0.08,
                 keyframes: key(-0.05, 0.5, 200.0),
+                quiet: None,
             },
             SyntheticMarker {
                 id: 1,
                 size: 0.05,
                 keyframes: key(0.08, 0.45, 170.0),
+                quiet: None,
             },
         ],
         charuco: None,
+        occluders: Vec::new(),
     }
 }
 
@@ -82,7 +85,6 @@ fn bench(c: &mut Criterion) {
 }
 
 fn default_scene(c: &mut Criterion) {
-    use rpar_tracking::feed::Processor;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.ron");
     let Ok(scene) = rpar_scene::Scene::load(&path) else {
         return;
@@ -135,12 +137,25 @@ fn default_scene(c: &mut Criterion) {
             b.iter(|| black_box(a3.detect(black_box(&frame.image)).map(|d| d.len())));
         });
     }
+    processors(&mut g, &calib, &scene.map, &mut frame);
+    g.finish();
+}
+
+/// The frame processor on one frame at 30 fps of video time: searching the previous windows
+/// first, and the whole frame every frame.
+fn processors(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    calib: &rpar_tracking::Calibration,
+    map: &rpar_core::tracking::MarkerMap,
+    frame: &mut rpar_tracking::Frame,
+) {
+    use rpar_tracking::feed::Processor;
     for windows in [false, true] {
-        let Ok(mut p) = Processor::new(calib.clone(), scene.map.clone(), false) else {
+        let Ok(mut p) = Processor::new(calib.clone(), map.clone(), false) else {
             return;
         };
         p.set_windows(windows);
-        let _ = p.process(0, &frame);
+        let _ = p.process(0, frame);
         let mut i = 0;
         g.bench_function(
             if windows {
@@ -153,7 +168,7 @@ fn default_scene(c: &mut Criterion) {
                     i += 1;
                     // Frames at 30 fps of video time, for the full-frame search's clock.
                     frame.time = i as f64 / 30.0;
-                    black_box(p.process(i, &frame).map(|f| f.observations.len()))
+                    black_box(p.process(i, frame).map(|f| f.observations.len()))
                 });
             },
         );
@@ -163,8 +178,68 @@ fn default_scene(c: &mut Criterion) {
             i + 1
         );
     }
+}
+
+/// The base as a board (`scenes/board_base.ron`, twelve markers, half of them under the hand in
+/// its first frame), and one board pose from 23 markers of the ArUco library's real photograph.
+fn board_scene(c: &mut Criterion) {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let Ok(scene) = rpar_scene::Scene::load(&root.join("../../scenes/board_base.ron")) else {
+        return;
+    };
+    let rpar_scene::CameraConfig::Synthetic(bench) = &scene.file.camera else {
+        return;
+    };
+    let Ok(mut cam) = rpar_tracking::bench::camera(bench, &scene.map) else {
+        return;
+    };
+    let Ok(Some(mut frame)) = cam.next_frame() else {
+        return;
+    };
+    let calib = rpar_tracking::bench::calibration(bench);
+    let mut g = c.benchmark_group("board_scene_640x480");
+    processors(&mut g, &calib, &scene.map, &mut frame);
+    let data = root.join("tests/data/boards/aruco_board_24");
+    let (Ok(img), Ok(file)) = (
+        opencv::imgcodecs::imread(
+            &data.join("image-test.png").to_string_lossy().into_owned(),
+            opencv::imgcodecs::IMREAD_GRAYSCALE,
+        ),
+        rpar_tracking::calib::CalibrationFile::load(&data.join("intrinsics.yml")),
+    ) else {
+        return;
+    };
+    let Ok(calib) = file.sized(640, 480) else {
+        return;
+    };
+    let mut spec = rpar_core::tracking::BoardSpec {
+        id: 1000,
+        role: rpar_core::tracking::MarkerRole::Base,
+        layout: rpar_core::tracking::BoardLayout::File("board_meters.yml".into()),
+        origin: None,
+        tip: None,
+    };
+    if spec.read_files(&data, "board").is_err() {
+        return;
+    }
+    let (Ok(geometry), Ok(detector)) =
+        (spec.geometry("board"), Detector::new("DICT_ARUCO_ORIGINAL"))
+    else {
+        return;
+    };
+    let dets = detector.detect(&img).unwrap_or_default();
+    g.bench_function("board_pose_real_24", |b| {
+        b.iter(|| {
+            black_box(rpar_tracking::board::board_pose(
+                &geometry,
+                black_box(&dets),
+                &calib,
+                None,
+            ))
+        });
+    });
     g.finish();
 }
 
-criterion_group!(benches, bench, default_scene);
+criterion_group!(benches, bench, default_scene, board_scene);
 criterion_main!(benches);

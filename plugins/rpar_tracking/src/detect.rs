@@ -17,10 +17,20 @@ use crate::{Calibration, TrackingError};
 pub const DICTIONARIES: &[(&str, PREDEFINED_DICTIONARY_NAME)] = &[
     ("DICT_4X4_50", PREDEFINED_DICTIONARY_NAME::DICT_4X4_50),
     ("DICT_4X4_100", PREDEFINED_DICTIONARY_NAME::DICT_4X4_100),
+    ("DICT_4X4_250", PREDEFINED_DICTIONARY_NAME::DICT_4X4_250),
+    ("DICT_4X4_1000", PREDEFINED_DICTIONARY_NAME::DICT_4X4_1000),
     ("DICT_5X5_50", PREDEFINED_DICTIONARY_NAME::DICT_5X5_50),
     ("DICT_5X5_100", PREDEFINED_DICTIONARY_NAME::DICT_5X5_100),
+    ("DICT_5X5_250", PREDEFINED_DICTIONARY_NAME::DICT_5X5_250),
+    ("DICT_5X5_1000", PREDEFINED_DICTIONARY_NAME::DICT_5X5_1000),
     ("DICT_6X6_50", PREDEFINED_DICTIONARY_NAME::DICT_6X6_50),
+    ("DICT_6X6_100", PREDEFINED_DICTIONARY_NAME::DICT_6X6_100),
     ("DICT_6X6_250", PREDEFINED_DICTIONARY_NAME::DICT_6X6_250),
+    ("DICT_6X6_1000", PREDEFINED_DICTIONARY_NAME::DICT_6X6_1000),
+    ("DICT_7X7_50", PREDEFINED_DICTIONARY_NAME::DICT_7X7_50),
+    ("DICT_7X7_100", PREDEFINED_DICTIONARY_NAME::DICT_7X7_100),
+    ("DICT_7X7_250", PREDEFINED_DICTIONARY_NAME::DICT_7X7_250),
+    ("DICT_7X7_1000", PREDEFINED_DICTIONARY_NAME::DICT_7X7_1000),
     (
         "DICT_ARUCO_ORIGINAL",
         PREDEFINED_DICTIONARY_NAME::DICT_ARUCO_ORIGINAL,
@@ -211,6 +221,7 @@ impl Detector {
             }
             if let Some(g) = &grey {
                 refine_corners(g, &mut c, bits)?;
+                refine_by_edges(g, &mut c, bits)?;
             }
             let mut cs = [[0.0; 2]; 4];
             for (k, p) in c.iter().enumerate() {
@@ -269,12 +280,186 @@ fn refine_corners(grey: &Mat, c: &mut Vector<Point2f>, bits: u32) -> Result<(), 
     Ok(())
 }
 
+/// The grey image's pixels, row stride and size, for sampling.
+struct Pixels<'a> {
+    data: &'a [u8],
+    step: usize,
+    width: usize,
+    height: usize,
+}
+
+impl Pixels<'_> {
+    /// Bilinear grey at `(x, y)` (OpenCV pixel centres), or `None` outside the image.
+    fn at(&self, x: f64, y: f64) -> Option<f64> {
+        if !(x >= 0.0 && y >= 0.0) {
+            return None;
+        }
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        if x0 + 1 >= self.width || y0 + 1 >= self.height {
+            return None;
+        }
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let p = |c: usize, r: usize| f64::from(self.data[r * self.step + c]);
+        Some(
+            (p(x0, y0) * (1.0 - fx) + p(x0 + 1, y0) * fx) * (1.0 - fy)
+                + (p(x0, y0 + 1) * (1.0 - fx) + p(x0 + 1, y0 + 1) * fx) * fy,
+        )
+    }
+}
+
+/// The least contrast (grey levels) between the ink and the paper for an edge to be used.
+const EDGE_CONTRAST: f64 = 30.0;
+
+/// Where one side of the marker's black border meets the white around it, as a line through a
+/// point with a unit direction: at each pixel along the middle 60 % of the side, the 50 %
+/// crossing between the ink and paper levels of the profile across the side, and the line
+/// fitted to the crossings. `None` when the side has too little contrast or too few crossings
+/// (a hand over it, the image's edge).
+fn edge_line(px: &Pixels<'_>, a: [f64; 2], b: [f64; 2], cell: f64) -> Option<([f64; 2], [f64; 2])> {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len = dx.hypot(dy);
+    if len < 8.0 {
+        return None;
+    }
+    let u = [dx / len, dy / len];
+    // Outward: the corners run clockwise on the image (y down), the ink on the right.
+    let n = [u[1], -u[0]];
+    let reach = (0.8 * cell).clamp(1.5, 6.0);
+    let steps = (2.0 * reach / 0.25).round() as usize;
+    let mut crossings: Vec<[f64; 2]> = Vec::new();
+    let (start, end) = ((0.2 * len).ceil() as usize, (0.8 * len).floor() as usize);
+    for s in start..=end {
+        let s = s as f64;
+        let base = [a[0] + u[0] * s, a[1] + u[1] * s];
+        let profile: Option<Vec<f64>> = (0..=steps)
+            .map(|i| {
+                let o = -reach + i as f64 * 0.25;
+                px.at(base[0] + n[0] * o, base[1] + n[1] * o)
+            })
+            .collect();
+        let Some(profile) = profile else { continue };
+        let half = steps / 2;
+        let ink = profile[..half]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let paper = profile[half..]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        if paper - ink < EDGE_CONTRAST {
+            continue;
+        }
+        let level = 0.5 * (ink + paper);
+        // The crossing nearest the detected side.
+        let mut best: Option<f64> = None;
+        for i in 0..steps {
+            let (p, q) = (profile[i], profile[i + 1]);
+            if (p - level) * (q - level) <= 0.0 && p != q {
+                let o = -reach + (i as f64 + (level - p) / (q - p)) * 0.25;
+                if best.is_none_or(|b: f64| o.abs() < b.abs()) {
+                    best = Some(o);
+                }
+            }
+        }
+        if let Some(o) = best {
+            crossings.push([base[0] + n[0] * o, base[1] + n[1] * o]);
+        }
+    }
+    if crossings.len() < 4 || (crossings.len() as f64) < 0.4 * (end + 1 - start) as f64 {
+        return None;
+    }
+    let m = crossings.len() as f64;
+    let c = crossings
+        .iter()
+        .fold([0.0, 0.0], |s, p| [s[0] + p[0] / m, s[1] + p[1] / m]);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in &crossings {
+        let (x, y) = (p[0] - c[0], p[1] - c[1]);
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+    }
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    Some((c, [angle.cos(), angle.sin()]))
+}
+
+/// Where two lines meet.
+fn meet(l1: ([f64; 2], [f64; 2]), l2: ([f64; 2], [f64; 2])) -> Option<[f64; 2]> {
+    let ((p, d), (q, e)) = (l1, l2);
+    let den = d[0] * e[1] - d[1] * e[0];
+    if den.abs() < 1e-6 {
+        return None;
+    }
+    let t = ((q[0] - p[0]) * e[1] - (q[1] - p[1]) * e[0]) / den;
+    Some([p[0] + d[0] * t, p[1] + d[1] * t])
+}
+
+/// The corners where the ink is: each side of the black border located where the grey level
+/// crosses halfway between ink and paper (unbiased for a symmetric blur, which a corner
+/// refinement is not: on the synthetic bench it left the corners 0.1–0.5 px inside the ink, the
+/// markers smaller and their poses 0.5–1 % too far), and each corner where two sides meet. A
+/// corner stays where it was when either of its sides cannot be located, or when it would move
+/// by more than half a cell.
+fn refine_by_edges(grey: &Mat, c: &mut Vector<Point2f>, bits: u32) -> Result<(), TrackingError> {
+    if grey.typ() != opencv::core::CV_8UC1 {
+        return Ok(());
+    }
+    // A window of a larger frame is copied out whole (its rows are not contiguous).
+    let owned;
+    let grey = if grey.is_continuous() {
+        grey
+    } else {
+        owned = grey.try_clone()?;
+        &owned
+    };
+    let size = grey.size()?;
+    let px = Pixels {
+        data: grey.data_bytes()?,
+        step: size.width.max(0) as usize,
+        width: size.width.max(0) as usize,
+        height: size.height.max(0) as usize,
+    };
+    let p: Vec<[f64; 2]> = c.iter().map(|q| [f64::from(q.x), f64::from(q.y)]).collect();
+    let side = (0..4)
+        .map(|k| (p[k][0] - p[(k + 1) % 4][0]).hypot(p[k][1] - p[(k + 1) % 4][1]))
+        .fold(f64::INFINITY, f64::min);
+    let cell = side / f64::from(bits.max(3));
+    let lines: Vec<Option<_>> = (0..4)
+        .map(|k| edge_line(&px, p[k], p[(k + 1) % 4], cell))
+        .collect();
+    for k in 0..4 {
+        // Corner k is where side k−1 (into it) and side k (out of it) meet.
+        let (Some(before), Some(after)) = (lines[(k + 3) % 4], lines[k]) else {
+            continue;
+        };
+        if let Some(q) = meet(before, after)
+            && (q[0] - p[k][0]).hypot(q[1] - p[k][1]) <= 0.5 * cell
+        {
+            c.set(k, Point2f::new(q[0] as f32, q[1] as f32))?;
+        }
+    }
+    Ok(())
+}
+
 /// The pose of a detected square marker of side `size` (m): both IPPE solutions, the one
 /// consistent with `previous` kept.
 pub fn marker_pose(
     det: &Detection,
     size: f64,
     calib: &Calibration,
+    previous: Option<&Pose>,
+) -> Result<MarkerObservation, TrackingError> {
+    let (k, d) = (calib.k_mat()?, calib.dist_mat()?);
+    marker_pose_in(det, size, &k, &d, previous)
+}
+
+/// [`marker_pose`] with the camera matrix and distortion already as OpenCV matrices.
+pub fn marker_pose_in(
+    det: &Detection,
+    size: f64,
+    k: &Mat,
+    d: &Mat,
     previous: Option<&Pose>,
 ) -> Result<MarkerObservation, TrackingError> {
     let h = (size / 2.0) as f32;
@@ -289,15 +474,14 @@ pub fn marker_pose(
         .iter()
         .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
         .collect();
-    let (k, d) = (calib.k_mat()?, calib.dist_mat()?);
     let mut rvecs: Vector<Mat> = Vector::new();
     let mut tvecs: Vector<Mat> = Vector::new();
     let mut errs = Mat::default();
     let n = calib3d::solve_pnp_generic(
         &object,
         &image,
-        &k,
-        &d,
+        k,
+        d,
         &mut rvecs,
         &mut tvecs,
         false,

@@ -13,7 +13,9 @@ use opencv::prelude::*;
 use opencv::{calib3d, imgproc};
 use rpar_core::camera::{CameraFrame, FeedError, FrameFeed, Observation, Pinhole};
 use rpar_core::pose::Pose;
-use rpar_core::tracking::{MarkerMap, MarkerRole};
+use rpar_core::tracking::{BoardGeometry, MarkerMap, MarkerRole};
+
+use crate::board::board_pose;
 use rpar_scene::CameraConfig;
 
 use crate::calib::CalibrationFile;
@@ -106,6 +108,8 @@ pub struct Processor {
     windows: bool,
     /// How many of the frames so far took the full-frame search.
     full_searches: u64,
+    /// The map's boards.
+    boards: Vec<BoardGeometry>,
 }
 
 /// The search window around a marker's corners: `[x, y, width, height]` (px).
@@ -176,7 +180,6 @@ impl Processor {
         Ok(Self {
             calib,
             detector,
-            map,
             previous: BTreeMap::new(),
             undistort,
             display,
@@ -186,6 +189,8 @@ impl Processor {
             set_changed: false,
             windows: true,
             full_searches: 0,
+            boards: map.board_geometries().into_iter().map(|(g, _)| g).collect(),
+            map,
         })
     }
 
@@ -253,7 +258,13 @@ impl Processor {
         let ids: Vec<u32> = found.iter().map(|d| d.id).collect();
         self.set_changed = ids != self.previous_ids;
         self.previous_ids = ids;
+        let mut on_boards = Vec::new();
         for det in found {
+            if self.boards.iter().any(|b| b.index_of(det.id).is_some()) {
+                self.last_seen.insert(det.id, (frame.time, det.corners));
+                on_boards.push(det);
+                continue;
+            }
             let Some(spec) = self.map.by_id(det.id) else {
                 unmapped.push((det.id, det.corners));
                 continue;
@@ -271,6 +282,22 @@ impl Processor {
                 corners: det.corners,
                 camera_t_marker: obs.camera_t_marker,
                 reproj_px: obs.reproj_px,
+                members: None,
+                used: Vec::new(),
+            });
+        }
+        for g in &self.boards {
+            let Some(b) = board_pose(g, &on_boards, &self.calib, self.previous.get(&g.id))? else {
+                continue;
+            };
+            self.previous.insert(g.id, b.camera_t_board);
+            observations.push(Observation {
+                id: g.id,
+                corners: b.outline_px,
+                camera_t_marker: b.camera_t_board,
+                reproj_px: b.reproj_px,
+                members: Some((b.used.len() as u32, b.total as u32)),
+                used: b.used,
             });
         }
         let detect_ms = t0.elapsed().as_secs_f64() * 1e3;

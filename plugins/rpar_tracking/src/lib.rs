@@ -7,6 +7,7 @@
 //! pivot calibration) is in `rpar_core::tracking`, which knows nothing of OpenCV.
 
 pub mod bench;
+pub mod board;
 pub mod calib;
 pub mod detect;
 pub mod feed;

@@ -277,3 +277,60 @@ pub fn charuco_image(
     board.draw(size, &mut img, margin, 1)?;
     Ok(img)
 }
+
+/// A printable image of a board (any layout of markers in one plane; a ChArUco board with its
+/// chessboard squares) at `pixels_per_m`, with a white margin of a tenth of its larger side.
+pub fn board_image(
+    dictionary: &str,
+    spec: &rpar_core::tracking::BoardSpec,
+    pixels_per_m: f64,
+) -> Result<Mat, TrackingError> {
+    use rpar_core::tracking::BoardLayout;
+    if let BoardLayout::Charuco {
+        squares_x,
+        squares_y,
+        square,
+        marker,
+        first_id: 0,
+    } = &spec.layout
+    {
+        let px = (square * pixels_per_m).round() as i32;
+        return charuco_image(dictionary, *squares_x, *squares_y, *square, *marker, px);
+    }
+    let g = spec
+        .geometry("board")
+        .map_err(|e| TrackingError::Invalid(e.to_string()))?;
+    if g.markers
+        .iter()
+        .flat_map(|m| m.corners)
+        .any(|c| c[2].abs() > 1e-9)
+    {
+        return Err(TrackingError::Invalid(format!(
+            "board {}: only a board whose markers lie in its z = 0 plane can be printed",
+            spec.id
+        )));
+    }
+    let dict = crate::detect::dictionary(dictionary)?;
+    let obj: opencv::core::Vector<opencv::core::Vector<opencv::core::Point3f>> = g
+        .markers
+        .iter()
+        .map(|m| {
+            m.corners
+                .iter()
+                .map(|c| opencv::core::Point3f::new(c[0] as f32, c[1] as f32, 0.0))
+                .collect()
+        })
+        .collect();
+    let ids: opencv::core::Vector<i32> = g.markers.iter().map(|m| m.id as i32).collect();
+    let board = opencv::aruco::Board::create(&obj, &dict, &ids)?;
+    let [a, _, c, _] = g.outline();
+    let (w, h) = ((c[0] - a[0]).abs(), (c[1] - a[1]).abs());
+    let margin = (0.1 * w.max(h) * pixels_per_m).round() as i32;
+    let size = opencv::core::Size::new(
+        (w * pixels_per_m).round() as i32 + 2 * margin,
+        (h * pixels_per_m).round() as i32 + 2 * margin,
+    );
+    let mut img = Mat::default();
+    opencv::aruco::draw_planar_board(&board, size, &mut img, margin, 1)?;
+    Ok(img)
+}

@@ -130,6 +130,83 @@ struct Texture {
     marker: Option<usize>,
 }
 
+/// An occluding box placed for one frame: `camera_T_box`, half its edges, its grey, and the box
+/// its corners cover on the normalised image plane when all are in front of the camera.
+struct Solid {
+    r: Matrix3<f64>,
+    tr: Vector3<f64>,
+    half: Vector3<f64>,
+    grey: f64,
+    window: Option<[f64; 4]>,
+}
+
+impl Solid {
+    fn new(p: &Pose, size: [f64; 3], grey: u8) -> Self {
+        let r = *p.rotation.to_rotation_matrix().matrix();
+        let tr = p.translation.vector;
+        let half = Vector3::from(size) / 2.0;
+        let mut b = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut in_front = true;
+        for k in 0..8 {
+            let s = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+            let c = r * Vector3::new(s(1) * half.x, s(2) * half.y, s(4) * half.z) + tr;
+            if c.z <= 1e-6 {
+                in_front = false;
+                break;
+            }
+            let (x, y) = (c.x / c.z, c.y / c.z);
+            b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
+        }
+        let m = 1e-6;
+        let window = in_front.then_some([b[0] - m, b[1] + m, b[2] - m, b[3] + m]);
+        Self {
+            r,
+            tr,
+            half,
+            grey: f64::from(grey),
+            window,
+        }
+    }
+
+    /// Where the ray `(xn, yn, 1)` enters the box (its depth) and the grey there, shaded by the
+    /// face it enters through.
+    fn hit(&self, xn: f64, yn: f64) -> Option<(f64, f64)> {
+        if let Some([x0, x1, y0, y1]) = self.window
+            && (xn < x0 || xn > x1 || yn < y0 || yn > y1)
+        {
+            return None;
+        }
+        // The ray in the box frame: o + s·d, slab by slab.
+        let o = self.r.transpose() * (-self.tr);
+        let d = self.r.transpose() * Vector3::new(xn, yn, 1.0);
+        let (mut near, mut far, mut face) = (0.0f64, f64::INFINITY, 0usize);
+        for k in 0..3 {
+            if d[k].abs() < 1e-15 {
+                if o[k].abs() > self.half[k] {
+                    return None;
+                }
+                continue;
+            }
+            let (a, b) = ((-self.half[k] - o[k]) / d[k], (self.half[k] - o[k]) / d[k]);
+            let (a, b) = (a.min(b), a.max(b));
+            if a > near {
+                near = a;
+                face = k;
+            }
+            far = far.min(b);
+            if near > far {
+                return None;
+            }
+        }
+        (near > 0.0).then(|| (near, self.grey * [0.85, 0.92, 1.0][face]))
+    }
+}
+
 /// The side of the square tiles whose rays' boxes let a frame skip the cards a tile cannot see.
 const TILE: usize = 16;
 
@@ -280,7 +357,7 @@ impl SyntheticCamera {
             let mut img = Mat::default();
             aruco::draw_marker(&dict, m.id as i32, cells as i32, &mut img, 1)?;
             let (cols, rows, texels) = texture_from(&img)?;
-            let quiet = m.size / cells as f64;
+            let quiet = m.quiet.unwrap_or(m.size / cells as f64);
             textures.push(Texture {
                 width: m.size,
                 height: m.size,
@@ -422,10 +499,20 @@ impl SyntheticCamera {
             .collect()
     }
 
+    /// The occluders placed at time `t`.
+    fn solids_at(&self, t: f64) -> Vec<Solid> {
+        self.scene
+            .occluders
+            .iter()
+            .map(|o| Solid::new(&pose_at(&o.keyframes, t), o.size, o.grey))
+            .collect()
+    }
+
     /// Renders the frame at time `t` (8-bit grey).
     pub fn render(&mut self, t: f64) -> Result<Mat, TrackingError> {
         let (w, h) = (self.scene.width as usize, self.scene.height as usize);
         let planes = self.planes_at(t);
+        let solids = self.solids_at(t);
         let mut noise = self.noise.clone();
         // The cards each tile can see: those whose window meets the tile's box (or that have
         // no window). A tile that sees none is the background, without casting its rays.
@@ -443,21 +530,42 @@ impl SyntheticCamera {
                 })
             })
             .collect();
+        let boxed: Vec<bool> = self
+            .tiles
+            .iter()
+            .map(|t| {
+                solids.iter().any(|s| {
+                    s.window.is_none_or(|[x0, x1, y0, y1]| {
+                        t[0] <= x1 && t[1] >= x0 && t[2] <= y1 && t[3] >= y0
+                    })
+                })
+            })
+            .collect();
         let mut out = vec![0u8; w * h];
         for (i, px) in out.iter_mut().enumerate() {
             let bg = self
                 .background
                 .as_ref()
                 .map_or(f64::from(self.scene.background), |b| f64::from(b[i]));
-            let sees = seen[(i / w / TILE) * tw + (i % w) / TILE];
+            let tile = (i / w / TILE) * tw + (i % w) / TILE;
+            let sees = seen[tile];
             let mut acc = 0.0;
             for s in 0..4 {
-                if sees == 0 {
+                if sees == 0 && !boxed[tile] {
                     acc += bg;
                     continue;
                 }
                 let [xn, yn] = self.rays[i * 4 + s];
                 let mut best = (f64::INFINITY, bg);
+                if boxed[tile] {
+                    for solid in &solids {
+                        if let Some(hit) = solid.hit(xn, yn)
+                            && hit.0 < best.0
+                        {
+                            best = hit;
+                        }
+                    }
+                }
                 for (k, plane) in planes.iter().enumerate() {
                     if sees & (1 << k.min(63)) == 0 {
                         continue;
@@ -632,6 +740,7 @@ mod tests {
             id,
             size,
             keyframes,
+            quiet: None,
         };
         let scene = SyntheticScene {
             width: 320,
@@ -673,6 +782,7 @@ mod tests {
                 marker(3, 0.2, vec![key(0.0, [0.05, 0.0, 0.02], [100.0, 0.0, 0.0])]),
             ],
             charuco: None,
+            occluders: Vec::new(),
         };
         let mut cam = SyntheticCamera::new(scene).expect("camera");
         let mut cards_seen = 0;

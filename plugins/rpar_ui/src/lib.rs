@@ -16,6 +16,7 @@
 //! | `SelectRobot`, `SetJoints`, `Jog`, `DriveByProbe`, `PlaybackCommand`; `CfvCommand`; `LatchProbeAction`; `SelectCommand`, `PlanCommand`, `SetPlannerSettings`; `DemoCommand`, `PolylineCommand`, `CurveCommand`, `SetCurveSettings`; `Navigate`, `SessionCommand` | messages | written here, each carried out by the plugin that defines it |
 
 mod curves;
+pub mod margin;
 mod plots;
 pub mod register;
 mod tools;
@@ -374,15 +375,23 @@ fn tracking_section(ui: &mut egui::Ui, l: &Left, cpu: Option<&str>, view_fps: f6
         ui.label("the source has ended");
     }
     if l.world.base_frozen {
-        ui.colored_label(RED, "Base marker B not seen: the world is frozen");
+        ui.colored_label(RED, "Base B not seen: the world is frozen");
     }
     let mut list: Vec<_> = l.markers.iter().collect();
     list.sort_by_key(|(m, _)| m.id);
     egui::Grid::new("markers").striped(true).show(ui, |ui| {
         for (m, s) in list {
-            ui.label(format!("{} {:?}", m.id, m.role).to_lowercase());
+            let kind = if s.members.is_some() { "board " } else { "" };
+            ui.label(format!("{kind}{} {:?}", m.id, m.role).to_lowercase());
             let (t, c) = status_text(&s.status);
-            ui.colored_label(c, t);
+            match s.members {
+                Some((seen, total)) => {
+                    ui.colored_label(c, format!("{t} · {seen} of {total} markers"));
+                }
+                None => {
+                    ui.colored_label(c, t);
+                }
+            }
             ui.end_row();
         }
     });

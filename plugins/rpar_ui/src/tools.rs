@@ -50,6 +50,10 @@ pub(crate) struct Tools<'w, 's> {
     pub latch_erase: MessageWriter<'w, LatchProbeAction<Erase>>,
     pub cfv_status: Res<'w, CfvStatus>,
     pub cfv: MessageWriter<'w, CfvCommand>,
+    pub margin: Res<'w, rpar_markers::TrackingErrorMeasurement>,
+    pub measure: MessageWriter<'w, rpar_markers::MeasureTrackingError>,
+    pub probe: Res<'w, rpar_markers::ProbeState>,
+    pub world_state: Res<'w, rpar_markers::WorldState>,
     pub selection: Res<'w, Selection>,
     pub select: MessageWriter<'w, SelectCommand>,
     pub planner: Res<'w, PlannerSettings>,
@@ -329,6 +333,26 @@ pub(crate) fn cfv_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
         Ok(r0) => ui.label(format!("virtual radius r0 = {:.1} mm (eq. 3)", r0 * 1e3)),
         Err(e) => ui.colored_label(RED, e.to_string()),
     };
+    let view = crate::margin::MarginView {
+        progress: t.margin.progress(),
+        frames: t.margin.frames,
+        result: t.margin.result.as_ref(),
+        current: brush.margins.tracking,
+        probe_live: t.probe.status == rpar_core::tracking::MarkerStatus::Seen
+            && !t.world_state.base_frozen
+            && t.world_state.camera_t_base.is_some(),
+    };
+    for a in crate::margin::margin_panel(ui, &view) {
+        match a {
+            crate::margin::MarginAction::Start => {
+                t.measure.write(rpar_markers::MeasureTrackingError::Start);
+            }
+            crate::margin::MarginAction::Cancel => {
+                t.measure.write(rpar_markers::MeasureTrackingError::Cancel);
+            }
+            crate::margin::MarginAction::Use(b) => brush.margins.tracking = b,
+        }
+    }
     if brush != *t.brush {
         t.cfv.write(CfvCommand::SetBrush(brush));
     }

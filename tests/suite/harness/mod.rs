@@ -95,6 +95,8 @@ impl FakeCamera {
                 corners: [[0.0; 2]; 4],
                 camera_t_marker: self.camera_t_base * base_t,
                 reproj_px: 0.1,
+                members: None,
+                used: Vec::new(),
             })
             .collect();
         app.world_mut().write_message(MarkerObservations {

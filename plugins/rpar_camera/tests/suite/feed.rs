@@ -30,6 +30,8 @@ fn truth(i: u64) -> Observation {
         corners: [[i as f64, 1.0], [2.0, 3.0], [4.0, 5.0], [6.0, 7.0]],
         camera_t_marker: pose::from_xyz_rpy([0.01 * i as f64, 0.0, 1.0], [0.0, 0.1, 0.0]),
         reproj_px: 0.25,
+        members: None,
+        used: Vec::new(),
     }
 }
 

@@ -16,6 +16,7 @@ use rpar_core::tracking::{
 fn map() -> MarkerMap {
     MarkerMap {
         dictionary: "DICT_4X4_50".into(),
+        boards: Vec::new(),
         markers: vec![
             MarkerSpec {
                 id: 0,
@@ -233,4 +234,218 @@ fn pivot_calibration_recovers_a_known_tip() {
         .map(|i| Pose::translation(f64::from(i) * 0.01, 0.0, 0.5))
         .collect();
     assert!(pivot_calibration(&flat).is_none());
+}
+
+/// The ArUco library's layout YAML (wrapped lines and all) reads into square markers; a broken
+/// entry is named by its line.
+#[test]
+fn aruco_layout_yaml_reads_and_bad_entries_name_their_line() {
+    use rpar_core::board::parse_aruco_yaml;
+    let text = "%YAML:1.0\naruco_bc_nmarkers: 2\naruco_bc_mInfoType: 1\naruco_bc_markers:\n   - { id:985, corners:[ [ -8.9699998497962952e-02,\n       -1.3650000095367432e-01, 0. ], [ -5.0700001418590546e-02,\n       -1.3650000095367432e-01, 0. ], [ -5.0700001418590546e-02,\n       -9.7500003874301910e-02, 0. ], [ -8.9699998497962952e-02,\n       -9.7500003874301910e-02, 0. ] ] }\n   - { id:838, corners:[ [ -4.29e-02, -1.365e-01, 0. ], [ -3.9e-03, -1.365e-01, 0. ], [ -3.9e-03, -9.75e-02, 0. ], [ -4.29e-02, -9.75e-02, 0. ] ] }\n";
+    let path = std::path::Path::new("board.yml");
+    let m = parse_aruco_yaml(text, path).expect("layout");
+    assert_eq!(m.iter().map(|m| m.id).collect::<Vec<_>>(), [985, 838]);
+    assert!(
+        (m[0].corners[1][0] + 0.0507).abs() < 1e-8 && (m[0].corners[2][1] + 0.0975).abs() < 1e-8
+    );
+    let spec = rpar_core::board::BoardSpec {
+        id: 2000,
+        role: MarkerRole::Base,
+        layout: rpar_core::board::BoardLayout::Markers(m),
+        origin: None,
+        tip: None,
+    };
+    let g = spec.geometry("board").expect("geometry");
+    assert!(
+        (g.marker_frames[0].0 - 0.039).abs() < 1e-6,
+        "side {}",
+        g.marker_frames[0].0
+    );
+    // The layout's y runs down the page, so the frame it stands for turns z out of the face.
+    let base_t_marker = g.origin.inverse() * g.marker_frames[0].1;
+    assert!((pose::z_axis(&base_t_marker) - Vector3::z()).norm() < 1e-9);
+    let broken = text.replace(
+        "-5.0700001418590546e-02,\n       -9.75",
+        "-5.07e-02,\n       x9.75",
+    );
+    let e = parse_aruco_yaml(&broken, path)
+        .expect_err("broken")
+        .to_string();
+    assert!(
+        e.starts_with("board.yml:5:") && e.contains("marker 985"),
+        "{e}"
+    );
+    let short = text.replace("aruco_bc_nmarkers: 2", "aruco_bc_nmarkers: 3");
+    let e = parse_aruco_yaml(&short, path)
+        .expect_err("count")
+        .to_string();
+    assert!(e.contains("says 3 markers, the list has 2"), "{e}");
+}
+
+/// A base board: its markers' ids may not clash with the map's, a non-square marker is named,
+/// and the tracker takes B from the board with the board's origin, so markers seen with it
+/// land where they are in B.
+#[test]
+fn a_board_as_the_base_gives_the_world_frame() {
+    use rpar_core::board::{BoardLayout, BoardSpec};
+    let board = BoardSpec {
+        id: 100,
+        role: MarkerRole::Base,
+        layout: BoardLayout::Grid {
+            markers_x: 3,
+            markers_y: 2,
+            marker: 0.04,
+            separation: 0.01,
+            first_id: 10,
+        },
+        origin: None,
+        tip: None,
+    };
+    let mut m = MarkerMap {
+        dictionary: "DICT_4X4_50".into(),
+        boards: vec![board.clone()],
+        markers: vec![MarkerSpec {
+            id: 1,
+            role: MarkerRole::Probe,
+            size: 0.05,
+            tip: Some([0.0, 0.0, -0.12]),
+        }],
+    };
+    m.validate().expect("valid");
+    assert_eq!(m.base_id(), Some(100));
+    m.markers[0].id = 12;
+    let e = m.validate().expect_err("clash");
+    assert!(
+        e.field == "boards[0].layout[2]" && e.message.contains("markers[0]"),
+        "{e}"
+    );
+    m.markers[0].id = 1;
+    let mut skew = board.clone();
+    skew.layout = BoardLayout::Markers(vec![rpar_core::board::BoardMarker {
+        id: 3,
+        corners: [
+            [0.0, 0.0, 0.0],
+            [0.05, 0.0, 0.0],
+            [0.05, 0.04, 0.0],
+            [0.0, 0.04, 0.0],
+        ],
+    }]);
+    let e = skew.geometry("boards[0]").expect_err("not square");
+    assert!(
+        e.field == "boards[0].layout[0]" && e.message.contains("square"),
+        "{e}"
+    );
+
+    let g = board.geometry("b").expect("geometry");
+    let camera_t_base = pose::from_xyz_rpy([0.05, -0.02, 0.6], [2.9, 0.2, 0.4]);
+    let camera_t_board = camera_t_base * g.origin.inverse();
+    let base_t_probe = pose::from_xyz_rpy([0.1, 0.05, 0.2], [0.3, 0.1, -0.5]);
+    let mut tracker = Tracker::new(m, TrackSettings::default());
+    let frame = tracker.update(
+        &BTreeMap::from([(100, camera_t_board), (1, camera_t_base * base_t_probe)]),
+        0.0,
+    );
+    assert!(!frame.base_frozen);
+    let probe = frame.markers.iter().find(|t| t.id == 1).expect("probe");
+    let (dt, dr) = pose::distance(&probe.base_t_marker.expect("in B"), &base_t_probe);
+    assert!(dt < 1e-12 && dr < 1e-12);
+    // B's z axis is out of the board's face: towards the camera, which looks along +z.
+    assert!((camera_t_base.rotation * Vector3::z()).z < 0.0);
+    let tip = frame.probe_tip.expect("tip");
+    let want = base_t_probe * nalgebra::Point3::new(0.0, 0.0, -0.12);
+    assert!((tip - want.coords).norm() < 1e-12);
+    let frame = tracker.update(&BTreeMap::new(), 0.1);
+    assert!(frame.base_frozen, "without the board the world is frozen");
+}
+
+/// The tip covariance that two corner fits imply, against dense sampling: corners perturbed by
+/// the noise their residual implies, each pose refitted by Gauss–Newton, the tip carried to B;
+/// the sampled covariance's trace within 15 % of the first-order one.
+#[test]
+fn the_fits_tip_covariance_matches_refitting_noisy_corners() {
+    use nalgebra::{DMatrix, DVector, Matrix3};
+    use rpar_core::tracking::{PoseFit, tip_covariance};
+    let (fx, fy) = (600.0, 600.0);
+    let square = |s: f64| -> Vec<Vector3<f64>> {
+        let h = s / 2.0;
+        [(-h, h), (h, h), (h, -h), (-h, -h)]
+            .iter()
+            .map(|(x, y)| Vector3::new(*x, *y, 0.0))
+            .collect()
+    };
+    let project = |p: &Pose, o: &[Vector3<f64>]| -> Vec<f64> {
+        o.iter()
+            .flat_map(|v| {
+                let x = p * nalgebra::Point3::from(*v);
+                [fx * x.x / x.z, fy * x.y / x.z]
+            })
+            .collect()
+    };
+    let nudge = |p: &Pose, d: &[f64]| {
+        Pose::from_parts(
+            (p.translation.vector + Vector3::new(d[3], d[4], d[5])).into(),
+            UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2])) * p.rotation,
+        )
+    };
+    // Gauss–Newton from the true pose to the noisy corners.
+    let refit = |start: &Pose, o: &[Vector3<f64>], seen: &[f64]| {
+        let mut p = *start;
+        for _ in 0..8 {
+            let r0 = DVector::from_vec(project(&p, o)) - DVector::from_row_slice(seen);
+            let mut j = DMatrix::zeros(r0.len(), 6);
+            for c in 0..6 {
+                let mut d = [0.0; 6];
+                d[c] = 1e-7;
+                let rc =
+                    DVector::from_vec(project(&nudge(&p, &d), o)) - DVector::from_row_slice(seen);
+                j.set_column(c, &((rc - &r0) / 1e-7));
+            }
+            let step = (j.transpose() * &j)
+                .lu()
+                .solve(&(-(j.transpose() * r0)))
+                .expect("solve");
+            p = nudge(&p, step.as_slice());
+        }
+        p
+    };
+    let camera_t_base = pose::from_xyz_rpy([0.05, -0.1, 0.9], [2.7, 0.2, 0.3]);
+    let camera_t_probe = camera_t_base * pose::from_xyz_rpy([0.3, 0.1, 0.25], [0.2, -0.1, 0.6]);
+    let (ob, op) = (square(0.1), square(0.05));
+    let tip = Vector3::new(0.0, 0.0, -0.1);
+    let reproj = 0.2;
+    let fit = |p: Pose, o: &[Vector3<f64>]| PoseFit {
+        camera_t_marker: p,
+        object: o.to_vec(),
+        reproj_px: reproj,
+    };
+    let cov = tip_covariance(
+        &fit(camera_t_base, &ob),
+        &fit(camera_t_probe, &op),
+        &Pose::identity(),
+        &tip,
+        fx,
+        fy,
+    )
+    .expect("covariance");
+    // Four corners, six parameters: σ² = 4·rms²/2.
+    let sigma = reproj * 2f64.sqrt();
+    let mut rng = SplitMix64::new(11);
+    let (cb, cp) = (project(&camera_t_base, &ob), project(&camera_t_probe, &op));
+    let truth = (camera_t_base.inverse() * camera_t_probe * nalgebra::Point3::from(tip)).coords;
+    let mut sampled = Matrix3::zeros();
+    let n = 2000;
+    for _ in 0..n {
+        let noisy = |c: &[f64], rng: &mut SplitMix64| -> Vec<f64> {
+            c.iter().map(|v| v + sigma * rng.normal()).collect()
+        };
+        let b = refit(&camera_t_base, &ob, &noisy(&cb, &mut rng));
+        let p = refit(&camera_t_probe, &op, &noisy(&cp, &mut rng));
+        let d = (b.inverse() * p * nalgebra::Point3::from(tip)).coords - truth;
+        sampled += d * d.transpose() / n as f64;
+    }
+    let (a, s) = (cov.trace(), sampled.trace());
+    assert!(
+        (a - s).abs() < 0.15 * s,
+        "first order {a:e} m², sampled {s:e} m²"
+    );
 }

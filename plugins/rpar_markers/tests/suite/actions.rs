@@ -96,6 +96,7 @@ fn detections_become_the_probe_tip_in_the_base_frame() {
     let tip = [0.0, 0.0, -0.12];
     let map = MarkerMap {
         dictionary: "DICT_4X4_50".into(),
+        boards: Vec::new(),
         markers: vec![
             MarkerSpec {
                 id: 0,
@@ -127,6 +128,8 @@ fn detections_become_the_probe_tip_in_the_base_frame() {
             corners: [[0.0; 2]; 4],
             camera_t_marker: p,
             reproj_px: 0.1,
+            members: None,
+            used: Vec::new(),
         };
         app.world_mut().write_message(MarkerObservations {
             time: f64::from(i) / 30.0,

@@ -2,4 +2,5 @@
 //! module is one area, run with `cargo test -p rpar_markers --test suite AREA::`.
 
 mod actions;
+mod margin;
 mod mouse;

@@ -101,6 +101,7 @@ fn a_drag_starts_where_the_button_went_down_and_keeps_the_tip_under_the_cursor()
     let tip = [0.0, 0.0, -0.10];
     let map = rpar_core::tracking::MarkerMap {
         dictionary: "DICT_4X4_50".into(),
+        boards: Vec::new(),
         markers: vec![
             rpar_core::tracking::MarkerSpec {
                 id: 0,

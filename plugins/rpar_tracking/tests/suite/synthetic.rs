@@ -34,6 +34,7 @@ fn scene(
         seed: 5,
         markers,
         charuco: None,
+        occluders: Vec::new(),
     }
 }
 
@@ -58,6 +59,7 @@ fn errors_at(z: f64) -> (f64, f64) {
                 id: 3,
                 size: 0.08,
                 keyframes: vec![facing(3, z, x, tilt, 0.0)],
+                quiet: None,
             }],
             1,
             2.0,
@@ -116,6 +118,7 @@ fn no_pose_flips_over_a_smooth_trajectory() {
             id: 7,
             size: 0.06,
             keyframes: keys,
+            quiet: None,
         }],
         30,
         3.0,
@@ -196,6 +199,7 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
             id: 3,
             size: 0.08,
             keyframes: keys,
+            quiet: None,
         }],
         30,
         1.0,
@@ -285,11 +289,13 @@ fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
                 id: 0,
                 size: 0.08,
                 keyframes: moving(-0.15, -0.05, 0.6, 0.0),
+                quiet: None,
             },
             SyntheticMarker {
                 id: 1,
                 size: 0.06,
                 keyframes: moving(0.05, 0.12, 0.55, 20.0),
+                quiet: None,
             },
             SyntheticMarker {
                 id: 2,
@@ -300,6 +306,7 @@ fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
                     facing(2, 0.6, 0.2, [5.0, 5.0], 0.9),
                     facing(2, 0.6, 0.15, [5.0, 5.0], 1.5),
                 ],
+                quiet: None,
             },
         ],
         45,
@@ -316,6 +323,7 @@ fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
     };
     let map = MarkerMap {
         dictionary: "DICT_4X4_50".into(),
+        boards: Vec::new(),
         markers: vec![
             spec(0, MarkerRole::Base, 0.08),
             spec(1, MarkerRole::Probe, 0.06),
@@ -409,6 +417,7 @@ fn small_markers_keep_their_corners_on_the_outer_corner() {
                     [10.0 - 3.0 * f64::from(k), 5.0],
                     0.0,
                 )],
+                quiet: None,
             }],
             1,
             1.0,
@@ -464,6 +473,7 @@ fn a_marker_that_comes_back_is_found_in_the_first_frame_it_is_back() {
             id,
             size: 0.07,
             keyframes: vec![facing(id, 0.6, x, [5.0, -5.0], 0.0)],
+            quiet: None,
         };
         let leaving = SyntheticMarker {
             id: 2,
@@ -476,6 +486,7 @@ fn a_marker_that_comes_back_is_found_in_the_first_frame_it_is_back() {
                 facing(2, 0.6, 0.1, [0.0, 10.0], 0.95),
                 facing(2, 0.6, 0.1, [0.0, 10.0], 2.0),
             ],
+            quiet: None,
         };
         let mut s = scene(
             vec![still(-0.15, 0), still(-0.02, 1), leaving],
@@ -494,6 +505,7 @@ fn a_marker_that_comes_back_is_found_in_the_first_frame_it_is_back() {
         };
         let map = MarkerMap {
             dictionary: "DICT_4X4_50".into(),
+            boards: Vec::new(),
             markers: vec![
                 spec(0, MarkerRole::Base),
                 spec(1, MarkerRole::Other),

@@ -2,4 +2,5 @@
 //! harness (`egui_kittest`), its buttons clicked by their labels, and the messages it asks for
 //! checked.
 
+mod margin;
 mod register;
