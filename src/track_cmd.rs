@@ -390,7 +390,7 @@ fn still_stretch(text: &str) -> Result<(f64, f64), CliError> {
     Ok((a, b))
 }
 
-/// A frame of the still stretch: the probe tip in B, `camera_T_base`, and the fits' covariance.
+/// A frame of the still stretch, when the probe and the base are both seen in it.
 fn still_frame(
     frame: &rpar_core::camera::CameraFrame,
     tracked: &rpar_core::tracking::TrackedFrame,
@@ -399,45 +399,23 @@ fn still_frame(
     fy: f64,
 ) -> Option<rpar_core::tracking::StillFrame> {
     let map = tracker.map();
-    let probe = map.by_role(MarkerRole::Probe)?;
     let seen = |id: u32| {
         tracked
             .markers
             .iter()
             .any(|m| m.id == id && m.status == rpar_core::tracking::MarkerStatus::Seen)
     };
-    let base_id = map.base_id()?;
-    if !seen(probe.id) || !seen(base_id) {
+    if !seen(map.by_role(MarkerRole::Probe)?.id) || !seen(map.base_id()?) {
         return None;
     }
-    let fit = |id: u32| {
-        let o = frame.observations.iter().find(|o| o.id == id)?;
-        let (object, origin) = map.fit_points(id, &o.used)?;
-        Some((
-            rpar_core::tracking::PoseFit {
-                camera_t_marker: o.camera_t_marker,
-                object,
-                reproj_px: o.reproj_px,
-            },
-            origin,
-        ))
-    };
-    let fit_covariance = match (fit(base_id), fit(probe.id), probe.tip) {
-        (Some((b, origin)), Some((p, _)), Some(tip)) => rpar_core::tracking::tip_covariance(
-            &b,
-            &p,
-            &origin,
-            &nalgebra::Vector3::from(tip),
-            fx,
-            fy,
-        ),
-        _ => None,
-    };
-    Some(rpar_core::tracking::StillFrame {
-        tip: tracked.probe_tip?,
-        camera_t_base: tracker.camera_t_base()?,
-        fit_covariance,
-    })
+    Some(rpar_core::tracking::still_frame(
+        map,
+        &frame.observations,
+        tracked.probe_tip?,
+        tracker.camera_t_base()?,
+        fx,
+        fy,
+    ))
 }
 
 /// `rpar synth`.

@@ -290,7 +290,7 @@ impl BoardLayout {
                 if *markers_x == 0 || *markers_y == 0 {
                     return invalid(field, "grid: expected at least one marker across and down");
                 }
-                if !positive(*marker) || !(separation.is_finite() && *separation >= 0.0) {
+                if !(positive(*marker) && separation.is_finite() && *separation >= 0.0) {
                     return invalid(
                         field,
                         "grid: expected a marker side > 0 m and a separation ≥ 0 m",

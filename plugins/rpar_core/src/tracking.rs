@@ -712,6 +712,47 @@ pub struct PoseFit {
     pub reproj_px: f64,
 }
 
+/// A still frame from one frame's observations: the tip in B and `camera_T_base` as tracked,
+/// and the covariance that the base's and the probe's fits imply (when both were fitted this
+/// frame; `fx`, `fy` the focal lengths in px).
+pub fn still_frame(
+    map: &MarkerMap,
+    observations: &[crate::camera::Observation],
+    tip: Vector3<f64>,
+    camera_t_base: Pose,
+    fx: f64,
+    fy: f64,
+) -> StillFrame {
+    let fit = |id: u32| {
+        let o = observations.iter().find(|o| o.id == id)?;
+        let (object, origin) = map.fit_points(id, &o.used)?;
+        Some((
+            PoseFit {
+                camera_t_marker: o.camera_t_marker,
+                object,
+                reproj_px: o.reproj_px,
+            },
+            origin,
+        ))
+    };
+    let probe = map.by_role(MarkerRole::Probe);
+    let fit_covariance = match (
+        map.base_id().and_then(fit),
+        probe.and_then(|p| fit(p.id)),
+        probe.and_then(|p| p.tip),
+    ) {
+        (Some((b, origin)), Some((p, _)), Some(offset)) => {
+            tip_covariance(&b, &p, &origin, &Vector3::from(offset), fx, fy)
+        }
+        _ => None,
+    };
+    StillFrame {
+        tip,
+        camera_t_base,
+        fit_covariance,
+    }
+}
+
 /// `pose` moved by `d`: a rotation `d[0..3]` (axis × angle, in the outer frame) and a
 /// translation `d[3..6]`.
 fn nudge(pose: &Pose, d: &[f64; 6]) -> Pose {

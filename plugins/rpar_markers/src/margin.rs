@@ -5,9 +5,7 @@
 
 use bevy::prelude::*;
 use rpar_camera::{Intrinsics, MarkerObservations};
-use rpar_core::tracking::{
-    MarginError, MarkerRole, PoseFit, StillFrame, TrackingMargin, tip_covariance, tracking_margin,
-};
+use rpar_core::tracking::{MarginError, StillFrame, TrackingMargin, still_frame, tracking_margin};
 
 use crate::{MarkerTracker, TrackingConfig};
 
@@ -45,43 +43,6 @@ impl TrackingErrorMeasurement {
     }
 }
 
-/// One frame's still sample: the tip, `camera_T_base` and the fits' covariance.
-fn still_frame(
-    obs: &MarkerObservations,
-    tracker: &MarkerTracker,
-    config: &TrackingConfig,
-    k: Option<&Intrinsics>,
-    tip: nalgebra::Vector3<f64>,
-) -> Option<StillFrame> {
-    let map = &config.map;
-    let camera_t_base = tracker.0.camera_t_base()?;
-    let probe = map.by_role(MarkerRole::Probe)?;
-    let fit = |id: u32| {
-        let o = obs.observations.iter().find(|o| o.id == id)?;
-        let (object, origin) = map.fit_points(id, &o.used)?;
-        Some((
-            PoseFit {
-                camera_t_marker: o.camera_t_marker,
-                object,
-                reproj_px: o.reproj_px,
-            },
-            origin,
-        ))
-    };
-    let fit_covariance = match (k, map.base_id().and_then(fit), fit(probe.id)) {
-        (Some(k), Some((b, origin)), Some((p, _))) => {
-            let offset = nalgebra::Vector3::from(probe.tip?);
-            tip_covariance(&b, &p, &origin, &offset, k.fx, k.fy)
-        }
-        _ => None,
-    };
-    Some(StillFrame {
-        tip,
-        camera_t_base,
-        fit_covariance,
-    })
-}
-
 /// Collects frames while measuring, and computes the margin at the end of the stretch.
 pub(crate) fn measure(
     mut commands: MessageReader<MeasureTrackingError>,
@@ -115,9 +76,13 @@ pub(crate) fn measure(
         m.now = f.time;
         let Some(t0) = m.started else { continue };
         if probe.status == rpar_core::tracking::MarkerStatus::Seen
-            && let Some(tip) = probe.tip
-            && let Some(s) = still_frame(f, &tracker, &config, intrinsics.as_deref(), tip)
+            && let (Some(tip), Some(camera_t_base)) = (probe.tip, tracker.0.camera_t_base())
         {
+            let (fx, fy) = intrinsics.as_deref().map_or((0.0, 0.0), |k| (k.fx, k.fy));
+            let mut s = still_frame(&config.map, &f.observations, tip, camera_t_base, fx, fy);
+            if intrinsics.is_none() {
+                s.fit_covariance = None;
+            }
             m.collected.push(s);
             m.frames = m.collected.len();
         }

@@ -202,7 +202,7 @@ fn board_scene(c: &mut Criterion) {
     let data = root.join("tests/data/boards/aruco_board_24");
     let (Ok(img), Ok(file)) = (
         opencv::imgcodecs::imread(
-            &data.join("image-test.png").to_string_lossy().into_owned(),
+            data.join("image-test.png").to_string_lossy().into_owned(),
             opencv::imgcodecs::IMREAD_GRAYSCALE,
         ),
         rpar_tracking::calib::CalibrationFile::load(&data.join("intrinsics.yml")),

@@ -310,8 +310,18 @@ impl Pixels<'_> {
 /// The least contrast (grey levels) between the ink and the paper for an edge to be used.
 const EDGE_CONTRAST: f64 = 30.0;
 
+/// Profiles across one side of a marker, at most (evenly along its middle 60 %).
+const EDGE_SAMPLES: usize = 16;
+
+/// The spacing of a profile's samples (px, bilinear).
+const PROFILE_STEP: f64 = 0.5;
+
+/// The most samples past the first in one profile.
+const PROFILE_MAX: usize = 20;
+
 /// Where one side of the marker's black border meets the white around it, as a line through a
-/// point with a unit direction: at each pixel along the middle 60 % of the side, the 50 %
+/// point with a unit direction: at up to [`EDGE_SAMPLES`] places along the middle 60 % of the
+/// side, the 50 %
 /// crossing between the ink and paper levels of the profile across the side, and the line
 /// fitted to the crossings. `None` when the side has too little contrast or too few crossings
 /// (a hand over it, the image's edge).
@@ -324,20 +334,23 @@ fn edge_line(px: &Pixels<'_>, a: [f64; 2], b: [f64; 2], cell: f64) -> Option<([f
     let u = [dx / len, dy / len];
     // Outward: the corners run clockwise on the image (y down), the ink on the right.
     let n = [u[1], -u[0]];
-    let reach = (0.8 * cell).clamp(1.5, 6.0);
-    let steps = (2.0 * reach / 0.25).round() as usize;
-    let mut crossings: Vec<[f64; 2]> = Vec::new();
-    let (start, end) = ((0.2 * len).ceil() as usize, (0.8 * len).floor() as usize);
-    for s in start..=end {
-        let s = s as f64;
+    let reach = (0.8 * cell).clamp(1.5, 5.0);
+    let steps = ((2.0 * reach / PROFILE_STEP).round() as usize).min(PROFILE_MAX);
+    let mut profile = [0.0f64; PROFILE_MAX + 1];
+    let mut crossings: Vec<[f64; 2]> = Vec::with_capacity(EDGE_SAMPLES);
+    // Evenly along the middle 60 % of the side, at most EDGE_SAMPLES profiles.
+    let count = ((0.6 * len) as usize).clamp(4, EDGE_SAMPLES);
+    'samples: for j in 0..count {
+        let s = len * (0.2 + 0.6 * (j as f64 + 0.5) / count as f64);
         let base = [a[0] + u[0] * s, a[1] + u[1] * s];
-        let profile: Option<Vec<f64>> = (0..=steps)
-            .map(|i| {
-                let o = -reach + i as f64 * 0.25;
-                px.at(base[0] + n[0] * o, base[1] + n[1] * o)
-            })
-            .collect();
-        let Some(profile) = profile else { continue };
+        for (i, v) in profile.iter_mut().enumerate().take(steps + 1) {
+            let o = -reach + i as f64 * PROFILE_STEP;
+            match px.at(base[0] + n[0] * o, base[1] + n[1] * o) {
+                Some(g) => *v = g,
+                None => continue 'samples,
+            }
+        }
+        let profile = &profile[..=steps];
         let half = steps / 2;
         let ink = profile[..half]
             .iter()
@@ -356,7 +369,7 @@ fn edge_line(px: &Pixels<'_>, a: [f64; 2], b: [f64; 2], cell: f64) -> Option<([f
         for i in 0..steps {
             let (p, q) = (profile[i], profile[i + 1]);
             if (p - level) * (q - level) <= 0.0 && p != q {
-                let o = -reach + (i as f64 + (level - p) / (q - p)) * 0.25;
+                let o = -reach + (i as f64 + (level - p) / (q - p)) * PROFILE_STEP;
                 if best.is_none_or(|b: f64| o.abs() < b.abs()) {
                     best = Some(o);
                 }
@@ -366,7 +379,7 @@ fn edge_line(px: &Pixels<'_>, a: [f64; 2], b: [f64; 2], cell: f64) -> Option<([f
             crossings.push([base[0] + n[0] * o, base[1] + n[1] * o]);
         }
     }
-    if crossings.len() < 4 || (crossings.len() as f64) < 0.4 * (end + 1 - start) as f64 {
+    if crossings.len() < 4 || (crossings.len() as f64) < 0.4 * count as f64 {
         return None;
     }
     let m = crossings.len() as f64;

@@ -48,25 +48,10 @@ struct Plane<'a> {
 impl<'a> Plane<'a> {
     fn new(r: Matrix3<f64>, tr: Vector3<f64>, tex: &'a Texture) -> Self {
         let (hw, hh) = (tex.width / 2.0 + tex.quiet, tex.height / 2.0 + tex.quiet);
-        let mut b = [
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        let mut in_front = true;
-        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-            let c = r * Vector3::new(sx * hw, sy * hh, 0.0) + tr;
-            if c.z <= 1e-6 {
-                in_front = false;
-                break;
-            }
-            let (x, y) = (c.x / c.z, c.y / c.z);
-            b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
-        }
-        // Enlarged by far more than rounding can move a corner, far less than a pixel.
-        let m = 1e-6;
-        let window = in_front.then_some([b[0] - m, b[1] + m, b[2] - m, b[3] + m]);
+        let window = image_box(
+            [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                .map(|(sx, sy)| r * Vector3::new(sx * hw, sy * hh, 0.0) + tr),
+        );
         Self { r, tr, tex, window }
     }
 
@@ -130,6 +115,27 @@ struct Texture {
     marker: Option<usize>,
 }
 
+/// The box `[x0, x1, y0, y1]` on the normalised image plane of points in the camera frame, a
+/// little enlarged, or `None` when one is not in front of the camera.
+fn image_box(points: impl IntoIterator<Item = Vector3<f64>>) -> Option<[f64; 4]> {
+    let mut b = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for c in points {
+        if c.z <= 1e-6 {
+            return None;
+        }
+        let (x, y) = (c.x / c.z, c.y / c.z);
+        b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
+    }
+    // Enlarged by far more than rounding can move a corner, far less than a pixel.
+    let m = 1e-6;
+    Some([b[0] - m, b[1] + m, b[2] - m, b[3] + m])
+}
+
 /// An occluding box placed for one frame: `camera_T_box`, half its edges, its grey, and the box
 /// its corners cover on the normalised image plane when all are in front of the camera.
 struct Solid {
@@ -145,25 +151,10 @@ impl Solid {
         let r = *p.rotation.to_rotation_matrix().matrix();
         let tr = p.translation.vector;
         let half = Vector3::from(size) / 2.0;
-        let mut b = [
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        let mut in_front = true;
-        for k in 0..8 {
+        let window = image_box((0..8).map(|k| {
             let s = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
-            let c = r * Vector3::new(s(1) * half.x, s(2) * half.y, s(4) * half.z) + tr;
-            if c.z <= 1e-6 {
-                in_front = false;
-                break;
-            }
-            let (x, y) = (c.x / c.z, c.y / c.z);
-            b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
-        }
-        let m = 1e-6;
-        let window = in_front.then_some([b[0] - m, b[1] + m, b[2] - m, b[3] + m]);
+            r * Vector3::new(s(1) * half.x, s(2) * half.y, s(4) * half.z) + tr
+        }));
         Self {
             r,
             tr,

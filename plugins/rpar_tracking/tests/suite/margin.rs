@@ -6,9 +6,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use nalgebra::{Point3, Vector3};
-use rpar_core::tracking::{
-    PoseFit, StillFrame, TrackSettings, Tracker, tip_covariance, tracking_margin,
-};
+use rpar_core::tracking::{TrackSettings, Tracker, still_frame, tracking_margin};
 use rpar_tracking::FrameSource;
 use rpar_tracking::feed::Processor;
 
@@ -36,11 +34,6 @@ fn the_measured_margin_covers_the_true_tip_errors() {
             .and_then(|m| m.tip)
             .expect("probe tip");
         let base_id = scene.map.base_id().expect("base");
-        let probe_id = scene
-            .map
-            .by_role(rpar_core::tracking::MarkerRole::Probe)
-            .expect("probe")
-            .id;
         let truth = (bench.probe.pose() * Point3::from(Vector3::from(tip_offset))).coords;
         let (mut frames, mut errors) = (Vec::new(), Vec::new());
         let fps = bench.fps;
@@ -61,35 +54,15 @@ fn the_measured_margin_covers_the_true_tip_errors() {
             if frame.time < 0.5 {
                 continue;
             }
-            let fit = |id: u32| {
-                let o = out.observations.iter().find(|o| o.id == id)?;
-                let (object, origin) = scene.map.fit_points(id, &o.used)?;
-                Some((
-                    PoseFit {
-                        camera_t_marker: o.camera_t_marker,
-                        object,
-                        reproj_px: o.reproj_px,
-                    },
-                    origin,
-                ))
-            };
             let k = cam.calibration().k;
-            let fit_covariance = match (fit(base_id), fit(probe_id)) {
-                (Some((b, origin)), Some((p, _))) => tip_covariance(
-                    &b,
-                    &p,
-                    &origin,
-                    &Vector3::from(tip_offset),
-                    k[(0, 0)],
-                    k[(1, 1)],
-                ),
-                _ => None,
-            };
-            frames.push(StillFrame {
+            frames.push(still_frame(
+                &scene.map,
+                &out.observations,
                 tip,
                 camera_t_base,
-                fit_covariance,
-            });
+                k[(0, 0)],
+                k[(1, 1)],
+            ));
             errors.push((tip - truth).norm());
         }
         let m = tracking_margin(&frames, 2.5, 0.0).expect("margin");
