@@ -168,29 +168,8 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, SessionError> {
     }
     file.robot.start_deg = Some(q.iter().map(|v| v.to_degrees()).collect());
     record_registration(world, &model, &mut file);
-    let volume = &world.resource::<CfvVolume>().0;
     let brush = *world.resource::<Brush>();
-    let measured = world
-        .get_resource::<rpar_markers::TrackingErrorMeasurement>()
-        .and_then(|m| m.result.clone())
-        .and_then(Result::ok);
-    file.cfv = if volume.is_empty() && measured.is_none() {
-        None
-    } else {
-        let files = if volume.is_empty() {
-            vec![]
-        } else {
-            let name = format!("{stem}.cfv.json");
-            volume.save(&dir.join(&name))?;
-            vec![name]
-        };
-        Some(CfvSpec {
-            files,
-            strokes: vec![],
-            margins: Some(brush.margins),
-            tracking_measured: measured,
-        })
-    };
+    file.cfv = cfv_spec(world, &brush, &dir, &stem)?;
     let selection = world.resource::<Selection>().clone();
     let deg =
         |q: &rpar_core::Joints| ConfigSpec::Joints(q.iter().map(|v| v.to_degrees()).collect());
@@ -255,6 +234,37 @@ pub fn save(world: &mut World, path: &Path) -> Result<String, SessionError> {
     write_file(path, text.as_bytes())?;
     Scene::load(path).map_err(SessionError::ReadBack)?;
     Ok(format!("saved {}", path.display()))
+}
+
+/// The session's CFV: the volume saved beside the scene, the margins of eq. (3) and the tracking
+/// error measured in the window; `None` when there is neither a volume nor a measurement.
+fn cfv_spec(
+    world: &World,
+    brush: &Brush,
+    dir: &Path,
+    stem: &str,
+) -> Result<Option<CfvSpec>, SessionError> {
+    let volume = &world.resource::<CfvVolume>().0;
+    let measured = world
+        .get_resource::<rpar_markers::TrackingErrorMeasurement>()
+        .and_then(|m| m.result.clone())
+        .and_then(Result::ok);
+    if volume.is_empty() && measured.is_none() {
+        return Ok(None);
+    }
+    let files = if volume.is_empty() {
+        vec![]
+    } else {
+        let name = format!("{stem}.cfv.json");
+        volume.save(&dir.join(&name))?;
+        vec![name]
+    };
+    Ok(Some(CfvSpec {
+        files,
+        strokes: vec![],
+        margins: Some(brush.margins),
+        tracking_measured: measured,
+    }))
 }
 
 /// A registration accepted in the window: the mount it gave and how it was made.

@@ -156,8 +156,12 @@ fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> 
     Ok(map)
 }
 
-/// `rpar track`.
-pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
+/// The frame source `rpar track` was given, its calibration file, and for the synthetic camera
+/// its markers' ids and sizes.
+type Opened = (Box<dyn FrameSource>, CalibrationFile, Vec<(u32, f64)>);
+
+/// Opens the one source given.
+fn open_source(a: &TrackArgs) -> Result<Opened, CliError> {
     let chosen = [
         a.images.is_some(),
         a.video.is_some(),
@@ -172,11 +176,9 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
             "give exactly one source: --images DIR, --video FILE, --device N or --synthetic SCENE",
         ));
     }
-    let mut synthetic_ids = Vec::new();
-    let (source, file): (Box<dyn FrameSource>, CalibrationFile) = if let Some(s) = &a.synthetic {
-        let scene = SyntheticScene::load(s)?;
-        let cam = SyntheticCamera::new(scene)?;
-        synthetic_ids = cam.markers();
+    if let Some(s) = &a.synthetic {
+        let cam = SyntheticCamera::new(SyntheticScene::load(s)?)?;
+        let ids = cam.markers();
         let file = match &a.calib {
             Some(c) => CalibrationFile::load(c)?,
             None => {
@@ -189,36 +191,168 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
                 }
             }
         };
-        (Box::new(cam), file)
+        return Ok((Box::new(cam), file, ids));
+    }
+    let calib_path = a.calib.as_ref().ok_or_else(|| {
+        CliError::bad_input("--calib CAM.yaml is needed for a real camera, video or images")
+    })?;
+    let file = CalibrationFile::load(calib_path)?;
+    let src: Box<dyn FrameSource> = if let Some(d) = &a.images {
+        Box::new(ImageFolder::new(d, 30.0)?)
+    } else if let Some(v) = &a.video {
+        Box::new(CaptureSource::video(v)?)
     } else {
-        let calib_path = a.calib.as_ref().ok_or_else(|| {
-            CliError::bad_input("--calib CAM.yaml is needed for a real camera, video or images")
-        })?;
-        let file = CalibrationFile::load(calib_path)?;
-        let src: Box<dyn FrameSource> = if let Some(d) = &a.images {
-            Box::new(ImageFolder::new(d, 30.0)?)
-        } else if let Some(v) = &a.video {
-            Box::new(CaptureSource::video(v)?)
-        } else {
-            let (res, fps) = a.mode.split_once('@').unwrap_or((&a.mode, "30"));
-            let (w, h) = res.split_once('x').ok_or_else(|| {
-                CliError::bad_input("--mode: expected WIDTHxHEIGHT@FPS, such as 640x480@30")
-            })?;
-            let parse = |s: &str| {
-                s.trim().parse::<f64>().map_err(|_| {
-                    CliError::bad_input("--mode: expected WIDTHxHEIGHT@FPS, such as 640x480@30")
-                })
-            };
-            let dev = a.device.as_deref().unwrap_or("0");
-            Box::new(CaptureSource::camera(
-                dev,
-                parse(w)? as u32,
-                parse(h)? as u32,
-                parse(fps)?,
-            )?)
-        };
-        (src, file)
+        let bad = || CliError::bad_input("--mode: expected WIDTHxHEIGHT@FPS, such as 640x480@30");
+        let (res, fps) = a.mode.split_once('@').unwrap_or((&a.mode, "30"));
+        let (w, h) = res.split_once('x').ok_or_else(bad)?;
+        let parse = |s: &str| s.trim().parse::<f64>().map_err(|_| bad());
+        let dev = a.device.as_deref().unwrap_or("0");
+        Box::new(CaptureSource::camera(
+            dev,
+            parse(w)? as u32,
+            parse(h)? as u32,
+            parse(fps)?,
+        )?)
     };
+    Ok((src, file, Vec::new()))
+}
+
+/// One frame's JSON line: its markers (those outside the map with their corners only), the
+/// boards' poses, the frozen flag and the probe tip.
+fn frame_line(
+    frame: &rpar_core::camera::CameraFrame,
+    tracked: &rpar_core::tracking::TrackedFrame,
+    map_boards: usize,
+) -> Value {
+    let pose_json = |o: &rpar_core::camera::Observation| {
+        let t = o.camera_t_marker.translation.vector;
+        (
+            rvec_from_rotation(&o.camera_t_marker.rotation),
+            [t.x, t.y, t.z],
+        )
+    };
+    let boards: Vec<Value> = frame
+        .observations
+        .iter()
+        .filter_map(|o| {
+            let (used, total) = o.members?;
+            let (rvec, tvec) = pose_json(o);
+            Some(json!({
+                "id": o.id, "rvec": rvec, "tvec": tvec, "markers_used": used, "markers": total,
+                "reproj_px": o.reproj_px, "outline": o.corners,
+            }))
+        })
+        .collect();
+    let mut markers: Vec<Value> = frame
+        .observations
+        .iter()
+        .filter(|o| o.members.is_none())
+        .map(|o| {
+            let base_t = tracked
+                .markers
+                .iter()
+                .find(|m| m.id == o.id)
+                .and_then(|m| m.base_t_marker);
+            let (rvec, tvec) = pose_json(o);
+            json!({
+                "id": o.id, "rvec": rvec, "tvec": tvec, "corners": o.corners,
+                "reproj_px": o.reproj_px, "base_T": base_t.as_ref().map(rows), "in_map": true,
+            })
+        })
+        .collect();
+    markers.extend(
+        frame
+            .unmapped
+            .iter()
+            .map(|(id, corners)| json!({"id": id, "corners": corners, "in_map": false})),
+    );
+    let mut line = json!({
+        "frame": frame.name,
+        "time": frame.time,
+        "markers": markers,
+        "base_frozen": tracked.base_frozen,
+        "probe_tip": tracked.probe_tip.map(<[f64; 3]>::from),
+    });
+    if let Some(obj) = line.as_object_mut() {
+        // One board: its pose or null when unseen; several: a list of those seen.
+        match (map_boards, boards.first()) {
+            (0, _) => {}
+            (1, first) => {
+                obj.insert("board".into(), first.cloned().unwrap_or(Value::Null));
+            }
+            _ => {
+                obj.insert("board".into(), Value::Array(boards));
+            }
+        }
+    }
+    line
+}
+
+/// What `rpar track` counts over the run, for its summary.
+#[derive(Default)]
+struct TrackTally {
+    frames: usize,
+    detections: usize,
+    busy_ms: f64,
+    /// Each observation's (translation, rotation) error against the synthetic truth.
+    errors: Vec<(f64, f64)>,
+    unmapped: BTreeMap<u32, usize>,
+}
+
+impl TrackTally {
+    fn add(&mut self, frame: &rpar_core::camera::CameraFrame) {
+        self.frames += 1;
+        self.detections += frame.observations.len();
+        for o in &frame.observations {
+            if let Some(truth) = frame
+                .truth
+                .as_ref()
+                .and_then(|t| t.iter().find(|(id, _)| *id == o.id))
+            {
+                self.errors
+                    .push(pose::distance(&o.camera_t_marker, &truth.1));
+            }
+        }
+        for (id, _) in &frame.unmapped {
+            *self.unmapped.entry(*id).or_insert(0usize) += 1;
+        }
+    }
+
+    fn summary(&self) -> String {
+        let (frames, detections) = (self.frames, self.detections);
+        let ms = self.busy_ms / frames.max(1) as f64;
+        let mut summary = format!(
+            "rpar track: {frames} frames, {detections} detections, {ms:.2} ms per frame (detection, pose and tracking)"
+        );
+        if !self.errors.is_empty() {
+            let mut t: Vec<f64> = self.errors.iter().map(|e| e.0).collect();
+            let mut r: Vec<f64> = self.errors.iter().map(|e| e.1.to_degrees()).collect();
+            t.sort_by(f64::total_cmp);
+            r.sort_by(f64::total_cmp);
+            summary.push_str(&format!(
+                "; against the synthetic truth: median {:.2} mm, {:.2}°",
+                t[t.len() / 2] * 1e3,
+                r[r.len() / 2]
+            ));
+        }
+        if !self.unmapped.is_empty() {
+            summary.push_str(&format!(
+                "; {} marker(s) seen that are not in the marker map, not tracked: {}",
+                self.unmapped.len(),
+                self.unmapped
+                    .iter()
+                    .map(|(id, n)| format!("id {id} in {n} frame(s)"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        summary
+    }
+}
+
+/// `rpar track`.
+pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
+    let (source, file, synthetic_ids) = open_source(&a)?;
     let (w, h) = source.size();
     if file.size.is_none() {
         eprintln!(
@@ -227,38 +361,21 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         );
     }
     let calib = file.sized(w, h)?;
-    let calib_fx_fy = (calib.k[(0, 0)], calib.k[(1, 1)]);
+    let (fx, fy) = (calib.k[(0, 0)], calib.k[(1, 1)]);
     let map = map_for(&a, &synthetic_ids)?;
-    let processor = Processor::new(calib, map.clone(), false)?;
-    let mut feed = TrackingFeed::from_source(source, processor);
     let map_boards = map.boards.len();
     let still = a.still.as_deref().map(still_stretch).transpose()?;
-    let mut still_frames = Vec::new();
-    let (fx, fy) = (calib_fx_fy.0, calib_fx_fy.1);
+    let mut feed = TrackingFeed::from_source(source, Processor::new(calib, map.clone(), false)?);
     let mut tracker = Tracker::new(map, TrackSettings::default());
-    let mut out = String::new();
-    let (mut frames, mut detections) = (0usize, 0usize);
-    let mut busy_ms = 0.0;
-    let mut errors: Vec<(f64, f64)> = Vec::new();
-    let mut unmapped: BTreeMap<u32, usize> = BTreeMap::new();
+    let (mut out, mut tally, mut still_frames) = (String::new(), TrackTally::default(), Vec::new());
     while let Some(frame) = feed.next_processed()? {
-        frames += 1;
         let started = std::time::Instant::now();
+        tally.add(&frame);
         let camera_poses: BTreeMap<u32, Pose> = frame
             .observations
             .iter()
             .map(|o| (o.id, o.camera_t_marker))
             .collect();
-        for o in &frame.observations {
-            if let Some(truth) = frame
-                .truth
-                .as_ref()
-                .and_then(|t| t.iter().find(|(id, _)| *id == o.id))
-            {
-                errors.push(pose::distance(&o.camera_t_marker, &truth.1));
-            }
-        }
-        detections += frame.observations.len();
         let tracked = tracker.update(&camera_poses, frame.time);
         if let Some((t0, t1)) = still
             && frame.time >= t0
@@ -267,106 +384,15 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         {
             still_frames.push(s);
         }
-        busy_ms += frame.detect_ms + started.elapsed().as_secs_f64() * 1e3;
-        for (id, _) in &frame.unmapped {
-            *unmapped.entry(*id).or_insert(0usize) += 1;
-        }
-        let boards: Vec<Value> = frame
-            .observations
-            .iter()
-            .filter_map(|o| {
-                let (used, total) = o.members?;
-                let t = o.camera_t_marker.translation.vector;
-                Some(json!({
-                    "id": o.id,
-                    "rvec": rvec_from_rotation(&o.camera_t_marker.rotation),
-                    "tvec": [t.x, t.y, t.z],
-                    "markers_used": used,
-                    "markers": total,
-                    "reproj_px": o.reproj_px,
-                    "outline": o.corners,
-                }))
-            })
-            .collect();
-        let mut markers: Vec<Value> = frame
-            .observations
-            .iter()
-            .filter(|o| o.members.is_none())
-            .map(|o| {
-                let base_t = tracked
-                    .markers
-                    .iter()
-                    .find(|m| m.id == o.id)
-                    .and_then(|m| m.base_t_marker);
-                let t = o.camera_t_marker.translation.vector;
-                json!({
-                    "id": o.id,
-                    "rvec": rvec_from_rotation(&o.camera_t_marker.rotation),
-                    "tvec": [t.x, t.y, t.z],
-                    "corners": o.corners,
-                    "reproj_px": o.reproj_px,
-                    "base_T": base_t.as_ref().map(rows),
-                    "in_map": true,
-                })
-            })
-            .collect();
-        markers.extend(
-            frame
-                .unmapped
-                .iter()
-                .map(|(id, corners)| json!({"id": id, "corners": corners, "in_map": false})),
-        );
-        let mut line = json!({
-            "frame": frame.name,
-            "time": frame.time,
-            "markers": markers,
-            "base_frozen": tracked.base_frozen,
-            "probe_tip": tracked.probe_tip.map(<[f64; 3]>::from),
-        });
-        if let Some(obj) = line.as_object_mut() {
-            // One board: its pose or null when unseen; several: a list of those seen.
-            match (map_boards, boards.first()) {
-                (0, _) => {}
-                (1, first) => {
-                    obj.insert("board".into(), first.cloned().unwrap_or(Value::Null));
-                }
-                _ => {
-                    obj.insert("board".into(), Value::Array(boards));
-                }
-            }
-        }
-        out.push_str(&serde_json::to_string(&line)?);
+        tally.busy_ms += frame.detect_ms + started.elapsed().as_secs_f64() * 1e3;
+        out.push_str(&serde_json::to_string(&frame_line(
+            &frame, &tracked, map_boards,
+        ))?);
         out.push('\n');
     }
     write_atomic(&a.out, out.as_bytes())
         .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
-    let ms = busy_ms / frames.max(1) as f64;
-    let mut summary = format!(
-        "rpar track: {frames} frames, {detections} detections, {ms:.2} ms per frame (detection, pose and tracking)"
-    );
-    if !errors.is_empty() {
-        let mut t: Vec<f64> = errors.iter().map(|e| e.0).collect();
-        let mut r: Vec<f64> = errors.iter().map(|e| e.1.to_degrees()).collect();
-        t.sort_by(f64::total_cmp);
-        r.sort_by(f64::total_cmp);
-        summary.push_str(&format!(
-            "; against the synthetic truth: median {:.2} mm, {:.2}°",
-            t[t.len() / 2] * 1e3,
-            r[r.len() / 2]
-        ));
-    }
-    if !unmapped.is_empty() {
-        summary.push_str(&format!(
-            "; {} marker(s) seen that are not in the marker map, not tracked: {}",
-            unmapped.len(),
-            unmapped
-                .iter()
-                .map(|(id, n)| format!("id {id} in {n} frame(s)"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
-    }
-    eprintln!("{summary}");
+    eprintln!("{}", tally.summary());
     if let Some((t0, t1)) = still {
         let m = rpar_core::tracking::tracking_margin(&still_frames, t1 - t0, 0.0)
             .map_err(|e| CliError::no_solution(format!("--still {t0},{t1}: {e}")))?;

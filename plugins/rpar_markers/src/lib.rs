@@ -291,9 +291,9 @@ fn track(
                 MarkerRole::Probe => {
                     probe.base_t_probe = t.base_t_marker;
                     probe.status = t.status;
-                    probe.tip = t
-                        .base_t_marker
-                        .map(|p| (p * nalgebra::Point3::from(probe.tip_offset)).coords);
+                    // The tracker's tip: in the frame the probe stands for (a probe board's
+                    // origin included).
+                    probe.tip = tracked.probe_tip;
                 }
                 _ => {}
             }

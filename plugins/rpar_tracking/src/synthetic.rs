@@ -277,6 +277,134 @@ impl SensorNoise {
     }
 }
 
+/// Four rays a pixel on the normalised image plane, undistorted by OpenCV.
+fn rays(scene: &SyntheticScene, calib: &Calibration) -> Result<Vec<[f64; 2]>, TrackingError> {
+    let (w, h) = (scene.width as usize, scene.height as usize);
+    // Four rays per pixel, undistorted by OpenCV.
+    let offs = [0.25, 0.75];
+    let mut pts: Vector<Point2d> = Vector::with_capacity(w * h * 4);
+    for y in 0..h {
+        for x in 0..w {
+            for oy in offs {
+                for ox in offs {
+                    pts.push(Point2d::new(
+                        x as f64 + ox - 0.5 + 0.5,
+                        y as f64 + oy - 0.5 + 0.5,
+                    ));
+                }
+            }
+        }
+    }
+    // Pixel centres are at integer coordinates in OpenCV; sample at ±0.25 around them.
+    let pts: Vector<Point2d> = pts
+        .iter()
+        .map(|p| Point2d::new(p.x - 0.5, p.y - 0.5))
+        .collect();
+    Ok(if calib.dist.iter().all(|d| *d == 0.0) {
+        let k = calib.k;
+        pts.iter()
+            .map(|p| [(p.x - k[(0, 2)]) / k[(0, 0)], (p.y - k[(1, 2)]) / k[(1, 1)]])
+            .collect()
+    } else {
+        // Iterate further than OpenCV's default of 5, which leaves errors of a fraction of a
+        // pixel at the edges for moderate distortion.
+        let mut und: Vector<Point2d> = Vector::new();
+        let criteria =
+            core::TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 20, 1e-12)?;
+        calib3d::undistort_points_iter(
+            &pts,
+            &mut und,
+            &calib.k_mat()?,
+            &calib.dist_mat()?,
+            &core::no_array(),
+            &core::no_array(),
+            criteria,
+        )?;
+        und.iter().map(|p| [p.x, p.y]).collect()
+    })
+}
+
+/// The cards' textures: each marker's bitmap with its quiet zone, and the ChArUco board.
+fn textures(scene: &SyntheticScene) -> Result<Vec<Texture>, TrackingError> {
+    let dict = crate::detect::dictionary(&scene.dictionary)?;
+    let mut textures = Vec::new();
+    for (i, m) in scene.markers.iter().enumerate() {
+        let cells = dict.marker_size() as usize + 2;
+        let mut img = Mat::default();
+        aruco::draw_marker(&dict, m.id as i32, cells as i32, &mut img, 1)?;
+        let (cols, rows, texels) = texture_from(&img)?;
+        let quiet = m.quiet.unwrap_or(m.size / cells as f64);
+        textures.push(Texture {
+            width: m.size,
+            height: m.size,
+            cols,
+            rows,
+            texels,
+            quiet,
+            marker: Some(i),
+        });
+    }
+    if let Some(b) = &scene.charuco {
+        let mut board = aruco::CharucoBoard::create(
+            b.squares_x as i32,
+            b.squares_y as i32,
+            b.square as f32,
+            b.marker as f32,
+            &dict,
+        )?;
+        let ppsq = 400; // texels of a tenth of a pixel at working distance
+        let mut img = Mat::default();
+        board.draw(
+            Size::new(b.squares_x as i32 * ppsq, b.squares_y as i32 * ppsq),
+            &mut img,
+            0,
+            1,
+        )?;
+        let (cols, rows, texels) = texture_from(&img)?;
+        let (w, h) = (
+            f64::from(b.squares_x) * b.square,
+            f64::from(b.squares_y) * b.square,
+        );
+        textures.push(Texture {
+            width: w,
+            height: h,
+            cols,
+            rows,
+            texels,
+            quiet: b.square * 0.5,
+            marker: None,
+        });
+    }
+    Ok(textures)
+}
+
+/// The scene's background image resized to the frame, when it has one.
+fn background_image(scene: &SyntheticScene) -> Result<Option<Vec<u8>>, TrackingError> {
+    let (w, h) = (scene.width as usize, scene.height as usize);
+    Ok(match &scene.background_image {
+        None => None,
+        Some(p) => {
+            let img = opencv::imgcodecs::imread(p, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
+            if img.empty() {
+                return Err(TrackingError::File {
+                    path: p.clone(),
+                    message: "cannot read the background image".into(),
+                });
+            }
+            let mut r = Mat::default();
+            imgproc::resize(
+                &img,
+                &mut r,
+                Size::new(w as i32, h as i32),
+                0.0,
+                0.0,
+                imgproc::INTER_AREA,
+            )?;
+            Some(r.data_bytes()?.to_vec())
+        }
+    })
+}
+
 /// The synthetic camera.
 pub struct SyntheticCamera {
     scene: SyntheticScene,
@@ -295,123 +423,9 @@ impl SyntheticCamera {
     /// A camera for `scene`.
     pub fn new(scene: SyntheticScene) -> Result<Self, TrackingError> {
         let calib = calibration(&scene);
-        let (w, h) = (scene.width as usize, scene.height as usize);
-        // Four rays per pixel, undistorted by OpenCV.
-        let offs = [0.25, 0.75];
-        let mut pts: Vector<Point2d> = Vector::with_capacity(w * h * 4);
-        for y in 0..h {
-            for x in 0..w {
-                for oy in offs {
-                    for ox in offs {
-                        pts.push(Point2d::new(
-                            x as f64 + ox - 0.5 + 0.5,
-                            y as f64 + oy - 0.5 + 0.5,
-                        ));
-                    }
-                }
-            }
-        }
-        // Pixel centres are at integer coordinates in OpenCV; sample at ±0.25 around them.
-        let pts: Vector<Point2d> = pts
-            .iter()
-            .map(|p| Point2d::new(p.x - 0.5, p.y - 0.5))
-            .collect();
-        let rays: Vec<[f64; 2]> = if calib.dist.iter().all(|d| *d == 0.0) {
-            let k = calib.k;
-            pts.iter()
-                .map(|p| [(p.x - k[(0, 2)]) / k[(0, 0)], (p.y - k[(1, 2)]) / k[(1, 1)]])
-                .collect()
-        } else {
-            // Iterate further than OpenCV's default of 5, which leaves errors of a fraction of a
-            // pixel at the edges for moderate distortion.
-            let mut und: Vector<Point2d> = Vector::new();
-            let criteria = core::TermCriteria::new(
-                core::TermCriteria_COUNT + core::TermCriteria_EPS,
-                20,
-                1e-12,
-            )?;
-            calib3d::undistort_points_iter(
-                &pts,
-                &mut und,
-                &calib.k_mat()?,
-                &calib.dist_mat()?,
-                &core::no_array(),
-                &core::no_array(),
-                criteria,
-            )?;
-            und.iter().map(|p| [p.x, p.y]).collect()
-        };
-        let dict = crate::detect::dictionary(&scene.dictionary)?;
-        let mut textures = Vec::new();
-        for (i, m) in scene.markers.iter().enumerate() {
-            let cells = dict.marker_size() as usize + 2;
-            let mut img = Mat::default();
-            aruco::draw_marker(&dict, m.id as i32, cells as i32, &mut img, 1)?;
-            let (cols, rows, texels) = texture_from(&img)?;
-            let quiet = m.quiet.unwrap_or(m.size / cells as f64);
-            textures.push(Texture {
-                width: m.size,
-                height: m.size,
-                cols,
-                rows,
-                texels,
-                quiet,
-                marker: Some(i),
-            });
-        }
-        if let Some(b) = &scene.charuco {
-            let mut board = aruco::CharucoBoard::create(
-                b.squares_x as i32,
-                b.squares_y as i32,
-                b.square as f32,
-                b.marker as f32,
-                &dict,
-            )?;
-            let ppsq = 400; // texels of a tenth of a pixel at working distance
-            let mut img = Mat::default();
-            board.draw(
-                Size::new(b.squares_x as i32 * ppsq, b.squares_y as i32 * ppsq),
-                &mut img,
-                0,
-                1,
-            )?;
-            let (cols, rows, texels) = texture_from(&img)?;
-            let (w, h) = (
-                f64::from(b.squares_x) * b.square,
-                f64::from(b.squares_y) * b.square,
-            );
-            textures.push(Texture {
-                width: w,
-                height: h,
-                cols,
-                rows,
-                texels,
-                quiet: b.square * 0.5,
-                marker: None,
-            });
-        }
-        let background = match &scene.background_image {
-            None => None,
-            Some(p) => {
-                let img = opencv::imgcodecs::imread(p, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
-                if img.empty() {
-                    return Err(TrackingError::File {
-                        path: p.clone(),
-                        message: "cannot read the background image".into(),
-                    });
-                }
-                let mut r = Mat::default();
-                imgproc::resize(
-                    &img,
-                    &mut r,
-                    Size::new(w as i32, h as i32),
-                    0.0,
-                    0.0,
-                    imgproc::INTER_AREA,
-                )?;
-                Some(r.data_bytes()?.to_vec())
-            }
-        };
+        let rays = rays(&scene, &calib)?;
+        let textures = textures(&scene)?;
+        let background = background_image(&scene)?;
         let noise = SensorNoise::new(scene.seed);
         let tiles = tile_boxes(&rays, scene.width as usize, scene.height as usize);
         Ok(Self {

@@ -303,6 +303,31 @@ fn register_tool(
         });
 }
 
+/// "Measure tracking error": the measurement's state drawn, its buttons sent to the markers
+/// plugin, and a measured `b` taken into the brush.
+fn measure_margin(ui: &mut egui::Ui, t: &mut Tools, brush: &mut Brush) {
+    let view = crate::margin::MarginView {
+        progress: t.margin.progress(),
+        frames: t.margin.frames,
+        result: t.margin.result.as_ref(),
+        current: brush.margins.tracking,
+        probe_live: t.probe.status == rpar_core::tracking::MarkerStatus::Seen
+            && !t.world_state.base_frozen
+            && t.world_state.camera_t_base.is_some(),
+    };
+    for a in crate::margin::margin_panel(ui, &view) {
+        match a {
+            crate::margin::MarginAction::Start => {
+                t.measure.write(rpar_markers::MeasureTrackingError::Start);
+            }
+            crate::margin::MarginAction::Cancel => {
+                t.measure.write(rpar_markers::MeasureTrackingError::Cancel);
+            }
+            crate::margin::MarginAction::Use(b) => brush.margins.tracking = b,
+        }
+    }
+}
+
 /// The CFV panel.
 pub(crate) fn cfv_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
     ui.label(
@@ -333,26 +358,7 @@ pub(crate) fn cfv_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
         Ok(r0) => ui.label(format!("virtual radius r0 = {:.1} mm (eq. 3)", r0 * 1e3)),
         Err(e) => ui.colored_label(RED, e.to_string()),
     };
-    let view = crate::margin::MarginView {
-        progress: t.margin.progress(),
-        frames: t.margin.frames,
-        result: t.margin.result.as_ref(),
-        current: brush.margins.tracking,
-        probe_live: t.probe.status == rpar_core::tracking::MarkerStatus::Seen
-            && !t.world_state.base_frozen
-            && t.world_state.camera_t_base.is_some(),
-    };
-    for a in crate::margin::margin_panel(ui, &view) {
-        match a {
-            crate::margin::MarginAction::Start => {
-                t.measure.write(rpar_markers::MeasureTrackingError::Start);
-            }
-            crate::margin::MarginAction::Cancel => {
-                t.measure.write(rpar_markers::MeasureTrackingError::Cancel);
-            }
-            crate::margin::MarginAction::Use(b) => brush.margins.tracking = b,
-        }
-    }
+    measure_margin(ui, t, &mut brush);
     if brush != *t.brush {
         t.cfv.write(CfvCommand::SetBrush(brush));
     }

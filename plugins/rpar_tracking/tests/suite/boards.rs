@@ -592,3 +592,116 @@ fn a_flip_seen_in_one_marker_does_not_flip_the_board() {
         );
     }
 }
+
+/// The ArUco library's real photograph as a clip: panned 3 px a frame at 30 fps, with a dark
+/// hand-sized block over a third of the board for half a second and then gone. In every frame
+/// the windowed search reports every marker that searching the whole frame reports, markers
+/// coming back from under the block included; and the board is never lost.
+#[test]
+fn on_a_real_image_the_windows_miss_no_marker_the_whole_frame_finds() {
+    use opencv::core::{Rect, Scalar};
+    use rpar_core::tracking::{MarkerMap, MarkerSpec};
+    use rpar_tracking::Frame;
+    use rpar_tracking::feed::Processor;
+    let c = cases().pop().expect("the ArUco library's board");
+    let still = grey(&data(c.image));
+    let layout = c.layout.layout.markers();
+    let markers = layout
+        .iter()
+        .enumerate()
+        .map(|(i, m)| MarkerSpec {
+            id: m.id,
+            role: if i == 0 {
+                MarkerRole::Base
+            } else {
+                MarkerRole::Other
+            },
+            size: 0.039,
+            tip: None,
+        })
+        .collect();
+    let map = MarkerMap {
+        dictionary: c.dict.into(),
+        boards: vec![],
+        markers,
+    };
+    let mut windowed = Processor::new(c.calib.clone(), map.clone(), false).expect("processor");
+    let mut whole = Processor::new(c.calib.clone(), map, false).expect("processor");
+    whole.set_windows(false);
+    let (mut fewer, mut hidden_frames, mut returned) = (0, 0, false);
+    let mut hidden_ids: Vec<u32> = Vec::new();
+    for i in 0..60u64 {
+        // Pan by shifting the image, edge pixels repeated.
+        let shift = (i as f64 * 3.0) % 30.0 - 15.0;
+        let m = Mat::from_slice_2d(&[[1.0f64, 0.0, shift], [0.0, 1.0, 0.0]]).expect("affine");
+        let mut image = Mat::default();
+        opencv::imgproc::warp_affine(
+            &still,
+            &mut image,
+            &m,
+            still.size().expect("size"),
+            opencv::imgproc::INTER_LINEAR,
+            opencv::core::BORDER_REPLICATE,
+            Scalar::all(0.0),
+        )
+        .expect("warp");
+        let hidden = (15..30).contains(&i);
+        if hidden {
+            opencv::imgproc::rectangle(
+                &mut image,
+                Rect::new(200, 150, 110, 260),
+                Scalar::all(60.0),
+                -1,
+                opencv::imgproc::LINE_8,
+                0,
+            )
+            .expect("block");
+        }
+        let frame = Frame {
+            image,
+            name: format!("frame_{i}"),
+            time: i as f64 / 30.0,
+            truth: None,
+        };
+        let a = windowed.process(i, &frame).expect("windowed");
+        let b = whole.process(i, &frame).expect("whole");
+        let ids = |f: &rpar_core::camera::CameraFrame| {
+            f.observations.iter().map(|o| o.id).collect::<Vec<_>>()
+        };
+        let (ia, ib) = (ids(&a), ids(&b));
+        if ib.iter().any(|id| !ia.contains(id)) {
+            fewer += 1;
+            eprintln!("frame {i}: windowed {ia:?}, whole {ib:?}");
+        }
+        if hidden {
+            hidden_frames += 1;
+            hidden_ids = layout
+                .iter()
+                .map(|m| m.id)
+                .filter(|id| !ib.contains(id))
+                .collect();
+        } else if i == 30 {
+            // The markers back from under the block, as the whole frame finds them.
+            let back: Vec<u32> = hidden_ids
+                .iter()
+                .copied()
+                .filter(|id| ib.contains(id))
+                .collect();
+            returned = back.len() >= 5 && back.iter().all(|id| ia.contains(id));
+        }
+    }
+    assert_eq!(fewer, 0, "frames where the windows reported fewer markers");
+    assert!(
+        hidden_frames > 0 && hidden_ids.len() >= 5,
+        "the block hid {hidden_ids:?}"
+    );
+    assert!(
+        returned,
+        "the hidden markers {hidden_ids:?} are back in the first frame"
+    );
+    assert!(
+        windowed.full_searches() < whole.full_searches(),
+        "the windows saved full searches: {} of 60",
+        windowed.full_searches()
+    );
+}
