@@ -17,8 +17,10 @@
 
 mod curves;
 pub mod margin;
+pub mod planner;
 mod plots;
 pub mod register;
+pub mod steps;
 mod tools;
 
 use bevy::camera::RenderTarget;
@@ -37,9 +39,7 @@ use rpar_markers::{
     Marker, MarkerState, MouseProbe, PanelCapture, PointerCaptured, ProbeState, WorldState,
 };
 use rpar_robot::JogFrame;
-use rpar_schedule::{
-    Methodology, Navigate, SessionCommand, SessionStatus, Step, Workflow, WorkflowFacts,
-};
+use rpar_schedule::{Navigate, SessionCommand, SessionStatus, Step, Workflow, WorkflowFacts};
 
 /// Width of the left panel (logical px).
 pub const PANEL_WIDTH: f32 = 250.0;
@@ -283,50 +283,17 @@ fn workflow_panel(
     Ok(())
 }
 
-/// The methodology, its steps (done, here, why not yet) and Back / Next.
+/// The methodology, its steps (done, here, why not yet) and Back / Next, from the workflow's
+/// state; the navigation asked for goes to the workflow plugin.
 fn steps_list(ui: &mut egui::Ui, l: &mut Left, current: Step) {
-    let m = l.workflow.methodology;
-    egui::ComboBox::from_id_salt("methodology")
-        .selected_text(m.title())
-        .width(PANEL_WIDTH - 20.0)
-        .show_ui(ui, |ui| {
-            for o in [Methodology::ClassI, Methodology::ClassII] {
-                if ui.selectable_label(o == m, o.title()).clicked() && o != m {
-                    l.navigate.write(Navigate::Follow(o));
-                }
-            }
-        });
-    for (i, s) in m.steps().iter().enumerate() {
-        let done = l.facts.done(*s);
-        let here = *s == current;
-        let mark = if here {
-            "▶"
-        } else if done {
-            "✔"
-        } else {
-            "•"
-        };
-        let text = egui::RichText::new(format!("{mark} {}. {}", i + 1, s.title()));
-        let text = if here { text.strong() } else { text };
-        let r = ui.selectable_label(here, text);
-        let r = match l.facts.missing(*s) {
-            Some(why) => r.on_hover_text(why),
-            None => r,
-        };
-        if r.clicked() && !here {
-            l.navigate.write(Navigate::Goto(*s));
-        }
-    }
-    ui.horizontal(|ui| {
-        if ui.button("◀ Back").clicked() {
-            l.navigate.write(Navigate::Back);
-        }
-        if ui.button("Next ▶").clicked() {
-            l.navigate.write(Navigate::Next);
-        }
-    });
-    if let Some(why) = &l.workflow.message {
-        ui.colored_label(AMBER, why);
+    let view = steps::StepsView {
+        methodology: l.workflow.methodology,
+        current,
+        facts: &l.facts,
+        message: l.workflow.message.as_deref(),
+    };
+    for n in steps::steps_panel(ui, &view) {
+        l.navigate.write(n);
     }
 }
 

@@ -20,6 +20,7 @@ use rpar_robot::{
 };
 use rpar_schedule::{Navigate, SessionCommand, Step};
 
+use crate::planner::{PlannerAction, PlannerView, planner_controls};
 use crate::{GREEN, RED, UiState, teach_text};
 
 /// What the robot, CFV, selection, planner and playback tools read, and the messages they send:
@@ -542,7 +543,7 @@ fn coarse_setting(ui: &mut egui::Ui, coarse: &mut u32) {
 
 /// The beam search's settings: the paper's switch, k, ε, the neighbourhood, coarse to fine,
 /// threads and what to do when the beam dies (nothing for RRT-Connect).
-fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
+pub(crate) fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
     if let PlannerChoice::Beam {
         k,
         eps_deg,
@@ -625,56 +626,37 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
         .0
         .and_then(|e| t.plans.get(e).ok())
         .unwrap_or((None, false, None, None));
-    let mut settings = t.planner.0.clone();
-    let s = &mut settings;
-    ui.add_enabled_ui(!running, |ui| {
-        let beam = matches!(s.planner, PlannerChoice::Beam { .. });
-        egui::ComboBox::from_label("planner")
-            .selected_text(if beam {
-                "beam search (§3.3)"
-            } else {
-                "RRT-Connect"
-            })
-            .show_ui(ui, |ui| {
-                if ui.selectable_label(beam, "beam search (§3.3)").clicked() && !beam {
-                    s.planner = PlannerChoice::default();
-                }
-                if ui.selectable_label(!beam, "RRT-Connect").clicked() {
-                    s.planner = PlannerChoice::RrtConnect;
-                }
-            });
-        beam_settings(ui, &mut s.planner);
-        planner_limits(ui, s);
-    });
-    if settings != t.planner.0 {
-        t.set_planner.write(SetPlannerSettings(settings));
-    }
-    ui.horizontal(|ui| {
-        if ui
-            .add_enabled(!running, egui::Button::new("Plan"))
-            .clicked()
-        {
-            t.plan.write(PlanCommand::Start);
+    let selection_error = match &t.selection.message {
+        Some(Err(e)) => Some(e.as_str()),
+        _ => None,
+    };
+    let ready = if t.volume.0.is_empty() {
+        Err("paint the CFV first: the planner searches inside it".to_string())
+    } else if t.selection.configurations().is_none() {
+        Err("select a start and a goal configuration first".to_string())
+    } else {
+        Ok(())
+    };
+    let view = PlannerView {
+        settings: &t.planner.0,
+        running,
+        ready,
+        progress,
+        failed: failed.map(|f| (f.leg, f.error.to_string())),
+        selection_error,
+    };
+    for a in planner_controls(ui, &view) {
+        match a {
+            PlannerAction::Settings(s) => {
+                t.set_planner.write(SetPlannerSettings(s));
+            }
+            PlannerAction::Plan => {
+                t.plan.write(PlanCommand::Start);
+            }
+            PlannerAction::Cancel => {
+                t.plan.write(PlanCommand::Cancel);
+            }
         }
-        if running && ui.button("Cancel").clicked() {
-            t.plan.write(PlanCommand::Cancel);
-        }
-    });
-    message(ui, &t.selection.message.clone().filter(|m| m.is_err()));
-    if running && let Some(p) = progress {
-        ui.horizontal(|ui| {
-            ui.spinner();
-            ui.label(format!(
-                "{} · iteration {} · best dist-to-goal {:.2}° · {:.1} s",
-                p.phase,
-                p.iteration,
-                p.best.to_degrees(),
-                p.elapsed
-            ));
-        });
-    }
-    if let Some(f) = failed {
-        ui.colored_label(RED, format!("leg {}: {}", f.leg + 1, f.error));
     }
     if let Some(p) = planned {
         let plan = &p.plan;
@@ -698,7 +680,7 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
 }
 
 /// The limits per leg, the smoothing and the speed.
-fn planner_limits(ui: &mut egui::Ui, s: &mut rpar_core::plan::TaskSettings) {
+pub(crate) fn planner_limits(ui: &mut egui::Ui, s: &mut rpar_core::plan::TaskSettings) {
     egui::Grid::new("limits").show(ui, |ui| {
         ui.label("iterations per leg");
         ui.add(egui::DragValue::new(&mut s.max_iterations).range(10..=1_000_000));

@@ -3,4 +3,6 @@
 //! checked.
 
 mod margin;
+mod planner;
 mod register;
+mod steps;

@@ -1,0 +1,84 @@
+//! The planner's controls: Plan is refused with the reason while there is no CFV or no goal,
+//! and then asks for a plan; while a job runs the settings are locked, Cancel stops it and its
+//! progress shows; a failed leg is named; a changed setting is sent as the whole settings.
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::{NodeT, Queryable};
+use rpar_core::plan::TaskSettings;
+use rpar_schedule::JobProgress;
+use rpar_ui::planner::{PlannerAction, PlannerView, planner_controls};
+
+struct Panel {
+    settings: TaskSettings,
+    running: bool,
+    ready: Result<(), String>,
+    progress: Option<JobProgress>,
+    failed: Option<(usize, String)>,
+    sent: Vec<PlannerAction>,
+}
+
+fn harness(ready: Result<(), String>) -> Harness<'static, Panel> {
+    Harness::new_ui_state(
+        |ui, s: &mut Panel| {
+            let view = PlannerView {
+                settings: &s.settings,
+                running: s.running,
+                ready: s.ready.clone(),
+                progress: s.progress.as_ref(),
+                failed: s.failed.clone(),
+                selection_error: None,
+            };
+            let out = planner_controls(ui, &view);
+            s.sent.extend(out);
+        },
+        Panel {
+            settings: TaskSettings::default(),
+            running: false,
+            ready,
+            progress: None,
+            failed: None,
+            sent: Vec::new(),
+        },
+    )
+}
+
+#[test]
+fn plan_is_refused_without_a_cfv_and_asked_for_with_one() {
+    let mut h = harness(Err(
+        "paint the CFV first: the planner searches inside it".into()
+    ));
+    h.run();
+    assert!(h.get_by_label("Plan").accesskit_node().is_disabled());
+    h.get_by_label_contains("paint the CFV first");
+    h.get_by_label("Plan").click();
+    h.run();
+    assert!(h.state().sent.is_empty(), "{:?}", h.state().sent);
+    h.state_mut().ready = Ok(());
+    h.run();
+    h.get_by_label("Plan").click();
+    h.run();
+    assert_eq!(h.state().sent, vec![PlannerAction::Plan]);
+}
+
+#[test]
+fn a_running_plan_can_be_cancelled_and_a_failed_leg_is_named() {
+    let mut h = harness(Ok(()));
+    h.state_mut().running = true;
+    h.state_mut().progress = Some(JobProgress {
+        iteration: 120,
+        best: 0.1,
+        phase: "leg 1 of 2".into(),
+        elapsed: 0.4,
+        values: vec![],
+    });
+    h.run_steps(4);
+    assert!(h.get_by_label("Plan").accesskit_node().is_disabled());
+    h.get_by_label_contains("leg 1 of 2 · iteration 120 · best dist-to-goal 5.73°");
+    h.get_by_label("Cancel").click();
+    h.run_steps(4);
+    assert_eq!(h.state().sent, vec![PlannerAction::Cancel]);
+    h.state_mut().running = false;
+    h.state_mut().failed = Some((1, "beam exhausted".into()));
+    h.run();
+    h.get_by_label("leg 2: beam exhausted");
+}
