@@ -226,11 +226,14 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     }
     insert_scene(&mut app, scene);
     add_logic(&mut app);
+    // Every mode applies the scene the one way: the session plugin sends the plugins' messages
+    // for it at start-up (`scene_apply::SceneRequests`), as it does on Load.
+    app.insert_resource(scene.clone())
+        .add_plugins(crate::session::SessionPlugin);
     if mode != Mode::Headless {
         // The panels' camera writes the frame out over the AR view.
         app.insert_resource(rpar_camera::ViewOverlaid);
-        app.insert_resource(scene.clone()).add_plugins((
-            crate::session::SessionPlugin,
+        app.add_plugins((
             bevy_egui::EguiPlugin::default(),
             rpar_camera::ArViewPlugin,
             rpar_ui::UiPlugin,

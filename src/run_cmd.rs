@@ -58,11 +58,8 @@ fn headless_app(scene: &Scene) -> App {
     app.insert_resource(TimeUpdateStrategy::ManualDuration(
         std::time::Duration::from_secs_f64(1.0 / 30.0),
     ));
-    app.world_mut()
-        .write_message(rpar_cfv::CfvCommand::Restore {
-            cfv: Box::new(scene.cfv.clone()),
-            brush: rpar::scene_apply::brush_of(scene),
-        });
+    // The scene's CFV, first task and curves come in through the session plugin at start-up,
+    // as in the window.
     app.finish();
     app.cleanup();
     app.update();
