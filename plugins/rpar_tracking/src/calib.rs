@@ -298,106 +298,16 @@ fn file_storage(path: &Path) -> Result<CalibrationFile, TrackingError> {
 /// A ROS `camera_info` YAML calibration, read by its documented layout: top-level keys, and
 /// matrices as `{rows, cols, data: [...]}` in block or flow style.
 fn ros_camera_info(text: &str, path: &Path) -> Result<CalibrationFile, TrackingError> {
-    let err = |line: usize, message: String| TrackingError::File {
-        path: if line > 0 {
-            format!("{}:{line}", path.display())
-        } else {
-            path.display().to_string()
-        },
-        message,
-    };
-    // Top-level keys with the text of their value (the rest of the line and any indented lines
-    // below), and the line each starts on.
-    let mut entries: Vec<(String, String, usize)> = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.split('#').next().unwrap_or("");
-        if line.trim().is_empty() || line.trim() == "---" {
-            continue;
-        }
-        if line.starts_with([' ', '\t']) || line.trim_start().starts_with(']') {
-            match entries.last_mut() {
-                Some(e) => {
-                    e.1.push(' ');
-                    e.1.push_str(line.trim());
-                }
-                None => return Err(err(i + 1, "expected a top-level key".into())),
-            }
-            continue;
-        }
-        let Some((key, value)) = line.split_once(':') else {
-            return Err(err(
-                i + 1,
-                format!("expected 'key: value', found '{}'", line.trim()),
-            ));
-        };
-        entries.push((key.trim().to_string(), value.trim().to_string(), i + 1));
-    }
-    let get = |key: &str| entries.iter().find(|e| e.0 == key);
-    let required = |key: &str| {
-        get(key).ok_or_else(|| err(0, format!("missing '{key}' (a ROS camera_info YAML needs image_width, image_height, camera_matrix, distortion_model and distortion_coefficients)")))
-    };
-    let int = |key: &str| -> Result<u32, TrackingError> {
-        let (_, v, line) = required(key)?;
-        v.parse::<u32>().ok().filter(|v| *v > 0).ok_or_else(|| {
-            err(
-                *line,
-                format!("{key}: expected a positive size in pixels, found '{v}'"),
-            )
-        })
-    };
-    // `{rows: r, cols: c, data: [..]}` or `rows: r cols: c data: [..]` joined from a block.
-    let matrix = |key: &str| -> Result<(usize, usize, Vec<f64>), TrackingError> {
-        let (_, v, line) = required(key)?;
-        let body = v.trim().trim_start_matches('{').trim_end_matches('}');
-        let field = |name: &str| {
-            body.find(&format!("{name}:"))
-                .map(|at| body[at + name.len() + 1..].trim_start())
-        };
-        let count = |name: &str| -> Result<usize, TrackingError> {
-            field(name)
-                .and_then(|rest| {
-                    rest.split(|c: char| !c.is_ascii_digit())
-                        .next()
-                        .and_then(|n| n.parse().ok())
-                })
-                .ok_or_else(|| err(*line, format!("{key}: expected '{name}: N'")))
-        };
-        let data = field("data")
-            .and_then(|rest| rest.strip_prefix('['))
-            .and_then(|rest| rest.split(']').next())
-            .ok_or_else(|| err(*line, format!("{key}: expected 'data: [v, …]'")))?;
-        let values: Result<Vec<f64>, _> = data
-            .split(',')
-            .map(str::trim)
-            .filter(|s| !s.is_empty())
-            .map(str::parse::<f64>)
-            .collect();
-        let values = values.map_err(|e| err(*line, format!("{key}.data: {e}")))?;
-        let (r, c) = (count("rows")?, count("cols")?);
-        if values.len() != r * c {
-            return Err(err(
-                *line,
-                format!(
-                    "{key}: {r}×{c} needs {} values, found {}",
-                    r * c,
-                    values.len()
-                ),
-            ));
-        }
-        Ok((r, c, values))
-    };
-    let (r, c, k) = matrix("camera_matrix")?;
+    let y = RosYaml::parse(text, path)?;
+    let (r, c, k) = y.matrix("camera_matrix")?;
     if (r, c) != (3, 3) {
-        return Err(err(
-            0,
-            format!("camera_matrix: expected 3×3, found {r}×{c}"),
-        ));
+        return Err(y.err(0, format!("camera_matrix: expected 3×3, found {r}×{c}")));
     }
-    let (_, model, line) = required("distortion_model")?;
+    let (_, model, line) = y.required("distortion_model")?;
     let model = model.trim_matches(['"', '\'']);
-    let (r, c, dist) = matrix("distortion_coefficients")?;
+    let (r, c, dist) = y.matrix("distortion_coefficients")?;
     if r != 1 && c != 1 {
-        return Err(err(
+        return Err(y.err(
             0,
             format!("distortion_coefficients: expected a row or a column, found {r}×{c}"),
         ));
@@ -406,14 +316,14 @@ fn ros_camera_info(text: &str, path: &Path) -> Result<CalibrationFile, TrackingE
         "plumb_bob" => dist.len() == 5,
         "rational_polynomial" => dist.len() == 8,
         _ => {
-            return Err(err(
+            return Err(y.err(
                 *line,
                 format!("distortion_model: '{model}', expected plumb_bob or rational_polynomial"),
             ));
         }
     };
     if !fits {
-        return Err(err(
+        return Err(y.err(
             0,
             format!(
                 "distortion_coefficients: {} values for {model}, expected {}",
@@ -426,8 +336,117 @@ fn ros_camera_info(text: &str, path: &Path) -> Result<CalibrationFile, TrackingE
         path: path.to_path_buf(),
         k: Matrix3::from_row_slice(&k),
         dist,
-        size: Some((int("image_width")?, int("image_height")?)),
+        size: Some((y.int("image_width")?, y.int("image_height")?)),
     })
+}
+
+/// A ROS `camera_info` YAML as its top-level keys, each with the text of its value (the rest of
+/// the line and any indented lines below) and the line it starts on.
+struct RosYaml<'a> {
+    entries: Vec<(String, String, usize)>,
+    path: &'a Path,
+}
+
+impl<'a> RosYaml<'a> {
+    fn parse(text: &str, path: &'a Path) -> Result<Self, TrackingError> {
+        let mut y = Self {
+            entries: Vec::new(),
+            path,
+        };
+        for (i, raw) in text.lines().enumerate() {
+            let line = raw.split('#').next().unwrap_or("");
+            if line.trim().is_empty() || line.trim() == "---" {
+                continue;
+            }
+            if line.starts_with([' ', '\t']) || line.trim_start().starts_with(']') {
+                match y.entries.last_mut() {
+                    Some(e) => {
+                        e.1.push(' ');
+                        e.1.push_str(line.trim());
+                    }
+                    None => return Err(y.err(i + 1, "expected a top-level key".into())),
+                }
+                continue;
+            }
+            let Some((key, value)) = line.split_once(':') else {
+                return Err(y.err(
+                    i + 1,
+                    format!("expected 'key: value', found '{}'", line.trim()),
+                ));
+            };
+            y.entries
+                .push((key.trim().to_string(), value.trim().to_string(), i + 1));
+        }
+        Ok(y)
+    }
+
+    /// An error at `line` of the file (0: the file as a whole).
+    fn err(&self, line: usize, message: String) -> TrackingError {
+        TrackingError::File {
+            path: if line > 0 {
+                format!("{}:{line}", self.path.display())
+            } else {
+                self.path.display().to_string()
+            },
+            message,
+        }
+    }
+
+    fn required(&self, key: &str) -> Result<&(String, String, usize), TrackingError> {
+        self.entries.iter().find(|e| e.0 == key).ok_or_else(|| self.err(0, format!("missing '{key}' (a ROS camera_info YAML needs image_width, image_height, camera_matrix, distortion_model and distortion_coefficients)")))
+    }
+
+    fn int(&self, key: &str) -> Result<u32, TrackingError> {
+        let (_, v, line) = self.required(key)?;
+        v.parse::<u32>().ok().filter(|v| *v > 0).ok_or_else(|| {
+            self.err(
+                *line,
+                format!("{key}: expected a positive size in pixels, found '{v}'"),
+            )
+        })
+    }
+
+    /// `{rows: r, cols: c, data: [..]}` or `rows: r cols: c data: [..]` joined from a block.
+    fn matrix(&self, key: &str) -> Result<(usize, usize, Vec<f64>), TrackingError> {
+        let (_, v, line) = self.required(key)?;
+        let body = v.trim().trim_start_matches('{').trim_end_matches('}');
+        let field = |name: &str| {
+            body.find(&format!("{name}:"))
+                .map(|at| body[at + name.len() + 1..].trim_start())
+        };
+        let count = |name: &str| -> Result<usize, TrackingError> {
+            field(name)
+                .and_then(|rest| {
+                    rest.split(|c: char| !c.is_ascii_digit())
+                        .next()
+                        .and_then(|n| n.parse().ok())
+                })
+                .ok_or_else(|| self.err(*line, format!("{key}: expected '{name}: N'")))
+        };
+        let data = field("data")
+            .and_then(|rest| rest.strip_prefix('['))
+            .and_then(|rest| rest.split(']').next())
+            .ok_or_else(|| self.err(*line, format!("{key}: expected 'data: [v, …]'")))?;
+        let values: Result<Vec<f64>, _> = data
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(str::parse::<f64>)
+            .collect();
+        let values = values.map_err(|e| self.err(*line, format!("{key}.data: {e}")))?;
+        let (r, c) = (count("rows")?, count("cols")?);
+        if values.len() != r * c {
+            return Err(self.err(
+                *line,
+                format!(
+                    "{key}: {r}×{c} needs {} values, found {}",
+                    r * c,
+                    values.len()
+                ),
+            ));
+        }
+        Ok((r, c, values))
+    }
 }
 
 /// The result of a ChArUco calibration.

@@ -162,6 +162,44 @@ pub(crate) fn learn_panel(ui: &mut egui::Ui, c: &mut CurveTools, hidden_text: &m
         c.demos.demos.len(),
         c.demos.polyline.len()
     ));
+    learner_settings(ui, c, hidden_text, learning);
+    ui.horizontal(|ui| {
+        if ui
+            .add_enabled(!learning, egui::Button::new("Learn the curve"))
+            .clicked()
+        {
+            c.command.write(CurveCommand::Learn);
+        }
+        if learning && ui.button("Cancel").clicked() {
+            c.command.write(CurveCommand::Cancel);
+        }
+    });
+    message(ui, &c.demos.message.clone().filter(|m| m.is_err()));
+    if learning && let Some(p) = &progress {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label(format!("{} {} · {:.1} s", p.phase, p.iteration, p.elapsed));
+        });
+    }
+    if !history.is_empty() {
+        history_table(ui, &history);
+    }
+    if let Some(CurveFailed::Learn(e)) = &failed {
+        ui.colored_label(RED, e.to_string());
+    }
+    if let Some(l) = &learned {
+        learned_summary(ui, l);
+    }
+}
+
+/// The learner's settings: the hidden sizes tried, the evidence cycles and the
+/// re-parameterisations; locked while it learns.
+fn learner_settings(
+    ui: &mut egui::Ui,
+    c: &mut CurveTools,
+    hidden_text: &mut String,
+    learning: bool,
+) {
     let mut edited = c.settings.clone();
     ui.add_enabled_ui(!learning, |ui| {
         let s = &mut edited.learn;
@@ -199,82 +237,65 @@ pub(crate) fn learn_panel(ui: &mut egui::Ui, c: &mut CurveTools, hidden_text: &m
     if edited != *c.settings {
         c.set_settings.write(SetCurveSettings(edited));
     }
-    ui.horizontal(|ui| {
-        if ui
-            .add_enabled(!learning, egui::Button::new("Learn the curve"))
-            .clicked()
-        {
-            c.command.write(CurveCommand::Learn);
+}
+
+/// The last evidence and re-parameterisation rows, and the SSE over all of them.
+fn history_table(ui: &mut egui::Ui, history: &[rpar_curves::session::HistoryRow]) {
+    egui::Grid::new("history").striped(true).show(ui, |ui| {
+        for h in ["phase", "it", "SSE mm²", "α", "β", "γ"] {
+            ui.strong(h);
         }
-        if learning && ui.button("Cancel").clicked() {
-            c.command.write(CurveCommand::Cancel);
+        ui.end_row();
+        for r in history.iter().rev().take(8).rev() {
+            ui.label(if r.phase == "evidence" {
+                "evid."
+            } else {
+                "repar."
+            });
+            ui.label(format!("{}", r.iteration));
+            ui.label(format!("{:.1}", r.sse * 1e6));
+            ui.label(format!("{:.2e}", r.alpha));
+            ui.label(format!("{:.2e}", r.beta));
+            ui.label(format!("{:.1}", r.gamma));
+            ui.end_row();
         }
     });
-    message(ui, &c.demos.message.clone().filter(|m| m.is_err()));
-    if learning && let Some(p) = &progress {
-        ui.horizontal(|ui| {
-            ui.spinner();
-            ui.label(format!("{} {} · {:.1} s", p.phase, p.iteration, p.elapsed));
-        });
-    }
-    if !history.is_empty() {
-        egui::Grid::new("history").striped(true).show(ui, |ui| {
-            for h in ["phase", "it", "SSE mm²", "α", "β", "γ"] {
-                ui.strong(h);
-            }
-            ui.end_row();
-            for r in history.iter().rev().take(8).rev() {
-                ui.label(if r.phase == "evidence" {
-                    "evid."
-                } else {
-                    "repar."
-                });
-                ui.label(format!("{}", r.iteration));
-                ui.label(format!("{:.1}", r.sse * 1e6));
-                ui.label(format!("{:.2e}", r.alpha));
-                ui.label(format!("{:.2e}", r.beta));
-                ui.label(format!("{:.1}", r.gamma));
-                ui.end_row();
-            }
-        });
-        let points: Vec<[f64; 2]> = history
-            .iter()
-            .enumerate()
-            .map(|(i, r)| [i as f64, (r.sse * 1e6).max(1e-9).log10()])
-            .collect();
-        Plot::new("sse")
-            .height(90.0)
-            .allow_drag(false)
-            .allow_zoom(false)
-            .allow_scroll(false)
-            .y_axis_label("log₁₀ SSE mm²")
-            .show(ui, |p| p.line(Line::new("SSE", points)));
-    }
-    if let Some(CurveFailed::Learn(e)) = &failed {
-        ui.colored_label(RED, e.to_string());
-    }
-    if let Some(l) = &learned {
-        let r = &l.report;
-        ui.colored_label(
-            GREEN,
-            format!(
-                "learned from {} points: {} hidden units, noise σ {:.2} mm",
-                r.points,
-                r.hidden,
-                r.noise_sd * 1e3
-            ),
-        );
-        ui.monospace(format!(
-            "α {:.3e}  β {:.3e}\nγ {:.1}  log evidence {:.1}\nlength {:.0} mm",
-            r.alpha,
-            r.beta,
-            r.gamma,
-            r.log_evidence,
-            l.curve.length() * 1e3
-        ));
-        for rej in &r.rejected {
-            ui.colored_label(RED, format!("demo {} left out: {}", rej.demo, rej.reason));
-        }
+    let points: Vec<[f64; 2]> = history
+        .iter()
+        .enumerate()
+        .map(|(i, r)| [i as f64, (r.sse * 1e6).max(1e-9).log10()])
+        .collect();
+    Plot::new("sse")
+        .height(90.0)
+        .allow_drag(false)
+        .allow_zoom(false)
+        .allow_scroll(false)
+        .y_axis_label("log₁₀ SSE mm²")
+        .show(ui, |p| p.line(Line::new("SSE", points)));
+}
+
+/// The learned curve's figures and the traces left out.
+fn learned_summary(ui: &mut egui::Ui, l: &LearnedPath) {
+    let r = &l.report;
+    ui.colored_label(
+        GREEN,
+        format!(
+            "learned from {} points: {} hidden units, noise σ {:.2} mm",
+            r.points,
+            r.hidden,
+            r.noise_sd * 1e3
+        ),
+    );
+    ui.monospace(format!(
+        "α {:.3e}  β {:.3e}\nγ {:.1}  log evidence {:.1}\nlength {:.0} mm",
+        r.alpha,
+        r.beta,
+        r.gamma,
+        r.log_evidence,
+        l.curve.length() * 1e3
+    ));
+    for rej in &r.rejected {
+        ui.colored_label(RED, format!("demo {} left out: {}", rej.demo, rej.reason));
     }
 }
 
