@@ -132,6 +132,7 @@ fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> 
             },
             size: args.size,
             tip: None,
+            pivot_rms: None,
         })
         .collect();
     for (id, size) in ids {
@@ -364,6 +365,7 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
     let (fx, fy) = (calib.k[(0, 0)], calib.k[(1, 1)]);
     let map = map_for(&a, &synthetic_ids)?;
     let map_boards = map.boards.len();
+    let pivot_rms = map.pivot_rms();
     let still = a.still.as_deref().map(still_stretch).transpose()?;
     let mut feed = TrackingFeed::from_source(source, Processor::new(calib, map.clone(), false)?);
     let mut tracker = Tracker::new(map, TrackSettings::default());
@@ -394,7 +396,7 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
     eprintln!("{}", tally.summary());
     if let Some((t0, t1)) = still {
-        let m = rpar_core::tracking::tracking_margin(&still_frames, t1 - t0, 0.0)
+        let m = rpar_core::tracking::tracking_margin(&still_frames, t1 - t0, pivot_rms)
             .map_err(|e| CliError::no_solution(format!("--still {t0},{t1}: {e}")))?;
         print_json(&json!({ "still": { "from_s": t0, "to_s": t1, "margin": m } }))?;
     }

@@ -43,6 +43,10 @@ pub struct MarkerSpec {
     /// For the probe: the tip (or sphere centre) in the marker frame (m).
     #[serde(default)]
     pub tip: Option<[f64; 3]>,
+    /// For the probe: the RMS residual (m) of the pivot calibration that gave `tip`
+    /// (`rpar pivot`'s `rms_residual`); the measured tracking error adds it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pivot_rms: Option<f64>,
 }
 
 /// The marker map: dictionary and markers.
@@ -189,6 +193,12 @@ impl MarkerMap {
                     format!("id {} appears more than once", m.id),
                 );
             }
+            if m.pivot_rms.is_some_and(|r| !(r.is_finite() && r >= 0.0)) {
+                return invalid(
+                    format!("markers[{i}].pivot_rms"),
+                    "expected the pivot residual in metres, ≥ 0".into(),
+                );
+            }
             if m.role == MarkerRole::Probe && m.tip.is_none() {
                 return invalid(
                     format!("markers[{i}].tip"),
@@ -201,6 +211,13 @@ impl MarkerMap {
 }
 
 impl MarkerMap {
+    /// The probe's pivot residual (m), 0 when the map gives none.
+    pub fn pivot_rms(&self) -> f64 {
+        self.by_role(MarkerRole::Probe)
+            .and_then(|m| m.pivot_rms)
+            .unwrap_or(0.0)
+    }
+
     /// Checks the boards: layouts that check out, board ids and board markers' ids that no other
     /// marker or board of the map uses, a tip for a probe board.
     fn validate_boards(&self) -> Result<(), MapInvalid> {
@@ -852,7 +869,8 @@ pub struct TrackingMargin {
     /// Three times the RMS tip error that the frames' own corner fits imply
     /// ([`tip_covariance`]; m), 0 when the fits were not given.
     pub fit_3sigma: f64,
-    /// The probe's pivot-calibration residual (m), 0 when the tip offset was not calibrated.
+    /// The probe's pivot-calibration residual (m, the map's `pivot_rms`), 0 when the tip offset
+    /// was not calibrated.
     pub pivot_residual: f64,
     /// The sum: eq. (3)'s `b` (m).
     pub b: f64,

@@ -87,7 +87,7 @@ pub(crate) fn measure(
             m.frames = m.collected.len();
         }
         if f.time - t0 >= MEASURE_SECONDS {
-            let result = tracking_margin(&m.collected, f.time - t0, 0.0);
+            let result = tracking_margin(&m.collected, f.time - t0, config.map.pivot_rms());
             m.result = Some(result);
             m.started = None;
             m.collected.clear();

@@ -23,12 +23,14 @@ fn map() -> MarkerMap {
                 role: MarkerRole::Base,
                 size: 0.08,
                 tip: None,
+                pivot_rms: None,
             },
             MarkerSpec {
                 id: 1,
                 role: MarkerRole::Probe,
                 size: 0.05,
                 tip: Some([0.0, 0.0, -0.12]),
+                pivot_rms: None,
             },
         ],
     }
@@ -309,6 +311,7 @@ fn a_board_as_the_base_gives_the_world_frame() {
             role: MarkerRole::Probe,
             size: 0.05,
             tip: Some([0.0, 0.0, -0.12]),
+            pivot_rms: None,
         }],
     };
     m.validate().expect("valid");
@@ -320,6 +323,11 @@ fn a_board_as_the_base_gives_the_world_frame() {
         "{e}"
     );
     m.markers[0].id = 1;
+    m.markers[0].pivot_rms = Some(-0.001);
+    let e = m.validate().expect_err("negative residual");
+    assert_eq!(e.field, "markers[0].pivot_rms", "{e}");
+    m.markers[0].pivot_rms = Some(0.001);
+    assert_eq!(m.pivot_rms(), 0.001);
     let mut skew = board.clone();
     skew.layout = BoardLayout::Markers(vec![rpar_core::board::BoardMarker {
         id: 3,

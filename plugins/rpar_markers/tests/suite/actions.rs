@@ -103,12 +103,14 @@ fn detections_become_the_probe_tip_in_the_base_frame() {
                 role: MarkerRole::Base,
                 size: 0.08,
                 tip: None,
+                pivot_rms: None,
             },
             MarkerSpec {
                 id: 1,
                 role: MarkerRole::Probe,
                 size: 0.04,
                 tip: Some(tip),
+                pivot_rms: None,
             },
         ],
     };

@@ -1,6 +1,5 @@
 //! "Measure tracking error" headless: Start collects three seconds of frames and gives `b` as
-//! the sum of its parts, a still probe's spread is nil and its fits' term is what the core
-//! computes from the same fits; a probe that moves is refused; Cancel drops the measurement.
+//! the sum of its parts (the map's pivot residual among them), a still probe's spread is nil; a probe that moves is refused; Cancel drops the measurement.
 
 use bevy::prelude::*;
 use rpar_camera::{Intrinsics, MarkerObservations, Observation};
@@ -20,12 +19,15 @@ fn app() -> App {
                 role: MarkerRole::Base,
                 size: 0.08,
                 tip: None,
+                pivot_rms: None,
             },
             MarkerSpec {
                 id: 1,
                 role: MarkerRole::Probe,
                 size: 0.05,
                 tip: Some([0.0, 0.0, -0.1]),
+                // The tip from `rpar pivot`, whose residual the margin adds.
+                pivot_rms: Some(0.0015),
             },
         ],
     };
@@ -86,6 +88,7 @@ fn a_still_probe_gives_the_sum_of_its_parts_and_a_moving_one_is_refused() {
     assert!((85..=92).contains(&r.frames), "{} frames", r.frames);
     assert!(r.tip_3sigma < 1e-9 && r.base_jitter_3sigma < 1e-9, "{r:?}");
     assert!(r.fit_3sigma > 1e-3 && r.fit_3sigma < 0.05, "{r:?}");
+    assert_eq!(r.pivot_residual, 0.0015);
     let sum = r.tip_3sigma + r.base_jitter_3sigma + r.fit_3sigma + r.pivot_residual;
     assert!((r.b - sum).abs() < 1e-12);
 

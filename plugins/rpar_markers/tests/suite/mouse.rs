@@ -108,12 +108,14 @@ fn a_drag_starts_where_the_button_went_down_and_keeps_the_tip_under_the_cursor()
                 role: rpar_core::tracking::MarkerRole::Base,
                 size: 0.08,
                 tip: None,
+                pivot_rms: None,
             },
             rpar_core::tracking::MarkerSpec {
                 id: 1,
                 role: rpar_core::tracking::MarkerRole::Probe,
                 size: 0.05,
                 tip: Some(tip),
+                pivot_rms: None,
             },
         ],
     };

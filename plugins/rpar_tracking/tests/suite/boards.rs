@@ -400,6 +400,7 @@ fn occluded_bench(board: bool) -> (rpar_scene::SyntheticBench, rpar_core::tracki
                 role: MarkerRole::Base,
                 size: 0.08,
                 tip: None,
+                pivot_rms: None,
             }],
         }
     };
@@ -618,6 +619,7 @@ fn on_a_real_image_the_windows_miss_no_marker_the_whole_frame_finds() {
             },
             size: 0.039,
             tip: None,
+            pivot_rms: None,
         })
         .collect();
     let map = MarkerMap {

@@ -320,6 +320,7 @@ fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
         role,
         size,
         tip: None,
+        pivot_rms: None,
     };
     let map = MarkerMap {
         dictionary: "DICT_4X4_50".into(),
@@ -502,6 +503,7 @@ fn a_marker_that_comes_back_is_found_in_the_first_frame_it_is_back() {
             role,
             size: 0.07,
             tip: None,
+            pivot_rms: None,
         };
         let map = MarkerMap {
             dictionary: "DICT_4X4_50".into(),
