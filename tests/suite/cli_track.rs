@@ -465,7 +465,7 @@ fn track_still_measures_a_tracking_error_that_covers_the_true_one() {
     let parts: f64 = [
         "tip_3sigma",
         "base_jitter_3sigma",
-        "fit_3sigma",
+        "fit_p99",
         "pivot_residual",
     ]
     .iter()

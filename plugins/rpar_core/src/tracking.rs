@@ -725,7 +725,8 @@ pub struct PoseFit {
     pub camera_t_marker: Pose,
     /// The points fitted, in the marker's frame (m): its four corners, or a board's.
     pub object: Vec<Vector3<f64>>,
-    /// RMS distance (px) between the points seen and their reprojections.
+    /// RMS reprojection error (px) per image coordinate, as OpenCV's `solvePnP` reports it:
+    /// `sqrt(Σ|d|² / 2N)` over the N points.
     pub reproj_px: f64,
 }
 
@@ -781,7 +782,7 @@ fn nudge(pose: &Pose, d: &[f64; 6]) -> Pose {
 }
 
 /// The covariance of a pose fit (in [`nudge`]'s six parameters): the corner noise that its
-/// residual implies, `σ² = N·rms² / (2N − 6)` for N points, through the pinhole projection's
+/// residual implies, `σ² = 2N·rms² / (2N − 6)` for N points (rms per coordinate), through the pinhole projection's
 /// Jacobian, `σ² (JᵀJ)⁻¹`. Corner errors that stay put while the probe is held still (a
 /// bias, which no spread over time shows) still show as a residual.
 fn fit_covariance(fit: &PoseFit, fx: f64, fy: f64) -> Option<nalgebra::Matrix6<f64>> {
@@ -810,7 +811,7 @@ fn fit_covariance(fit: &PoseFit, fx: f64, fy: f64) -> Option<nalgebra::Matrix6<f
             j[(i, c)] = (a - b) / h;
         }
     }
-    let sigma2 = n as f64 * fit.reproj_px.powi(2) / (2 * n - 6).max(1) as f64;
+    let sigma2 = (2 * n) as f64 * fit.reproj_px.powi(2) / (2 * n - 6).max(1) as f64;
     let jtj: nalgebra::Matrix6<f64> = (j.transpose() * &j).fixed_view::<6, 6>(0, 0).into_owned();
     Some(jtj.try_inverse()? * sigma2)
 }
@@ -866,9 +867,9 @@ pub struct TrackingMargin {
     /// The base's own jitter where the probe is: three times the RMS distance, in the camera
     /// frame, of the mean tip carried through each frame's `camera_T_base` from its mean (m).
     pub base_jitter_3sigma: f64,
-    /// Three times the RMS tip error that the frames' own corner fits imply
-    /// ([`tip_covariance`]; m), 0 when the fits were not given.
-    pub fit_3sigma: f64,
+    /// The radius (m) holding 99 % of the tip error that the frames' own corner fits imply
+    /// ([`tip_covariance`]; [`FIT_P99`] times its RMS), 0 when the fits were not given.
+    pub fit_p99: f64,
     /// The probe's pivot-calibration residual (m, the map's `pivot_rms`), 0 when the tip offset
     /// was not calibrated.
     pub pivot_residual: f64,
@@ -901,6 +902,9 @@ pub enum MarginError {
         limit_mm: f64,
     },
 }
+
+/// The radius holding 99 % of a 3D normal error, in units of its RMS radius: √(χ²₃ at 0.99 / 3).
+pub const FIT_P99: f64 = 1.9446;
 
 /// The fewest frames a margin is measured from.
 pub const MARGIN_MIN_FRAMES: usize = 20;
@@ -951,18 +955,20 @@ pub fn tracking_margin(
         .iter()
         .filter_map(|f| f.fit_covariance.map(|c| c.trace().max(0.0)))
         .collect();
-    let fit_3sigma = if fits.is_empty() {
+    // The fits imply a normal error in 3D: 99 % of it lies within 3.37σ of one axis, 1.945
+    // times its RMS radius (√trace).
+    let fit_p99 = if fits.is_empty() {
         0.0
     } else {
-        3.0 * (fits.iter().sum::<f64>() / fits.len() as f64).sqrt()
+        FIT_P99 * (fits.iter().sum::<f64>() / fits.len() as f64).sqrt()
     };
     Ok(TrackingMargin {
         frames: frames.len(),
         seconds,
         tip_3sigma,
         base_jitter_3sigma,
-        fit_3sigma,
+        fit_p99,
         pivot_residual,
-        b: tip_3sigma + base_jitter_3sigma + fit_3sigma + pivot_residual,
+        b: tip_3sigma + base_jitter_3sigma + fit_p99 + pivot_residual,
     })
 }

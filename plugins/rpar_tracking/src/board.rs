@@ -38,7 +38,8 @@ pub struct BoardObservation {
     pub used: Vec<u32>,
     /// How many markers the board has.
     pub total: usize,
-    /// RMS over the corners used of the distance between each corner and its reprojection (px).
+    /// RMS reprojection error (px) per image coordinate over the corners used, as OpenCV's
+    /// `solvePnP` reports a marker's: `sqrt(Σ|d|² / 2N)`.
     pub reproj_px: f64,
     /// The board's outline projected into the image (px), OpenCV's corner order.
     pub outline_px: [[f64; 2]; 4],
@@ -237,7 +238,7 @@ pub fn board_pose(
         tvec: pose.translation.vector.into(),
         used,
         total: g.markers.len(),
-        reproj_px,
+        reproj_px: reproj_px / std::f64::consts::SQRT_2,
         outline_px,
     }))
 }

@@ -62,7 +62,7 @@ pub fn margin_panel(ui: &mut egui::Ui, view: &MarginView) -> Vec<MarginAction> {
                 "tip spread {:.2} mm · base jitter {:.2} mm · corner fits {:.2} mm · pivot {:.2} mm",
                 m.tip_3sigma * 1e3,
                 m.base_jitter_3sigma * 1e3,
-                m.fit_3sigma * 1e3,
+                m.fit_p99 * 1e3,
                 m.pivot_residual * 1e3
             ));
             ui.label(format!(

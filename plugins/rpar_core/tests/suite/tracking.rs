@@ -435,8 +435,8 @@ fn the_fits_tip_covariance_matches_refitting_noisy_corners() {
         fy,
     )
     .expect("covariance");
-    // Four corners, six parameters: σ² = 4·rms²/2.
-    let sigma = reproj * 2f64.sqrt();
+    // Four corners, six parameters, rms per coordinate: σ² = 8·rms²/2.
+    let sigma = reproj * 2.0;
     let mut rng = SplitMix64::new(11);
     let (cb, cp) = (project(&camera_t_base, &ob), project(&camera_t_probe, &op));
     let truth = (camera_t_base.inverse() * camera_t_probe * nalgebra::Point3::from(tip)).coords;

@@ -87,9 +87,9 @@ fn a_still_probe_gives_the_sum_of_its_parts_and_a_moving_one_is_refused() {
     let r = m.result.expect("a result").expect("a margin");
     assert!((85..=92).contains(&r.frames), "{} frames", r.frames);
     assert!(r.tip_3sigma < 1e-9 && r.base_jitter_3sigma < 1e-9, "{r:?}");
-    assert!(r.fit_3sigma > 1e-3 && r.fit_3sigma < 0.05, "{r:?}");
+    assert!(r.fit_p99 > 1e-3 && r.fit_p99 < 0.05, "{r:?}");
     assert_eq!(r.pivot_residual, 0.0015);
-    let sum = r.tip_3sigma + r.base_jitter_3sigma + r.fit_3sigma + r.pivot_residual;
+    let sum = r.tip_3sigma + r.base_jitter_3sigma + r.fit_p99 + r.pivot_residual;
     assert!((r.b - sum).abs() < 1e-12);
 
     // A probe swept 10 cm while it should be still.

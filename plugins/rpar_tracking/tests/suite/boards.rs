@@ -266,7 +266,7 @@ fn cases() -> Vec<Case> {
             opencv: opencv_layout(&grid),
             at_least: 12,
             // MoveIt's test configures this board as 4 markers across and 3 down, which does
-            // not fit the print (42 px RMS against 0.5 px); its expected pose is OpenCV's fit
+            // not fit the print (tens of px against 0.4 px); its expected pose is OpenCV's fit
             // of that layout, and is checked as such.
             expected: Some((
                 moveit_expected(
@@ -343,7 +343,7 @@ fn real_board_poses_agree_with_opencv_and_moveit() {
             "{}: {dt} m, {dr} rad from OpenCV's board pose",
             c.name
         );
-        // The ArUco library's 2011 calibration fits its own views to 0.85 px.
+        // The ArUco library's 2011 calibration fits its own views to 0.85 px (per point).
         assert!(ours.reproj_px < 1.5, "{}: {} px", c.name, ours.reproj_px);
         if let Some((e, fitted)) = c.expected {
             let fit = match &fitted {
@@ -427,9 +427,9 @@ fn occluded_bench(board: bool) -> (rpar_scene::SyntheticBench, rpar_core::tracki
 
 /// A hand over the base: with 70 % or more of the base board's markers covered, the base is
 /// still tracked from the rest, never frozen, within the synthetic accuracy bound (a median of
-/// 3 mm and 1°, as for one 8 cm marker at 0.5 m; measured 0.9 mm and 0.2°) and within 1 mm and
-/// 0.2° of OpenCV's own board pose on the same corners. No frame is off by 1 cm or 2°: the
-/// worst (6.7 mm, 1.5°) are those where the hand's edge runs along a column of markers, which
+/// 3 mm and 1°, as for one 8 cm marker at 0.5 m; measured 0.42 mm and 0.11°) and within 1 mm
+/// and 0.2° of OpenCV's own board pose on the same corners. No frame is off by 1 cm or 2°: the
+/// worst (6.8 mm, 1.4°) are those where the hand's edge runs along a column of markers, which
 /// are then decoded with two corners on the hand's edge; a single such marker is dropped as an
 /// outlier. The single base marker under the same hand freezes the world.
 #[test]
@@ -447,7 +447,7 @@ fn a_hand_over_the_base_board_does_not_freeze_the_world() {
     let layout: Vec<(u32, [[f64; 3]; 4])> = g.markers.iter().map(|m| (m.id, m.corners)).collect();
     let camera_t_board = bench.base_t_camera().expect("view").inverse() * g.origin.inverse();
     let detector = Detector::new("DICT_4X4_50").expect("detector");
-    let mut errors = Vec::new();
+    let (mut errors, mut worst) = (Vec::new(), (0.0f64, 0.0f64));
     for i in 0..frames {
         let frame = cam.next_frame().expect("render").expect("frame");
         let out = processor.process(i, &frame).expect("process");
@@ -467,6 +467,7 @@ fn a_hand_over_the_base_board_does_not_freeze_the_world() {
         let (used, total) = obs.members.expect("a board");
         assert_eq!(total, 12);
         let (dt, dr) = pose::distance(&obs.camera_t_marker, &camera_t_board);
+        worst = (worst.0.max(dt), worst.1.max(dr.to_degrees()));
         if f64::from(used) <= 0.3 * f64::from(total) {
             errors.push((dt, dr.to_degrees()));
         }
@@ -511,10 +512,12 @@ fn a_hand_over_the_base_board_does_not_freeze_the_world() {
     );
     let (mt, mr) = (median(0), median(1));
     eprintln!(
-        "{} of {frames} frames with 70 % or more of the board covered: median {:.2} mm, {:.2}°",
+        "{} of {frames} frames with 70 % or more of the board covered: median {:.2} mm, {:.2}°; worst frame {:.2} mm, {:.2}°",
         errors.len(),
         mt * 1e3,
-        mr
+        mr,
+        worst.0 * 1e3,
+        worst.1
     );
     assert!(
         mt <= 0.003 && mr <= 1.0,

@@ -11,8 +11,8 @@ use rpar_tracking::FrameSource;
 use rpar_tracking::feed::Processor;
 
 /// The measured `b` covers at least 99 % of the true tip errors over the stretch, and is at
-/// most twice their 99th percentile on the default bench (4.9 mm against 2.8 mm, of which the
-/// spread over time is 0.3 mm: the rest stays put while the probe is still, and only the
+/// most twice their 99th percentile on the default bench (4.5 mm against 3.1 mm, of which the
+/// spread over time is 0.4 mm: the rest stays put while the probe is still, and only the
 /// corner fits' residuals show it).
 #[test]
 fn the_measured_margin_covers_the_true_tip_errors() {
@@ -75,7 +75,7 @@ fn the_measured_margin_covers_the_true_tip_errors() {
             m.b * 1e3,
             m.tip_3sigma * 1e3,
             m.base_jitter_3sigma * 1e3,
-            m.fit_3sigma * 1e3,
+            m.fit_p99 * 1e3,
             errors[errors.len() / 2] * 1e3,
             p99 * 1e3,
             errors.len()

@@ -47,7 +47,7 @@ fn measured() -> TrackingMargin {
         seconds: 3.0,
         tip_3sigma: 0.0002,
         base_jitter_3sigma: 0.00013,
-        fit_3sigma: 0.0046,
+        fit_p99: 0.0046,
         pivot_residual: 0.0,
         b: 0.00493,
     }
