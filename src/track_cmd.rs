@@ -87,6 +87,13 @@ pub struct PivotArgs {
     /// The probe marker's id.
     #[arg(long, default_value_t = 1)]
     pub id: u32,
+    /// A marker map to write the result into: with `--write-map`, the probe's `tip` and
+    /// `pivot_rms` (which the measured tracking error adds) are set in a copy of it.
+    #[arg(long, requires = "write_map")]
+    pub map: Option<PathBuf>,
+    /// Where the map with the calibrated tip goes (RON, written atomically).
+    #[arg(long, requires = "map")]
+    pub write_map: Option<PathBuf>,
 }
 
 fn rows(p: &Pose) -> [[f64; 4]; 4] {
@@ -516,9 +523,44 @@ pub fn run_pivot(a: PivotArgs) -> Result<(), CliError> {
     let res = pivot_calibration(&poses).ok_or_else(|| {
         CliError::bad_input(format!("{}: {} poses of marker {}: pivot calibration needs at least 3, rotated about the tip in more than one direction", a.poses.display(), poses.len(), a.id))
     })?;
+    if let (Some(map), Some(out)) = (&a.map, &a.write_map) {
+        write_pivot_map(map, out, a.id, &res)?;
+    }
     print_json(
-        &json!({ "tip": <[f64; 3]>::from(res.tip), "pivot": <[f64; 3]>::from(res.pivot), "rms_residual": res.rms_residual, "poses": poses.len() }),
+        &json!({ "tip": <[f64; 3]>::from(res.tip), "pivot": <[f64; 3]>::from(res.pivot), "rms_residual": res.rms_residual, "poses": poses.len(), "map": a.write_map }),
     )
+}
+
+/// A copy of the marker map at `map` with marker `id`'s tip and pivot residual from `res`,
+/// written to `out`; marker `id` must be the map's probe.
+fn write_pivot_map(
+    map: &std::path::Path,
+    out: &std::path::Path,
+    id: u32,
+    res: &rpar_core::tracking::PivotResult,
+) -> Result<(), CliError> {
+    let mut m = MarkerMap::load(map)?;
+    let Some(spec) = m
+        .markers
+        .iter_mut()
+        .find(|s| s.id == id && s.role == MarkerRole::Probe)
+    else {
+        return Err(CliError::bad_input(format!(
+            "{}: marker {id} is not the map's probe; nothing written",
+            map.display()
+        )));
+    };
+    spec.tip = Some(res.tip.into());
+    spec.pivot_rms = Some(res.rms_residual);
+    let text = ron::ser::to_string_pretty(&m, ron::ser::PrettyConfig::default())
+        .map_err(|e| CliError::Internal(format!("the marker map as RON: {e}")))?;
+    let text = format!(
+        "// {} with the probe's tip from `rpar pivot` (RMS residual {:.2} mm).\n{text}\n",
+        map.display(),
+        res.rms_residual * 1e3
+    );
+    write_atomic(out, text.as_bytes())
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", out.display())))
 }
 
 /// Arguments of `rpar calibrate`.

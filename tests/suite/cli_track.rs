@@ -188,6 +188,49 @@ fn pivot_recovers_the_probe_tip_from_tracked_poses() {
     );
     assert!((got - tip).norm() < 0.005, "tip {got:?}");
     assert!(v["rms_residual"].as_f64().expect("rms") < 0.005);
+    // Written into a copy of the map: the probe's tip and residual, which the measured
+    // tracking error reads; a marker that is not the probe is refused, nothing written.
+    let written = tmp("pivot_map.ron");
+    let (code, _, err) = rpar(&[
+        "pivot",
+        "--poses",
+        &s(&poses),
+        "--id",
+        "1",
+        "--map",
+        &root("assets/markers/default.ron"),
+        "--write-map",
+        &s(&written),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let m = rpar_core::tracking::MarkerMap::load(&written).expect("the written map loads");
+    let probe = m.by_id(1).expect("probe");
+    let t = probe.tip.expect("tip");
+    assert!((Vector3::from(t) - got).norm() < 1e-12, "{t:?}");
+    assert_eq!(Some(m.pivot_rms()), v["rms_residual"].as_f64());
+    let other = tmp("other_probe.ron");
+    std::fs::write(
+        &other,
+        "(dictionary: \"DICT_4X4_50\", markers: [(id: 0, role: base, size: 0.08), (id: 1, role: other, size: 0.05), (id: 5, role: probe, size: 0.05, tip: (0.0, 0.0, -0.1))])",
+    )
+    .expect("write");
+    let refused = tmp("never_map.ron");
+    let (code, _, err) = rpar(&[
+        "pivot",
+        "--poses",
+        &s(&poses),
+        "--id",
+        "1",
+        "--map",
+        &s(&other),
+        "--write-map",
+        &s(&refused),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("marker 1 is not the map's probe") && !refused.exists(),
+        "{err}"
+    );
 }
 
 #[test]
