@@ -123,13 +123,13 @@ fn map_for(args: &TrackArgs, ids: &[(u32, f64)]) -> Result<MarkerMap, CliError> 
             tip: None,
         });
     }
-    let on_board = |id: u32| {
-        boards
-            .iter()
-            .any(|b| b.id == id || b.layout.markers().iter().any(|m| m.id == id))
-    };
+    // The ids the boards use, theirs and their markers'.
+    let on_board: std::collections::BTreeSet<u32> = boards
+        .iter()
+        .flat_map(|b| std::iter::once(b.id).chain(b.layout.markers().into_iter().map(|m| m.id)))
+        .collect();
     let mut markers: Vec<MarkerSpec> = (0..n)
-        .filter(|id| !on_board(*id))
+        .filter(|id| !on_board.contains(id))
         .map(|id| MarkerSpec {
             id,
             role: if id == 0 && boards.is_empty() {
@@ -448,8 +448,7 @@ fn still_frame(
         &frame.observations,
         tracked.probe_tip?,
         tracker.camera_t_base()?,
-        fx,
-        fy,
+        Some((fx, fy)),
     ))
 }
 

@@ -464,14 +464,6 @@ pub fn read_layout(path: &Path) -> Result<Vec<BoardMarker>, LayoutError> {
     }
 }
 
-/// rpar's RON text of a layout.
-pub fn layout_ron(markers: &[BoardMarker]) -> String {
-    let f = LayoutFile {
-        markers: markers.to_vec(),
-    };
-    ron::ser::to_string_pretty(&f, ron::ser::PrettyConfig::default()).unwrap_or_default()
-}
-
 /// Parses the ArUco library's board layout YAML: `aruco_bc_markers:` followed by entries
 /// `{ id:N, corners:[ [x, y, z], [x, y, z], [x, y, z], [x, y, z] ] }`, which may wrap lines.
 pub fn parse_aruco_yaml(text: &str, path: &Path) -> Result<Vec<BoardMarker>, LayoutError> {

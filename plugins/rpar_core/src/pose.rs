@@ -57,6 +57,16 @@ pub fn distance(a: &Pose, b: &Pose) -> (f64, f64) {
     (dp, da)
 }
 
+/// `pose` moved by `d`, in the frame it is given in: a rotation `d[0..3]` (axis × angle) and a
+/// translation `d[3..6]`, the parameters of a pose fit's Jacobian and covariance.
+pub fn perturbed(pose: &Pose, d: &[f64; 6]) -> Pose {
+    let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2]));
+    Pose::from_parts(
+        (pose.translation.vector + Vector3::new(d[3], d[4], d[5])).into(),
+        r * pose.rotation,
+    )
+}
+
 /// The z axis of a pose's rotation (the approach direction of a tool frame).
 pub fn z_axis(pose: &Pose) -> Vector3<f64> {
     pose.rotation * Vector3::z()

@@ -732,14 +732,13 @@ pub struct PoseFit {
 
 /// A still frame from one frame's observations: the tip in B and `camera_T_base` as tracked,
 /// and the covariance that the base's and the probe's fits imply (when both were fitted this
-/// frame; `fx`, `fy` the focal lengths in px).
+/// frame and the focal lengths `(fx, fy)` in px are known).
 pub fn still_frame(
     map: &MarkerMap,
     observations: &[crate::camera::Observation],
     tip: Vector3<f64>,
     camera_t_base: Pose,
-    fx: f64,
-    fy: f64,
+    focal: Option<(f64, f64)>,
 ) -> StillFrame {
     let fit = |id: u32| {
         let o = observations.iter().find(|o| o.id == id)?;
@@ -755,11 +754,12 @@ pub fn still_frame(
     };
     let probe = map.by_role(MarkerRole::Probe);
     let fit_covariance = match (
+        focal,
         map.base_id().and_then(fit),
         probe.and_then(|p| fit(p.id)),
         probe.and_then(|p| p.tip),
     ) {
-        (Some((b, origin)), Some((p, _)), Some(offset)) => {
+        (Some((fx, fy)), Some((b, origin)), Some((p, _)), Some(offset)) => {
             tip_covariance(&b, &p, &origin, &Vector3::from(offset), fx, fy)
         }
         _ => None,
@@ -771,17 +771,7 @@ pub fn still_frame(
     }
 }
 
-/// `pose` moved by `d`: a rotation `d[0..3]` (axis × angle, in the outer frame) and a
-/// translation `d[3..6]`.
-fn nudge(pose: &Pose, d: &[f64; 6]) -> Pose {
-    let r = UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2]));
-    Pose::from_parts(
-        (pose.translation.vector + Vector3::new(d[3], d[4], d[5])).into(),
-        r * pose.rotation,
-    )
-}
-
-/// The covariance of a pose fit (in [`nudge`]'s six parameters): the corner noise that its
+/// The covariance of a pose fit (in [`crate::pose::perturbed`]'s six parameters): the corner noise that its
 /// residual implies, `σ² = 2N·rms² / (2N − 6)` for N points (rms per coordinate), through the pinhole projection's
 /// Jacobian, `σ² (JᵀJ)⁻¹`. Corner errors that stay put while the probe is held still (a
 /// bias, which no spread over time shows) still show as a residual.
@@ -806,7 +796,7 @@ fn fit_covariance(fit: &PoseFit, fx: f64, fy: f64) -> Option<nalgebra::Matrix6<f
     for c in 0..6 {
         let mut d = [0.0; 6];
         d[c] = h;
-        let moved = project(&nudge(&fit.camera_t_marker, &d))?;
+        let moved = project(&crate::pose::perturbed(&fit.camera_t_marker, &d))?;
         for (i, (a, b)) in moved.iter().zip(&base).enumerate() {
             j[(i, c)] = (a - b) / h;
         }
@@ -839,9 +829,9 @@ pub fn tip_covariance(
             let mut d = [0.0; 6];
             d[c] = h;
             let t = if which == 0 {
-                tip_at(&nudge(&cb, &d), &cp)
+                tip_at(&crate::pose::perturbed(&cb, &d), &cp)
             } else {
-                tip_at(&cb, &nudge(&cp, &d))
+                tip_at(&cb, &crate::pose::perturbed(&cp, &d))
             };
             j.set_column(c, &((t - t0) / h));
         }

@@ -78,11 +78,8 @@ pub(crate) fn measure(
         if probe.status == rpar_core::tracking::MarkerStatus::Seen
             && let (Some(tip), Some(camera_t_base)) = (probe.tip, tracker.0.camera_t_base())
         {
-            let (fx, fy) = intrinsics.as_deref().map_or((0.0, 0.0), |k| (k.fx, k.fy));
-            let mut s = still_frame(&config.map, &f.observations, tip, camera_t_base, fx, fy);
-            if intrinsics.is_none() {
-                s.fit_covariance = None;
-            }
+            let focal = intrinsics.as_deref().map(|k| (k.fx, k.fy));
+            let s = still_frame(&config.map, &f.observations, tip, camera_t_base, focal);
             m.collected.push(s);
             m.frames = m.collected.len();
         }

@@ -84,21 +84,33 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-fn default_scene(c: &mut Criterion) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.ron");
-    let Ok(scene) = rpar_scene::Scene::load(&path) else {
-        return;
-    };
+/// A scene of `scenes/` with a synthetic bench: the scene, its camera, its first frame and the
+/// camera's calibration.
+fn first_frame(
+    name: &str,
+) -> Option<(
+    rpar_scene::Scene,
+    rpar_tracking::synthetic::SyntheticCamera,
+    rpar_tracking::Frame,
+    rpar_tracking::Calibration,
+)> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(name);
+    let scene = rpar_scene::Scene::load(&path).ok()?;
     let rpar_scene::CameraConfig::Synthetic(bench) = &scene.file.camera else {
-        return;
+        return None;
     };
-    let Ok(mut cam) = rpar_tracking::bench::camera(bench, &scene.map) else {
-        return;
-    };
-    let Ok(Some(mut frame)) = cam.next_frame() else {
-        return;
-    };
+    let mut cam = rpar_tracking::bench::camera(bench, &scene.map).ok()?;
+    let frame = cam.next_frame().ok()??;
     let calib = rpar_tracking::bench::calibration(bench);
+    Some((scene, cam, frame, calib))
+}
+
+fn default_scene(c: &mut Criterion) {
+    let Some((scene, mut cam, mut frame, calib)) = first_frame("default.ron") else {
+        return;
+    };
     let Ok(classic) = Detector::new(&scene.map.dictionary) else {
         return;
     };
@@ -184,19 +196,9 @@ fn processors(
 /// its first frame), and one board pose from 23 markers of the ArUco library's real photograph.
 fn board_scene(c: &mut Criterion) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let Ok(scene) = rpar_scene::Scene::load(&root.join("../../scenes/board_base.ron")) else {
+    let Some((scene, _, mut frame, calib)) = first_frame("board_base.ron") else {
         return;
     };
-    let rpar_scene::CameraConfig::Synthetic(bench) = &scene.file.camera else {
-        return;
-    };
-    let Ok(mut cam) = rpar_tracking::bench::camera(bench, &scene.map) else {
-        return;
-    };
-    let Ok(Some(mut frame)) = cam.next_frame() else {
-        return;
-    };
-    let calib = rpar_tracking::bench::calibration(bench);
     let mut g = c.benchmark_group("board_scene_640x480");
     processors(&mut g, &calib, &scene.map, &mut frame);
     let data = root.join("tests/data/boards/aruco_board_24");

@@ -80,35 +80,20 @@ fn project(
     Ok(out)
 }
 
-/// OpenCV's camera model with up to five distortion coefficients (k1, k2, p1, p2, k3), in
-/// Rust: the starting poses are scored without a call into OpenCV each.
+/// `object` projected through `pose` on [`Camera`]'s model: the starting poses are scored
+/// without a call into OpenCV each. `None` for a calibration with more than five distortion
+/// coefficients, or a point behind the camera.
 fn project_native(
     object: &Vector<Point3f>,
     pose: &Pose,
     calib: &Calibration,
 ) -> Option<Vec<[f64; 2]>> {
-    if calib.dist.len() > 5 {
-        return None;
-    }
-    let c = |i: usize| calib.dist.get(i).copied().unwrap_or(0.0);
-    let (k1, k2, p1, p2, k3) = (c(0), c(1), c(2), c(3), c(4));
-    let k = &calib.k;
+    let cam = Camera::new(calib)?;
     object
         .iter()
         .map(|p| {
             let x = pose * nalgebra::Point3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
-            if x.z <= 0.0 {
-                return None;
-            }
-            let (a, b) = (x.x / x.z, x.y / x.z);
-            let r2 = a * a + b * b;
-            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-            let xd = a * radial + 2.0 * p1 * a * b + p2 * (r2 + 2.0 * a * a);
-            let yd = b * radial + p1 * (r2 + 2.0 * b * b) + 2.0 * p2 * a * b;
-            Some([
-                k[(0, 0)] * xd + k[(0, 1)] * yd + k[(0, 2)],
-                k[(1, 1)] * yd + k[(1, 2)],
-            ])
+            cam.project(&x.coords)
         })
         .collect()
 }
@@ -284,7 +269,8 @@ fn refine(
     pose_of(&r, &t)
 }
 
-/// OpenCV's camera model with up to five distortion coefficients, for the refinement.
+/// OpenCV's camera model with up to five distortion coefficients (k1, k2, p1, p2, k3), in
+/// Rust, for the starting poses' scores and the refinement.
 struct Camera {
     f: [f64; 5],
     dist: [f64; 5],
@@ -313,33 +299,30 @@ impl Camera {
         t: &Vector3<f64>,
         out: &mut [f64],
     ) -> bool {
-        let [k1, k2, p1, p2, k3] = self.dist;
-        let [fx, s, cx, fy, cy] = self.f;
         for (i, (p, m)) in object.iter().zip(image).enumerate() {
-            let x = r * p + t;
-            if x.z <= 0.0 {
+            let Some(q) = self.project(&(r * p + t)) else {
                 return false;
-            }
-            let (a, b) = (x.x / x.z, x.y / x.z);
-            let r2 = a * a + b * b;
-            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-            let xd = a * radial + 2.0 * p1 * a * b + p2 * (r2 + 2.0 * a * a);
-            let yd = b * radial + p1 * (r2 + 2.0 * b * b) + 2.0 * p2 * a * b;
-            out[2 * i] = fx * xd + s * yd + cx - m[0];
-            out[2 * i + 1] = fy * yd + cy - m[1];
+            };
+            out[2 * i] = q[0] - m[0];
+            out[2 * i + 1] = q[1] - m[1];
         }
         true
     }
-}
 
-/// `pose` moved by `d`: a rotation `d[0..3]` (axis × angle, in the camera frame) and a
-/// translation `d[3..6]` (m).
-fn nudged(pose: &Pose, d: &[f64]) -> Pose {
-    let r = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2]));
-    Pose::from_parts(
-        Translation3::from(pose.translation.vector + Vector3::new(d[3], d[4], d[5])),
-        r * pose.rotation,
-    )
+    /// The pixel of a point in the camera frame, or `None` behind the camera.
+    fn project(&self, x: &Vector3<f64>) -> Option<[f64; 2]> {
+        if x.z <= 0.0 {
+            return None;
+        }
+        let [k1, k2, p1, p2, k3] = self.dist;
+        let [fx, s, cx, fy, cy] = self.f;
+        let (a, b) = (x.x / x.z, x.y / x.z);
+        let r2 = a * a + b * b;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let xd = a * radial + 2.0 * p1 * a * b + p2 * (r2 + 2.0 * a * a);
+        let yd = b * radial + p1 * (r2 + 2.0 * b * b) + 2.0 * p2 * a * b;
+        Some([fx * xd + s * yd + cx, fy * yd + cy])
+    }
 }
 
 /// Levenberg–Marquardt on the native camera model, forward-difference Jacobian.
@@ -377,7 +360,7 @@ fn refine_native(
         for c in 0..6 {
             let mut d = [0.0; 6];
             d[c] = h;
-            if !eval(&nudged(&pose, &d), &mut rc) {
+            if !eval(&rpar_core::pose::perturbed(&pose, &d), &mut rc) {
                 return None;
             }
             for i in 0..n {
@@ -409,7 +392,7 @@ fn refine_native(
                 lambda *= 10.0;
                 continue;
             };
-            let candidate = nudged(&pose, step.as_slice());
+            let candidate = rpar_core::pose::perturbed(&pose, step.as_ref());
             if eval(&candidate, &mut rc) && sq(&rc) < cost {
                 let new_cost = sq(&rc);
                 let done = cost - new_cost < 1e-12 * cost.max(1e-30) || step.norm() < 1e-12;

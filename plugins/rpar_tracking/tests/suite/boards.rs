@@ -32,6 +32,20 @@ fn grey(path: &Path) -> Mat {
     m
 }
 
+/// The detections of `image` that are markers of board `g`.
+fn board_detections(
+    detector: &Detector,
+    image: &Mat,
+    g: &rpar_core::tracking::BoardGeometry,
+) -> Vec<Detection> {
+    detector
+        .detect(image)
+        .expect("detect")
+        .into_iter()
+        .filter(|d| g.index_of(d.id).is_some())
+        .collect()
+}
+
 fn spec(layout: BoardLayout) -> BoardSpec {
     BoardSpec {
         id: 5000,
@@ -298,13 +312,7 @@ fn real_board_poses_agree_with_opencv_and_moveit() {
     for c in cases() {
         let image = grey(&data(c.image));
         let g = c.layout.geometry("board").expect("geometry");
-        let dets: Vec<Detection> = Detector::new(c.dict)
-            .expect("detector")
-            .detect(&image)
-            .expect("detect")
-            .into_iter()
-            .filter(|d| g.index_of(d.id).is_some())
-            .collect();
+        let dets = board_detections(&Detector::new(c.dict).expect("detector"), &image, &g);
         assert!(
             dets.len() >= c.at_least,
             "{}: {} of the board's markers found, expected at least {}",
@@ -477,12 +485,7 @@ fn a_hand_over_the_base_board_does_not_freeze_the_world() {
             dt * 1e3,
             dr.to_degrees()
         );
-        let dets: Vec<Detection> = detector
-            .detect(&frame.image)
-            .expect("detect")
-            .into_iter()
-            .filter(|d| g.index_of(d.id).is_some())
-            .collect();
+        let dets = board_detections(&detector, &frame.image, &g);
         let ours = board_pose(&g, &dets, &calib, None)
             .expect("pose")
             .expect("seen");
@@ -557,13 +560,7 @@ fn a_flip_seen_in_one_marker_does_not_flip_the_board() {
     for c in cases() {
         let image = grey(&data(c.image));
         let g = c.layout.geometry("board").expect("geometry");
-        let dets: Vec<Detection> = Detector::new(c.dict)
-            .expect("detector")
-            .detect(&image)
-            .expect("detect")
-            .into_iter()
-            .filter(|d| g.index_of(d.id).is_some())
-            .collect();
+        let dets = board_detections(&Detector::new(c.dict).expect("detector"), &image, &g);
         let right = board_pose(&g, &dets, &c.calib, None)
             .expect("pose")
             .expect("seen")

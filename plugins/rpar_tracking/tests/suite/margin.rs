@@ -60,8 +60,7 @@ fn the_measured_margin_covers_the_true_tip_errors() {
                 &out.observations,
                 tip,
                 camera_t_base,
-                k[(0, 0)],
-                k[(1, 1)],
+                Some((k[(0, 0)], k[(1, 1)])),
             ));
             errors.push((tip - truth).norm());
         }
