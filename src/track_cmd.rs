@@ -196,6 +196,7 @@ fn open_source(a: &TrackArgs) -> Result<Opened, CliError> {
                     k: c.k,
                     dist: c.dist.clone(),
                     size: Some((c.width, c.height)),
+                    response: c.response,
                 }
             }
         };

@@ -35,7 +35,11 @@ fn photo_folder() -> PathBuf {
 }
 
 /// The photograph's marker corners (px, OpenCV order), checked by eye on 10× crops: each sits
-/// on the outer corner of the printed black square.
+/// on the outer corner of the printed black square. An eye on a crop puts the edge halfway in
+/// grey, which on an sRGB-encoded photo is on the ink's side of halfway in light, where rpar
+/// puts it: on the ChArUco photo, whose truth is the chessboard's geometry, that is 0.5 px (see
+/// the tracking crate's `on_the_real_charuco_photo_the_corners_are_where_the_ink_is`). So the
+/// corners are held to 1.25 px of these picks.
 const CORNERS: [(u32, [[f64; 2]; 4]); 6] = [
     (
         23,
@@ -135,7 +139,7 @@ fn the_tutorial_photo_tracks_all_six_markers_with_opencvs_own_calibration_file()
             let (x, y) = (c[0].as_f64().expect("x"), c[1].as_f64().expect("y"));
             let d = ((x - w[0]).powi(2) + (y - w[1]).powi(2)).sqrt();
             assert!(
-                d < 1.0,
+                d < 1.25,
                 "marker {id} corner {k}: ({x}, {y}) is {d} px from {w:?}"
             );
         }

@@ -11,12 +11,15 @@ use crate::{Calibration, TrackingError};
 
 /// The calibration of the bench's simulated camera.
 pub fn calibration(bench: &SyntheticBench) -> Calibration {
-    Calibration::from_intrinsics(
-        bench.width,
-        bench.height,
-        [bench.fx, bench.fy, bench.cx, bench.cy],
-        &bench.dist,
-    )
+    Calibration {
+        response: crate::Response::Linear,
+        ..Calibration::from_intrinsics(
+            bench.width,
+            bench.height,
+            [bench.fx, bench.fy, bench.cx, bench.cy],
+            &bench.dist,
+        )
+    }
 }
 
 /// The bench's synthetic camera, with the bench as its background.

@@ -11,7 +11,44 @@ use opencv::prelude::*;
 
 use crate::TrackingError;
 
-/// Intrinsics `K`, distortion `(k1, k2, p1, p2[, k3…])` and the image size they belong to.
+/// How a camera's grey levels encode the light that reached it. A real camera writes its frames
+/// sRGB-encoded (about a 2.2 power), so an edge blurred by the lens crosses the grey level
+/// halfway between ink and paper on the ink's side of where the light does: measured on the real
+/// ChArUco photograph, 0.42 px inside the ink. The synthetic camera renders light linearly.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Response {
+    /// The sRGB curve (IEC 61966-2-1): real cameras and image files.
+    #[default]
+    Srgb,
+    /// Grey proportional to light: the synthetic camera.
+    Linear,
+}
+
+impl Response {
+    /// Light (0–1) from a grey level (0–255).
+    pub fn light(self, grey: f64) -> f64 {
+        let v = (grey / 255.0).clamp(0.0, 1.0);
+        match self {
+            Self::Linear => v,
+            Self::Srgb if v <= 0.04045 => v / 12.92,
+            Self::Srgb => ((v + 0.055) / 1.055).powf(2.4),
+        }
+    }
+
+    /// The grey level (0–255) of light `l` (0–1).
+    pub fn grey(self, l: f64) -> f64 {
+        let l = l.clamp(0.0, 1.0);
+        255.0
+            * match self {
+                Self::Linear => l,
+                Self::Srgb if l <= 0.003_130_8 => 12.92 * l,
+                Self::Srgb => 1.055 * l.powf(1.0 / 2.4) - 0.055,
+            }
+    }
+}
+
+/// Intrinsics `K`, distortion `(k1, k2, p1, p2[, k3…])`, the image size they belong to, and how
+/// the camera encodes light.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Calibration {
     /// Camera matrix.
@@ -22,6 +59,8 @@ pub struct Calibration {
     pub width: u32,
     /// Image height (px).
     pub height: u32,
+    /// How the frames' grey levels encode light (sRGB unless the camera is synthetic).
+    pub response: Response,
 }
 
 impl Calibration {
@@ -44,6 +83,7 @@ impl Calibration {
             dist: vec![0.0; 5],
             width,
             height,
+            response: Response::Srgb,
         }
     }
 
@@ -61,6 +101,7 @@ impl Calibration {
             dist,
             width,
             height,
+            response: Response::Srgb,
         }
     }
 
@@ -117,6 +158,9 @@ impl Calibration {
             if let Some(r) = rms {
                 opencv::core::write_f64(&mut fs, "avg_reprojection_error", r)?;
             }
+            if self.response == Response::Linear {
+                opencv::core::write_str(&mut fs, "response", "linear")?;
+            }
             fs.release()?;
         }
         std::fs::rename(&tmp, path).map_err(|e| TrackingError::File {
@@ -138,6 +182,9 @@ pub struct CalibrationFile {
     pub dist: Vec<f64>,
     /// `(image_width, image_height)`, when the file has them.
     pub size: Option<(u32, u32)>,
+    /// The camera's response (`response: linear` in the file for the synthetic camera's; sRGB,
+    /// as real cameras write their frames, when the file does not say).
+    pub response: Response,
 }
 
 impl CalibrationFile {
@@ -187,6 +234,7 @@ impl CalibrationFile {
             dist: self.dist.clone(),
             width,
             height,
+            response: self.response,
         };
         if let Some((w, h)) = self.size {
             Calibration {
@@ -287,11 +335,26 @@ fn file_storage(path: &Path) -> Result<CalibrationFile, TrackingError> {
             ));
         }
     };
+    let node = fs.get("response")?;
+    let response = if node.empty()? {
+        Response::Srgb
+    } else {
+        match node.to_string()?.as_str() {
+            "srgb" => Response::Srgb,
+            "linear" => Response::Linear,
+            other => {
+                return Err(err(format!(
+                    "response: expected srgb or linear, found '{other}'"
+                )));
+            }
+        }
+    };
     Ok(CalibrationFile {
         path: path.to_path_buf(),
         k: km,
         dist,
         size,
+        response,
     })
 }
 
@@ -337,6 +400,7 @@ fn ros_camera_info(text: &str, path: &Path) -> Result<CalibrationFile, TrackingE
         k: Matrix3::from_row_slice(&k),
         dist,
         size: Some((y.int("image_width")?, y.int("image_height")?)),
+        response: Response::Srgb,
     })
 }
 
@@ -893,6 +957,7 @@ fn solve(views: Views) -> Result<Fit, TrackingError> {
             dist: dv,
             width: w as u32,
             height: h as u32,
+            response: Response::Srgb,
         },
         rms,
         views: per_view,

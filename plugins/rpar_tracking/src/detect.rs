@@ -11,7 +11,7 @@ use rpar_core::pose::Pose;
 use rpar_core::tracking::{choose_ippe, rotation_from_rvec};
 use serde::Serialize;
 
-use crate::{Calibration, TrackingError};
+use crate::{Calibration, Response, TrackingError};
 
 /// The dictionaries rpar accepts, by OpenCV name.
 pub const DICTIONARIES: &[(&str, PREDEFINED_DICTIONARY_NAME)] = &[
@@ -98,6 +98,8 @@ pub struct Detector {
     params: Ptr<DetectorParameters>,
     /// Refine each marker's corners in a window scaled with its size ([`refine_window`]).
     subpix: bool,
+    /// How the images' grey levels encode light, for locating the ink's edges.
+    response: Response,
 }
 
 /// The half-size (px) of the sub-pixel corner window for a marker whose shortest side is
@@ -124,6 +126,7 @@ impl Detector {
             dict,
             params,
             subpix: true,
+            response: Response::Srgb,
         })
     }
 
@@ -140,6 +143,7 @@ impl Detector {
             dict,
             params,
             subpix: false,
+            response: Response::Srgb,
         })
     }
 
@@ -162,6 +166,14 @@ impl Detector {
         d.params
             .set_min_marker_length_ratio_original_img(tau_i as f32);
         Ok(d)
+    }
+
+    /// The detector for images whose grey levels encode light by `response` (sRGB, as real
+    /// cameras write them, unless told otherwise).
+    #[must_use]
+    pub fn with_response(mut self, response: Response) -> Self {
+        self.response = response;
+        self
     }
 
     /// The dictionary.
@@ -221,7 +233,7 @@ impl Detector {
             }
             if let Some(g) = &grey {
                 refine_corners(g, &mut c, bits)?;
-                refine_by_edges(g, &mut c, bits)?;
+                refine_by_edges(g, &mut c, bits, self.response)?;
             }
             let mut cs = [[0.0; 2]; 4];
             for (k, p) in c.iter().enumerate() {
@@ -325,7 +337,12 @@ const PROFILE_MAX: usize = 20;
 /// crossing between the ink and paper levels of the profile across the side, and the line
 /// fitted to the crossings. `None` when the side has too little contrast or too few crossings
 /// (a hand over it, the image's edge).
-fn edge_line(px: &Pixels<'_>, a: [f64; 2], b: [f64; 2], cell: f64) -> Option<([f64; 2], [f64; 2])> {
+fn edge_line(
+    px: &Pixels<'_>,
+    (a, b): ([f64; 2], [f64; 2]),
+    cell: f64,
+    response: Response,
+) -> Option<([f64; 2], [f64; 2])> {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len = dx.hypot(dy);
     if len < 8.0 {
@@ -363,7 +380,8 @@ fn edge_line(px: &Pixels<'_>, a: [f64; 2], b: [f64; 2], cell: f64) -> Option<([f
         if paper - ink < EDGE_CONTRAST {
             continue;
         }
-        let level = 0.5 * (ink + paper);
+        // Halfway in light, not in grey: where a blurred edge's light crosses half.
+        let level = response.grey(0.5 * (response.light(ink) + response.light(paper)));
         // The crossing nearest the detected side.
         let mut best: Option<f64> = None;
         for i in 0..steps {
@@ -408,13 +426,19 @@ fn meet(l1: ([f64; 2], [f64; 2]), l2: ([f64; 2], [f64; 2])) -> Option<[f64; 2]> 
     Some([p[0] + d[0] * t, p[1] + d[1] * t])
 }
 
-/// The corners where the ink is: each side of the black border located where the grey level
-/// crosses halfway between ink and paper (unbiased for a symmetric blur, which a corner
+/// The corners where the ink is: each side of the black border located where the light crosses
+/// halfway between ink and paper (the grey levels decoded by the camera's [`Response`]; unbiased
+/// for a symmetric blur, which a corner
 /// refinement is not: on the synthetic bench it left the corners 0.1–0.5 px inside the ink, the
 /// markers smaller and their poses 0.5–1 % too far), and each corner where two sides meet. A
 /// corner stays where it was when either of its sides cannot be located, or when it would move
 /// by more than half a cell.
-fn refine_by_edges(grey: &Mat, c: &mut Vector<Point2f>, bits: u32) -> Result<(), TrackingError> {
+fn refine_by_edges(
+    grey: &Mat,
+    c: &mut Vector<Point2f>,
+    bits: u32,
+    response: Response,
+) -> Result<(), TrackingError> {
     if grey.typ() != opencv::core::CV_8UC1 {
         return Ok(());
     }
@@ -439,7 +463,7 @@ fn refine_by_edges(grey: &Mat, c: &mut Vector<Point2f>, bits: u32) -> Result<(),
         .fold(f64::INFINITY, f64::min);
     let cell = side / f64::from(bits.max(3));
     let lines: Vec<Option<_>> = (0..4)
-        .map(|k| edge_line(&px, p[k], p[(k + 1) % 4], cell))
+        .map(|k| edge_line(&px, (p[k], p[(k + 1) % 4]), cell, response))
         .collect();
     for k in 0..4 {
         // Corner k is where side k−1 (into it) and side k (out of it) meet.

@@ -158,7 +158,7 @@ impl Processor {
     /// A processor for frames of `calib`'s size; with `display` it also converts each frame to
     /// undistorted RGBA for drawing.
     pub fn new(calib: Calibration, map: MarkerMap, display: bool) -> Result<Self, TrackingError> {
-        let detector = Detector::new(&map.dictionary)?;
+        let detector = Detector::new(&map.dictionary)?.with_response(calib.response);
         let undistort = if display && calib.dist.iter().any(|d| *d != 0.0) {
             let k = calib.k_mat()?;
             let d = calib.dist_mat()?;

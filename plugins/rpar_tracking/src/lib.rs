@@ -15,7 +15,7 @@ pub mod handeye;
 pub mod source;
 pub mod synthetic;
 
-pub use calib::Calibration;
+pub use calib::{Calibration, Response};
 pub use detect::{Detection, Detector, MarkerObservation};
 pub use source::{Frame, FrameSource};
 

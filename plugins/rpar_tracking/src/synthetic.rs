@@ -25,12 +25,15 @@ pub use rpar_scene::synthetic::{
 
 /// The calibration of a synthetic scene's simulated camera.
 pub fn calibration(scene: &SyntheticScene) -> Calibration {
-    Calibration::from_intrinsics(
-        scene.width,
-        scene.height,
-        [scene.fx, scene.fy, scene.cx, scene.cy],
-        &scene.dist,
-    )
+    Calibration {
+        response: crate::Response::Linear,
+        ..Calibration::from_intrinsics(
+            scene.width,
+            scene.height,
+            [scene.fx, scene.fy, scene.cx, scene.cy],
+            &scene.dist,
+        )
+    }
 }
 
 /// A card placed for one frame: its rotation and translation in the camera frame, and, when the

@@ -454,7 +454,9 @@ fn a_hand_over_the_base_board_does_not_freeze_the_world() {
     let g = map.boards[0].geometry("boards[0]").expect("geometry");
     let layout: Vec<(u32, [[f64; 3]; 4])> = g.markers.iter().map(|m| (m.id, m.corners)).collect();
     let camera_t_board = bench.base_t_camera().expect("view").inverse() * g.origin.inverse();
-    let detector = Detector::new("DICT_4X4_50").expect("detector");
+    let detector = Detector::new("DICT_4X4_50")
+        .expect("detector")
+        .with_response(calib.response);
     let (mut errors, mut worst) = (Vec::new(), (0.0f64, 0.0f64));
     for i in 0..frames {
         let frame = cam.next_frame().expect("render").expect("frame");
@@ -706,4 +708,265 @@ fn on_a_real_image_the_windows_miss_no_marker_the_whole_frame_finds() {
         "the windows saved full searches: {} of 60",
         windowed.full_searches()
     );
+}
+
+/// A plane homography applied to a point.
+fn apply(h: &[[f64; 3]; 3], x: f64, y: f64) -> [f64; 2] {
+    let w = h[2][0] * x + h[2][1] * y + h[2][2];
+    [
+        (h[0][0] * x + h[0][1] * y + h[0][2]) / w,
+        (h[1][0] * x + h[1][1] * y + h[1][2]) / w,
+    ]
+}
+
+/// Points in undistorted pixels (OpenCV's iterative undistortion, reprojected with `K`).
+fn undistorted(calib: &Calibration, pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let src: Vector<Point2f> = pts
+        .iter()
+        .map(|p| Point2f::new(p[0] as f32, p[1] as f32))
+        .collect();
+    let mut out: Vector<Point2f> = Vector::new();
+    let criteria = opencv::core::TermCriteria::new(
+        opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS,
+        40,
+        1e-10,
+    )
+    .expect("criteria");
+    let k = calib.k_mat().expect("k");
+    opencv::calib3d::undistort_points_iter(
+        &src,
+        &mut out,
+        &k,
+        &calib.dist_mat().expect("d"),
+        &opencv::core::no_array(),
+        &k,
+        criteria,
+    )
+    .expect("undistort");
+    out.iter()
+        .map(|p| [f64::from(p.x), f64::from(p.y)])
+        .collect()
+}
+
+/// Each marker's corners from OpenCV 4.6's own sub-pixel refinement (a fixed 5 px window).
+fn opencv_subpix_corners(image: &Mat, dict_name: &str) -> Vec<Detection> {
+    let dict = dictionary(dict_name).expect("dict");
+    let mut params = aruco::DetectorParameters::create().expect("params");
+    params.set_corner_refinement_method(aruco::CORNER_REFINE_SUBPIX);
+    let mut corners: Vector<Vector<Point2f>> = Vector::new();
+    let mut ids: Vector<i32> = Vector::new();
+    let mut rejected: Vector<Vector<Point2f>> = Vector::new();
+    aruco::detect_markers(image, &dict, &mut corners, &mut ids, &params, &mut rejected)
+        .expect("detect");
+    ids.iter()
+        .zip(corners.iter())
+        .map(|(id, c)| {
+            let mut cs = [[0.0; 2]; 4];
+            for (k, p) in c.iter().enumerate().take(4) {
+                cs[k] = [f64::from(p.x), f64::from(p.y)];
+            }
+            Detection {
+                id: id as u32,
+                corners: cs,
+            }
+        })
+        .collect()
+}
+
+/// On the real ChArUco photograph, the markers' corners sit where the ink's outer corners are.
+/// The truth is independent of the markers: the board's chessboard corners (saddle points,
+/// found by OpenCV's ChArUco interpolation and `cornerSubPix`), undistorted, give the board's
+/// homography, which places each marker's printed outer corners in the image. rpar's corners
+/// are within 1 px of them and on average neither inside nor outside the ink. Two faults are
+/// measured beside it: OpenCV 4.6's fixed 5 px refinement window, which reaches into the bits
+/// of these 29 px markers, and edges located halfway in grey rather than in light (the photo's
+/// grey is sRGB-encoded), each of which pulls the corners into the ink.
+#[test]
+fn on_the_real_charuco_photo_the_corners_are_where_the_ink_is() {
+    let case = cases()
+        .into_iter()
+        .find(|c| c.name.contains("ChArUco"))
+        .expect("the ChArUco case");
+    let image = grey(&data(case.image));
+    let dict = dictionary(case.dict).expect("dict");
+    let board = aruco::CharucoBoard::create(5, 7, 0.02816, 0.0176, &dict).expect("charuco");
+    // The chessboard corners, from the contour corners (no marker refinement at all).
+    let contour = Detector::for_board(case.dict)
+        .expect("detector")
+        .detect(&image)
+        .expect("detect");
+    let mc: Vector<Vector<Point2f>> = contour
+        .iter()
+        .map(|d| {
+            d.corners
+                .iter()
+                .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
+                .collect()
+        })
+        .collect();
+    let mi: Vector<i32> = contour.iter().map(|d| d.id as i32).collect();
+    let (mut cc, mut ci): (Vector<Point2f>, Vector<i32>) = (Vector::new(), Vector::new());
+    let n = aruco::interpolate_corners_charuco_def(&mc, &mi, &image, &board, &mut cc, &mut ci)
+        .expect("interpolate");
+    assert!(n >= 16, "{n} chessboard corners found");
+    let chess = board.chessboard_corners();
+    let img: Vec<[f64; 2]> = cc
+        .iter()
+        .map(|p| [f64::from(p.x), f64::from(p.y)])
+        .collect();
+    let und = undistorted(&case.calib, &img);
+    let src: Vector<opencv::core::Point2d> = ci
+        .iter()
+        .map(|i| {
+            let p = chess.get(i as usize).expect("corner");
+            opencv::core::Point2d::new(f64::from(p.x), f64::from(p.y))
+        })
+        .collect();
+    let dst: Vector<opencv::core::Point2d> = und
+        .iter()
+        .map(|p| opencv::core::Point2d::new(p[0], p[1]))
+        .collect();
+    // A homography fitted to the chessboard corners near a point of the board (within 1.6
+    // squares, so at least the four around its square), which absorbs what the lens model
+    // leaves over the whole board.
+    let square = 0.02816;
+    let homography = |near: [f64; 2]| {
+        let (s, d): (Vector<opencv::core::Point2d>, Vector<opencv::core::Point2d>) = src
+            .iter()
+            .zip(dst.iter())
+            .filter(|(p, _)| (p.x - near[0]).hypot(p.y - near[1]) < 1.6 * square)
+            .unzip();
+        if s.len() < 4 {
+            return None;
+        }
+        let h = opencv::calib3d::find_homography(&s, &d, &mut Mat::default(), 0, 3.0)
+            .expect("homography");
+        let hv = |r: i32, c: i32| *h.at_2d::<f64>(r, c).expect("f64");
+        let m = [0, 1, 2].map(|r| [0, 1, 2].map(|c| hv(r, c)));
+        let fit = s
+            .iter()
+            .zip(d.iter())
+            .map(|(p, q)| {
+                let y = apply(&m, p.x, p.y);
+                (y[0] - q.x).hypot(y[1] - q.y)
+            })
+            .fold(0.0, f64::max);
+        Some((m, fit))
+    };
+    let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let layout = &case.opencv;
+    // Each method's corners against the printed ones: (largest, mean) error in px, and the mean
+    // signed offset towards the marker's centre (positive: inside the ink).
+    // Each marker's printed corners in the image, its homography's fit, and where the image
+    // points of its found corners lie on the board.
+    let marker = |d: &Detection| {
+        let (_, obj) = layout.iter().find(|(id, _)| *id == d.id)?;
+        let centre = [0, 1].map(|k| obj.iter().map(|p| p[k]).sum::<f64>() / 4.0);
+        let (h, fit) = homography(centre)?;
+        let inv = nalgebra::Matrix3::from_fn(|r, c| h[r][c]).try_inverse()?;
+        let inv = [0, 1, 2].map(|r| [0, 1, 2].map(|c| inv[(r, c)]));
+        let found = undistorted(&case.calib, &d.corners);
+        let on_board: Vec<[f64; 2]> = found.iter().map(|p| apply(&inv, p[0], p[1])).collect();
+        Some((obj, h, fit, found, on_board))
+    };
+    // The print's own offset of the markers in their squares (the board image's pixel
+    // rounding), common to every marker: the mean offset of the markers' centres on the board,
+    // from OpenCV's contour corners (a centre does not move when a marker shrinks or grows).
+    let (mut print, mut n) = ([0.0f64, 0.0], 0.0f64);
+    for d in &contour {
+        if let Some((obj, _, _, _, on_board)) = marker(d) {
+            for k in 0..2 {
+                print[k] += (0..4).map(|i| on_board[i][k] - obj[i][k]).sum::<f64>() / 4.0;
+            }
+            n += 1.0;
+        }
+    }
+    let print = print.map(|v| v / n.max(1.0));
+    // Each method's corners against the printed ones: (largest, mean) error in px, the mean
+    // signed offset towards the marker's centre (positive: inside the ink), the homographies' fit.
+    let errors = |dets: &[Detection]| {
+        let (mut worst, mut sum, mut inward, mut count, mut fit) = (0.0f64, 0.0, 0.0, 0.0, 0.0f64);
+        for d in dets {
+            let Some((obj, h, f, found, _)) = marker(d) else {
+                continue;
+            };
+            fit = fit.max(f);
+            let truth: Vec<[f64; 2]> = obj
+                .iter()
+                .map(|p| apply(&h, p[0] + print[0], p[1] + print[1]))
+                .collect();
+            let centre = [0, 1].map(|k| truth.iter().map(|p| p[k]).sum::<f64>() / 4.0);
+            for (found, t) in found.iter().zip(&truth) {
+                let e = dist(*found, *t);
+                worst = worst.max(e);
+                sum += e;
+                inward += dist(*t, centre) - dist(*found, centre);
+                count += 1.0;
+            }
+        }
+        (worst, sum / count, inward / count, fit)
+    };
+    let ours = Detector::new(case.dict)
+        .expect("detector")
+        .detect(&image)
+        .expect("detect");
+    let opencv = opencv_subpix_corners(&image, case.dict);
+    // The edges located as if the photograph's grey were proportional to light.
+    let linear = Detector::new(case.dict)
+        .expect("detector")
+        .with_response(rpar_tracking::Response::Linear)
+        .detect(&image)
+        .expect("detect");
+    let (e_ours, e_cv, e_contour) = (errors(&ours), errors(&opencv), errors(&contour));
+    let e_linear = errors(&linear);
+    let side = ours
+        .iter()
+        .map(|d| dist(d.corners[0], d.corners[1]))
+        .sum::<f64>()
+        / ours.len().max(1) as f64;
+    let fit = e_contour.3;
+    eprintln!(
+        "ChArUco photo ({} markers, sides about {side:.0} px; chessboard fit {fit:.2} px; \
+         markers printed ({:+.3}, {:+.3}) mm off their squares' centres): \
+         corners off the printed ones, worst / mean / inward (px): rpar {:.2} / {:.2} / {:.2}, \
+         as if linear {:.2} / {:.2} / {:.2}, OpenCV 4.6 subpix {:.2} / {:.2} / {:.2}, \
+         contour {:.2} / {:.2} / {:.2}",
+        ours.len(),
+        print[0] * 1e3,
+        print[1] * 1e3,
+        e_ours.0,
+        e_ours.1,
+        e_ours.2,
+        e_linear.0,
+        e_linear.1,
+        e_linear.2,
+        e_cv.0,
+        e_cv.1,
+        e_cv.2,
+        e_contour.0,
+        e_contour.1,
+        e_contour.2
+    );
+    assert!(ours.len() >= 14, "{} markers", ours.len());
+    assert!(
+        fit < 0.5,
+        "the chessboard corners fit their homographies to {fit} px"
+    );
+    assert!(
+        e_ours.0 < 1.0,
+        "rpar's corners are {} px off at worst",
+        e_ours.0
+    );
+    assert!(
+        e_ours.2.abs() < 0.2,
+        "rpar's corners sit {} px inside the ink on average",
+        e_ours.2
+    );
+    // The two faults: OpenCV 4.6's window drags the corners into the ink, and so does the
+    // halfway grey level of a camera that encodes light as sRGB does.
+    assert!(
+        e_cv.0 > 2.0 * e_ours.0 && e_cv.2 > 0.5,
+        "OpenCV 4.6's fixed window: {e_cv:?}"
+    );
+    assert!(e_linear.2 > 0.3, "halfway in grey: {e_linear:?}");
 }

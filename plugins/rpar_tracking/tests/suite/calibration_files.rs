@@ -147,3 +147,50 @@ fn what_rpar_cannot_use_is_refused_with_the_file_and_what_was_expected() {
         "{e}"
     );
 }
+
+/// A camera's response: sRGB when the file does not say (real cameras, and every file above),
+/// `linear` as the synthetic camera's calibration is saved, read back; anything else is refused
+/// with the file and what was expected.
+#[test]
+fn the_response_is_srgb_unless_the_file_says_linear() {
+    use rpar_tracking::{Calibration, Response};
+    for name in [
+        "opencv_row14.yaml",
+        "opencv_column8.xml",
+        "ros_plumb_bob.yaml",
+    ] {
+        let f = CalibrationFile::load(&file(name)).expect("loads");
+        assert_eq!(f.response, Response::Srgb, "{name}");
+    }
+    let dir = std::env::temp_dir().join(format!("rpar-response-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let synthetic = Calibration {
+        response: Response::Linear,
+        ..Calibration::ideal(640, 480, 500.0)
+    };
+    let path = dir.join("synthetic.yaml");
+    synthetic.save(&path, None).expect("save");
+    let back = CalibrationFile::load(&path).expect("load");
+    assert_eq!(back.response, Response::Linear);
+    assert_eq!(back.sized(640, 480).expect("sized"), synthetic);
+    let text = std::fs::read_to_string(&path).expect("read");
+    let bad = dir.join("gamma.yaml");
+    std::fs::write(
+        &bad,
+        text.replace("\"linear\"", "gamma")
+            .replace("linear", "gamma"),
+    )
+    .expect("write");
+    let e = CalibrationFile::load(&bad).expect_err("gamma").to_string();
+    assert!(
+        e.contains("gamma.yaml") && e.contains("response: expected srgb or linear, found 'gamma'"),
+        "{e}"
+    );
+    // The sRGB curve's two directions are each other's inverse.
+    for g in [0.0, 3.0, 10.0, 60.0, 128.0, 200.0, 255.0] {
+        let back = Response::Srgb.grey(Response::Srgb.light(g));
+        assert!((back - g).abs() < 1e-9, "{g} -> {back}");
+    }
+    assert!((Response::Srgb.light(128.0) - 0.2159).abs() < 1e-3);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -68,7 +68,9 @@ fn errors_at(z: f64) -> (f64, f64) {
         let mut cam = SyntheticCamera::new(s).expect("camera");
         let calib = cam.calibration().clone();
         let f = cam.next_frame().expect("render").expect("frame");
-        let det = Detector::new("DICT_4X4_50").expect("detector");
+        let det = Detector::new("DICT_4X4_50")
+            .expect("detector")
+            .with_response(calib.response);
         let d = det.detect(&f.image).expect("detect");
         assert_eq!(d.len(), 1, "one marker detected at z = {z}");
         let obs = marker_pose(&d[0], 0.08, &calib, None).expect("pose");
@@ -126,7 +128,9 @@ fn no_pose_flips_over_a_smooth_trajectory() {
     );
     let mut cam = SyntheticCamera::new(s).expect("camera");
     let calib = cam.calibration().clone();
-    let det = Detector::new("DICT_4X4_50").expect("detector");
+    let det = Detector::new("DICT_4X4_50")
+        .expect("detector")
+        .with_response(calib.response);
     let mut previous: Option<Pose> = None;
     let mut frames = 0;
     while let Some(f) = cam.next_frame().expect("render") {
@@ -234,7 +238,9 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
     // Read back through the video source: every frame, in order, at the file's rate.
     let mut src = rpar_tracking::source::CaptureSource::video(&path).expect("open video");
     assert_eq!(src.size(), (640, 480));
-    let det = Detector::new("DICT_4X4_50").expect("detector");
+    let det = Detector::new("DICT_4X4_50")
+        .expect("detector")
+        .with_response(rpar_tracking::Response::Linear);
     let mut n = 0;
     let mut worst: f64 = 0.0;
     while let Some(f) = src.next_frame().expect("decode") {
@@ -427,7 +433,9 @@ fn small_markers_keep_their_corners_on_the_outer_corner() {
         let mut cam = SyntheticCamera::new(s).expect("camera");
         let calib = cam.calibration().clone();
         let f = cam.next_frame().expect("render").expect("frame");
-        let det = Detector::new("DICT_4X4_50").expect("detector");
+        let det = Detector::new("DICT_4X4_50")
+            .expect("detector")
+            .with_response(calib.response);
         let d = det.detect(&f.image).expect("detect");
         assert_eq!(d.len(), 1, "the marker at {z} m is found");
         let truth = f.truth.expect("truth")[0].1;
