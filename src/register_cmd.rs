@@ -21,7 +21,9 @@ use crate::kin::RobotArg;
 #[derive(Args, Debug)]
 pub struct RegisterArgs {
     /// Robot poses with marker observations: `{"pairs": [{"robot": base_T_flange, "observed":
-    /// O_T_marker}, …]}`, each a 4×4 matrix as nested rows (m).
+    /// O_T_marker}, …]}`, each a 4×4 matrix as nested rows (m); or, with `--robot`, a `.csv` of
+    /// `q1,…,qn,x,y,z,qw,qx,qy,qz` (the joints in rad, the marker's pose in B), as the window's
+    /// registration tool saves its pairs.
     #[arg(long, conflicts_with_all = ["joints", "touch"])]
     pub pairs: Option<PathBuf>,
     /// The robot's joints at each pose, `frame,q1,…,qn` (rad): `frame` is the 0-based line of
@@ -129,6 +131,23 @@ fn read_pairs(path: &Path) -> Result<Vec<Pair>, CliError> {
             Ok(Pair {
                 robot: one("robot")?,
                 observed: one("observed")?,
+            })
+        })
+        .collect()
+}
+
+/// A pairs CSV (the window's registration tool's): the flange from FK, the marker's pose in B.
+fn read_pairs_csv(path: &Path, robot: &RobotModel) -> Result<Vec<Pair>, CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
+    let flange = flange_model(robot);
+    rpar_core::register::parse_pairs_csv(&text, &path.display().to_string(), robot.dof())?
+        .into_iter()
+        .map(|(line, p)| {
+            let q = checked_joints(robot, p.q.as_slice(), path, line)?;
+            Ok(Pair {
+                robot: flange.fk(&q),
+                observed: p.observed,
             })
         })
         .collect()
@@ -273,7 +292,7 @@ fn report(reg: &Registration, from: &str, samples: usize, skipped: &[Value]) -> 
         "sigma_mm": reg.sigma_mm,
         "sigma_deg": reg.sigma_deg,
         // Eq. (3)'s robot margin a gains the registration's own error: its RMS and 3σ.
-        "margin_a_mm": reg.rms_mm + 3.0 * reg.sigma_mm,
+        "margin_a_mm": reg.margin_a() * 1e3,
         "method": reg.method,
     });
     if from == "pairs" {
@@ -347,7 +366,12 @@ pub fn run(a: RegisterArgs) -> Result<(), CliError> {
         ));
     }
     let (reg, from, samples, skipped) = if let Some(p) = &a.pairs {
-        let pairs = read_pairs(p)?;
+        let csv = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+        let pairs = if csv {
+            read_pairs_csv(p, &a.robot.load()?)?
+        } else {
+            read_pairs(p)?
+        };
         (
             register_pairs(&pairs, &settings)?,
             "pairs",

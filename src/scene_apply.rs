@@ -108,6 +108,8 @@ pub struct SceneRequests {
     pub joints: Option<SetJoints>,
     /// The methodology and step to be at.
     pub resume: Navigate,
+    /// The registration the scene records, in place of this session's.
+    pub registration: rpar_robot::RegisterCommand,
 }
 
 impl SceneRequests {
@@ -167,6 +169,16 @@ impl SceneRequests {
             robot,
             joints,
             resume: Navigate::Resume(methodology, step),
+            registration: rpar_robot::RegisterCommand::Restore(
+                scene
+                    .file
+                    .registration
+                    .as_ref()
+                    .map(|r| rpar_robot::RecordedRegistration {
+                        rms_mm: r.rms_mm,
+                        sigma_mm: r.sigma_mm,
+                    }),
+            ),
         }
     }
 
@@ -182,6 +194,7 @@ impl SceneRequests {
         world.write_message(self.cfv);
         world.write_message(self.task);
         world.write_message(self.curves);
+        world.write_message(self.registration);
         world.write_message(self.resume);
     }
 }

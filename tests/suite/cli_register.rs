@@ -280,3 +280,57 @@ fn joints_and_track_lines_register_a_scene_that_runs_on_the_real_mount() {
         report["tasks"][0]
     );
 }
+
+/// The pairs the window's registration tool saves (`q1..qn,x,y,z,qw,qx,qy,qz`, joints in rad and
+/// the marker in B) register on the command line with `--robot`; a quaternion of zeros is named
+/// by its line.
+#[test]
+fn a_pairs_csv_from_the_window_registers_with_the_robot() {
+    let robot = RobotModel::load("puma560").expect("puma");
+    let mut flange = robot.clone();
+    flange.mount = Pose::identity();
+    flange.tool = Pose::identity();
+    let mut rows = String::from("q1,q2,q3,q4,q5,q6,x,y,z,qw,qx,qy,qz\n");
+    for q in poses(&robot, 10, 8) {
+        let observed = true_mount() * flange.fk(&q) * marker();
+        let v = rpar_core::pose::to_xyz_wxyz(&observed);
+        let cells: Vec<String> = q.iter().chain(v.iter()).map(|x| format!("{x}")).collect();
+        rows.push_str(&cells.join(","));
+        rows.push('\n');
+    }
+    let csv = tmp("cli_register", "window_pairs.csv");
+    std::fs::write(&csv, &rows).expect("write");
+    let (code, v, err) = run_json(&[
+        "register",
+        "--robot",
+        "puma560",
+        "--pairs",
+        csv.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_mount(&pose_of(&v["x"]).inverse(), 0.01, 0.001);
+    assert_eq!(v["per_pair"].as_array().map(Vec::len), Some(10));
+    // The margin offered as eq. (3)'s `a`: the RMS plus three sigmas.
+    let a = v["margin_a_mm"].as_f64().expect("a");
+    let want = v["rms_mm"].as_f64().expect("rms") + 3.0 * v["sigma_mm"].as_f64().expect("σ");
+    assert!((a - want).abs() < 1e-12, "{a} vs {want}");
+    let lines: Vec<&str> = rows.lines().collect();
+    let mut cells: Vec<&str> = lines[2].split(',').collect();
+    for c in &mut cells[9..13] {
+        *c = "0";
+    }
+    let broken = [lines[0], lines[1], &cells.join(",")].join("\n");
+    std::fs::write(&csv, broken).expect("write");
+    let (code, _, err) = run(&[
+        "register",
+        "--robot",
+        "puma560",
+        "--pairs",
+        csv.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("window_pairs.csv:3: the quaternion qw,qx,qy,qz must not be zero"),
+        "{err}"
+    );
+}

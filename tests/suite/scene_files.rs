@@ -98,3 +98,54 @@ fn broken_scenes_fail_clearly_and_write_nothing() {
         assert!(!wrote, "{tag}: wrote output");
     }
 }
+
+/// A scene that records a registration restores it in the window: the robot plugin keeps its
+/// residual and σ (which the paint step offers as eq. (3)'s robot error), and forgets the last
+/// session's pairs; a scene without one forgets it.
+#[test]
+fn a_scene_s_registration_is_restored_in_the_window() {
+    use bevy::prelude::*;
+    use rpar::scene_apply::SceneRequests;
+    use rpar_robot::{RecordedPair, RecordedRegistration, RegisterCommand, RobotRegistration};
+    let mut scene = Scene::load(Path::new("scenes/default.ron")).expect("default scene");
+    let plain = SceneRequests::of(&scene, true, None);
+    assert_eq!(plain.registration, RegisterCommand::Restore(None));
+    scene.file.registration = Some(rpar_scene::RegistrationSpec {
+        from: "pairs".into(),
+        samples: 12,
+        outliers: vec![3],
+        rms_mm: 0.42,
+        rms_deg: 0.05,
+        sigma_mm: 0.11,
+        sigma_deg: 0.01,
+        previous_mount: None,
+    });
+    let recorded = RecordedRegistration {
+        rms_mm: 0.42,
+        sigma_mm: 0.11,
+    };
+    let requests = SceneRequests::of(&scene, true, None);
+    assert_eq!(
+        requests.registration,
+        RegisterCommand::Restore(Some(recorded))
+    );
+    let mut app = rpar_schedule::testing::headless();
+    app.init_state::<rpar_schedule::Step>();
+    rpar_robot::add_builtin_robot(&mut app, "irb120").expect("built-in");
+    app.update();
+    app.world_mut()
+        .resource_mut::<RobotRegistration>()
+        .pairs
+        .push(RecordedPair {
+            q: rpar_core::Joints::zeros(6),
+            observed: rpar_core::Pose::identity(),
+        });
+    app.world_mut().write_message(requests.registration);
+    app.update();
+    let reg = app.world().resource::<RobotRegistration>();
+    assert!(reg.pairs.is_empty(), "the last session's pairs are forgotten");
+    assert_eq!(reg.residuals_mm(), Some((0.42, 0.11)));
+    app.world_mut().write_message(plain.registration);
+    app.update();
+    assert_eq!(app.world().resource::<RobotRegistration>().residuals_mm(), None);
+}

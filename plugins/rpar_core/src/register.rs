@@ -154,6 +154,84 @@ pub struct Registration {
     pub method: &'static str,
 }
 
+/// What a registration leaves of the robot's position error, offered as eq. (3)'s robot margin
+/// `a` (m): its RMS residual plus three standard deviations of the mount (both mm).
+pub fn margin_a(rms_mm: f64, sigma_mm: f64) -> f64 {
+    (rms_mm + 3.0 * sigma_mm) * 1e-3
+}
+
+impl Registration {
+    /// [`margin_a`] of this registration (m).
+    pub fn margin_a(&self) -> f64 {
+        margin_a(self.rms_mm, self.sigma_mm)
+    }
+}
+
+/// A recorded pair as a row of a pairs CSV: the real robot's joints (rad) and the flange
+/// marker's observed pose in B.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointPair {
+    /// Joints (rad).
+    pub q: crate::robot::Joints,
+    /// `B_T_marker`.
+    pub observed: Pose,
+}
+
+/// The columns of a pairs CSV for `dof` joints: `q1..qn` (rad), then the observed marker's
+/// position `x,y,z` (m) and orientation `qw,qx,qy,qz`.
+pub fn pairs_csv_columns(dof: usize) -> Vec<String> {
+    (1..=dof)
+        .map(|i| format!("q{i}"))
+        .chain(["x", "y", "z", "qw", "qx", "qy", "qz"].map(String::from))
+        .collect()
+}
+
+/// Reads a pairs CSV ([`pairs_csv_columns`]); a zero quaternion is refused with its line.
+pub fn parse_pairs_csv(
+    text: &str,
+    path: &str,
+    dof: usize,
+) -> Result<Vec<(usize, JointPair)>, crate::io::CsvError> {
+    let cols = pairs_csv_columns(dof);
+    let names: Vec<&str> = cols.iter().map(String::as_str).collect();
+    crate::io::parse_csv(text, path, &names)?
+        .into_iter()
+        .map(|(line, v)| {
+            let observed = crate::pose::from_xyz_wxyz(
+                [v[dof], v[dof + 1], v[dof + 2]],
+                [v[dof + 3], v[dof + 4], v[dof + 5], v[dof + 6]],
+            )
+            .ok_or_else(|| crate::io::CsvError {
+                path: path.to_string(),
+                line,
+                message: "the quaternion qw,qx,qy,qz must not be zero".into(),
+            })?;
+            Ok((
+                line,
+                JointPair {
+                    q: crate::robot::Joints::from_slice(&v[..dof]),
+                    observed,
+                },
+            ))
+        })
+        .collect()
+}
+
+/// Pairs as a pairs CSV, with its header.
+pub fn format_pairs_csv(dof: usize, pairs: &[JointPair]) -> String {
+    let cols = pairs_csv_columns(dof);
+    let names: Vec<&str> = cols.iter().map(String::as_str).collect();
+    crate::io::format_csv(
+        &names,
+        pairs.iter().map(|p| {
+            p.q.iter()
+                .copied()
+                .chain(crate::pose::to_xyz_wxyz(&p.observed))
+                .collect()
+        }),
+    )
+}
+
 fn huber_weight(r: f64, k: f64) -> f64 {
     if r <= k { 1.0 } else { k / r }
 }

@@ -19,7 +19,7 @@ pub mod register;
 
 pub use control::{Jog, JogFrame, SetJoints};
 pub use playback::{Playback, PlaybackCommand, Trajectory};
-pub use register::{RecordedPair, RegisterCommand, RobotRegistration};
+pub use register::{RecordedPair, RecordedRegistration, RegisterCommand, RobotRegistration};
 
 use bevy::prelude::*;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};

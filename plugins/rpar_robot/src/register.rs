@@ -5,19 +5,16 @@
 
 use bevy::prelude::*;
 use rpar_core::pose::{Pose, distance};
-use rpar_core::register::{Pair, RegisterSettings, Registration, register_pairs};
+use rpar_core::register::{
+    Pair, RegisterSettings, Registration, format_pairs_csv, parse_pairs_csv, register_pairs,
+};
 use rpar_core::robot::Joints;
 
 use crate::{JointState, Robot};
 
-/// One recorded pose of the real robot.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RecordedPair {
-    /// The real robot's joints (rad).
-    pub q: Joints,
-    /// `B_T_marker`: the flange marker as the tracker saw it.
-    pub observed: Pose,
-}
+/// One recorded pose of the real robot: its joints (rad) and the flange marker's pose in B as
+/// the tracker saw it.
+pub use rpar_core::register::JointPair as RecordedPair;
 
 /// The registration being made: the pairs recorded, the last solve, the accepted mount.
 #[derive(Resource, Debug, Clone, Default)]
@@ -32,6 +29,28 @@ pub struct RobotRegistration {
     pub previous_mount: Option<Pose>,
     /// What the last command did.
     pub message: Option<Result<String, String>>,
+    /// The registration the loaded scene records (its pairs are not in the scene).
+    pub recorded: Option<RecordedRegistration>,
+}
+
+/// A registration as a scene records it: its residual and the mount's uncertainty.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordedRegistration {
+    /// RMS residual (mm).
+    pub rms_mm: f64,
+    /// 1σ of the mount's position (mm).
+    pub sigma_mm: f64,
+}
+
+impl RobotRegistration {
+    /// The `(RMS, 1σ)` (mm) of the registration the robot stands on: the one accepted here, else
+    /// the one the scene records.
+    pub fn residuals_mm(&self) -> Option<(f64, f64)> {
+        self.accepted
+            .as_ref()
+            .map(|a| (a.rms_mm, a.sigma_mm))
+            .or(self.recorded.map(|r| (r.rms_mm, r.sigma_mm)))
+    }
 }
 
 /// What the registration tool asks.
@@ -52,6 +71,14 @@ pub enum RegisterCommand {
     Accept,
     /// Forget the pairs and the solve (the mount stays).
     Clear,
+    /// Replace the pairs with those of a pairs CSV (`q1..qn,x,y,z,qw,qx,qy,qz`, as `Save`
+    /// writes it and `rpar register --pairs FILE.csv` reads it).
+    Load(std::path::PathBuf),
+    /// Write the pairs as a pairs CSV (atomically).
+    Save(std::path::PathBuf),
+    /// A scene was loaded: forget this session's pairs and solves, and keep what the scene
+    /// records.
+    Restore(Option<RecordedRegistration>),
 }
 
 /// `base_T_flange` of the robot's model: its base at the origin, no tool.
@@ -60,6 +87,26 @@ fn flange_pose(robot: &Robot, q: &Joints) -> Pose {
     m.mount = Pose::identity();
     m.tool = Pose::identity();
     m.fk(q)
+}
+
+/// The pairs of a pairs CSV, each row's joints inside the robot's limits; or what is wrong, with
+/// the file and line. Nothing changes when any row is wrong.
+fn load_pairs(robot: &Robot, path: &std::path::Path) -> Result<Vec<RecordedPair>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let name = path.display().to_string();
+    let rows = parse_pairs_csv(&text, &name, robot.model.dof()).map_err(|e| e.to_string())?;
+    rows.into_iter()
+        .map(|(line, p)| {
+            if robot.model.within_limits(&p.q, 1e-9) {
+                Ok(p)
+            } else {
+                Err(format!(
+                    "{name}:{line}: the joints are outside {}'s limits",
+                    robot.model.name
+                ))
+            }
+        })
+        .collect()
 }
 
 /// Applies [`RegisterCommand`]s.
@@ -140,6 +187,36 @@ pub(crate) fn registration(
                 reg.pairs.clear();
                 reg.result = None;
                 reg.message = None;
+            }
+            RegisterCommand::Restore(recorded) => {
+                *reg = RobotRegistration {
+                    recorded: *recorded,
+                    ..RobotRegistration::default()
+                };
+            }
+            RegisterCommand::Load(path) => {
+                reg.message = Some(match load_pairs(&robot, path) {
+                    Ok(pairs) => {
+                        let msg = format!(
+                            "{} pairs loaded from {} (replacing {})",
+                            pairs.len(),
+                            path.display(),
+                            reg.pairs.len()
+                        );
+                        reg.pairs = pairs;
+                        reg.result = None;
+                        Ok(msg)
+                    }
+                    Err(e) => Err(e),
+                });
+            }
+            RegisterCommand::Save(path) => {
+                let text = format_pairs_csv(robot.model.dof(), &reg.pairs);
+                reg.message = Some(
+                    rpar_core::io::write_atomic(path, text.as_bytes())
+                        .map(|()| format!("{} pairs saved to {}", reg.pairs.len(), path.display()))
+                        .map_err(|e| format!("{}: {e}", path.display())),
+                );
             }
         }
     }

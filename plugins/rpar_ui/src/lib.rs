@@ -82,6 +82,8 @@ pub struct UiState {
     pub hidden_text: String,
     /// The real robot's joints as typed in the registration tool (degrees).
     pub register_joints: String,
+    /// The registration tool's pairs CSV.
+    pub register_csv: String,
 }
 
 impl Default for UiState {
@@ -95,6 +97,7 @@ impl Default for UiState {
             jog_deg: 5.0,
             hidden_text: "4, 8, 12".into(),
             register_joints: String::new(),
+            register_csv: "pairs.csv".into(),
         }
     }
 }

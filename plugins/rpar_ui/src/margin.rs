@@ -90,3 +90,26 @@ pub fn margin_panel(ui: &mut egui::Ui, view: &MarginView) -> Vec<MarginAction> {
     }
     out
 }
+
+/// The robot margin `a` that the robot's registration leaves (`(RMS, 1σ)` of the mount, mm:
+/// its RMS plus three sigmas), offered in place of the typed one; returns `a` (m) when the user
+/// takes it.
+pub fn robot_margin_offer(
+    ui: &mut egui::Ui,
+    registration: Option<(f64, f64)>,
+    current_a: f64,
+) -> Option<f64> {
+    let (rms_mm, sigma_mm) = registration?;
+    let a = rpar_core::register::margin_a(rms_mm, sigma_mm);
+    ui.label(format!(
+        "registration: {rms_mm:.2} mm RMS, mount ±{sigma_mm:.2} mm (1σ)"
+    ));
+    let same = (a - current_a).abs() < 5e-5;
+    ui.add_enabled(
+        !same,
+        egui::Button::new(format!("Use a = {:.1} mm", a * 1e3)),
+    )
+    .on_hover_text("eq. (3)'s robot error from the registration: RMS + 3σ")
+    .clicked()
+    .then_some(a)
+}

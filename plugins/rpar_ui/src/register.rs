@@ -54,11 +54,13 @@ fn joints_text(q: &Joints) -> String {
         .join(", ")
 }
 
-/// Draws the tool; returns the commands its buttons ask for.
+/// Draws the tool; returns the commands its buttons ask for. `joints` is the joints field's
+/// text (degrees), `csv` the pairs file's path.
 pub fn registration_panel(
     ui: &mut egui::Ui,
     view: &RegistrationView,
     joints: &mut String,
+    csv: &mut String,
 ) -> Vec<RegisterCommand> {
     let mut out = Vec::new();
     ui.label(
@@ -110,6 +112,7 @@ pub fn registration_panel(
     {
         out.push(RegisterCommand::Record { q, observed });
     }
+    pairs_file(ui, view, csv, &mut out);
     let solved = view.result.and_then(|r| r.as_ref().ok());
     pairs_table(ui, view, solved, &mut out);
     solve_buttons(ui, view, solved, &mut out);
@@ -126,6 +129,36 @@ pub fn registration_panel(
         None => {}
     }
     out
+}
+
+/// The pairs as a CSV (`q1..qn` in rad, then the marker's `x,y,z,qw,qx,qy,qz` in B): loaded in
+/// place of those recorded, or saved.
+fn pairs_file(
+    ui: &mut egui::Ui,
+    view: &RegistrationView,
+    csv: &mut String,
+    out: &mut Vec<RegisterCommand>,
+) {
+    ui.horizontal(|ui| {
+        ui.add(egui::TextEdit::singleline(csv).desired_width(150.0));
+        let named = !csv.trim().is_empty();
+        if ui
+            .add_enabled(named, egui::Button::new("Load CSV"))
+            .on_hover_text("q1..qn (rad), x, y, z, qw, qx, qy, qz: replaces the pairs recorded")
+            .clicked()
+        {
+            out.push(RegisterCommand::Load(csv.trim().into()));
+        }
+        if ui
+            .add_enabled(
+                named && !view.pairs.is_empty(),
+                egui::Button::new("Save CSV"),
+            )
+            .clicked()
+        {
+            out.push(RegisterCommand::Save(csv.trim().into()));
+        }
+    });
 }
 
 /// Each pair with its residual after a solve (outliers in red) and its drop button.

@@ -298,7 +298,13 @@ fn register_tool(
                 result: t.registration.result.as_ref(),
                 message: t.registration.message.as_ref(),
             };
-            for c in crate::register::registration_panel(ui, &view, &mut state.register_joints) {
+            let out = crate::register::registration_panel(
+                ui,
+                &view,
+                &mut state.register_joints,
+                &mut state.register_csv,
+            );
+            for c in out {
                 t.register.write(c);
             }
         });
@@ -355,6 +361,11 @@ pub(crate) fn cfv_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
         row(ui, "modelling error", &mut b.margins.modelling, 100.0);
         row(ui, "eraser", &mut b.erase_radius, 500.0);
     });
+    if let Some(a) =
+        crate::margin::robot_margin_offer(ui, t.registration.residuals_mm(), b.margins.robot)
+    {
+        b.margins.robot = a;
+    }
     match b.virtual_radius() {
         Ok(r0) => ui.label(format!("virtual radius r0 = {:.1} mm (eq. 3)", r0 * 1e3)),
         Err(e) => ui.colored_label(RED, e.to_string()),

@@ -108,3 +108,55 @@ fn a_result_offers_its_b_and_a_refusal_says_why() {
     h.run();
     h.get_by_label_contains("the tip moved 35 mm");
 }
+
+/// An accepted registration offers eq. (3)'s robot margin `a` as its RMS plus three sigmas of
+/// the mount, and sends exactly that; without one nothing is offered; when the brush already
+/// uses it the button is disabled.
+#[test]
+fn an_accepted_registration_offers_its_robot_margin() {
+    use rpar_core::pose::from_xyz_rpy;
+    use rpar_core::register::{RegisterSettings, register_pairs, synthetic_pairs};
+    use rpar_ui::margin::robot_margin_offer;
+    let pairs = synthetic_pairs(
+        &from_xyz_rpy([0.03, -0.02, 0.005], [0.0, 0.0, 0.05]),
+        &from_xyz_rpy([0.0, 0.0, 0.06], [0.0, 0.0, 0.3]),
+        12,
+        0.5,
+        0.1,
+        4,
+    );
+    let reg = register_pairs(&pairs, &RegisterSettings::default()).expect("solves");
+    let want = (reg.rms_mm + 3.0 * reg.sigma_mm) * 1e-3;
+    struct Offer {
+        reg: Option<rpar_core::register::Registration>,
+        a: f64,
+        taken: Vec<f64>,
+    }
+    let harness = |reg, a| {
+        Harness::new_ui_state(
+            |ui, s: &mut Offer| {
+                let residuals = s.reg.as_ref().map(|r| (r.rms_mm, r.sigma_mm));
+                if let Some(a) = robot_margin_offer(ui, residuals, s.a) {
+                    s.taken.push(a);
+                }
+            },
+            Offer {
+                reg,
+                a,
+                taken: Vec::new(),
+            },
+        )
+    };
+    let mut none = harness(None, 0.002);
+    none.run();
+    assert!(none.query_by_label_contains("Use a =").is_none());
+    let mut h = harness(Some(reg.clone()), 0.002);
+    h.run();
+    let label = format!("Use a = {:.1} mm", want * 1e3);
+    h.get_by_label(&label).click();
+    h.run();
+    assert_eq!(h.state().taken, vec![want]);
+    let mut same = harness(Some(reg), want);
+    same.run();
+    assert!(same.get_by_label(&label).accesskit_node().is_disabled());
+}

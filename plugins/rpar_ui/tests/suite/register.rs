@@ -18,6 +18,7 @@ struct Panel {
     pairs: Vec<RecordedPair>,
     result: Option<Result<Registration, String>>,
     text: String,
+    csv: String,
     sent: Vec<RegisterCommand>,
 }
 
@@ -45,6 +46,7 @@ fn panel(pairs: usize, seen: bool) -> Panel {
             .collect(),
         result: None,
         text: String::new(),
+        csv: String::new(),
         sent: Vec::new(),
     }
 }
@@ -60,9 +62,9 @@ fn harness(state: Panel) -> Harness<'static, Panel> {
                 result: s.result.as_ref(),
                 message: None,
             };
-            let mut text = std::mem::take(&mut s.text);
-            let out = registration_panel(ui, &view, &mut text);
-            s.text = text;
+            let (mut text, mut csv) = (std::mem::take(&mut s.text), std::mem::take(&mut s.csv));
+            let out = registration_panel(ui, &view, &mut text, &mut csv);
+            (s.text, s.csv) = (text, csv);
             s.sent.extend(out);
         },
         state,
@@ -174,5 +176,32 @@ fn solve_needs_three_pairs_accept_needs_a_solve_and_a_pair_can_be_dropped() {
     assert_eq!(
         h.state().sent,
         vec![RegisterCommand::Accept, RegisterCommand::Clear]
+    );
+}
+
+#[test]
+fn pairs_load_from_and_save_to_the_named_csv() {
+    // No file named: neither button works; no pair: nothing to save.
+    let mut h = harness(panel(0, true));
+    h.run();
+    assert!(disabled(&h, "Load CSV") && disabled(&h, "Save CSV"));
+    h.state_mut().csv = " pairs/cell.csv ".into();
+    h.run();
+    assert!(!disabled(&h, "Load CSV"));
+    assert!(disabled(&h, "Save CSV"), "no pair to save");
+    h.get_by_label("Load CSV").click();
+    h.run();
+    let mut h2 = harness(panel(4, true));
+    h2.state_mut().csv = "saved.csv".into();
+    h2.run();
+    h2.get_by_label("Save CSV").click();
+    h2.run();
+    assert_eq!(
+        h.state().sent,
+        vec![RegisterCommand::Load("pairs/cell.csv".into())]
+    );
+    assert_eq!(
+        h2.state().sent,
+        vec![RegisterCommand::Save("saved.csv".into())]
     );
 }
