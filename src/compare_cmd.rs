@@ -371,8 +371,16 @@ fn measure(
     row["joint_path_rad"] = json!(length);
     row["effort"] = json!(effort);
     row["peak_torque_nm"] = json!(peak);
-    // The robot models carry no torque limits to divide by.
-    row["peak_torque_ratio"] = Value::Null;
+    // The gravity torque's peak against each joint's torque limit, where the robot's data
+    // gives one (a URDF's `<limit effort>`, a DH file's `effort_nm`).
+    row["torque_limits_nm"] = json!(robot.effort_limits());
+    match robot.torque_ratio(&peak) {
+        Some((ratio, joint)) => {
+            row["peak_torque_ratio"] = json!(ratio);
+            row["peak_torque_joint"] = json!(joint + 1);
+        }
+        None => row["peak_torque_ratio"] = Value::Null,
+    }
     row["min_manipulability"] = json!(manip.is_finite().then_some(manip));
     row["min_clearance_m"] = json!(clearance);
     row["curves_followed"] = json!(followed);
@@ -405,7 +413,7 @@ fn cell(v: &Value, digits: usize) -> String {
 /// The table for people.
 fn markdown(scene: &Path, rows: &[Value], best: Option<&str>) -> String {
     let mut s = format!(
-        "# Robots compared on {}\n\n| robot | status | legs found | cycle (s) | effort (J) | joint path (rad) | planning (ms) | min manipulability | min clearance (mm) | curves followed |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "# Robots compared on {}\n\n| robot | status | legs found | cycle (s) | effort (J) | peak torque / limit | joint path (rad) | planning (ms) | min manipulability | min clearance (mm) | curves followed |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
         scene.display()
     );
     for r in rows {
@@ -423,7 +431,7 @@ fn markdown(scene: &Path, rows: &[Value], best: Option<&str>) -> String {
             .or_else(|| r["error"].as_str().map(|e| format!(": {e}")))
             .unwrap_or_default();
         s.push_str(&format!(
-            "| {} | {}{} | {}/{} | {} | {} | {} | {} | {} | {} | {}/{} |\n",
+            "| {} | {}{} | {}/{} | {} | {} | {} | {} | {} | {} | {} | {}/{} |\n",
             r["robot"].as_str().unwrap_or(""),
             r["status"].as_str().unwrap_or(""),
             why,
@@ -433,6 +441,13 @@ fn markdown(scene: &Path, rows: &[Value], best: Option<&str>) -> String {
             r["legs"].as_u64().map_or("—".into(), |x| x.to_string()),
             cell(&r["cycle_s"], 2),
             cell(&r["effort"], 1),
+            r["peak_torque_ratio"]
+                .as_f64()
+                .map_or("—".into(), |x| format!(
+                    "{:.0} % (joint {})",
+                    x * 100.0,
+                    r["peak_torque_joint"]
+                )),
             cell(&r["joint_path_rad"], 2),
             cell(&r["planning_ms"], 0),
             cell(&r["min_manipulability"], 4),
@@ -551,6 +566,14 @@ pub fn run(a: CompareArgs) -> Result<(), CliError> {
         &[
             ("cycle", "s", series("cycle_s")),
             ("gravity effort", "J", series("effort")),
+            (
+                "peak gravity torque",
+                "% of the joint's limit",
+                series("peak_torque_ratio")
+                    .into_iter()
+                    .map(|v| v.map(|x| 100.0 * x))
+                    .collect(),
+            ),
             ("joint path", "rad", series("joint_path_rad")),
             ("planning", "ms", series("planning_ms")),
         ],

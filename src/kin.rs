@@ -209,6 +209,7 @@ pub fn robots() -> Result<(), CliError> {
                 "meshes": r.visuals.iter().filter(|v| matches!(v.geometry, rpar_core::robot::Geometry::Mesh { .. })).count(),
                 "warnings": r.warnings,
                 "limits_deg": r.links.iter().map(|l| [l.limits.0.to_degrees(), l.limits.1.to_degrees()]).collect::<Vec<_>>(),
+                "effort_nm": r.effort_limits(),
                 "mass_kg": r.links.iter().map(|l| l.mass).sum::<f64>(),
                 "home": r.home,
             })

@@ -177,3 +177,62 @@ fn the_placement_search_finds_where_a_badly_placed_robot_can_work() {
         "{cycle} vs {best}"
     );
 }
+
+/// The peak gravity torque against the joints' torque limits: for the UR5e, whose URDF gives
+/// `<limit effort>` for every joint, the ratio is the largest peak over its joint's limit (read
+/// here from the file itself); a built-in DH robot without published limits has none.
+#[test]
+fn the_peak_torque_is_compared_with_the_urdf_s_limits() {
+    let urdf = std::fs::read_to_string("assets/robots/ur5e/ur5e.urdf").expect("urdf");
+    let limits: Vec<f64> = urdf
+        .split("effort=\"")
+        .skip(1)
+        .map(|rest| {
+            rest.split('"')
+                .next()
+                .and_then(|v| v.parse().ok())
+                .expect("a number")
+        })
+        .collect();
+    assert_eq!(limits, vec![150.0, 150.0, 150.0, 28.0, 28.0, 28.0]);
+    let out = tmp("cli_compare", "ur5e_torque");
+    let (code, v, err) = run_json(&[
+        "compare",
+        "scenes/pick_place_ur5e.ron",
+        "--robots",
+        "ur5e,puma560",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(code == 0 || code == 3, "{err}");
+    let ur = &v["robots"][0];
+    assert_eq!(ur["status"], "ok", "{ur}");
+    let peak: Vec<f64> = ur["peak_torque_nm"]
+        .as_array()
+        .expect("peaks")
+        .iter()
+        .map(|p| p.as_f64().expect("peak"))
+        .collect();
+    let (want, joint) = peak
+        .iter()
+        .zip(&limits)
+        .enumerate()
+        .map(|(i, (p, l))| (p / l, i + 1))
+        .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+    assert!(want > 0.0 && want < 1.0, "{want}");
+    let got = ur["peak_torque_ratio"].as_f64().expect("a ratio");
+    assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+    assert_eq!(ur["peak_torque_joint"].as_u64(), Some(joint as u64));
+    let puma = &v["robots"][1];
+    assert!(puma["peak_torque_ratio"].is_null(), "{puma}");
+    assert!(
+        puma["torque_limits_nm"]
+            .as_array()
+            .is_some_and(|l| l.len() == 6 && l.iter().all(Value::is_null))
+    );
+    let md = std::fs::read_to_string(out.join("compare.md")).expect("md");
+    assert!(
+        md.contains(&format!("{:.0} % (joint {joint})", want * 100.0)),
+        "{md}"
+    );
+}

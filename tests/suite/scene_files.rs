@@ -143,9 +143,15 @@ fn a_scene_s_registration_is_restored_in_the_window() {
     app.world_mut().write_message(requests.registration);
     app.update();
     let reg = app.world().resource::<RobotRegistration>();
-    assert!(reg.pairs.is_empty(), "the last session's pairs are forgotten");
+    assert!(
+        reg.pairs.is_empty(),
+        "the last session's pairs are forgotten"
+    );
     assert_eq!(reg.residuals_mm(), Some((0.42, 0.11)));
     app.world_mut().write_message(plain.registration);
     app.update();
-    assert_eq!(app.world().resource::<RobotRegistration>().residuals_mm(), None);
+    assert_eq!(
+        app.world().resource::<RobotRegistration>().residuals_mm(),
+        None
+    );
 }

@@ -261,13 +261,20 @@ fn pose_and_torque(ui: &mut egui::Ui, model: &rpar_core::RobotModel, q: &rpar_co
     ui.strong("Gravity torque");
     let tau = model.gravity_torque(q);
     let max = tau.amax().max(1e-9);
+    let limits = model.effort_limits();
     egui::Grid::new("torque").show(ui, |ui| {
-        for (i, v) in tau.iter().enumerate() {
+        for (i, (v, limit)) in tau.iter().zip(&limits).enumerate() {
             ui.label(format!("τ{}", i + 1));
+            // Against the joint's torque limit where the robot's data gives one, else against
+            // the largest of the six.
+            let (share, text) = match limit {
+                Some(l) => (v.abs() / l, format!("{v:7.2} N·m of {l:.0}")),
+                None => (v.abs() / max, format!("{v:7.2} N·m")),
+            };
             ui.add(
-                egui::ProgressBar::new((v.abs() / max) as f32)
+                egui::ProgressBar::new(share.min(1.0) as f32)
                     .desired_width(140.0)
-                    .text(format!("{v:7.2} N·m")),
+                    .text(text),
             );
             ui.end_row();
         }

@@ -128,6 +128,9 @@ struct JointFile {
     limits_deg: (f64, f64),
     vmax_deg_s: f64,
     amax_deg_s2: f64,
+    /// The largest joint torque (N·m), when the robot's data gives one.
+    #[serde(default)]
+    effort_nm: Option<f64>,
     #[serde(default)]
     mass: f64,
     #[serde(default)]
@@ -233,6 +236,12 @@ impl RobotFile {
             if j.mass < 0.0 {
                 return Err(invalid(field("mass"), "expected a mass ≥ 0 kg".into()));
             }
+            if j.effort_nm.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
+                return Err(invalid(
+                    field("effort_nm"),
+                    "expected a positive torque in N·m".into(),
+                ));
+            }
             let [ixx, iyy, izz, ixy, iyz, ixz] = j.inertia;
             let inertia = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
             let eig = inertia.symmetric_eigenvalues();
@@ -254,6 +263,7 @@ impl RobotFile {
                 (j.limits_deg.0.to_radians(), j.limits_deg.1.to_radians()),
                 j.vmax_deg_s.to_radians(),
                 j.amax_deg_s2.to_radians(),
+                j.effort_nm,
                 j.mass,
                 Vector3::from(j.com),
                 inertia,
@@ -282,30 +292,33 @@ impl RobotFile {
             .iter()
             .zip(props)
             .enumerate()
-            .map(|(i, (d, (limits, vmax, amax, mass, com, inertia)))| {
-                let prev = if i == 0 {
-                    Pose::identity()
-                } else {
-                    after[i - 1]
-                };
-                let x = after[i];
-                let r = x.rotation.to_rotation_matrix();
-                Link {
-                    joint: format!("joint_{}", i + 1),
-                    name: format!("link_{}", i + 1),
-                    kind: JointKind::Revolute,
-                    origin: prev * d.before_joint(),
-                    origin_frame: LinkFrame::from_pose(&(prev * d.before_joint())),
-                    axis_kind: crate::kinematics::AxisKind::of(&Vector3::z()),
-                    axis: Vector3::z(),
-                    limits,
-                    vmax,
-                    amax,
-                    mass,
-                    com: (x * nalgebra::Point3::from(com)).coords,
-                    inertia: r.matrix() * inertia * r.matrix().transpose(),
-                }
-            })
+            .map(
+                |(i, (d, (limits, vmax, amax, effort, mass, com, inertia)))| {
+                    let prev = if i == 0 {
+                        Pose::identity()
+                    } else {
+                        after[i - 1]
+                    };
+                    let x = after[i];
+                    let r = x.rotation.to_rotation_matrix();
+                    Link {
+                        joint: format!("joint_{}", i + 1),
+                        name: format!("link_{}", i + 1),
+                        kind: JointKind::Revolute,
+                        origin: prev * d.before_joint(),
+                        origin_frame: LinkFrame::from_pose(&(prev * d.before_joint())),
+                        axis_kind: crate::kinematics::AxisKind::of(&Vector3::z()),
+                        axis: Vector3::z(),
+                        limits,
+                        vmax,
+                        amax,
+                        effort,
+                        mass,
+                        com: (x * nalgebra::Point3::from(com)).coords,
+                        inertia: r.matrix() * inertia * r.matrix().transpose(),
+                    }
+                },
+            )
             .collect();
         let h = &self.home_deg;
         let home = match h.len() {

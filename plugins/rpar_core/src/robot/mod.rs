@@ -161,6 +161,9 @@ pub struct Link {
     pub vmax: f64,
     /// Maximum joint acceleration (rad/s² or m/s²).
     pub amax: f64,
+    /// Largest torque (N·m; N for a prismatic joint) the joint may exert, when the robot's data
+    /// gives one (a URDF `<limit effort>`, a DH file's `effort_nm`).
+    pub effort: Option<f64>,
     /// Mass of the link and of every link fixed to it (kg).
     pub mass: f64,
     /// Centre of mass in the link frame (m).
@@ -359,6 +362,23 @@ impl RobotModel {
     /// `n` zeros.
     pub fn zeros(&self) -> Joints {
         Joints::zeros(self.dof())
+    }
+
+    /// Each joint's largest torque (N·m; N for prismatic joints), `None` where the robot's data
+    /// gives none.
+    pub fn effort_limits(&self) -> Vec<Option<f64>> {
+        self.links.iter().map(|l| l.effort).collect()
+    }
+
+    /// The largest share of its joint's torque limit that a torque vector takes, and the joint
+    /// (0-based), over the joints whose limit is known; `None` when none is.
+    pub fn torque_ratio(&self, tau: &[f64]) -> Option<(f64, usize)> {
+        self.links
+            .iter()
+            .zip(tau)
+            .enumerate()
+            .filter_map(|(i, (l, t))| l.effort.map(|e| (t.abs() / e, i)))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
     }
 
     /// Joint limits as two vectors `(min, max)`.

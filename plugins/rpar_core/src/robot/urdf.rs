@@ -842,6 +842,7 @@ fn chain_link(
         limits,
         vmax,
         amax,
+        effort: (lim.effort > 0.0 && lim.effort.is_finite()).then_some(lim.effort),
         mass: 0.0,
         com: Vector3::zeros(),
         inertia: Matrix3::zeros(),

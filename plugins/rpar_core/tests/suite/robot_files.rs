@@ -105,6 +105,11 @@ fn impossible_robots_are_rejected_with_the_field() {
         ),
         ("mass: 17.4", "mass: -17.4", "joints[1].mass"),
         (
+            "mass: 17.4",
+            "effort_nm: -97.6, mass: 17.4",
+            "joints[1].effort_nm",
+        ),
+        (
             "inertia: (0.13, 0.524, 0.539",
             "inertia: (-0.13, 0.524, 0.539",
             "joints[1].inertia",
@@ -176,5 +181,33 @@ fn critical_parts_load_and_bad_frames_are_named() {
             .expect_err("negative")
             .to_string()
             .contains("critical[0].shape")
+    );
+}
+
+/// A DH file's joint torque limits (`effort_nm`) reach the model; the built-in DH robots, whose
+/// sources publish none, have none; a URDF's `<limit effort>` does.
+#[test]
+fn torque_limits_come_from_the_robot_s_data() {
+    let text = puma_text().replacen("mass: 17.4", "effort_nm: 97.6, mass: 17.4", 1);
+    let r = parse(&text).expect("loads");
+    let e = r.effort_limits();
+    assert_eq!(e[1], Some(97.6));
+    assert!(e.iter().enumerate().all(|(i, v)| i == 1 || v.is_none()));
+    let tau = [5.0, 48.8, 100.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        r.torque_ratio(&tau),
+        Some((0.5, 1)),
+        "only joint 2 has a limit"
+    );
+    assert!(
+        RobotModel::load("puma560")
+            .expect("puma")
+            .torque_ratio(&tau)
+            .is_none()
+    );
+    let ur = RobotModel::load("ur5e").expect("ur5e");
+    assert_eq!(
+        ur.effort_limits(),
+        [150.0, 150.0, 150.0, 28.0, 28.0, 28.0].map(Some).to_vec()
     );
 }
