@@ -231,6 +231,11 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     app.insert_resource(scene.clone())
         .add_plugins(crate::session::SessionPlugin);
     if mode != Mode::Headless {
+        // "Compare robots" runs this same executable's `rpar compare` on the saved session.
+        if let Ok(exe) = std::env::current_exe() {
+            app.insert_resource(rpar_compare::CompareExe(exe));
+        }
+        app.add_plugins(rpar_compare::ComparePlugin);
         // The panels' camera writes the frame out over the AR view.
         app.insert_resource(rpar_camera::ViewOverlaid);
         app.add_plugins((

@@ -80,6 +80,10 @@ pub struct ScreenshotArgs {
     /// The render path.
     #[arg(long, value_enum, default_value_t = Render::Auto)]
     pub render: Render,
+    /// Compare these robots (comma separated) in the plan step's "Compare robots" before
+    /// capturing, as the user would tick them and press Compare.
+    #[arg(long, value_delimiter = ',')]
+    pub compare: Vec<String>,
 }
 
 /// Opens the window.
@@ -128,6 +132,7 @@ pub fn run_default() -> Result<(), CliError> {
             step: None,
             at: 0.5,
             render: Render::Auto,
+            compare: Vec::new(),
         })?;
         println!(
             "\nThe AR view of {DEFAULT_SCENE} is in {} (open a window with `rpar open` where there is a display).",
@@ -248,6 +253,21 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
     }
     if let Some(step) = step {
         stage(&mut app, step, a.at)?;
+    }
+    if !a.compare.is_empty() {
+        for r in &a.compare {
+            app.world_mut()
+                .write_message(rpar_compare::CompareCommand::Toggle(r.trim().to_string()));
+        }
+        app.world_mut()
+            .write_message(rpar_compare::CompareCommand::Start);
+        app.update();
+        run_until(
+            &mut app,
+            "the comparison",
+            std::time::Duration::from_secs(600),
+            |w| w.resource::<rpar_compare::Comparison>().table.is_some(),
+        )?;
     }
     let handle = app.world().resource::<OffscreenTarget>().0.clone();
     let slot: Arc<Mutex<Option<Image>>> = Arc::new(Mutex::new(None));

@@ -178,7 +178,7 @@ fn the_placement_search_finds_where_a_badly_placed_robot_can_work() {
     );
 }
 
-/// The peak gravity torque against the joints' torque limits: for the UR5e, whose URDF gives
+/// The peak gravity torque against the joints' torque limits: for the `UR5e`, whose URDF gives
 /// `<limit effort>` for every joint, the ratio is the largest peak over its joint's limit (read
 /// here from the file itself); a built-in DH robot without published limits has none.
 #[test]

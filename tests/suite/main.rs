@@ -12,6 +12,7 @@ mod cli_real;
 mod cli_register;
 mod cli_track;
 mod common;
+mod compare_window;
 mod harness;
 mod jobs;
 mod perturbed;

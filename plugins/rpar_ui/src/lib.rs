@@ -15,6 +15,7 @@
 //! | `rpar_camera::ViewArea` | message | written here when the space the panels leave for the view changes |
 //! | `SelectRobot`, `SetJoints`, `Jog`, `DriveByProbe`, `PlaybackCommand`; `CfvCommand`; `LatchProbeAction`; `SelectCommand`, `PlanCommand`, `SetPlannerSettings`; `DemoCommand`, `PolylineCommand`, `CurveCommand`, `SetCurveSettings`; `Navigate`, `SessionCommand` | messages | written here, each carried out by the plugin that defines it |
 
+pub mod compare;
 mod curves;
 pub mod margin;
 pub mod planner;
@@ -113,6 +114,7 @@ impl Plugin for UiPlugin {
         })
         .init_resource::<PanelLayout>()
         .init_resource::<UiState>()
+        .add_message::<rpar_compare::CompareCommand>()
         .add_systems(Startup, spawn_ui_camera)
         .add_systems(
             EguiPrimaryContextPass,

@@ -38,6 +38,8 @@ pub(crate) struct Tools<'w, 's> {
         ),
     >,
     pub library: Option<Res<'w, RobotLibrary>>,
+    pub comparison: Option<Res<'w, rpar_compare::Comparison>>,
+    pub compare: MessageWriter<'w, rpar_compare::CompareCommand>,
     pub tool: Option<Res<'w, ProbeTool>>,
     pub drive: MessageWriter<'w, DriveByProbe>,
     pub select_robot: MessageWriter<'w, SelectRobot>,
@@ -694,6 +696,36 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
         if ui.button("Simulate ▶").clicked() {
             t.navigate.write(Navigate::Goto(Step::Simulate));
         }
+    }
+    compare_tool(ui, t);
+}
+
+/// "Compare robots" under the planner, when the app runs comparisons.
+fn compare_tool(ui: &mut egui::Ui, t: &mut Tools) {
+    let Some(cmp) = &t.comparison else {
+        return;
+    };
+    let robots: Vec<String> = t.library.as_ref().map_or_else(Vec::new, |lib| {
+        lib.robots
+            .iter()
+            .map(|r| r.name.clone())
+            .filter(|n| rpar_core::robot::is_builtin(n))
+            .collect()
+    });
+    let view = crate::compare::CompareView {
+        robots: &robots,
+        ticked: &cmp.ticked,
+        progress: cmp.progress,
+        table: cmp.table.as_ref(),
+        viewing: cmp.viewing.as_deref(),
+        message: cmp.message.as_ref(),
+    };
+    let mut sent = Vec::new();
+    egui::CollapsingHeader::new("Compare robots")
+        .default_open(true)
+        .show(ui, |ui| sent = crate::compare::compare_panel(ui, &view));
+    for c in sent {
+        t.compare.write(c);
     }
 }
 

@@ -2,6 +2,7 @@
 //! harness (`egui_kittest`), its buttons clicked by their labels, and the messages it asks for
 //! checked.
 
+mod compare;
 mod margin;
 mod planner;
 mod register;

@@ -1,0 +1,128 @@
+//! "Compare robots": Compare is refused until a robot is ticked, a tick is sent as a toggle,
+//! a running comparison shows its progress and can be cancelled, and the table names the best
+//! and offers to play each robot that did every task (not the others), and to go back.
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::{NodeT, Queryable};
+use rpar_compare::{CompareCommand, CompareRow, CompareTable};
+use rpar_ui::compare::{CompareView, compare_panel};
+
+struct Panel {
+    ticked: Vec<String>,
+    progress: Option<(usize, usize, f64)>,
+    table: Option<Result<CompareTable, String>>,
+    viewing: Option<String>,
+    sent: Vec<CompareCommand>,
+}
+
+fn robots() -> Vec<String> {
+    ["puma560", "irb120", "ur5e", "panda"]
+        .map(String::from)
+        .to_vec()
+}
+
+fn harness(state: Panel) -> Harness<'static, Panel> {
+    Harness::new_ui_state(
+        |ui, s: &mut Panel| {
+            let names = robots();
+            let view = CompareView {
+                robots: &names,
+                ticked: &s.ticked,
+                progress: s.progress,
+                table: s.table.as_ref(),
+                viewing: s.viewing.as_deref(),
+                message: None,
+            };
+            let out = compare_panel(ui, &view);
+            s.sent.extend(out);
+        },
+        state,
+    )
+}
+
+fn panel() -> Panel {
+    Panel {
+        ticked: Vec::new(),
+        progress: None,
+        table: None,
+        viewing: None,
+        sent: Vec::new(),
+    }
+}
+
+fn row(robot: &str, status: &str, cycle: Option<f64>) -> CompareRow {
+    CompareRow {
+        robot: robot.into(),
+        status: status.into(),
+        why: (status != "ok").then(|| "transfer #0: out of reach".to_string()),
+        legs: if status == "ok" { (1, 1) } else { (0, 0) },
+        cycle_s: cycle,
+        effort: cycle.map(|c| 10.0 * c),
+        peak_torque_ratio: None,
+        planning_ms: cycle.map(|_| 20.0),
+        folder: None,
+    }
+}
+
+#[test]
+fn compare_waits_for_a_tick_and_runs_with_progress_until_cancelled() {
+    let mut h = harness(panel());
+    h.run();
+    assert!(h.get_by_label("Compare").accesskit_node().is_disabled());
+    h.get_by_label("ur5e").click();
+    h.run();
+    assert_eq!(h.state().sent, vec![CompareCommand::Toggle("ur5e".into())]);
+    h.state_mut().ticked = vec!["ur5e".into(), "panda".into()];
+    h.state_mut().sent.clear();
+    h.run();
+    h.get_by_label("Compare").click();
+    h.run();
+    assert_eq!(h.state().sent, vec![CompareCommand::Start]);
+    h.state_mut().progress = Some((1, 2, 0.8));
+    h.state_mut().sent.clear();
+    // The spinner repaints every frame: step the harness rather than run it to rest.
+    h.run_steps(2);
+    assert!(
+        h.query_by_label("Compare").is_none(),
+        "no second start while running"
+    );
+    h.get_by_label("1 of 2 robots done · 0.8 s");
+    h.get_by_label("Cancel").click();
+    h.run_steps(2);
+    assert_eq!(h.state().sent, vec![CompareCommand::Cancel]);
+}
+
+#[test]
+fn the_table_names_the_best_and_plays_the_robots_that_did_every_task() {
+    let mut state = panel();
+    state.table = Some(Ok(CompareTable {
+        rows: vec![
+            row("irb120", "unreachable", None),
+            row("ur5e", "ok", Some(2.59)),
+            row("panda", "ok", Some(1.33)),
+        ],
+        best: Some("panda".into()),
+    }));
+    let mut h = harness(state);
+    h.run();
+    h.get_by_label("panda ★");
+    h.get_by_label_contains("best (every task, shortest cycle, then least effort): panda");
+    assert!(
+        h.query_by_label("play irb120").is_none(),
+        "an unreachable robot has no path"
+    );
+    h.get_by_label("play ur5e").click();
+    h.run();
+    assert_eq!(
+        h.state().sent,
+        vec![CompareCommand::View(Some("ur5e".into()))]
+    );
+    // Playing the UR5e: its button is off, and the way back is offered.
+    h.state_mut().viewing = Some("ur5e".into());
+    h.state_mut().sent.clear();
+    h.run();
+    assert!(h.get_by_label("play ur5e").accesskit_node().is_disabled());
+    h.get_by_label("Back to the session's robot").click();
+    h.run();
+    assert_eq!(h.state().sent, vec![CompareCommand::View(None)]);
+}
