@@ -104,6 +104,8 @@ pub struct SceneRequests {
     pub curves: RestoreCurves,
     /// Swap the robot (on a load of a scene with another robot).
     pub robot: Option<SelectRobot>,
+    /// Bolt it where the scene's robot stands (on a load).
+    pub mount: Option<rpar_robot::SetMount>,
     /// Put the robot at these joints.
     pub joints: Option<SetJoints>,
     /// The methodology and step to be at.
@@ -143,17 +145,18 @@ impl SceneRequests {
             learn,
             follow: learn && step == Step::FollowCurve,
         };
-        let (robot, joints) = if reload {
+        let (robot, joints, mount) = if reload {
             let swap = current_robot.is_some_and(|name| name != scene.robot.name);
             (
                 swap.then(|| SelectRobot(scene.robot.name.clone())),
                 Some(SetJoints(scene.start)),
+                Some(rpar_robot::SetMount(scene.robot.mount)),
             )
         } else {
             let task_start = first_task
                 .filter(|_| scene.file.robot.start_deg.is_none())
                 .map(|(_, qs)| SetJoints(qs[0]));
-            (None, task_start)
+            (None, task_start, None)
         };
         Self {
             cfv: CfvCommand::Restore {
@@ -167,6 +170,7 @@ impl SceneRequests {
             },
             curves,
             robot,
+            mount,
             joints,
             resume: Navigate::Resume(methodology, step),
             registration: rpar_robot::RegisterCommand::Restore(
@@ -187,6 +191,9 @@ impl SceneRequests {
         world.write_message(rpar_robot::PlaybackCommand::Stop);
         if let Some(r) = self.robot {
             world.write_message(r);
+        }
+        if let Some(m) = self.mount {
+            world.write_message(m);
         }
         if let Some(j) = self.joints {
             world.write_message(j);

@@ -84,6 +84,10 @@ pub struct ScreenshotArgs {
     /// capturing, as the user would tick them and press Compare.
     #[arg(long, value_delimiter = ',')]
     pub compare: Vec<String>,
+    /// With one `--compare` robot: search its placements in this rectangle of B instead,
+    /// `x0,y0,x1,y1,step,yaw_step_deg`, and draw the map on the bench.
+    #[arg(long, allow_hyphen_values = true, requires = "compare")]
+    pub place: Option<String>,
 }
 
 /// Opens the window.
@@ -133,6 +137,7 @@ pub fn run_default() -> Result<(), CliError> {
             at: 0.5,
             render: Render::Auto,
             compare: Vec::new(),
+            place: None,
         })?;
         println!(
             "\nThe AR view of {DEFAULT_SCENE} is in {} (open a window with `rpar open` where there is a display).",
@@ -255,19 +260,7 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
         stage(&mut app, step, a.at)?;
     }
     if !a.compare.is_empty() {
-        for r in &a.compare {
-            app.world_mut()
-                .write_message(rpar_compare::CompareCommand::Toggle(r.trim().to_string()));
-        }
-        app.world_mut()
-            .write_message(rpar_compare::CompareCommand::Start);
-        app.update();
-        run_until(
-            &mut app,
-            "the comparison",
-            std::time::Duration::from_secs(600),
-            |w| w.resource::<rpar_compare::Comparison>().table.is_some(),
-        )?;
+        compare_before_capture(&mut app, &a.compare, a.place.as_deref())?;
     }
     let handle = app.world().resource::<OffscreenTarget>().0.clone();
     let slot: Arc<Mutex<Option<Image>>> = Arc::new(Mutex::new(None));
@@ -312,6 +305,61 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
         side_path.display(),
         t0.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// Ticks the robots in "Compare robots" and compares them, or searches the one robot's
+/// placements, waiting for the table or the map.
+fn compare_before_capture(
+    app: &mut App,
+    robots: &[String],
+    place: Option<&str>,
+) -> Result<(), CliError> {
+    use rpar_compare::{CompareCommand, Comparison, PlaceSearch};
+    for r in robots {
+        app.world_mut()
+            .write_message(CompareCommand::Toggle(r.trim().to_string()));
+    }
+    let search = match place {
+        Some(p) => {
+            let v = crate::cli::parse_list("--place", p, 6)?;
+            if robots.len() != 1 {
+                return Err(CliError::bad_input(
+                    "--place searches the placements of one robot: give one in --compare",
+                ));
+            }
+            Some(PlaceSearch {
+                robot: robots[0].trim().to_string(),
+                area: [v[0], v[1], v[2], v[3]],
+                step: v[4],
+                yaw_step_deg: v[5],
+            })
+        }
+        None => None,
+    };
+    let placing = search.is_some();
+    app.world_mut().write_message(match search {
+        Some(s) => CompareCommand::Place(s),
+        None => CompareCommand::Start,
+    });
+    app.update();
+    run_until(
+        app,
+        "the comparison",
+        std::time::Duration::from_secs(600),
+        move |w| {
+            let c = w.resource::<Comparison>();
+            if placing {
+                c.placement.is_some()
+            } else {
+                c.table.is_some()
+            }
+        },
+    )?;
+    // A few frames to draw what came.
+    for _ in 0..3 {
+        app.update();
+    }
     Ok(())
 }
 

@@ -23,10 +23,7 @@ fn app(path: &str, dir: &std::path::Path) -> App {
     ));
     app.insert_resource(scene);
     app.insert_resource(CompareExe(env!("CARGO_BIN_EXE_rpar").into()));
-    app.insert_resource(Comparison {
-        dir: dir.to_path_buf(),
-        ..Comparison::default()
-    });
+    app.insert_resource(Comparison::in_dir(dir.to_path_buf()));
     harness::start(&mut app);
     app.update();
     app
@@ -124,4 +121,67 @@ fn the_window_compares_robots_on_the_session_and_plays_a_candidate() {
     // And back to the session's own robot.
     app.world_mut().write_message(CompareCommand::View(None));
     assert!(harness::run_until(&mut app, |app| robot_name(app) == "puma560"));
+}
+
+/// "Where to bolt it" in the window: the placement search runs on the saved session as a job,
+/// its map is the command line's `placement.json` on the same file, and "Move the robot there"
+/// bolts the robot at the best cell (the scene it loads is the search's `best.ron`).
+#[test]
+fn the_window_searches_placements_and_bolts_the_robot_at_the_best() {
+    let dir = tmp("compare_window", "place");
+    let mut app = app("scenes/pick_place_full.ron", &dir);
+    app.world_mut()
+        .write_message(CompareCommand::Toggle("puma560".into()));
+    app.world_mut()
+        .write_message(CompareCommand::Place(rpar_compare::PlaceSearch {
+            robot: "puma560".into(),
+            area: [-0.2, -0.1, 0.0, 0.1],
+            step: 0.2,
+            yaw_step_deg: 180.0,
+        }));
+    assert!(harness::run_until(&mut app, |app| app
+        .world()
+        .resource::<Comparison>()
+        .placement
+        .is_some()));
+    let cmp = app.world().resource::<Comparison>().clone();
+    let map = cmp.placement.clone().expect("done").expect("a map");
+    let (code, cli, err) = run_json(&[
+        "compare",
+        cmp.session_file().to_str().expect("utf-8"),
+        "--robots",
+        "puma560",
+        "--place",
+        "-0.2,-0.1,0.0,0.1,0.2,180",
+        "--out",
+        tmp("compare_window", "place_cli").to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let cells = cli["cells"].as_array().expect("cells");
+    assert_eq!(map.cells.len(), cells.len());
+    for (ours, theirs) in map.cells.iter().zip(cells) {
+        assert_eq!(Some(ours.x), theirs["x"].as_f64());
+        assert_eq!(Some(ours.y), theirs["y"].as_f64());
+        assert_eq!(ours.best.map(|b| b.1), theirs["cycle_s"].as_f64());
+    }
+    let best = &map.cells[map.best.expect("a best cell")];
+    assert_eq!(Some(best.x), cli["best"]["x"].as_f64());
+    assert_eq!(Some(best.y), cli["best"]["y"].as_f64());
+    app.world_mut()
+        .write_message(CompareCommand::UseBestPlacement);
+    let yaw = best.best.expect("a yaw").0.to_radians();
+    assert!(harness::run_until(&mut app, |app| {
+        let w = app.world_mut();
+        let Ok(r) = w.query::<&rpar_robot::Robot>().single(w) else {
+            return false;
+        };
+        let t = r.model.mount.translation.vector;
+        let (_, _, y) = r.model.mount.rotation.euler_angles();
+        (t.x - best.x).abs() < 1e-9
+            && (t.y - best.y).abs() < 1e-9
+            && (y - yaw)
+                .rem_euclid(std::f64::consts::TAU)
+                .min((yaw - y).rem_euclid(std::f64::consts::TAU))
+                < 1e-9
+    }));
 }

@@ -114,6 +114,60 @@ pub struct Comparison {
     pub viewing: Option<String>,
     /// What the last command did.
     pub message: Option<Result<String, String>>,
+    /// The last placement search's map, or why there is none.
+    pub placement: Option<Result<PlacementMap, String>>,
+    /// What the session's save is waited for.
+    pending: Option<Pending>,
+}
+
+/// What runs once the session is saved.
+#[derive(Debug, Clone, PartialEq)]
+enum Pending {
+    Compare,
+    Place(PlaceSearch),
+}
+
+/// A placement search: where the one robot may stand on the bench.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlaceSearch {
+    /// The robot.
+    pub robot: String,
+    /// The rectangle of B searched, `[x0, y0, x1, y1]` (m).
+    pub area: [f64; 4],
+    /// Spacing of the cells (m).
+    pub step: f64,
+    /// Spacing of the yaws tried (degrees).
+    pub yaw_step_deg: f64,
+}
+
+/// One cell of a placement map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacementCell {
+    /// Centre of the cell in B (m).
+    pub x: f64,
+    /// Centre of the cell in B (m).
+    pub y: f64,
+    /// The best yaw there (degrees) and its cycle time (s), when some yaw does every task.
+    pub best: Option<(f64, f64)>,
+    /// Why no yaw does, otherwise.
+    pub why: Option<String>,
+}
+
+/// A placement search's result, as `rpar compare --place` wrote it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlacementMap {
+    /// The robot.
+    pub robot: String,
+    /// Spacing of the cells (m).
+    pub step: f64,
+    /// Height of the robot's base in B (m): where the map is drawn.
+    pub z: f64,
+    /// Every cell.
+    pub cells: Vec<PlacementCell>,
+    /// The best cell's index.
+    pub best: Option<usize>,
+    /// The scene with the robot bolted at the best cell (`best.ron`).
+    pub best_scene: Option<PathBuf>,
 }
 
 impl Default for Comparison {
@@ -127,11 +181,21 @@ impl Default for Comparison {
             table: None,
             viewing: None,
             message: None,
+            placement: None,
+            pending: None,
         }
     }
 }
 
 impl Comparison {
+    /// A comparison that writes into `dir`.
+    pub fn in_dir(dir: PathBuf) -> Self {
+        Self {
+            dir,
+            ..Self::default()
+        }
+    }
+
     /// The session as saved for the comparison, which [`CompareCommand::View`]`(None)` loads back.
     pub fn session_file(&self) -> PathBuf {
         self.dir.join("session.ron")
@@ -150,17 +214,30 @@ pub enum CompareCommand {
     /// Load a candidate's planned path (with its robot, CFV and tasks) to play it back, or
     /// (`None`) the session again.
     View(Option<String>),
+    /// Search base placements of one robot on the bench.
+    Place(PlaceSearch),
+    /// Load the session with the robot bolted at the best placement found.
+    UseBestPlacement,
 }
 
-/// The comparison job's outcome: the table, or why there is none.
-#[derive(Component, Debug, Clone)]
-pub struct CompareDone(pub Result<CompareTable, String>);
+/// What a job of this plugin found.
+#[derive(Debug, Clone)]
+pub enum Found {
+    /// A comparison's table.
+    Table(CompareTable),
+    /// A placement search's map.
+    Placement(PlacementMap),
+}
 
-/// The comparison as a kind of job.
+/// The job's outcome, or why there is none.
+#[derive(Component, Debug, Clone)]
+pub struct CompareDone(pub Result<Found, String>);
+
+/// A comparison or a placement search as a kind of job.
 pub struct CompareJob;
 
 impl JobKind for CompareJob {
-    type Outcome = Result<CompareTable, String>;
+    type Outcome = Result<Found, String>;
     type Context = ();
     fn write_back(entity: &mut bevy::ecs::system::EntityCommands, (): &(), outcome: Self::Outcome) {
         entity.insert(CompareDone(outcome));
@@ -187,6 +264,13 @@ impl Plugin for ComparePlugin {
                     .chain()
                     .in_set(CompareSystems)
                     .in_set(AppSystems::Jobs),
+            )
+            .add_systems(
+                Update,
+                draw_placement
+                    .run_if(resource_exists::<GizmoConfigStore>)
+                    .in_set(CompareSystems)
+                    .in_set(AppSystems::Present),
             );
     }
 }
@@ -236,18 +320,37 @@ fn commands(
                     cmp.ticked.push(name.clone());
                 }
             }
-            CompareCommand::Start => {
+            CompareCommand::Start | CompareCommand::Place(_) => {
+                let (pending, total) = match c {
+                    CompareCommand::Place(p) => (Pending::Place(p.clone()), 0),
+                    _ => (Pending::Compare, cmp.ticked.len()),
+                };
                 if cmp.running.is_some() || cmp.saving {
                     cmp.message = Some(Err("a comparison is running".into()));
-                } else if cmp.ticked.is_empty() {
+                } else if pending == Pending::Compare && cmp.ticked.is_empty() {
                     cmp.message = Some(Err("tick at least one robot".into()));
                 } else if let Err(e) = std::fs::create_dir_all(&cmp.dir) {
                     cmp.message = Some(Err(format!("{}: {e}", cmp.dir.display())));
                 } else {
                     cmp.saving = true;
-                    cmp.progress = Some((0, cmp.ticked.len(), 0.0));
+                    cmp.pending = Some(pending);
+                    cmp.progress = Some((0, total, 0.0));
                     cmp.message = Some(Ok("saving the session…".into()));
                     session.write(SessionCommand::Save(cmp.session_file()));
+                }
+            }
+            CompareCommand::UseBestPlacement => {
+                match cmp
+                    .placement
+                    .as_ref()
+                    .and_then(|p| p.as_ref().ok())
+                    .and_then(|p| p.best_scene.clone())
+                {
+                    Some(f) => {
+                        session.write(SessionCommand::Load(f));
+                        cmp.message = Some(Ok("the robot is bolted at the best placement".into()));
+                    }
+                    None => cmp.message = Some(Err("no placement does every task".into())),
                 }
             }
             CompareCommand::Cancel => {
@@ -290,17 +393,25 @@ fn commands(
 fn run_compare(
     exe: &Path,
     scene: &Path,
+    what: &Pending,
     robots: &[String],
     out: &Path,
     control: &rpar_core::job::JobControl,
-) -> Result<CompareTable, String> {
-    let mut child = Command::new(exe)
-        .arg("compare")
-        .arg(scene)
-        .arg("--robots")
-        .arg(robots.join(","))
-        .arg("--out")
-        .arg(out)
+) -> Result<Found, String> {
+    let mut command = Command::new(exe);
+    command.arg("compare").arg(scene).arg("--out").arg(out);
+    match what {
+        Pending::Compare => command.arg("--robots").arg(robots.join(",")),
+        Pending::Place(p) => command
+            .arg("--robots")
+            .arg(&p.robot)
+            .arg("--place")
+            .arg(format!(
+                "{},{},{},{},{},{}",
+                p.area[0], p.area[1], p.area[2], p.area[3], p.step, p.yaw_step_deg
+            )),
+    };
+    let mut child = command
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -320,18 +431,30 @@ fn run_compare(
     let mut last_error = String::new();
     let status = loop {
         while let Ok(line) = rx.try_recv() {
-            match line.strip_prefix("rpar compare: ") {
-                Some(_) => {
+            // "rpar compare: NAME STATUS" per candidate, "rpar compare --place: N of M
+            // placements" every ten placements.
+            let placements = line
+                .strip_prefix("rpar compare --place: ")
+                .and_then(|r| r.strip_suffix(" placements"))
+                .and_then(|r| r.split_once(" of "))
+                .and_then(|(n, m)| Some((n.parse::<usize>().ok()?, m.parse::<usize>().ok()?)));
+            let (n, total) = match (placements, line.starts_with("rpar compare: ")) {
+                (Some(p), _) => p,
+                (None, true) => {
                     done += 1;
-                    control.report(&rpar_core::job::Progress {
-                        iteration: done,
-                        best: robots.len() as f64,
-                        phase: "compare",
-                        values: Vec::new(),
-                    });
+                    (done, robots.len())
                 }
-                None => last_error = line,
-            }
+                (None, false) => {
+                    last_error = line;
+                    continue;
+                }
+            };
+            control.report(&rpar_core::job::Progress {
+                iteration: n,
+                best: total as f64,
+                phase: "compare",
+                values: Vec::new(),
+            });
         }
         if control.cancelled() {
             let _ = child.kill();
@@ -345,17 +468,60 @@ fn run_compare(
         }
     };
     let _ = reader.join();
-    let json = out.join("compare.json");
+    let file = match what {
+        Pending::Compare => "compare.json",
+        Pending::Place(_) => "placement.json",
+    };
+    let json = out.join(file);
     let text = std::fs::read_to_string(&json)
         .map_err(|_| format!("rpar compare failed ({status}): {last_error}"))?;
     let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))?;
-    Ok(CompareTable {
-        rows: v["robots"]
-            .as_array()
-            .map(|rows| rows.iter().map(CompareRow::of).collect())
-            .unwrap_or_default(),
-        best: v["best"].as_str().map(str::to_string),
+    Ok(match what {
+        Pending::Compare => Found::Table(CompareTable {
+            rows: v["robots"]
+                .as_array()
+                .map(|rows| rows.iter().map(CompareRow::of).collect())
+                .unwrap_or_default(),
+            best: v["best"].as_str().map(str::to_string),
+        }),
+        Pending::Place(p) => Found::Placement(placement_map(&v, p, out)),
     })
+}
+
+/// `placement.json` as a map, drawn at the height of the best scene's mount.
+fn placement_map(v: &Value, p: &PlaceSearch, out: &Path) -> PlacementMap {
+    let cells: Vec<PlacementCell> = v["cells"]
+        .as_array()
+        .map(|cells| {
+            cells
+                .iter()
+                .map(|c| PlacementCell {
+                    x: c["x"].as_f64().unwrap_or(0.0),
+                    y: c["y"].as_f64().unwrap_or(0.0),
+                    best: c["yaw_deg"].as_f64().zip(c["cycle_s"].as_f64()),
+                    why: c["why"].as_str().map(str::to_string),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let b = &v["best"];
+    let best = cells.iter().position(|c| {
+        Some(c.x) == b["x"].as_f64() && Some(c.y) == b["y"].as_f64() && c.best.is_some()
+    });
+    let scene = out.join("best.ron");
+    let z = std::fs::read_to_string(&scene)
+        .ok()
+        .and_then(|t| ron::from_str::<rpar_scene::SceneFile>(&t).ok())
+        .and_then(|f| f.robot.mount.map(|m| m.xyz[2]))
+        .unwrap_or(0.0);
+    PlacementMap {
+        robot: p.robot.clone(),
+        step: p.step,
+        z,
+        cells,
+        best,
+        best_scene: scene.is_file().then_some(scene),
+    }
 }
 
 fn start_after_save(
@@ -369,6 +535,9 @@ fn start_after_save(
             continue;
         }
         cmp.saving = false;
+        let Some(what) = cmp.pending.take() else {
+            continue;
+        };
         let Some(exe) = exe.as_ref() else {
             cmp.message = Some(Err("no rpar executable to run the comparison".into()));
             continue;
@@ -377,17 +546,19 @@ fn start_after_save(
             cmp.message = Some(Err(format!("the session could not be saved: {e}")));
             continue;
         }
-        let (exe, scene, robots, out) = (
-            exe.0.clone(),
-            cmp.session_file(),
-            cmp.ticked.clone(),
-            cmp.dir.clone(),
-        );
+        let out = match &what {
+            Pending::Compare => cmp.dir.clone(),
+            Pending::Place(_) => cmp.dir.join("place"),
+        };
+        cmp.message = Some(Ok(match &what {
+            Pending::Compare => format!("comparing {}…", cmp.ticked.join(", ")),
+            Pending::Place(p) => format!("searching where to bolt {}…", p.robot),
+        }));
+        let (exe, scene, robots) = (exe.0.clone(), cmp.session_file(), cmp.ticked.clone());
         let job = Running::<CompareJob>::start((), move |control| {
-            run_compare(&exe, &scene, &robots, &out, control)
+            run_compare(&exe, &scene, &what, &robots, &out, control)
         });
         cmp.running = Some(cmd.spawn(job).id());
-        cmp.message = Some(Ok(format!("comparing {}…", cmp.ticked.join(", "))));
     }
 }
 
@@ -405,21 +576,101 @@ fn collect(
     };
     if let Some(CompareDone(result)) = done {
         cmp.message = Some(match result {
-            Ok(t) => Ok(format!(
+            Ok(Found::Table(t)) => Ok(format!(
                 "compared {} robots; best: {}",
                 t.rows.len(),
                 t.best.as_deref().unwrap_or("none does every task")
             )),
+            Ok(Found::Placement(m)) => Ok(match m.best.map(|b| &m.cells[b]) {
+                Some(c) => format!(
+                    "{}: best at ({:.2}, {:.2}) m, yaw {:.0}°, {:.2} s",
+                    m.robot,
+                    c.x,
+                    c.y,
+                    c.best.map_or(0.0, |b| b.0),
+                    c.best.map_or(0.0, |b| b.1)
+                ),
+                None => format!("{}: no placement does every task", m.robot),
+            }),
             Err(e) => Err(e.clone()),
         });
-        cmp.table = Some(result.clone());
+        match result {
+            Ok(Found::Table(t)) => cmp.table = Some(Ok(t.clone())),
+            Ok(Found::Placement(m)) => cmp.placement = Some(Ok(m.clone())),
+            // The message says why.
+            Err(_) => {}
+        }
         cmp.running = None;
         cmp.progress = None;
         cmd.entity(e).despawn();
     } else if let Some(p) = progress {
-        let now = Some((p.iteration, cmp.ticked.len(), p.elapsed));
+        let total = if p.best > 0.0 {
+            p.best as usize
+        } else {
+            cmp.progress.map_or(0, |x| x.1)
+        };
+        let now = Some((p.iteration, total, p.elapsed));
         if cmp.progress != now {
             cmp.progress = now;
+        }
+    }
+}
+
+/// The placement map on the bench, in the AR view: each cell a square in its colour (green for
+/// the shortest cycle, through yellow, to red for the longest; dark red where no yaw does every
+/// task), the best outlined in white, and the best yaw as a line from its centre.
+fn draw_placement(cmp: Res<Comparison>, mut gizmos: Gizmos) {
+    let Some(Ok(map)) = &cmp.placement else {
+        return;
+    };
+    let times: Vec<f64> = map
+        .cells
+        .iter()
+        .filter_map(|c| c.best.map(|b| b.1))
+        .collect();
+    let (lo, hi) = times
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| {
+            (a.min(t), b.max(t))
+        });
+    let half = 0.45 * map.step;
+    let z = map.z + 0.002;
+    let square = |x: f64, y: f64, h: f64| {
+        [(-h, -h), (h, -h), (h, h), (-h, h), (-h, -h)]
+            .map(|(dx, dy)| Vec3::new((x + dx) as f32, (y + dy) as f32, z as f32))
+    };
+    for (i, c) in map.cells.iter().enumerate() {
+        let color = match c.best {
+            Some((_, t)) => {
+                let u = if hi > lo {
+                    ((t - lo) / (hi - lo)) as f32
+                } else {
+                    0.0
+                };
+                Color::srgba((2.0 * u).min(1.0), (2.0 * (1.0 - u)).min(1.0), 0.1, 0.9)
+            }
+            None => Color::srgba(0.45, 0.05, 0.05, 0.7),
+        };
+        // The square and its fill of parallel strokes.
+        gizmos.linestrip(square(c.x, c.y, half), color);
+        for k in 1..6 {
+            let f = -half + 2.0 * half * f64::from(k) / 6.0;
+            gizmos.line(
+                Vec3::new((c.x - half) as f32, (c.y + f) as f32, z as f32),
+                Vec3::new((c.x + half) as f32, (c.y + f) as f32, z as f32),
+                color,
+            );
+        }
+        if map.best == Some(i) {
+            gizmos.linestrip(square(c.x, c.y, 0.5 * map.step), Color::WHITE);
+            if let Some((yaw, _)) = c.best {
+                let (s, co) = yaw.to_radians().sin_cos();
+                gizmos.line(
+                    Vec3::new(c.x as f32, c.y as f32, z as f32),
+                    Vec3::new((c.x + half * co) as f32, (c.y + half * s) as f32, z as f32),
+                    Color::WHITE,
+                );
+            }
         }
     }
 }

@@ -5,11 +5,12 @@
 //!
 //! | state | kind | written by |
 //! | --- | --- | --- |
-//! | [`RobotLibrary`], [`RobotChoice`], [`TeachConfig`] | resources | the app, from the scene, before start-up |
+//! | [`RobotLibrary`], [`TeachConfig`] | resources | the app, from the scene, before start-up |
+//! | [`RobotChoice`] | resource | the app, from the scene, before start-up; this plugin on [`SelectRobot`] and [`SetMount`] |
 //! | [`ProbeTool`] | resource | the app inserts it; this plugin on [`DriveByProbe`] |
 //! | [`Playback`] | resource | this plugin, on [`PlaybackCommand`]s |
 //! | [`RobotRegistration`] | resource | this plugin, on [`RegisterCommand`]s (the robot's mount too) |
-//! | [`Robot`], [`JointState`], [`ToolTarget`], [`RobotStatus`], [`VolumeCheck`], link entities | components | this plugin, on [`SelectRobot`], [`SetJoints`], [`Jog`], [`VolumeVerdict`] |
+//! | [`Robot`], [`JointState`], [`ToolTarget`], [`RobotStatus`], [`VolumeCheck`], link entities | components | this plugin, on [`SelectRobot`], [`SetMount`], [`SetJoints`], [`Jog`], [`VolumeVerdict`] |
 //! | [`Trajectory`] | component | the planner and curves plugins, on their result entities |
 
 pub mod control;
@@ -78,6 +79,10 @@ pub struct RobotChoice {
 /// Swap the robot at the base for another of the library.
 #[derive(Message, Debug, Clone)]
 pub struct SelectRobot(pub String);
+
+/// Bolt the robot at this `world_T_base` (a loaded scene's mount, a placement chosen).
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub struct SetMount(pub Pose);
 
 /// How the probe becomes a tool target: `base_T_tool = base_T_probe · probe_T_tool`.
 #[derive(Resource, Debug, Clone, Copy)]
@@ -276,6 +281,7 @@ pub struct RobotPlugin;
 impl Plugin for RobotPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<SelectRobot>()
+            .add_message::<SetMount>()
             .add_message::<SetJoints>()
             .add_message::<Jog>()
             .add_message::<PlaybackCommand>()
@@ -300,6 +306,7 @@ impl Plugin for RobotPlugin {
                     probe_target.in_set(RobotSystems::Target),
                     (
                         select_robot,
+                        set_mount,
                         register::registration,
                         control::direct_control,
                         playback::play,
@@ -544,6 +551,29 @@ fn spawn_initial_robot(
         _ => {
             spawn_robot(&mut commands, model, q, None);
         }
+    }
+}
+
+/// Moves the robot's base (after a swap in the same frame, so the new robot gets it).
+fn set_mount(
+    mut requests: MessageReader<SetMount>,
+    mut robots: Query<(&mut Robot, &mut JointState)>,
+    mut choice: Option<ResMut<RobotChoice>>,
+) {
+    let Some(SetMount(mount)) = requests.read().last().copied() else {
+        return;
+    };
+    for (mut robot, mut joints) in &mut robots {
+        if robot.model.mount != mount {
+            robot.model.mount = mount;
+            // The links follow the new base.
+            joints.set_changed();
+        }
+    }
+    if let Some(c) = choice.as_mut()
+        && c.mount != Some(mount)
+    {
+        c.mount = Some(mount);
     }
 }
 

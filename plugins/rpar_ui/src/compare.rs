@@ -3,7 +3,7 @@
 //! table, and load any candidate's path to watch it play back.
 
 use bevy_egui::egui;
-use rpar_compare::{CompareCommand, CompareTable};
+use rpar_compare::{CompareCommand, CompareTable, PlaceSearch, PlacementMap};
 
 use crate::{GREEN, RED};
 
@@ -22,6 +22,29 @@ pub struct CompareView<'a> {
     pub viewing: Option<&'a str>,
     /// What the last command did.
     pub message: Option<&'a Result<String, String>>,
+    /// The last placement search's map.
+    pub placement: Option<&'a Result<PlacementMap, String>>,
+}
+
+/// The placement search's rectangle and spacings as the user sets them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaceForm {
+    /// `[x0, y0, x1, y1]` in B (m).
+    pub area: [f64; 4],
+    /// Spacing of the cells (m).
+    pub step: f64,
+    /// Spacing of the yaws (degrees).
+    pub yaw_step_deg: f64,
+}
+
+impl Default for PlaceForm {
+    fn default() -> Self {
+        Self {
+            area: [-0.4, -0.4, 0.4, 0.4],
+            step: 0.1,
+            yaw_step_deg: 90.0,
+        }
+    }
 }
 
 fn cell(v: Option<f64>, digits: usize) -> String {
@@ -29,7 +52,11 @@ fn cell(v: Option<f64>, digits: usize) -> String {
 }
 
 /// Draws the tool; returns the commands its widgets ask for.
-pub fn compare_panel(ui: &mut egui::Ui, view: &CompareView) -> Vec<CompareCommand> {
+pub fn compare_panel(
+    ui: &mut egui::Ui,
+    view: &CompareView,
+    form: &mut PlaceForm,
+) -> Vec<CompareCommand> {
     let mut out = Vec::new();
     // Wrap at the visible width, whatever a wider table above made of the panel's.
     let visible = ui.clip_rect().right() - ui.cursor().left() - 6.0;
@@ -78,6 +105,7 @@ pub fn compare_panel(ui: &mut egui::Ui, view: &CompareView) -> Vec<CompareComman
     if view.viewing.is_some() && ui.button("Back to the session's robot").clicked() {
         out.push(CompareCommand::View(None));
     }
+    place_section(ui, view, form, &mut out);
     match view.message {
         Some(Ok(t)) => {
             ui.colored_label(GREEN, t);
@@ -149,4 +177,113 @@ fn table(
             }
         }
     });
+}
+
+/// "Where to bolt it": the rectangle of the bench searched for the one robot ticked, the map's
+/// summary, and the move to its best cell.
+fn place_section(
+    ui: &mut egui::Ui,
+    view: &CompareView,
+    form: &mut PlaceForm,
+    out: &mut Vec<CompareCommand>,
+) {
+    ui.separator();
+    ui.strong("Where to bolt it");
+    egui::Grid::new("place_form").show(ui, |ui| {
+        let metres = |ui: &mut egui::Ui, label: &str, v: &mut f64| {
+            ui.label(label);
+            ui.add(
+                egui::DragValue::new(v)
+                    .speed(0.01)
+                    .range(-5.0..=5.0)
+                    .suffix(" m"),
+            );
+        };
+        metres(ui, "x from", &mut form.area[0]);
+        metres(ui, "to", &mut form.area[2]);
+        ui.end_row();
+        metres(ui, "y from", &mut form.area[1]);
+        metres(ui, "to", &mut form.area[3]);
+        ui.end_row();
+        ui.label("cells every");
+        ui.add(
+            egui::DragValue::new(&mut form.step)
+                .speed(0.01)
+                .range(0.02..=1.0)
+                .suffix(" m"),
+        );
+        ui.label("yaw every");
+        ui.add(
+            egui::DragValue::new(&mut form.yaw_step_deg)
+                .speed(1.0)
+                .range(5.0..=360.0)
+                .suffix("°"),
+        );
+        ui.end_row();
+    });
+    let one = match view.ticked {
+        [r] => Some(r.clone()),
+        _ => None,
+    };
+    let label = one.as_ref().map_or_else(
+        || "Search placements".to_string(),
+        |r| format!("Search placements of {r}"),
+    );
+    if ui
+        .add_enabled(
+            one.is_some() && view.progress.is_none(),
+            egui::Button::new(label),
+        )
+        .on_disabled_hover_text("tick exactly one robot")
+        .clicked()
+        && let Some(robot) = one
+    {
+        out.push(CompareCommand::Place(PlaceSearch {
+            robot,
+            area: form.area,
+            step: form.step,
+            yaw_step_deg: form.yaw_step_deg,
+        }));
+    }
+    match view.placement {
+        Some(Ok(m)) => {
+            let ok = m.cells.iter().filter(|c| c.best.is_some()).count();
+            match m.best.map(|b| &m.cells[b]) {
+                Some(c) => {
+                    let (yaw, t) = c.best.unwrap_or_default();
+                    ui.label(format!(
+                        "{}: {ok} of {} cells do every task; best at ({:.2}, {:.2}) m, yaw \
+                         {yaw:.0}°, {t:.2} s (outlined in the view)",
+                        m.robot,
+                        m.cells.len(),
+                        c.x,
+                        c.y
+                    ));
+                    if ui
+                        .add_enabled(
+                            m.best_scene.is_some(),
+                            egui::Button::new("Move the robot there"),
+                        )
+                        .clicked()
+                    {
+                        out.push(CompareCommand::UseBestPlacement);
+                    }
+                }
+                None => {
+                    ui.colored_label(
+                        RED,
+                        format!(
+                            "{}: no cell of the {} lets it do every task",
+                            m.robot,
+                            m.cells.len()
+                        ),
+                    );
+                }
+            }
+        }
+        Some(Err(e)) => {
+            ui.colored_label(RED, e);
+        }
+        None => {}
+    }
 }

@@ -85,6 +85,8 @@ pub struct UiState {
     pub register_joints: String,
     /// The registration tool's pairs CSV.
     pub register_csv: String,
+    /// The placement search's rectangle and spacings.
+    pub place: compare::PlaceForm,
 }
 
 impl Default for UiState {
@@ -99,6 +101,7 @@ impl Default for UiState {
             hidden_text: "4, 8, 12".into(),
             register_joints: String::new(),
             register_csv: "pairs.csv".into(),
+            place: compare::PlaceForm::default(),
         }
     }
 }
@@ -414,7 +417,7 @@ fn tools_panel(
                 Step::Familiarise => tools::robot_panel(ui, &mut t, state),
                 Step::PaintCfv => tools::cfv_panel(ui, &mut t, state),
                 Step::SelectConfigurations => tools::selection_panel(ui, &mut t, state),
-                Step::Plan => tools::planner_panel(ui, &mut t),
+                Step::Plan => tools::planner_panel(ui, &mut t, state),
                 Step::Simulate => {
                     let source = t.current_plan.0;
                     tools::playback_panel(ui, &mut t, state, source);

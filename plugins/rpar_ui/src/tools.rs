@@ -640,7 +640,7 @@ pub(crate) fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
     }
 }
 
-pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
+pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
     let (progress, running, planned, failed) = t
         .current_plan
         .0
@@ -697,11 +697,11 @@ pub(crate) fn planner_panel(ui: &mut egui::Ui, t: &mut Tools) {
             t.navigate.write(Navigate::Goto(Step::Simulate));
         }
     }
-    compare_tool(ui, t);
+    compare_tool(ui, t, state);
 }
 
 /// "Compare robots" under the planner, when the app runs comparisons.
-fn compare_tool(ui: &mut egui::Ui, t: &mut Tools) {
+fn compare_tool(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
     let Some(cmp) = &t.comparison else {
         return;
     };
@@ -719,11 +719,14 @@ fn compare_tool(ui: &mut egui::Ui, t: &mut Tools) {
         table: cmp.table.as_ref(),
         viewing: cmp.viewing.as_deref(),
         message: cmp.message.as_ref(),
+        placement: cmp.placement.as_ref(),
     };
     let mut sent = Vec::new();
     egui::CollapsingHeader::new("Compare robots")
         .default_open(true)
-        .show(ui, |ui| sent = crate::compare::compare_panel(ui, &view));
+        .show(ui, |ui| {
+            sent = crate::compare::compare_panel(ui, &view, &mut state.place);
+        });
     for c in sent {
         t.compare.write(c);
     }

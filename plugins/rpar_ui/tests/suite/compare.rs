@@ -4,14 +4,18 @@
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
-use rpar_compare::{CompareCommand, CompareRow, CompareTable};
-use rpar_ui::compare::{CompareView, compare_panel};
+use rpar_compare::{
+    CompareCommand, CompareRow, CompareTable, PlaceSearch, PlacementCell, PlacementMap,
+};
+use rpar_ui::compare::{CompareView, PlaceForm, compare_panel};
 
 struct Panel {
     ticked: Vec<String>,
     progress: Option<(usize, usize, f64)>,
     table: Option<Result<CompareTable, String>>,
     viewing: Option<String>,
+    placement: Option<Result<PlacementMap, String>>,
+    form: PlaceForm,
     sent: Vec<CompareCommand>,
 }
 
@@ -32,8 +36,9 @@ fn harness(state: Panel) -> Harness<'static, Panel> {
                 table: s.table.as_ref(),
                 viewing: s.viewing.as_deref(),
                 message: None,
+                placement: s.placement.as_ref(),
             };
-            let out = compare_panel(ui, &view);
+            let out = compare_panel(ui, &view, &mut s.form);
             s.sent.extend(out);
         },
         state,
@@ -46,6 +51,8 @@ fn panel() -> Panel {
         progress: None,
         table: None,
         viewing: None,
+        placement: None,
+        form: PlaceForm::default(),
         sent: Vec::new(),
     }
 }
@@ -125,4 +132,65 @@ fn the_table_names_the_best_and_plays_the_robots_that_did_every_task() {
     h.get_by_label("Back to the session's robot").click();
     h.run();
     assert_eq!(h.state().sent, vec![CompareCommand::View(None)]);
+}
+
+#[test]
+fn a_placement_search_needs_one_robot_and_offers_its_best_cell() {
+    let mut h = harness(panel());
+    h.run();
+    assert!(
+        h.get_by_label("Search placements")
+            .accesskit_node()
+            .is_disabled()
+    );
+    h.state_mut().ticked = vec!["puma560".into()];
+    h.state_mut().form.step = 0.2;
+    h.run();
+    h.get_by_label("Search placements of puma560").click();
+    h.run();
+    assert_eq!(
+        h.state().sent,
+        vec![CompareCommand::Place(PlaceSearch {
+            robot: "puma560".into(),
+            area: [-0.4, -0.4, 0.4, 0.4],
+            step: 0.2,
+            yaw_step_deg: 90.0,
+        })]
+    );
+    // Two robots ticked: which one would it be? Refused.
+    h.state_mut().ticked.push("ur5e".into());
+    h.run();
+    assert!(
+        h.get_by_label("Search placements")
+            .accesskit_node()
+            .is_disabled()
+    );
+    // A map: its best cell named, and the move offered.
+    h.state_mut().sent.clear();
+    h.state_mut().placement = Some(Ok(PlacementMap {
+        robot: "puma560".into(),
+        step: 0.2,
+        z: 0.0,
+        cells: vec![
+            PlacementCell {
+                x: -0.2,
+                y: 0.0,
+                best: None,
+                why: Some("out of reach".into()),
+            },
+            PlacementCell {
+                x: 0.0,
+                y: 0.0,
+                best: Some((90.0, 2.2)),
+                why: None,
+            },
+        ],
+        best: Some(1),
+        best_scene: Some("best.ron".into()),
+    }));
+    h.run();
+    h.get_by_label_contains("1 of 2 cells do every task; best at (0.00, 0.00) m, yaw 90°, 2.20 s");
+    h.get_by_label("Move the robot there").click();
+    h.run();
+    assert_eq!(h.state().sent, vec![CompareCommand::UseBestPlacement]);
 }
