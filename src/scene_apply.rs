@@ -106,6 +106,8 @@ pub struct SceneRequests {
     pub robot: Option<SelectRobot>,
     /// Bolt it where the scene's robot stands (on a load).
     pub mount: Option<rpar_robot::SetMount>,
+    /// The scene's robots for the library (on a load: its robot files may be new).
+    pub library: Option<rpar_robot::AddRobots>,
     /// Put the robot at these joints.
     pub joints: Option<SetJoints>,
     /// The methodology and step to be at.
@@ -171,6 +173,7 @@ impl SceneRequests {
             curves,
             robot,
             mount,
+            library: reload.then(|| rpar_robot::AddRobots(scene.robots.clone())),
             joints,
             resume: Navigate::Resume(methodology, step),
             registration: rpar_robot::RegisterCommand::Restore(
@@ -189,6 +192,9 @@ impl SceneRequests {
     /// Sends every request.
     pub fn send(self, world: &mut World) {
         world.write_message(rpar_robot::PlaybackCommand::Stop);
+        if let Some(l) = self.library {
+            world.write_message(l);
+        }
         if let Some(r) = self.robot {
             world.write_message(r);
         }

@@ -870,3 +870,42 @@ fn the_class_ii_steps_learn_orient_follow_and_play_the_seam() {
     let q = harness::single::<JointState, Robot>(&mut app).q;
     assert!((q - tr.at(pb.time)).norm() < 1e-9);
 }
+
+/// Load brings the scene's robot library and mount with it: a scene whose robot comes from a
+/// robot file of its own (not in the window's library) and stands somewhere else loads with that
+/// robot, standing there.
+#[test]
+fn a_loaded_scene_brings_its_robot_files_and_its_mount() {
+    let (mut app, _) = scene_app("scenes/default.ron");
+    let dir = crate::common::tmp("workflow", "own_robot");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let puma = rpar_core::robot::builtin_source("puma560")
+        .expect("built-in")
+        .replace("name: \"puma560\"", "name: \"cell_puma\"");
+    std::fs::write(dir.join("cell_puma.ron"), puma).expect("write");
+    let scene = rpar_scene::Scene::load(std::path::Path::new("scenes/default.ron")).expect("scene");
+    let mut file = scene.file.rebased(&scene.dir);
+    file.robot_files = vec![dir.join("cell_puma.ron").display().to_string()];
+    file.robot.name = "cell_puma".into();
+    file.robot.start_deg = None;
+    file.robot.mount = Some(rpar_scene::PoseSpec {
+        xyz: [0.05, -0.1, 0.0],
+        rpy_deg: [0.0, 0.0, 30.0],
+    });
+    let path = dir.join("own.ron");
+    std::fs::write(
+        &path,
+        ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default()).expect("ron"),
+    )
+    .expect("write");
+    app.world_mut()
+        .write_message(rpar_schedule::SessionCommand::Load(path));
+    let mount = rpar_core::pose::from_xyz_rpy([0.05, -0.1, 0.0], [0.0, 0.0, 30f64.to_radians()]);
+    assert!(harness::run_until(&mut app, |app| {
+        let w = app.world_mut();
+        w.query::<&Robot>().single(w).is_ok_and(|r| {
+            r.model.name == "cell_puma"
+                && rpar_core::pose::distance(&r.model.mount, &mount).0 < 1e-9
+        })
+    }));
+}

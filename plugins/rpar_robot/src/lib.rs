@@ -5,7 +5,8 @@
 //!
 //! | state | kind | written by |
 //! | --- | --- | --- |
-//! | [`RobotLibrary`], [`TeachConfig`] | resources | the app, from the scene, before start-up |
+//! | [`RobotLibrary`] | resource | the app, from the scene, before start-up; this plugin on [`AddRobots`] |
+//! | [`TeachConfig`] | resource | the app, from the scene, before start-up |
 //! | [`RobotChoice`] | resource | the app, from the scene, before start-up; this plugin on [`SelectRobot`] and [`SetMount`] |
 //! | [`ProbeTool`] | resource | the app inserts it; this plugin on [`DriveByProbe`] |
 //! | [`Playback`] | resource | this plugin, on [`PlaybackCommand`]s |
@@ -79,6 +80,11 @@ pub struct RobotChoice {
 /// Swap the robot at the base for another of the library.
 #[derive(Message, Debug, Clone)]
 pub struct SelectRobot(pub String);
+
+/// A loaded scene's robots (built-ins and its robot files) join the library, replacing those of
+/// the same name, so that the scene's robot can be selected.
+#[derive(Message, Debug, Clone)]
+pub struct AddRobots(pub Vec<RobotModel>);
 
 /// Bolt the robot at this `world_T_base` (a loaded scene's mount, a placement chosen).
 #[derive(Message, Debug, Clone, Copy, PartialEq)]
@@ -282,6 +288,7 @@ impl Plugin for RobotPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<SelectRobot>()
             .add_message::<SetMount>()
+            .add_message::<AddRobots>()
             .add_message::<SetJoints>()
             .add_message::<Jog>()
             .add_message::<PlaybackCommand>()
@@ -305,6 +312,7 @@ impl Plugin for RobotPlugin {
                 (
                     probe_target.in_set(RobotSystems::Target),
                     (
+                        add_robots,
                         select_robot,
                         set_mount,
                         register::registration,
@@ -550,6 +558,22 @@ fn spawn_initial_robot(
         }
         _ => {
             spawn_robot(&mut commands, model, q, None);
+        }
+    }
+}
+
+/// Adds a loaded scene's robots to the library.
+fn add_robots(mut requests: MessageReader<AddRobots>, library: Option<ResMut<RobotLibrary>>) {
+    let Some(mut library) = library else {
+        requests.clear();
+        return;
+    };
+    for AddRobots(robots) in requests.read() {
+        for r in robots {
+            match library.robots.iter_mut().find(|x| x.name == r.name) {
+                Some(slot) => *slot = r.clone(),
+                None => library.robots.push(r.clone()),
+            }
         }
     }
 }
