@@ -106,15 +106,7 @@ pub fn compare_panel(
         out.push(CompareCommand::View(None));
     }
     place_section(ui, view, form, &mut out);
-    match view.message {
-        Some(Ok(t)) => {
-            ui.colored_label(GREEN, t);
-        }
-        Some(Err(t)) => {
-            ui.colored_label(RED, t);
-        }
-        None => {}
-    }
+    crate::outcome_line(ui, view.message);
     out
 }
 

@@ -16,6 +16,19 @@
 //! | `SelectRobot`, `SetJoints`, `Jog`, `DriveByProbe`, `PlaybackCommand`; `CfvCommand`; `LatchProbeAction`; `SelectCommand`, `PlanCommand`, `SetPlannerSettings`; `DemoCommand`, `PolylineCommand`, `CurveCommand`, `SetCurveSettings`; `Navigate`, `SessionCommand` | messages | written here, each carried out by the plugin that defines it |
 
 pub mod compare;
+
+/// What a command did: green when it went, red with why when it did not.
+pub(crate) fn outcome_line(ui: &mut egui::Ui, m: Option<&Result<String, String>>) {
+    match m {
+        Some(Ok(t)) => {
+            ui.colored_label(GREEN, t);
+        }
+        Some(Err(t)) => {
+            ui.colored_label(RED, t);
+        }
+        None => {}
+    }
+}
 mod curves;
 pub mod margin;
 pub mod planner;

@@ -119,15 +119,7 @@ pub fn registration_panel(
     if let Some(s) = solved {
         solved_lines(ui, s);
     }
-    match view.message {
-        Some(Ok(t)) => {
-            ui.colored_label(GREEN, t);
-        }
-        Some(Err(t)) => {
-            ui.colored_label(RED, t);
-        }
-        None => {}
-    }
+    crate::outcome_line(ui, view.message);
     out
 }
 

@@ -91,15 +91,7 @@ pub(crate) struct Tools<'w, 's> {
 }
 
 pub(crate) fn message(ui: &mut egui::Ui, m: &Option<Result<String, String>>) {
-    match m {
-        Some(Ok(t)) => {
-            ui.colored_label(GREEN, t);
-        }
-        Some(Err(t)) => {
-            ui.colored_label(RED, t);
-        }
-        None => {}
-    }
+    crate::outcome_line(ui, m.as_ref());
 }
 
 /// Where the robot's configuration stands against the CFV.

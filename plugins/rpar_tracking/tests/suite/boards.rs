@@ -119,6 +119,20 @@ fn grid_and_charuco_layouts_are_opencv_4_6s() {
     }
 }
 
+/// Detections as OpenCV's marker corners and ids.
+fn opencv_corners(dets: &[Detection]) -> (Vector<Vector<Point2f>>, Vector<i32>) {
+    let corners = dets
+        .iter()
+        .map(|d| {
+            d.corners
+                .iter()
+                .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
+                .collect()
+        })
+        .collect();
+    (corners, dets.iter().map(|d| d.id as i32).collect())
+}
+
 /// OpenCV's own board pose on the same corners (`estimatePoseBoard`), as `camera_T_board`.
 fn opencv_pose(
     layout: &[(u32, [[f64; 3]; 4])],
@@ -137,16 +151,7 @@ fn opencv_pose(
         .collect();
     let ids: Vector<i32> = layout.iter().map(|(id, _)| *id as i32).collect();
     let board = aruco::Board::create(&obj, &dict, &ids).expect("board");
-    let corners: Vector<Vector<Point2f>> = dets
-        .iter()
-        .map(|d| {
-            d.corners
-                .iter()
-                .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
-                .collect()
-        })
-        .collect();
-    let det_ids: Vector<i32> = dets.iter().map(|d| d.id as i32).collect();
+    let (corners, det_ids) = opencv_corners(dets);
     let (mut r, mut t) = (Mat::default(), Mat::default());
     let n = aruco::estimate_pose_board(
         &corners,
@@ -795,16 +800,7 @@ fn on_the_real_charuco_photo_the_corners_are_where_the_ink_is() {
         .expect("detector")
         .detect(&image)
         .expect("detect");
-    let mc: Vector<Vector<Point2f>> = contour
-        .iter()
-        .map(|d| {
-            d.corners
-                .iter()
-                .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
-                .collect()
-        })
-        .collect();
-    let mi: Vector<i32> = contour.iter().map(|d| d.id as i32).collect();
+    let (mc, mi) = opencv_corners(&contour);
     let (mut cc, mut ci): (Vector<Point2f>, Vector<i32>) = (Vector::new(), Vector::new());
     let n = aruco::interpolate_corners_charuco_def(&mc, &mi, &image, &board, &mut cc, &mut ci)
         .expect("interpolate");
