@@ -11,22 +11,12 @@ use crate::common::{run_json, tmp};
 use crate::harness;
 
 fn app(path: &str, dir: &std::path::Path) -> App {
-    let scene = rpar_scene::Scene::load(std::path::Path::new(path)).expect("scene");
-    let mut app = harness::unstarted(&scene.robot.name);
-    app.add_plugins((
-        rpar_schedule::WorkflowPlugin,
-        rpar_cfv::CfvPlugin,
-        rpar_planner::PlannerPlugin,
-        rpar_curves::CurvesPlugin,
-        rpar::session::SessionPlugin,
-        rpar_compare::ComparePlugin,
-    ));
-    app.insert_resource(scene);
-    app.insert_resource(CompareExe(env!("CARGO_BIN_EXE_rpar").into()));
-    app.insert_resource(Comparison::in_dir(dir.to_path_buf()));
-    harness::start(&mut app);
-    app.update();
-    app
+    harness::scene_app_with(path, |app| {
+        app.add_plugins(rpar_compare::ComparePlugin);
+        app.insert_resource(CompareExe(env!("CARGO_BIN_EXE_rpar").into()));
+        app.insert_resource(Comparison::in_dir(dir.to_path_buf()));
+    })
+    .0
 }
 
 fn robot_name(app: &mut App) -> String {

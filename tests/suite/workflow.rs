@@ -743,19 +743,7 @@ fn go(app: &mut App, to: Navigate) -> Step {
 
 /// An app on a scene through the session plugin, as the window opens it.
 fn scene_app(path: &str) -> (App, rpar_scene::Scene) {
-    let scene = rpar_scene::Scene::load(std::path::Path::new(path)).expect("scene");
-    let mut app = harness::unstarted(&scene.robot.name);
-    app.add_plugins((
-        rpar_schedule::WorkflowPlugin,
-        rpar_cfv::CfvPlugin,
-        rpar_planner::PlannerPlugin,
-        rpar_curves::CurvesPlugin,
-        rpar::session::SessionPlugin,
-    ));
-    app.insert_resource(scene.clone());
-    harness::start(&mut app);
-    app.update();
-    (app, scene)
+    harness::scene_app_with(path, |_| {})
 }
 
 #[test]

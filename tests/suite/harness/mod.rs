@@ -36,6 +36,25 @@ pub fn start(app: &mut App) {
     app.update();
 }
 
+/// An app on the scene at `path` through the session plugin, as the window opens it, with
+/// `more` added before it starts.
+pub fn scene_app_with(path: &str, more: impl FnOnce(&mut App)) -> (App, rpar_scene::Scene) {
+    let scene = rpar_scene::Scene::load(std::path::Path::new(path)).expect("scene");
+    let mut app = unstarted(&scene.robot.name);
+    app.add_plugins((
+        rpar_schedule::WorkflowPlugin,
+        rpar_cfv::CfvPlugin,
+        rpar_planner::PlannerPlugin,
+        rpar_curves::CurvesPlugin,
+        rpar::session::SessionPlugin,
+    ));
+    app.insert_resource(scene.clone());
+    more(&mut app);
+    start(&mut app);
+    app.update();
+    (app, scene)
+}
+
 /// [`app`] before it is started, for adding more plugins.
 pub fn unstarted(robot: &str) -> App {
     let map = bench_map();
