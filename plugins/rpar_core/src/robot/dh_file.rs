@@ -171,171 +171,154 @@ impl PoseFile {
     }
 }
 
-impl RobotFile {
-    fn into_model(self, path: &Path) -> Result<RobotModel, RobotError> {
-        let invalid = |field: String, message: String| RobotError::Invalid {
-            path: path.to_path_buf(),
-            field,
-            message,
-        };
-        if self.name.trim().is_empty() {
-            return Err(invalid("name".into(), "must not be empty".into()));
+/// What a joint of a DH file gives a link besides its DH parameters: limits, speed,
+/// acceleration, torque limit, mass, centre of mass and inertia (in its DH frame).
+struct JointProps {
+    limits: (f64, f64),
+    vmax: f64,
+    amax: f64,
+    effort: Option<f64>,
+    mass: f64,
+    com: Vector3<f64>,
+    inertia: Matrix3<f64>,
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl JointFile {
+    /// The joint checked: its DH parameters and its properties, or the field that is wrong
+    /// (`joints[i].…`) and what was expected.
+    fn checked(&self, i: usize) -> Result<(Dh, JointProps), (String, String)> {
+        let j = self;
+        let field = |f: &str| format!("joints[{i}].{f}");
+        let all = [
+            j.d,
+            j.a,
+            j.alpha_deg,
+            j.offset_deg,
+            j.limits_deg.0,
+            j.limits_deg.1,
+            j.vmax_deg_s,
+            j.amax_deg_s2,
+            j.mass,
+        ];
+        if !finite(&all) || !finite(&j.com) || !finite(&j.inertia) {
+            return Err((format!("joints[{i}]"), "every number must be finite".into()));
         }
-        if self.joints.len() != DH_DOF {
-            return Err(invalid(
-                "joints".into(),
+        if j.limits_deg.0 >= j.limits_deg.1 {
+            return Err((
+                field("limits_deg"),
                 format!(
-                    "expected {DH_DOF} revolute joints, found {}",
-                    self.joints.len()
+                    "expected (min, max) with min < max, found {:?}",
+                    j.limits_deg
                 ),
             ));
         }
-        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        let mut dhs = Vec::with_capacity(DH_DOF);
-        let mut props = Vec::with_capacity(DH_DOF);
-        for (i, j) in self.joints.iter().enumerate() {
-            let field = |f: &str| format!("joints[{i}].{f}");
-            let all = [
-                j.d,
-                j.a,
-                j.alpha_deg,
-                j.offset_deg,
-                j.limits_deg.0,
-                j.limits_deg.1,
-                j.vmax_deg_s,
-                j.amax_deg_s2,
-                j.mass,
-            ];
-            if !finite(&all) || !finite(&j.com) || !finite(&j.inertia) {
-                return Err(invalid(
-                    format!("joints[{i}]"),
-                    "every number must be finite".into(),
-                ));
-            }
-            if j.limits_deg.0 >= j.limits_deg.1 {
-                return Err(invalid(
-                    field("limits_deg"),
-                    format!(
-                        "expected (min, max) with min < max, found {:?}",
-                        j.limits_deg
-                    ),
-                ));
-            }
-            if j.vmax_deg_s <= 0.0 {
-                return Err(invalid(
-                    field("vmax_deg_s"),
-                    "expected a positive speed".into(),
-                ));
-            }
-            if j.amax_deg_s2 <= 0.0 {
-                return Err(invalid(
-                    field("amax_deg_s2"),
-                    "expected a positive acceleration".into(),
-                ));
-            }
-            if j.mass < 0.0 {
-                return Err(invalid(field("mass"), "expected a mass ≥ 0 kg".into()));
-            }
-            if j.effort_nm.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
-                return Err(invalid(
-                    field("effort_nm"),
-                    "expected a positive torque in N·m".into(),
-                ));
-            }
-            let [ixx, iyy, izz, ixy, iyz, ixz] = j.inertia;
-            let inertia = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
-            let eig = inertia.symmetric_eigenvalues();
-            if eig.iter().any(|&e| e < -1e-12) {
-                return Err(invalid(
-                    field("inertia"),
-                    "expected a positive semi-definite inertia [Ixx, Iyy, Izz, Ixy, Iyz, Ixz]"
-                        .into(),
-                ));
-            }
-            dhs.push(Dh {
+        if j.vmax_deg_s <= 0.0 {
+            return Err((field("vmax_deg_s"), "expected a positive speed".into()));
+        }
+        if j.amax_deg_s2 <= 0.0 {
+            return Err((
+                field("amax_deg_s2"),
+                "expected a positive acceleration".into(),
+            ));
+        }
+        if j.mass < 0.0 {
+            return Err((field("mass"), "expected a mass ≥ 0 kg".into()));
+        }
+        if j.effort_nm.is_some_and(|e| !(e.is_finite() && e > 0.0)) {
+            return Err((
+                field("effort_nm"),
+                "expected a positive torque in N·m".into(),
+            ));
+        }
+        let [ixx, iyy, izz, ixy, iyz, ixz] = j.inertia;
+        let inertia = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
+        let eig = inertia.symmetric_eigenvalues();
+        if eig.iter().any(|&e| e < -1e-12) {
+            return Err((
+                field("inertia"),
+                "expected a positive semi-definite inertia [Ixx, Iyy, Izz, Ixy, Iyz, Ixz]".into(),
+            ));
+        }
+        Ok((
+            Dh {
                 d: j.d,
                 a: j.a,
                 alpha: j.alpha_deg.to_radians(),
                 offset: j.offset_deg.to_radians(),
                 sign: 1.0,
-            });
-            props.push((
-                (j.limits_deg.0.to_radians(), j.limits_deg.1.to_radians()),
-                j.vmax_deg_s.to_radians(),
-                j.amax_deg_s2.to_radians(),
-                j.effort_nm,
-                j.mass,
-                Vector3::from(j.com),
+            },
+            JointProps {
+                limits: (j.limits_deg.0.to_radians(), j.limits_deg.1.to_radians()),
+                vmax: j.vmax_deg_s.to_radians(),
+                amax: j.amax_deg_s2.to_radians(),
+                effort: j.effort_nm,
+                mass: j.mass,
+                com: Vector3::from(j.com),
                 inertia,
-            ));
-        }
-        let ee = &self.end_effector;
-        if !(ee.radius > 0.0 && ee.length > 0.0 && ee.radius.is_finite() && ee.length.is_finite()) {
-            return Err(invalid(
-                "end_effector".into(),
-                "expected a radius and a length > 0 m".into(),
-            ));
-        }
-        if !finite(&self.gravity) {
-            return Err(invalid(
-                "gravity".into(),
-                "every number must be finite".into(),
-            ));
-        }
-        let dh: [Dh; DH_DOF] = dhs
-            .try_into()
-            .map_err(|_| invalid("joints".into(), format!("expected {DH_DOF} joints")))?;
-        // The DH frame i is link frame i followed by Tx(a_i)·Rx(α_i): express the inertial data
-        // and the critical parts in the link frames of the chain.
-        let after: Vec<Pose> = dh.iter().map(Dh::after_joint).collect();
-        let links: Vec<Link> = dh
-            .iter()
-            .zip(props)
-            .enumerate()
-            .map(
-                |(i, (d, (limits, vmax, amax, effort, mass, com, inertia)))| {
-                    let prev = if i == 0 {
-                        Pose::identity()
-                    } else {
-                        after[i - 1]
-                    };
-                    let x = after[i];
-                    let r = x.rotation.to_rotation_matrix();
-                    Link {
-                        joint: format!("joint_{}", i + 1),
-                        name: format!("link_{}", i + 1),
-                        kind: JointKind::Revolute,
-                        origin: prev * d.before_joint(),
-                        origin_frame: LinkFrame::from_pose(&(prev * d.before_joint())),
-                        axis_kind: crate::kinematics::AxisKind::of(&Vector3::z()),
-                        axis: Vector3::z(),
-                        limits,
-                        vmax,
-                        amax,
-                        effort,
-                        mass,
-                        com: (x * nalgebra::Point3::from(com)).coords,
-                        inertia: r.matrix() * inertia * r.matrix().transpose(),
-                    }
-                },
-            )
-            .collect();
-        let h = &self.home_deg;
-        let home = match h.len() {
-            0 => Joints::zeros(DH_DOF),
-            DH_DOF if finite(h) => Joints::from_fn(DH_DOF, |i| h[i].to_radians()),
-            _ => {
-                return Err(invalid(
-                    "home_deg".into(),
-                    format!("expected {DH_DOF} finite angles, found {}", h.len()),
-                ));
+            },
+        ))
+    }
+}
+
+/// The links of the chain: each joint's frame from the DH table, its inertial data moved from
+/// DH frame i (link frame i followed by `Tx(a_i)·Rx(α_i)`, `after[i]`) into link frame i.
+fn dh_links(dh: &[Dh; DH_DOF], props: Vec<JointProps>, after: &[Pose]) -> Vec<Link> {
+    dh.iter()
+        .zip(props)
+        .enumerate()
+        .map(|(i, (d, p))| {
+            let prev = if i == 0 {
+                Pose::identity()
+            } else {
+                after[i - 1]
+            };
+            let x = after[i];
+            let r = x.rotation.to_rotation_matrix();
+            Link {
+                joint: format!("joint_{}", i + 1),
+                name: format!("link_{}", i + 1),
+                kind: JointKind::Revolute,
+                origin: prev * d.before_joint(),
+                origin_frame: LinkFrame::from_pose(&(prev * d.before_joint())),
+                axis_kind: crate::kinematics::AxisKind::of(&Vector3::z()),
+                axis: Vector3::z(),
+                limits: p.limits,
+                vmax: p.vmax,
+                amax: p.amax,
+                effort: p.effort,
+                mass: p.mass,
+                com: (x * nalgebra::Point3::from(p.com)).coords,
+                inertia: r.matrix() * p.inertia * r.matrix().transpose(),
             }
-        };
+        })
+        .collect()
+}
+
+impl RobotFile {
+    /// The home joints (zeros when the file gives none), or what is wrong with them.
+    fn home(&self) -> Result<Joints, (String, String)> {
+        let h = &self.home_deg;
+        match h.len() {
+            0 => Ok(Joints::zeros(DH_DOF)),
+            DH_DOF if finite(h) => Ok(Joints::from_fn(DH_DOF, |i| h[i].to_radians())),
+            _ => Err((
+                "home_deg".into(),
+                format!("expected {DH_DOF} finite angles, found {}", h.len()),
+            )),
+        }
+    }
+
+    /// The critical parts, their offsets moved from DH frames into link frames (`after`).
+    fn critical_parts(&self, after: &[Pose]) -> Result<Vec<CriticalPart>, (String, String)> {
         let tool_frame = DH_DOF + 1;
-        let mut critical_parts = Vec::with_capacity(self.critical.len());
+        let mut parts = Vec::with_capacity(self.critical.len());
         for (i, c) in self.critical.iter().enumerate() {
             if c.frame > tool_frame {
-                return Err(invalid(
+                return Err((
                     format!("critical[{i}].frame"),
                     format!(
                         "expected 0..=6 for a DH frame or {tool_frame} for the tool, found {}",
@@ -344,13 +327,13 @@ impl RobotFile {
                 ));
             }
             if !c.shape.is_valid() || !finite(&c.xyz) || !finite(&c.rpy_deg) {
-                return Err(invalid(
+                return Err((
                     format!("critical[{i}].shape"),
                     "expected positive, finite dimensions".into(),
                 ));
             }
             let offset = pose::from_xyz_rpy(c.xyz, c.rpy_deg.map(f64::to_radians));
-            critical_parts.push(CriticalPart {
+            parts.push(CriticalPart {
                 name: c.name.clone(),
                 frame: c.frame,
                 shape: c.shape,
@@ -361,6 +344,65 @@ impl RobotFile {
                 },
             });
         }
+        Ok(parts)
+    }
+
+    /// A name and six joints.
+    fn check_name_and_joints(&self) -> Result<(), (String, String)> {
+        if self.name.trim().is_empty() {
+            return Err(("name".into(), "must not be empty".into()));
+        }
+        if self.joints.len() != DH_DOF {
+            return Err((
+                "joints".into(),
+                format!(
+                    "expected {DH_DOF} revolute joints, found {}",
+                    self.joints.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// An end effector of positive size and a finite gravity.
+    fn check_end_effector_and_gravity(&self) -> Result<(), (String, String)> {
+        let ee = &self.end_effector;
+        if !(ee.radius > 0.0 && ee.length > 0.0 && ee.radius.is_finite() && ee.length.is_finite()) {
+            return Err((
+                "end_effector".into(),
+                "expected a radius and a length > 0 m".into(),
+            ));
+        }
+        if !finite(&self.gravity) {
+            return Err(("gravity".into(), "every number must be finite".into()));
+        }
+        Ok(())
+    }
+
+    fn into_model(self, path: &Path) -> Result<RobotModel, RobotError> {
+        let invalid = |(field, message): (String, String)| RobotError::Invalid {
+            path: path.to_path_buf(),
+            field,
+            message,
+        };
+        self.check_name_and_joints().map_err(invalid)?;
+        let (dhs, props): (Vec<Dh>, Vec<JointProps>) = self
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| j.checked(i))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(invalid)?
+            .into_iter()
+            .unzip();
+        self.check_end_effector_and_gravity().map_err(invalid)?;
+        let dh: [Dh; DH_DOF] = dhs
+            .try_into()
+            .map_err(|_| invalid(("joints".into(), format!("expected {DH_DOF} joints"))))?;
+        let after: Vec<Pose> = dh.iter().map(Dh::after_joint).collect();
+        let links = dh_links(&dh, props, &after);
+        let home = self.home().map_err(invalid)?;
+        let critical_parts = self.critical_parts(&after).map_err(invalid)?;
         let chain = DhChain {
             base_t_0: Pose::identity(),
             dh,
@@ -368,6 +410,7 @@ impl RobotFile {
             exact: true,
         };
         let solver = crate::ik::classify_dh(&chain).unwrap_or(Solver::Numerical);
+        let ee = &self.end_effector;
         let model = RobotModel {
             name: self.name,
             title: self.title,
@@ -393,10 +436,10 @@ impl RobotFile {
             warnings: Vec::new(),
         };
         if !model.within_limits(&model.home, 1e-9) {
-            return Err(invalid(
+            return Err(invalid((
                 "home_deg".into(),
                 "the home configuration is outside the joint limits".into(),
-            ));
+            )));
         }
         Ok(model)
     }
