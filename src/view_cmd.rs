@@ -214,45 +214,7 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
     app.finish();
     app.cleanup();
     let t0 = std::time::Instant::now();
-    let mut settled = false;
-    // The frames after the first ten (start-up, shader compilation) are timed.
-    let mut warm = None;
-    for i in 0..a.frames.max(1) * 4 {
-        if i == 10 {
-            warm = Some(std::time::Instant::now());
-        }
-        app.update();
-        if i + 1 == a.frames
-            && let Some(t) = warm
-        {
-            let n = a.frames - 10;
-            eprintln!(
-                "rpar: frames 11 to {} took {:.3} s a frame ({:.1} a second)",
-                a.frames,
-                t.elapsed().as_secs_f64() / f64::from(n),
-                f64::from(n) / t.elapsed().as_secs_f64()
-            );
-        }
-        let world = app.world_mut();
-        if let Some(e) = &world.resource::<CameraStatus>().error {
-            return Err(CliError::bad_input(format!("camera: {e}")));
-        }
-        let tracked = world.resource::<WorldState>().frames;
-        let moving = world
-            .query::<&RobotStatus>()
-            .iter(world)
-            .any(|s| matches!(s.state, rpar_core::teach::TeachState::Approaching { .. }));
-        // Mesh files are read on the compute pool: wait for them too.
-        let loading = world
-            .query::<&rpar_robot::MeshLoading>()
-            .iter(world)
-            .next()
-            .is_some();
-        if i + 1 >= a.frames && tracked > 0 && !moving && !loading {
-            settled = true;
-            break;
-        }
-    }
+    let settled = settle(&mut app, a.frames)?;
     if !settled {
         eprintln!("rpar: the view had not settled; capturing anyway");
     }
@@ -306,6 +268,50 @@ pub fn run_screenshot(a: ScreenshotArgs) -> Result<(), CliError> {
         t0.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Runs at least `frames` frames, and on until the camera has tracked, the robot stopped and
+/// its meshes loaded (at most four times as many): whether it settled. Frames 11 to `frames`
+/// are timed on stderr.
+fn settle(app: &mut App, frames: u32) -> Result<bool, CliError> {
+    // The frames after the first ten (start-up, shader compilation) are timed.
+    let mut warm = None;
+    for i in 0..frames.max(1) * 4 {
+        if i == 10 {
+            warm = Some(std::time::Instant::now());
+        }
+        app.update();
+        if i + 1 == frames
+            && let Some(t) = warm
+        {
+            let n = frames - 10;
+            eprintln!(
+                "rpar: frames 11 to {} took {:.3} s a frame ({:.1} a second)",
+                frames,
+                t.elapsed().as_secs_f64() / f64::from(n),
+                f64::from(n) / t.elapsed().as_secs_f64()
+            );
+        }
+        let world = app.world_mut();
+        if let Some(e) = &world.resource::<CameraStatus>().error {
+            return Err(CliError::bad_input(format!("camera: {e}")));
+        }
+        let tracked = world.resource::<WorldState>().frames;
+        let moving = world
+            .query::<&RobotStatus>()
+            .iter(world)
+            .any(|s| matches!(s.state, rpar_core::teach::TeachState::Approaching { .. }));
+        // Mesh files are read on the compute pool: wait for them too.
+        let loading = world
+            .query::<&rpar_robot::MeshLoading>()
+            .iter(world)
+            .next()
+            .is_some();
+        if i + 1 >= frames && tracked > 0 && !moving && !loading {
+            return Ok(true);
+        }
+    }
+    Ok(false)
 }
 
 /// Ticks the robots in "Compare robots" and compares them, or searches the one robot's

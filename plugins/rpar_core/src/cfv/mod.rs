@@ -634,6 +634,55 @@ impl Cfv {
         self.contains_shape_boxes(r, t, shape, settings)
     }
 
+    /// Quick rejection: the shape's points nearest its box corners (`c0 ± h0`), and its centre.
+    /// Any of them outside every sphere of its cell is outside the union: its depth and place.
+    fn quick_rejection(
+        &self,
+        r: &Matrix3<f64>,
+        t: &Vector3<f64>,
+        shape: &Shape,
+        (c0, h0): (&Vector3<f64>, &Vector3<f64>),
+    ) -> Option<(f64, Vector3<f64>)> {
+        (0..9).find_map(|k| {
+            let local = if k == 8 {
+                shape.closest_point(c0)
+            } else {
+                let sgn = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+                shape.closest_point(
+                    &(c0 + Vector3::new(sgn(1) * h0.x, sgn(2) * h0.y, sgn(4) * h0.z)),
+                )
+            };
+            let p = r * local + t;
+            self.outside_near(&p).map(|d| (d, p))
+        })
+    }
+
+    /// What a box left unresolved at the resolution reports (centre `c` in the shape's frame,
+    /// `p` in B, half-diagonal `hd`, `d` its bound): the solid's point nearest its centre if that
+    /// is truly outside every sphere, else the box's bound at its centre.
+    fn unresolved(
+        &self,
+        shape: &Shape,
+        (r, t): (&Matrix3<f64>, &Vector3<f64>),
+        (c, p, hd, d): (&Vector3<f64>, &Vector3<f64>, f64, f64),
+        settings: &ContainSettings,
+    ) -> (f64, Vector3<f64>) {
+        let q_local = shape.closest_point(c);
+        let q = r * q_local + t;
+        let dq = if settings.exhaustive {
+            self.depth(&q)
+        } else {
+            self.depth_near(&q)
+        };
+        if dq < 0.0 {
+            (dq, q)
+        } else if d.is_finite() {
+            (d, *p)
+        } else {
+            (dq - 2.0 * hd, *p)
+        }
+    }
+
     /// The exact box cover alone, without the depth field (the reference the field is tested
     /// against, and what decides the cases the field leaves open).
     pub fn contains_shape_boxes(
@@ -667,26 +716,13 @@ impl Cfv {
             out.worst_point = pc;
             return out;
         }
-        // Quick rejection: the shape's points nearest its box corners, and its centre. Any of
-        // them outside every sphere of its cell is outside the union.
-        if !settings.exhaustive {
-            for k in 0..9 {
-                let local = if k == 8 {
-                    shape.closest_point(&c0)
-                } else {
-                    let sgn = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
-                    shape.closest_point(
-                        &(c0 + Vector3::new(sgn(1) * h0.x, sgn(2) * h0.y, sgn(4) * h0.z)),
-                    )
-                };
-                let p = r * local + t;
-                if let Some(d) = self.outside_near(&p) {
-                    out.inside = false;
-                    out.clearance = d;
-                    out.worst_point = p;
-                    return out;
-                }
-            }
+        if !settings.exhaustive
+            && let Some((d, p)) = self.quick_rejection(&r, &t, shape, (&c0, &h0))
+        {
+            out.inside = false;
+            out.clearance = d;
+            out.worst_point = p;
+            return out;
         }
         let mut lookup = self.grid.lookup();
         let mut centres = LocalCentres::new(&rt, &t);
@@ -703,14 +739,7 @@ impl Cfv {
             out.boxes += 1;
             let p = r * c + t;
             let hd = h.norm();
-            // The split axis: the longest side.
-            let k = if h.x >= h.y && h.x >= h.z {
-                0
-            } else if h.y >= h.z {
-                1
-            } else {
-                2
-            };
+            let k = longest_axis(&h);
             let mut halves = true;
             let (ok, mut d) = if settings.exhaustive {
                 self.covers_box(lookup.at(&p), &c, &h, &rt, &t, true)
@@ -756,20 +785,7 @@ impl Cfv {
             if d.is_nan() {
                 d = self.covers_box(lookup.at(&p), &c, &h, &rt, &t, false).1;
             }
-            let q_local = shape.closest_point(&c);
-            let q = r * q_local + t;
-            let dq = if settings.exhaustive {
-                self.depth(&q)
-            } else {
-                self.depth_near(&q)
-            };
-            let (value, at) = if dq < 0.0 {
-                (dq, q)
-            } else if d.is_finite() {
-                (d, p)
-            } else {
-                (dq - 2.0 * hd, p)
-            };
+            let (value, at) = self.unresolved(shape, (&r, &t), (&c, &p, hd, d), settings);
             if out.inside || value < out.clearance {
                 out.clearance = value;
                 out.worst_point = at;
@@ -811,5 +827,16 @@ impl Cfv {
     /// Whether a point is inside (conservatively: inside one sphere).
     pub fn contains_point(&self, p: &Point3<f64>) -> bool {
         self.depth(&p.coords) >= 0.0
+    }
+}
+
+/// The axis of a box's longest side (the first of equal ones), along which it is split.
+fn longest_axis(h: &Vector3<f64>) -> usize {
+    if h.x >= h.y && h.x >= h.z {
+        0
+    } else if h.y >= h.z {
+        1
+    } else {
+        2
     }
 }

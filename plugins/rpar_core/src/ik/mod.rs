@@ -397,3 +397,22 @@ impl RobotModel {
             .collect())
     }
 }
+
+/// The cosine of the elbow's angle for a wrist `√w2` from the shoulder, with upper arm `a2` and
+/// forearm `l` (`l2 = l²`, as the solver has it); or how far out of reach that is (m). Within
+/// 1e-10 of ±1 counts as ±1.
+pub(crate) fn elbow_cosine(w2: f64, a2: f64, (l, l2): (f64, f64)) -> Result<f64, f64> {
+    let c = (w2 - a2 * a2 - l2) / (2.0 * a2 * l);
+    if c.abs() <= 1.0 {
+        Ok(c)
+    } else if c.abs() < 1.0 + 1e-10 {
+        Ok(c.signum())
+    } else {
+        let w = w2.sqrt();
+        Err(if c > 0.0 {
+            w - (a2.abs() + l.abs())
+        } else {
+            (a2.abs() - l.abs()).abs() - w
+        })
+    }
+}

@@ -32,6 +32,61 @@ pub(crate) fn fits(c: &DhChain) -> bool {
 
 /// Every closed-form solution as DH angles `θ` for the frame-6 pose `t06` (in DH frame 0);
 /// `seed` holds the seed's `θ`, used where a singularity leaves an angle free.
+/// Frame 6′ = frame 6 · (Tx(a6)·Rx(α6))⁻¹, with Tx(a6)·Rx(α6) built directly.
+fn frame_6_prime(chain: &DhChain, t06: &LinkFrame) -> LinkFrame {
+    let l = &chain.dh;
+    let (sa6, ca6) = alpha_sin_cos(l[5].alpha);
+    let x6 = LinkFrame {
+        r: nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, ca6, -sa6, 0.0, sa6, ca6),
+        p: nalgebra::Vector3::new(l[5].a, 0.0, 0.0),
+    };
+    t06.compose(&x6.inverse())
+}
+
+/// `(sin θ1, cos θ1)` of each shoulder, front first, for the wrist `p5` at `ρ² = rho2` from
+/// axis 1 and `r2` past the shoulder offset `sd = s1·D`: `θ1 = φ + β` or `φ + π − β`, with
+/// `(cos φ, sin φ) = (x, y)/ρ` of `p5` and `(cos β, sin β) = (√r2, s1·D)/ρ`.
+fn shoulder_sin_cos(
+    p5: &nalgebra::Vector3<f64>,
+    (rho2, r2): (f64, f64),
+    sd: f64,
+) -> Vec<((f64, f64), Shoulder)> {
+    let rho = rho2.sqrt();
+    let r = r2.sqrt();
+    let (sphi, cphi, sbeta, cbeta) = if rho > 0.0 {
+        (p5.y / rho, p5.x / rho, sd / rho, r / rho)
+    } else {
+        (0.0, 1.0, 0.0, 1.0)
+    };
+    let front = (sphi * cbeta + cphi * sbeta, cphi * cbeta - sphi * sbeta);
+    let back = (cphi * sbeta - sphi * cbeta, -(cphi * cbeta + sphi * sbeta));
+    if r2 > 0.0 {
+        vec![(front, Shoulder::Front), (back, Shoulder::Back)]
+    } else {
+        vec![(front, Shoulder::Front)]
+    }
+}
+
+/// θ6 of the positive wrist, with its sine and cosine: from axis 1 seen in frame 6′.
+fn theta6(t6p: &LinkFrame, z1: &nalgebra::Vector3<f64>, s4: f64) -> (f64, f64, f64) {
+    let w = t6p.r.transpose() * z1;
+    let (y, x) = (-w.y * s4, w.x * s4);
+    let h = x.hypot(y);
+    (y.atan2(x), y / h, x / h)
+}
+
+/// `θ2 + θ3 + θ4` of the planar arm in `T14`, with its sine and cosine.
+fn planar_angle(t14: &LinkFrame) -> (f64, f64, f64) {
+    let (r10, r00) = (t14.r[(1, 0)], t14.r[(0, 0)]);
+    let h = r00.hypot(r10);
+    let (s, c) = if h > 0.0 {
+        (r10 / h, r00 / h)
+    } else {
+        (0.0, 1.0)
+    };
+    (r10.atan2(r00), s, c)
+}
+
 pub(crate) fn solve(
     chain: &DhChain,
     t06: &LinkFrame,
@@ -42,14 +97,7 @@ pub(crate) fn solve(
     let (a2, a3, a4) = (l[1].a, l[2].a, l[3].a);
     let big_d = l[1].d + l[2].d + l[3].d;
     let d6 = l[5].d;
-    // Frame 6′ = frame 6 · (Tx(a6)·Rx(α6))⁻¹.
-    // Tx(a6)·Rx(α6), built directly.
-    let (sa6, ca6) = alpha_sin_cos(l[5].alpha);
-    let x6 = LinkFrame {
-        r: nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, ca6, -sa6, 0.0, sa6, ca6),
-        p: nalgebra::Vector3::new(l[5].a, 0.0, 0.0),
-    };
-    let t6p = t06.compose(&x6.inverse());
+    let t6p = frame_6_prime(chain, t06);
     let z5 = t6p.z();
     let p5 = t6p.p - z5 * d6;
 
@@ -62,26 +110,12 @@ pub(crate) fn solve(
     // Scalar algebra throughout: every sine and cosine comes from the geometry, and each angle
     // costs one atan2. `θ1 = φ + β` or `φ + π − β`, with `(cos φ, sin φ) = (x, y)/ρ` of `p5`
     // and `(cos β, sin β) = (√r2, s1·D)/ρ`.
-    let rho = rho2.sqrt();
-    let r = r2.sqrt();
-    let (sphi, cphi, sbeta, cbeta) = if rho > 0.0 {
-        (p5.y / rho, p5.x / rho, s1 * big_d / rho, r / rho)
-    } else {
-        (0.0, 1.0, 0.0, 1.0)
-    };
-    let shoulder_sing = r < SINGULAR_TOL;
+    let shoulder_sing = r2.sqrt() < SINGULAR_TOL;
     let alpha1 = alpha_sin_cos(l[0].alpha);
     let alpha5 = alpha_sin_cos(l[4].alpha);
     let mut out = Vec::with_capacity(8);
     let mut shortfall = f64::INFINITY;
-    let front = (sphi * cbeta + cphi * sbeta, cphi * cbeta - sphi * sbeta);
-    let back = (cphi * sbeta - sphi * cbeta, -(cphi * cbeta + sphi * sbeta));
-    let shoulders: &[((f64, f64), Shoulder)] = if r2 > 0.0 {
-        &[(front, Shoulder::Front), (back, Shoulder::Back)]
-    } else {
-        &[(front, Shoulder::Front)]
-    };
-    for &((sn1, c1), shoulder) in shoulders {
+    for ((sn1, c1), shoulder) in shoulder_sin_cos(&p5, (rho2, r2), s1 * big_d) {
         let th1 = sn1.atan2(c1);
         let z1 = nalgebra::Vector3::new(s1 * sn1, -s1 * c1, 0.0);
         let c5 = (-s4 * s5 * z5.dot(&z1)).clamp(-1.0, 1.0);
@@ -90,10 +124,7 @@ pub(crate) fn solve(
         let th5_pos = s5abs.atan2(c5);
         // θ6 of the positive wrist; the negative one is half a turn away.
         let (th6_pos, s6_pos, c6_pos) = if s5abs > 1e-12 {
-            let w = t6p.r.transpose() * z1;
-            let (y, x) = (-w.y * s4, w.x * s4);
-            let h = x.hypot(y);
-            (y.atan2(x), y / h, x / h)
+            theta6(&t6p, &z1, s4)
         } else {
             let (s, c) = seed[5].sin_cos();
             (seed[5], s, c)
@@ -121,32 +152,17 @@ pub(crate) fn solve(
             };
             let a56 = dh_frame_sc(&l[4], (ws * s5abs, c5), alpha5).compose(&a6p);
             let t14 = t16.compose(&a56.inverse());
-            let (r10, r00) = (t14.r[(1, 0)], t14.r[(0, 0)]);
-            let th234 = r10.atan2(r00);
-            let h = r00.hypot(r10);
-            let (s234, c234) = if h > 0.0 {
-                (r10 / h, r00 / h)
-            } else {
-                (0.0, 1.0)
-            };
+            let (th234, s234, c234) = planar_angle(&t14);
             let x = t14.p.x - a4 * c234;
             let y = t14.p.y - a4 * s234;
             let w2 = x * x + y * y;
-            let mut c3 = (w2 - a2 * a2 - a3 * a3) / (2.0 * a2 * a3);
-            if c3.abs() > 1.0 {
-                if c3.abs() < 1.0 + 1e-10 {
-                    c3 = c3.signum();
-                } else {
-                    let wn = w2.sqrt();
-                    let s = if c3 > 0.0 {
-                        wn - (a2.abs() + a3.abs())
-                    } else {
-                        (a2.abs() - a3.abs()).abs() - wn
-                    };
+            let c3 = match super::elbow_cosine(w2, a2, (a3, a3 * a3)) {
+                Ok(c) => c,
+                Err(s) => {
                     shortfall = shortfall.min(s);
                     continue;
                 }
-            }
+            };
             let s3abs = (1.0 - c3 * c3).max(0.0).sqrt();
             let elbow_sing = s3abs < SINGULAR_TOL;
             let th3_up = s3abs.atan2(c3);
