@@ -111,6 +111,11 @@ pub fn insert_scene(app: &mut App, scene: &Scene) {
             mount: Some(scene.robot.mount),
             start: Some(scene.start),
         });
+    app.insert_resource(probe_tool(scene));
+}
+
+/// The probe's tool: at the marker map's probe tip, or the scene's own `probe_T_tool`.
+pub fn probe_tool(scene: &Scene) -> ProbeTool {
     let tip = scene
         .map
         .by_role(rpar_core::tracking::MarkerRole::Probe)
@@ -120,7 +125,22 @@ pub fn insert_scene(app: &mut App, scene: &Scene) {
     if let Some(p) = scene.probe_tool {
         tool.probe_t_tool = p;
     }
-    app.insert_resource(tool);
+    tool
+}
+
+/// What a Load re-applies of a scene's build-time resources, as the plugins' messages: the
+/// camera (its worker started again on the scene's source), the marker map and tracking, and the
+/// probe's tool frame. (The robot library, the robot and its mount come in `SceneRequests`.)
+pub fn reopen(world: &mut World, scene: &Scene) {
+    // Without the camera plugin (a test's fake camera) the frames come from elsewhere.
+    if world.contains_resource::<Messages<rpar_camera::OpenCamera>>() {
+        world.write_message(rpar_camera::OpenCamera(camera_source(scene)));
+    }
+    world.write_message(rpar_markers::SetTracking(TrackingConfig {
+        map: scene.map.clone(),
+        settings: scene.tracking,
+    }));
+    world.write_message(rpar_robot::SetProbeTool(probe_tool(scene).probe_t_tool));
 }
 
 /// The plugins that do not draw: the workflow, camera feed, markers, robot, CFV, planner,

@@ -120,6 +120,7 @@ fn session_commands(world: &mut World) {
             SessionCommand::Load(p) => match Scene::load(p) {
                 Ok(scene) => {
                     let robot = current_robot(world);
+                    crate::app::reopen(world, &scene);
                     SceneRequests::of(&scene, true, robot.as_deref()).send(world);
                     world.insert_resource(scene);
                     Ok(format!("loaded {}", p.display()))

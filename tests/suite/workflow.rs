@@ -897,3 +897,56 @@ fn a_loaded_scene_brings_its_robot_files_and_its_mount() {
         })
     }));
 }
+
+/// Load starts the scene's own camera and marker map: from the default bench (single-marker
+/// base), a Load of the base-board scene stops the old synthetic camera, tracks with the new
+/// one, and the map's board is a marker of the window, its base seen again.
+#[test]
+fn a_loaded_scene_brings_its_camera_and_its_marker_map() {
+    use rpar_markers::{Marker, WorldState};
+    let scene = rpar_scene::Scene::load(std::path::Path::new("scenes/default.ron")).expect("scene");
+    let mut app = rpar::app::build(&scene, rpar::app::Mode::Headless);
+    app.finish();
+    app.cleanup();
+    let tracking = |app: &mut App| {
+        app.world().resource::<WorldState>().camera_t_base.is_some()
+            && !app.world().resource::<WorldState>().base_frozen
+    };
+    assert!(
+        harness::run_until(&mut app, tracking),
+        "the default bench tracks"
+    );
+    let before = app
+        .world()
+        .resource::<rpar_camera::CameraStatus>()
+        .source
+        .clone();
+    let ids = |app: &mut App| {
+        let w = app.world_mut();
+        let mut v: Vec<u32> = w.query::<&Marker>().iter(w).map(|m| m.id).collect();
+        v.sort_unstable();
+        v
+    };
+    assert!(!ids(&mut app).contains(&100));
+    app.world_mut()
+        .write_message(rpar_schedule::SessionCommand::Load(
+            "scenes/board_base.ron".into(),
+        ));
+    assert!(
+        harness::run_until(&mut app, |app| ids(app).contains(&100)),
+        "the board is a marker now: {:?}",
+        ids(&mut app)
+    );
+    // Tracking again means the new camera: the old one draws no board, and the new map's base
+    // is the board.
+    assert!(
+        harness::run_until(&mut app, tracking),
+        "the board scene tracks"
+    );
+    let status = app.world().resource::<rpar_camera::CameraStatus>();
+    assert!(status.error.is_none(), "{:?}", status.error);
+    assert!(status.frames > 0);
+    let board = app.world().resource::<rpar_markers::TrackingConfig>();
+    assert_eq!(board.map.base_id(), Some(100));
+    println!("camera before: {before}; after: {}", status.source);
+}

@@ -91,6 +91,10 @@ impl CameraSource {
     }
 }
 
+/// A loaded scene's frame source, in place of the running one (whose worker is stopped).
+#[derive(Message)]
+pub struct OpenCamera(pub CameraSource);
+
 /// The markers seen in one camera frame, in the camera frame.
 #[derive(Message, Clone, Debug)]
 pub struct MarkerObservations {
@@ -244,6 +248,7 @@ impl Plugin for CameraFeedPlugin {
             .add_message::<PlaceProbe>()
             .add_message::<PlaceMarker>()
             .add_message::<ViewArea>()
+            .add_message::<OpenCamera>()
             .init_resource::<CameraStatus>()
             .init_resource::<ArViewRect>()
             .configure_sets(
@@ -257,7 +262,7 @@ impl Plugin for CameraFeedPlugin {
             .add_systems(
                 Update,
                 (
-                    (place_probe, place_markers, read_frames)
+                    (reopen_feed, place_probe, place_markers, read_frames)
                         .chain()
                         .in_set(CameraSystems::Read),
                     fit_view.in_set(CameraSystems::View),
@@ -323,6 +328,11 @@ fn start_feed(
         return;
     };
     commands.remove_resource::<CameraSource>();
+    start(&mut commands, &mut status, spec);
+}
+
+/// Starts the worker on a source, with its intrinsics and status; or says why not.
+fn start(commands: &mut Commands, status: &mut CameraStatus, spec: Result<FeedSpec, FeedError>) {
     let spec = match spec {
         Ok(s) => s,
         Err(e) => {
@@ -334,6 +344,7 @@ fn start_feed(
     commands.insert_resource(Intrinsics::from_pinhole(&spec.pinhole));
     status.source = spec.description;
     status.synthetic_probe = spec.synthetic_probe;
+    status.error = None;
     match feed::start(spec.open) {
         Ok(h) => commands.insert_resource(CameraFeed(Mutex::new(h))),
         Err(e) => {
@@ -341,6 +352,28 @@ fn start_feed(
             status.error = Some(format!("cannot start the camera thread: {e}"));
         }
     }
+}
+
+/// A loaded scene's camera: the running worker stopped, the new one started (the frames
+/// counted again from zero).
+fn reopen_feed(
+    mut commands: Commands,
+    mut requests: MessageReader<OpenCamera>,
+    feed: Option<Res<CameraFeed>>,
+    mut status: ResMut<CameraStatus>,
+) {
+    let Some(OpenCamera(source)) = requests.read().last() else {
+        return;
+    };
+    let Some(spec) = source.0.lock().ok().and_then(|mut s| s.take()) else {
+        return;
+    };
+    if let Some(f) = feed {
+        f.send(FeedCommand::Stop);
+        commands.remove_resource::<CameraFeed>();
+    }
+    *status = CameraStatus::default();
+    start(&mut commands, &mut status, spec);
 }
 
 /// Fits the image into the area the panels leave, keeping its aspect ratio, and puts the AR

@@ -159,6 +159,11 @@ impl ProbeState {
 #[derive(Resource, Debug, Clone)]
 pub struct MarkerTracker(pub Tracker);
 
+/// A loaded scene's marker map and tracking settings, in place of the running ones: the markers
+/// and the tracker start again from them.
+#[derive(Message, Debug, Clone)]
+pub struct SetTracking(pub TrackingConfig);
+
 /// The markers plugin.
 pub struct MarkersPlugin;
 
@@ -173,6 +178,7 @@ impl Plugin for MarkersPlugin {
             .init_resource::<TrackingErrorMeasurement>()
             .add_message::<MeasureTrackingError>()
             .add_message::<PanelCapture>()
+            .add_message::<SetTracking>()
             .configure_sets(
                 Update,
                 (
@@ -191,7 +197,9 @@ impl Plugin for MarkersPlugin {
         app.add_systems(
             Update,
             (
-                (track, take_capture).in_set(MarkersSystems::Track),
+                (retrack, track, take_capture)
+                    .chain()
+                    .in_set(MarkersSystems::Track),
                 margin::measure.in_set(MarkersSystems::Track).after(track),
                 mouse::drive_probe.in_set(MarkersSystems::Probe),
                 (place_camera, place_markers).in_set(MarkersSystems::Present),
@@ -210,6 +218,31 @@ fn spawn_markers(
     mut probe: ResMut<ProbeState>,
 ) {
     let Some(config) = config else { return };
+    spawn_from(&mut commands, &config, &mut probe);
+}
+
+/// A loaded scene's map: the markers despawned, the tracker and the world started again.
+fn retrack(
+    mut commands: Commands,
+    mut requests: MessageReader<SetTracking>,
+    markers: Query<Entity, With<Marker>>,
+    mut probe: ResMut<ProbeState>,
+    mut world: ResMut<WorldState>,
+) {
+    let Some(SetTracking(config)) = requests.read().last() else {
+        return;
+    };
+    for e in &markers {
+        commands.entity(e).despawn();
+    }
+    *probe = ProbeState::default();
+    *world = WorldState::default();
+    spawn_from(&mut commands, config, &mut probe);
+    commands.insert_resource(config.clone());
+}
+
+/// The tracker, and one entity per marker and board of the map.
+fn spawn_from(commands: &mut Commands, config: &TrackingConfig, probe: &mut ProbeState) {
     commands.insert_resource(MarkerTracker(Tracker::new(
         config.map.clone(),
         config.settings,

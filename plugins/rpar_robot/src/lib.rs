@@ -8,7 +8,7 @@
 //! | [`RobotLibrary`] | resource | the app, from the scene, before start-up; this plugin on [`AddRobots`] |
 //! | [`TeachConfig`] | resource | the app, from the scene, before start-up |
 //! | [`RobotChoice`] | resource | the app, from the scene, before start-up; this plugin on [`SelectRobot`] and [`SetMount`] |
-//! | [`ProbeTool`] | resource | the app inserts it; this plugin on [`DriveByProbe`] |
+//! | [`ProbeTool`] | resource | the app inserts it; this plugin on [`DriveByProbe`] and [`SetProbeTool`] |
 //! | [`Playback`] | resource | this plugin, on [`PlaybackCommand`]s |
 //! | [`RobotRegistration`] | resource | this plugin, on [`RegisterCommand`]s (the robot's mount too) |
 //! | [`Robot`], [`JointState`], [`ToolTarget`], [`RobotStatus`], [`VolumeCheck`], link entities | components | this plugin, on [`SelectRobot`], [`SetMount`], [`SetJoints`], [`Jog`], [`VolumeVerdict`] |
@@ -80,6 +80,10 @@ pub struct RobotChoice {
 /// Swap the robot at the base for another of the library.
 #[derive(Message, Debug, Clone)]
 pub struct SelectRobot(pub String);
+
+/// A loaded scene's probe tool frame (`probe_T_tool`), from its marker map's tip or its own.
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub struct SetProbeTool(pub Pose);
 
 /// A loaded scene's robots (built-ins and its robot files) join the library, replacing those of
 /// the same name, so that the scene's robot can be selected.
@@ -289,6 +293,7 @@ impl Plugin for RobotPlugin {
         app.add_message::<SelectRobot>()
             .add_message::<SetMount>()
             .add_message::<AddRobots>()
+            .add_message::<SetProbeTool>()
             .add_message::<SetJoints>()
             .add_message::<Jog>()
             .add_message::<PlaybackCommand>()
@@ -652,14 +657,19 @@ fn probe_target(
     probe: Res<ProbeState>,
     tool: Option<ResMut<ProbeTool>>,
     mut drive: MessageReader<DriveByProbe>,
+    mut frames: MessageReader<SetProbeTool>,
     mut robots: Query<&mut ToolTarget, With<Robot>>,
 ) {
     let Some(mut tool) = tool else {
         drive.clear();
+        frames.clear();
         return;
     };
     for d in drive.read() {
         tool.drive = d.0;
+    }
+    if let Some(SetProbeTool(f)) = frames.read().last() {
+        tool.probe_t_tool = *f;
     }
     if !tool.drive || !probe.is_changed() || !probe.live() {
         return;
