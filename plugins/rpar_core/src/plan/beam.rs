@@ -364,7 +364,13 @@ impl BeamSearch {
         let mut path = vec![problem.start];
         for w in rough.waypoints.windows(2) {
             let from = path[path.len() - 1];
-            let piece = sub(from, w[1], left(&stats));
+            // A piece is one coarse step: a fine search that has not done it in
+            // REFINE_ITERATIONS will not (it searches the whole CFV for a hop the coarse step
+            // already made); measured, a KR 6 leg on Fig. 15 spent 20,000 iterations in such
+            // pieces, the case studies' pieces take a few each.
+            let mut limits = left(&stats);
+            limits.max_iterations = limits.max_iterations.min(REFINE_ITERATIONS);
+            let piece = sub(from, w[1], limits);
             match fine.plain(&piece, control, checker) {
                 Ok(o) => {
                     add(&mut stats, &o.stats);
@@ -387,6 +393,9 @@ impl BeamSearch {
         Ok(named(outcome(problem, path, stats), "coarse_to_fine"))
     }
 }
+
+/// The most iterations a fine search gets to refine one coarse step.
+const REFINE_ITERATIONS: usize = 400;
 
 impl BeamSearch {
     /// How many threads check candidates: as set, or one per core; never more than `k`.
