@@ -320,26 +320,7 @@ impl BeamSearch {
             coarse: factor,
             ..Default::default()
         };
-        let add = |stats: &mut PlanStats, s: &PlanStats| {
-            stats.iterations += s.iterations;
-            stats.expanded += s.expanded;
-            stats.refills += s.refills;
-        };
-        // What is left of the limits after `stats.iterations` and the time so far.
-        let left = |stats: &PlanStats| PlanLimits {
-            max_iterations: problem
-                .limits
-                .max_iterations
-                .saturating_sub(stats.iterations),
-            max_time: problem.limits.max_time.saturating_sub(started.elapsed()),
-        };
-        let sub = |start: Joints, goal: Joints, limits: PlanLimits| PlanProblem {
-            validator: v,
-            start,
-            goal,
-            limits,
-            cost: problem.cost,
-        };
+        let left = |stats: &PlanStats| limits_left(problem, stats, started);
         let rough = match coarse.plain(problem, control, checker) {
             Ok(o) => o,
             Err(e) => {
@@ -348,40 +329,103 @@ impl BeamSearch {
                 }
                 // Too coarse for this CFV: the plain search, in what is left of the limits.
                 if let Some(s) = e.stats() {
-                    add(&mut stats, s);
+                    add_counts(&mut stats, s);
                 }
-                let rest = sub(problem.start, problem.goal, left(&stats));
+                let rest = piece_of(problem, problem.start, problem.goal, left(&stats));
                 return fine.plain(&rest, control, checker).map(|mut o| {
-                    add(&mut stats, &o.stats);
+                    add_counts(&mut stats, &o.stats);
                     o.stats = stats;
                     named(o, "coarse_to_fine_fell_back")
                 });
             }
         };
-        add(&mut stats, &rough.stats);
+        add_counts(&mut stats, &rough.stats);
+        let path = fine.refine_coarse(
+            problem,
+            &rough.waypoints,
+            (&mut stats, started),
+            control,
+            checker,
+        )?;
+        Ok(named(outcome(problem, path, stats), "coarse_to_fine"))
+    }
+}
+
+/// Adds a search's counts to a leg's.
+fn add_counts(stats: &mut PlanStats, s: &PlanStats) {
+    stats.iterations += s.iterations;
+    stats.expanded += s.expanded;
+    stats.refills += s.refills;
+}
+
+/// What is left of `problem`'s limits after `stats.iterations` and the time since `started`.
+fn limits_left(
+    problem: &PlanProblem,
+    stats: &PlanStats,
+    started: std::time::Instant,
+) -> PlanLimits {
+    PlanLimits {
+        max_iterations: problem
+            .limits
+            .max_iterations
+            .saturating_sub(stats.iterations),
+        max_time: problem.limits.max_time.saturating_sub(started.elapsed()),
+    }
+}
+
+/// `problem` between two other configurations, with these limits.
+fn piece_of<'a>(
+    problem: &PlanProblem<'a>,
+    start: Joints,
+    goal: Joints,
+    limits: PlanLimits,
+) -> PlanProblem<'a> {
+    PlanProblem {
+        validator: problem.validator,
+        start,
+        goal,
+        limits,
+        cost: problem.cost,
+    }
+}
+
+/// The most iterations a fine search gets to refine one coarse step.
+const REFINE_ITERATIONS: usize = 400;
+
+impl BeamSearch {
+    /// Refines a coarse path with this (fine) search, a piece between consecutive coarse
+    /// waypoints at a time, adding its counts to the leg's `stats`.
+    fn refine_coarse(
+        &self,
+        problem: &PlanProblem,
+        waypoints: &[Joints],
+        (stats, started): (&mut PlanStats, std::time::Instant),
+        control: &JobControl,
+        checker: &Checker,
+    ) -> Result<Vec<Joints>, PlanError> {
         // Refine: a fine search between consecutive coarse waypoints; a piece the fine search
         // cannot do in its share keeps the coarse segment, which is valid already.
         let mut path = vec![problem.start];
-        for w in rough.waypoints.windows(2) {
+        for w in waypoints.windows(2) {
             let from = path[path.len() - 1];
             // A piece is one coarse step: a fine search that has not done it in
             // REFINE_ITERATIONS will not (it searches the whole CFV for a hop the coarse step
             // already made); measured, a KR 6 leg on Fig. 15 spent 20,000 iterations in such
             // pieces, the case studies' pieces take a few each.
-            let mut limits = left(&stats);
+            let mut limits = limits_left(problem, stats, started);
             limits.max_iterations = limits.max_iterations.min(REFINE_ITERATIONS);
-            let piece = sub(from, w[1], limits);
-            match fine.plain(&piece, control, checker) {
+            let piece = piece_of(problem, from, w[1], limits);
+            match self.plain(&piece, control, checker) {
                 Ok(o) => {
-                    add(&mut stats, &o.stats);
+                    add_counts(stats, &o.stats);
                     path.extend(o.waypoints.into_iter().skip(1));
                 }
                 Err(e @ PlanError::Cancelled { .. }) => return Err(e),
                 Err(e) => {
                     if let Some(s) = e.stats() {
-                        add(&mut stats, s);
+                        add_counts(stats, s);
                     }
-                    if v.check_segment(&from, &w[1]).is_err() {
+                    if problem.validator.check_segment(&from, &w[1]).is_err() {
                         // `from` is the coarse waypoint itself, so this segment was checked
                         // by the coarse search; kept for safety all the same.
                         return Err(e);
@@ -390,14 +434,9 @@ impl BeamSearch {
                 }
             }
         }
-        Ok(named(outcome(problem, path, stats), "coarse_to_fine"))
+        Ok(path)
     }
-}
 
-/// The most iterations a fine search gets to refine one coarse step.
-const REFINE_ITERATIONS: usize = 400;
-
-impl BeamSearch {
     /// How many threads check candidates: as set, or one per core; never more than `k`.
     pub fn thread_count(&self) -> usize {
         let t = if self.threads == 0 {
