@@ -102,10 +102,8 @@ pub struct Comparison {
     pub ticked: Vec<String>,
     /// Where the session and the candidates' folders are written.
     pub dir: PathBuf,
-    /// The entity of the running job, or of the session save it waits for.
+    /// The entity of the running job.
     pub running: Option<Entity>,
-    /// Waiting for the session's save before starting.
-    pub saving: bool,
     /// While it runs: candidates finished, candidates, seconds since the start.
     pub progress: Option<(usize, usize, f64)>,
     /// The last comparison's table, or why it failed.
@@ -116,7 +114,7 @@ pub struct Comparison {
     pub message: Option<Result<String, String>>,
     /// The last placement search's map, or why there is none.
     pub placement: Option<Result<PlacementMap, String>>,
-    /// What the session's save is waited for.
+    /// What runs once the session's save, which it waits for, has come.
     pending: Option<Pending>,
 }
 
@@ -176,7 +174,6 @@ impl Default for Comparison {
             ticked: Vec::new(),
             dir: std::env::temp_dir().join(format!("rpar-compare-{}", std::process::id())),
             running: None,
-            saving: false,
             progress: None,
             table: None,
             viewing: None,
@@ -325,14 +322,13 @@ fn commands(
                     CompareCommand::Place(p) => (Pending::Place(p.clone()), 0),
                     _ => (Pending::Compare, cmp.ticked.len()),
                 };
-                if cmp.running.is_some() || cmp.saving {
+                if cmp.running.is_some() || cmp.pending.is_some() {
                     cmp.message = Some(Err("a comparison is running".into()));
                 } else if pending == Pending::Compare && cmp.ticked.is_empty() {
                     cmp.message = Some(Err("tick at least one robot".into()));
                 } else if let Err(e) = std::fs::create_dir_all(&cmp.dir) {
                     cmp.message = Some(Err(format!("{}: {e}", cmp.dir.display())));
                 } else {
-                    cmp.saving = true;
                     cmp.pending = Some(pending);
                     cmp.progress = Some((0, total, 0.0));
                     cmp.message = Some(Ok("saving the session…".into()));
@@ -531,10 +527,6 @@ fn start_after_save(
     mut cmd: Commands,
 ) {
     for SessionOutcome(result) in outcomes.read() {
-        if !cmp.saving {
-            continue;
-        }
-        cmp.saving = false;
         let Some(what) = cmp.pending.take() else {
             continue;
         };
