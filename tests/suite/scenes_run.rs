@@ -221,30 +221,6 @@ fn a_failing_expectation_exits_3_with_its_report() {
     assert_eq!(report["all_expectations_hold"], false);
 }
 
-#[test]
-fn the_scene_parser_never_panics_on_mutated_input() {
-    let base = std::fs::read_to_string("scenes/pick_place_miniature.ron").expect("scene");
-    let bytes = base.as_bytes();
-    let alphabet = b"()[]{},:.-0123456789eE \n\"abcxyz_";
-    let mut rng = SplitMix64::new(99);
-    let path = Path::new("scenes/mutated.ron");
-    for _ in 0..1500 {
-        let mut b = bytes.to_vec();
-        for _ in 0..1 + rng.next_u64() % 4 {
-            let i = (rng.next_u64() as usize) % b.len();
-            match rng.next_u64() % 3 {
-                0 => b[i] = alphabet[(rng.next_u64() as usize) % alphabet.len()],
-                1 => {
-                    b.remove(i);
-                }
-                _ => b.insert(i, alphabet[(rng.next_u64() as usize) % alphabet.len()]),
-            }
-        }
-        let text = String::from_utf8_lossy(&b);
-        let _ = Scene::from_str(&text, path);
-    }
-}
-
 /// `search: paper` is the paper's §3.3 search; on Fig. 14 its beam never dies, so it is the
 /// search every scene ran before coarse to fine became the default (`coarse: 1`, going on from
 /// the frontier), node for node: the same waypoints, iterations and expansions, no refill. The

@@ -118,6 +118,20 @@ struct Texture {
     marker: Option<usize>,
 }
 
+/// `v.round().clamp(0.0, 255.0) as u8` without libm's `round`, which baseline x86-64 calls as a
+/// function (no rounding instruction before SSE4.1): a twentieth of a frame's render. Halves
+/// round away from zero, as `round` does; the test below holds it to `round` on the edges.
+fn grey_u8(v: f64) -> u8 {
+    if v.is_nan() || v < 0.5 {
+        return 0; // below a half, negative or NaN: `round` and the clamp give 0
+    }
+    if v >= 254.5 {
+        return 255;
+    }
+    let t = v as u32; // truncation; `v − t` is exact
+    (t + u32::from(v - f64::from(t) >= 0.5)) as u8
+}
+
 /// The box `[x0, x1, y0, y1]` on the normalised image plane of points in the camera frame, a
 /// little enlarged, or `None` when one is not in front of the camera.
 fn image_box(points: impl IntoIterator<Item = Vector3<f64>>) -> Option<[f64; 4]> {
@@ -592,7 +606,7 @@ impl SyntheticCamera {
                 } else {
                     0.0
                 };
-            *px = v.round().clamp(0.0, 255.0) as u8;
+            *px = grey_u8(v);
         }
         drop(planes);
         self.noise = noise;
@@ -644,6 +658,23 @@ mod tests {
     use super::*;
     use nalgebra::{Rotation3, Unit};
     use rpar_core::rng::SplitMix64;
+
+    /// `grey_u8` is `round`, clamped: on every half and its neighbours one ulp either side, on
+    /// the ends, the non-finite values and a million random greys.
+    #[test]
+    fn grey_u8_rounds_as_round_does() {
+        let oracle = |v: f64| v.round().clamp(0.0, 255.0) as u8;
+        let mut values = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 0.0, 1e300, -1e300];
+        for k in -3..=520 {
+            let v = f64::from(k) * 0.5;
+            values.extend([v, v.next_up(), v.next_down()]);
+        }
+        let mut rng = SplitMix64::new(3);
+        values.extend((0..1_000_000).map(|_| rng.range(-20.0, 280.0)));
+        for v in values {
+            assert_eq!(grey_u8(v), oracle(v), "{v:e}");
+        }
+    }
 
     /// The window only skips rays that miss: over random cards (some across or behind the
     /// camera plane) and rays aimed at and around them, every ray it skips misses by the exact

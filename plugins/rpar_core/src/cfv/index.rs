@@ -56,6 +56,20 @@ fn pack(i: [i64; 3]) -> u64 {
     (((i[0] & M) as u64) << 42) | (((i[1] & M) as u64) << 21) | ((i[2] & M) as u64)
 }
 
+/// The cell index [`pack`] packed, for indices within ±2²⁰ cells (20 km at 2 cm cells).
+fn unpack(k: u64) -> [i64; 3] {
+    let one = |v: u64| {
+        let x = (v & ((1 << 21) - 1)) as i64;
+        if x >= 1 << 20 { x - (1 << 21) } else { x }
+    };
+    [one(k >> 42), one(k >> 21), one(k)]
+}
+
+/// How deep `c` lies inside `s` (negative outside).
+fn depth_at(s: &Sphere, c: &Vector3<f64>) -> f64 {
+    s.radius - (s.center - c).norm()
+}
+
 impl SphereGrid {
     /// An empty grid with the given cell edge (clamped to at least 1 mm).
     pub fn new(cell: f64) -> Self {
@@ -77,9 +91,24 @@ impl SphereGrid {
         radii.sort_by(f64::total_cmp);
         let cell = radii.get(radii.len() / 2).copied().unwrap_or(0.05) * CELL_PER_RADIUS;
         let mut g = Self::new(cell);
-        for i in 0..spheres.len() {
-            g.insert(i as u32, spheres);
+        // Each sphere listed in its cells, then each list sorted once: the lists `insert` would
+        // build one sphere at a time (a stable sort keeps equal depths in index order, as
+        // `insert` places a sphere after those as deep), without its shifting of long lists
+        // (100k spheres: 4.3 s that way).
+        let mut cells = CellMap::default();
+        for (i, s) in spheres.iter().enumerate() {
+            g.each_cell(s, |key, _| cells.entry(pack(key)).or_default().push(i as u32));
         }
+        let mut depths: Vec<(f64, u32)> = Vec::new();
+        for (&key, list) in &mut cells {
+            let c = g.centre_of(unpack(key));
+            depths.clear();
+            depths.extend(list.iter().map(|&j| (depth_at(&spheres[j as usize], &c), j)));
+            depths.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+            list.clear();
+            list.extend(depths.iter().map(|d| d.1));
+        }
+        g.cells = cells;
         g
     }
 
@@ -104,9 +133,8 @@ impl SphereGrid {
         )
     }
 
-    /// Adds sphere `id` (an index into `spheres`) to every cell its ball overlaps.
-    pub fn insert(&mut self, id: u32, spheres: &[Sphere]) {
-        let s = spheres[id as usize];
+    /// Calls `f` with the index and centre of every cell the ball of `s` overlaps.
+    fn each_cell(&self, s: &Sphere, mut f: impl FnMut([i64; 3], Vector3<f64>)) {
         let lo = self.index_of(&(s.center - Vector3::repeat(s.radius)));
         let hi = self.index_of(&(s.center + Vector3::repeat(s.radius)));
         let half = self.cell * 0.5;
@@ -117,20 +145,25 @@ impl SphereGrid {
                     let c = self.centre_of(key);
                     // Ball–cell overlap: distance from the centre to the cell box.
                     let d = (s.center - c).map(|v| (v.abs() - half).max(0.0));
-                    if d.norm_squared() > s.radius * s.radius {
-                        continue;
+                    if d.norm_squared() <= s.radius * s.radius {
+                        f(key, c);
                     }
-                    let depth = |j: u32| {
-                        let t = spheres[j as usize];
-                        t.radius - (t.center - c).norm()
-                    };
-                    let list = self.cells.entry(pack(key)).or_default();
-                    let mine = depth(id);
-                    let at = list.partition_point(|&j| depth(j) >= mine);
-                    list.insert(at, id);
                 }
             }
         }
+    }
+
+    /// Adds sphere `id` (an index into `spheres`) to every cell its ball overlaps.
+    pub fn insert(&mut self, id: u32, spheres: &[Sphere]) {
+        let s = spheres[id as usize];
+        let mut cells = std::mem::take(&mut self.cells);
+        self.each_cell(&s, |key, c| {
+            let list = cells.entry(pack(key)).or_default();
+            let mine = depth_at(&s, &c);
+            let at = list.partition_point(|&j| depth_at(&spheres[j as usize], &c) >= mine);
+            list.insert(at, id);
+        });
+        self.cells = cells;
     }
 
     /// The spheres overlapping the cell that holds `p`, deepest at the cell centre first. Every
@@ -185,5 +218,46 @@ impl<'a> Lookup<'a> {
         self.corner = i.map(|v| v as f64);
         self.list = self.grid.cells.get(&pack(i)).map_or(&[], Vec::as_slice);
         self.list
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    #[test]
+    fn unpack_undoes_pack() {
+        let mut rng = SplitMix64::new(4);
+        for _ in 0..10_000 {
+            let k = [0; 3].map(|_| (rng.next_u64() % (1 << 21)) as i64 - (1 << 20));
+            assert_eq!(unpack(pack(k)), k);
+        }
+    }
+
+    /// `build` gives every cell the list that inserting the spheres one at a time gives, in the
+    /// same order: on a dense painting, with equal radii and coincident centres (equal depths),
+    /// and with spheres of mixed sizes either side of the origin.
+    #[test]
+    fn building_at_once_lists_what_inserting_one_by_one_does() {
+        let mut rng = SplitMix64::new(9);
+        let mut spheres = Vec::new();
+        for i in 0..1500 {
+            let c = Vector3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), rng.range(-0.1, 0.4));
+            let r = if i % 3 == 0 { 0.06 } else { rng.range(0.02, 0.12) };
+            spheres.push(Sphere { center: c, radius: r, stroke: 0 });
+            if i % 50 == 0 {
+                spheres.push(Sphere { center: c, radius: r, stroke: 1 });
+            }
+        }
+        let built = SphereGrid::build(&spheres);
+        let mut one_by_one = SphereGrid::new(built.cell());
+        for i in 0..spheres.len() {
+            one_by_one.insert(i as u32, &spheres);
+        }
+        assert_eq!(built.cells.len(), one_by_one.cells.len());
+        for (k, list) in &one_by_one.cells {
+            assert_eq!(built.cells.get(k), Some(list), "cell {:?}", unpack(*k));
+        }
     }
 }

@@ -346,7 +346,17 @@ fn check(text: &str, path: &Path) -> Result<Checked, UrdfError> {
         .file_name()
         .map(|f| f.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let line_of = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row;
+    // Line numbers from one index of the newlines (roxmltree's `text_pos_at` counts them from
+    // the start of the text at every call, which made checking a URDF quadratic in its size).
+    let newlines: Vec<usize> = fixed
+        .bytes()
+        .enumerate()
+        .filter(|(_, b)| *b == b'\n')
+        .map(|(i, _)| i)
+        .collect();
+    let line_of = |n: roxmltree::Node| {
+        u32::try_from(newlines.partition_point(|&i| i < n.range().start) + 1).unwrap_or(u32::MAX)
+    };
     let mut joint_lines = HashMap::new();
     let mut with_inertial = Vec::new();
     for n in doc.descendants().filter(|n| n.is_element()) {

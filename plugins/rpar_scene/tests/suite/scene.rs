@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use rpar_core::pose;
+use rpar_core::rng::SplitMix64;
 use rpar_scene::{Scene, SceneError};
 
 fn dir() -> PathBuf {
@@ -88,4 +89,46 @@ fn bad_scenes_name_the_file_the_place_and_what_was_expected() {
     assert!(matches!(e, SceneError::Version { found: 7, .. }), "{e}");
     let e = Scene::load(Path::new("/nonexistent/scene.ron")).expect_err("missing");
     assert!(matches!(e, SceneError::Read { .. }), "{e}");
+}
+
+/// Mutated scene text (bytes changed, dropped and inserted, one to four at a time) is refused
+/// or read, never a panic. The mutations go into Fig. 15's scene itself, its comments taken out
+/// first (a mutation inside a comment leaves the same scene), with its strokes sampled at the
+/// probe's radius instead of half of it: painting the scene's 597 spheres took 44 ms a read,
+/// most of this test's time, and tested nothing of the parser (the painting has its own tests).
+#[test]
+fn the_scene_parser_never_panics_on_mutated_input() {
+    let path = dir().join("pick_place_miniature.ron");
+    let base: String = std::fs::read_to_string(&path)
+        .expect("Fig. 15's scene")
+        .lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| format!("{l}\n"))
+        .collect::<String>()
+        .replace("step: 0.04", "step: 0.08");
+    let scene = Scene::from_str(&base, &path).expect("the scene without its comments reads");
+    assert_eq!(scene.tasks.len(), 2, "both tasks");
+    assert!(scene.cfv.len() > 40, "strokes painted: {}", scene.cfv.len());
+    let bytes = base.as_bytes();
+    let alphabet = b"()[]{},:.-0123456789eE \n\"abcxyz_";
+    let mut rng = SplitMix64::new(99);
+    let mutated = dir().join("mutated.ron");
+    let mut read = 0;
+    for _ in 0..1500 {
+        let mut b = bytes.to_vec();
+        for _ in 0..1 + rng.next_u64() % 4 {
+            let i = (rng.next_u64() as usize) % b.len();
+            match rng.next_u64() % 3 {
+                0 => b[i] = alphabet[(rng.next_u64() as usize) % alphabet.len()],
+                1 => {
+                    b.remove(i);
+                }
+                _ => b.insert(i, alphabet[(rng.next_u64() as usize) % alphabet.len()]),
+            }
+        }
+        let text = String::from_utf8_lossy(&b);
+        read += usize::from(Scene::from_str(&text, &mutated).is_ok());
+    }
+    eprintln!("{read} of 1500 mutated scenes read");
 }
