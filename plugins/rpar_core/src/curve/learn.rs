@@ -15,7 +15,7 @@ use super::demo::{
     project_on_polyline,
 };
 use super::evidence::{EvidenceStep, evidence_step};
-use super::mlp::{Mlp, NOUT};
+use super::mlp::{Mlp, NOUT, Scratch};
 use crate::job::{JobControl, Progress};
 use crate::rng::SplitMix64;
 
@@ -220,13 +220,20 @@ impl LearnedCurve {
 }
 
 /// Levenberg–Marquardt on `β·E_D + α·E_W`.
-fn train(mlp: &mut Mlp, t: &[f64], x: &[Vector3<f64>], alpha: f64, beta: f64, steps: usize) {
+fn train(
+    mlp: &mut Mlp,
+    (t, x): (&[f64], &[Vector3<f64>]),
+    (alpha, beta): (f64, f64),
+    steps: usize,
+    scratch: &mut Scratch,
+) {
     let nw = mlp.w.len();
-    let objective = |m: &Mlp| beta * m.data_error(t, x) + alpha * m.weight_error();
-    let mut f = objective(mlp);
+    let objective =
+        |m: &Mlp, sc: &mut Scratch| beta * m.data_error_in(t, x, sc) + alpha * m.weight_error();
+    let mut f = objective(mlp, scratch);
     let mut mu = 1e-3 * beta;
     for _ in 0..steps {
-        let ne = mlp.normal_equations(t, x);
+        let ne = mlp.normal_equations_in(t, x, scratch);
         let g = &ne.grad * beta + &mlp.w * alpha;
         let mut improved = false;
         for _ in 0..12 {
@@ -237,7 +244,7 @@ fn train(mlp: &mut Mlp, t: &[f64], x: &[Vector3<f64>], alpha: f64, beta: f64, st
             };
             let delta = ch.solve(&(-&g));
             let trial = Mlp::new(mlp.hidden, &mlp.w + &delta);
-            let ft = objective(&trial);
+            let ft = objective(&trial, scratch);
             if ft < f {
                 let rel = (f - ft) / f.max(1e-300);
                 *mlp = trial;
@@ -260,8 +267,9 @@ fn evidence(
     x: &[Vector3<f64>],
     alpha: f64,
     beta: f64,
+    scratch: &mut Scratch,
 ) -> (EvidenceStep, f64, f64) {
-    let hess = mlp.data_hessian(t, x);
+    let hess = mlp.data_hessian_in(t, x, scratch);
     let eig = hess.symmetric_eigenvalues();
     let (ed, ew) = (mlp.data_error(t, x), mlp.weight_error());
     (
@@ -317,24 +325,19 @@ fn fit(
     let mut mlp = initial_weights(h, var.sqrt(), &mut rng);
     let (mut alpha, mut beta) = (0.01, 100.0 / var.max(1e-12));
     let mut last = None;
+    let mut scratch = Scratch::default();
     for cycle in 0..s.cycles.max(1) {
         if control.cancelled() {
             return Err(CurveError::Cancelled);
         }
         // The first fit starts from scratch and gets more steps.
-        train(
-            &mut mlp,
-            t,
-            x,
-            alpha,
-            beta,
-            if cycle == 0 {
-                2 * s.lm_steps
-            } else {
-                s.lm_steps
-            },
-        );
-        let (step, ed, ew) = evidence(&mlp, t, x, alpha, beta);
+        let steps = if cycle == 0 {
+            2 * s.lm_steps
+        } else {
+            s.lm_steps
+        };
+        train(&mut mlp, (t, x), (alpha, beta), steps, &mut scratch);
+        let (step, ed, ew) = evidence(&mlp, t, x, alpha, beta, &mut scratch);
         let settled =
             (step.alpha - alpha).abs() <= 1e-3 * alpha && (step.beta - beta).abs() <= 1e-3 * beta;
         alpha = step.alpha;
@@ -640,13 +643,15 @@ fn reparameterisation(
         evidence: f.step,
     }];
     let mut calm = 0;
+    let mut scratch = Scratch::default();
     for it in 1..=s.reparam_max {
         if control.cancelled() {
             return Err(CurveError::Cancelled);
         }
         t = reparameterise(&f.mlp, x, s.dense);
-        train(&mut f.mlp, &t, x, f.alpha, f.beta, s.lm_steps.min(10));
-        let (step, ed, ew) = evidence(&f.mlp, &t, x, f.alpha, f.beta);
+        let steps = s.lm_steps.min(10);
+        train(&mut f.mlp, (&t, x), (f.alpha, f.beta), steps, &mut scratch);
+        let (step, ed, ew) = evidence(&f.mlp, &t, x, f.alpha, f.beta, &mut scratch);
         let prev = iterations[iterations.len() - 1];
         let r = ReparamIteration {
             iteration: it,
@@ -736,8 +741,9 @@ pub fn learn(
     if x.len().div_ceil(400) > 1 {
         // The chosen size refined on all the points. β was estimated on a subset; the noise
         // level is the same.
-        train(&mut f.mlp, &t, &x, f.alpha, f.beta, s.lm_steps);
-        let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta);
+        let mut scratch = Scratch::default();
+        train(&mut f.mlp, (&t, &x), (f.alpha, f.beta), s.lm_steps, &mut scratch);
+        let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta, &mut scratch);
         f.alpha = step.alpha;
         f.beta = step.beta;
         f.step = step;

@@ -28,6 +28,22 @@ pub struct Mlp {
     pub w: DVector<f64>,
 }
 
+/// The feature matrix `F` of [`Mlp::normal_equations_in`] and its transpose, kept between calls.
+/// Each is a few hundred kB, above the allocator's threshold for mapping fresh pages, so building
+/// them anew at every Levenberg–Marquardt step cost a third of the learner's time in page faults
+/// and zeroing.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    f: DMatrix<f64>,
+    ft: DMatrix<f64>,
+    /// Hidden activations of every point (row-major, `N × H`) at the parameters `zt` for the
+    /// weights `zw`, from the last [`Mlp::data_error_in`]: a Levenberg–Marquardt step that is
+    /// accepted builds its normal equations at the weights whose error it has just computed.
+    z: Vec<f64>,
+    zt: Vec<f64>,
+    zw: Option<DVector<f64>>,
+}
+
 /// `E_D`, `Jᵀr` and `JᵀJ` over a data set.
 pub struct NormalEquations {
     /// `E_D`.
@@ -85,17 +101,20 @@ impl Mlp {
 
     /// The output `y(t)`.
     pub fn forward(&self, t: f64) -> Vector3<f64> {
-        self.with_hidden(t, |z| {
-            let hn = self.hidden;
-            let w2 = &self.w.as_slice()[2 * hn..5 * hn];
-            Vector3::from_fn(|k, _| {
-                self.b2(k)
-                    + w2[k * hn..(k + 1) * hn]
-                        .iter()
-                        .zip(z)
-                        .map(|(w, zh)| w * zh)
-                        .sum::<f64>()
-            })
+        self.with_hidden(t, |z| self.output_from(z))
+    }
+
+    /// The output for the hidden activations `z`.
+    fn output_from(&self, z: &[f64]) -> Vector3<f64> {
+        let hn = self.hidden;
+        let w2 = &self.w.as_slice()[2 * hn..5 * hn];
+        Vector3::from_fn(|k, _| {
+            self.b2(k)
+                + w2[k * hn..(k + 1) * hn]
+                    .iter()
+                    .zip(z)
+                    .map(|(w, zh)| w * zh)
+                    .sum::<f64>()
         })
     }
 
@@ -138,6 +157,23 @@ impl Mlp {
             .sum()
     }
 
+    /// [`Mlp::data_error`] (the same number), keeping the hidden activations in `scratch` for
+    /// the normal equations at these weights.
+    pub fn data_error_in(&self, t: &[f64], x: &[Vector3<f64>], scratch: &mut Scratch) -> f64 {
+        let hn = self.hidden;
+        let n = t.len().min(x.len());
+        scratch.z.resize(n * hn, 0.0);
+        let mut ed = 0.0;
+        for ((&tn, xn), z) in t.iter().zip(x).zip(scratch.z.chunks_exact_mut(hn.max(1))) {
+            self.hidden_at(tn, &mut z[..hn]);
+            ed += 0.5 * (self.output_from(&z[..hn]) - xn).norm_squared();
+        }
+        scratch.zt.clear();
+        scratch.zt.extend_from_slice(&t[..n]);
+        scratch.zw = Some(self.w.clone());
+        ed
+    }
+
     /// `E_W = ½ Σ w²`.
     pub fn weight_error(&self) -> f64 {
         0.5 * self.w.norm_squared()
@@ -150,15 +186,35 @@ impl Mlp {
     /// matrix `F`, so all the sums are the one product `FᵀF`, and `Jᵀr` comes from `FᵀR` with the
     /// residuals `R` (`N × 3`). Both are matrix products, which nalgebra hands to a SIMD kernel.
     pub fn normal_equations(&self, t: &[f64], x: &[Vector3<f64>]) -> NormalEquations {
+        self.normal_equations_in(t, x, &mut Scratch::default())
+    }
+
+    /// [`Mlp::normal_equations`] with `F` built in `scratch` (the same numbers).
+    pub fn normal_equations_in(
+        &self,
+        t: &[f64],
+        x: &[Vector3<f64>],
+        scratch: &mut Scratch,
+    ) -> NormalEquations {
         let hn = self.hidden;
         let nw = Self::weight_count(hn);
         let n = t.len().min(x.len());
         let (cut, cs, cv) = (0, hn, 2 * hn); // column offsets of s·t, s and [z, 1] in F
         let kf = 3 * hn + 1;
-        let mut f = DMatrix::<f64>::zeros(n, kf);
+        // Every entry of F is written below.
+        if scratch.f.shape() != (n, kf) {
+            scratch.f = DMatrix::zeros(n, kf);
+            scratch.ft = DMatrix::zeros(kf, n);
+        }
+        let cached = scratch.zw.as_ref() == Some(&self.w) && scratch.zt[..] == t[..n];
+        let f = &mut scratch.f;
         let mut z = vec![0.0; hn];
         for (row, &tn) in t.iter().take(n).enumerate() {
-            self.hidden_at(tn, &mut z);
+            if cached {
+                z.copy_from_slice(&scratch.z[row * hn..(row + 1) * hn]);
+            } else {
+                self.hidden_at(tn, &mut z);
+            }
             for (h, &zh) in z.iter().enumerate() {
                 let sh = 1.0 - zh * zh;
                 f[(row, cut + h)] = sh * tn;
@@ -178,8 +234,9 @@ impl Mlp {
             }
         }
         let ed = 0.5 * r.norm_squared();
-        let g = f.transpose() * &f;
-        let p = f.transpose() * &r;
+        f.transpose_to(&mut scratch.ft);
+        let g = &scratch.ft * &*f;
+        let p = &scratch.ft * &r;
         let mut grad = DVector::<f64>::zeros(nw);
         for h in 0..hn {
             for k in 0..NOUT {
@@ -238,8 +295,18 @@ impl Mlp {
 
     /// The exact Hessian of `E_D`: `JᵀJ + Σ_n Σ_k r_nk ∇²y_k(t_n)`.
     pub fn data_hessian(&self, t: &[f64], x: &[Vector3<f64>]) -> DMatrix<f64> {
+        self.data_hessian_in(t, x, &mut Scratch::default())
+    }
+
+    /// [`Mlp::data_hessian`] with `F` built in `scratch` (the same numbers).
+    pub fn data_hessian_in(
+        &self,
+        t: &[f64],
+        x: &[Vector3<f64>],
+        scratch: &mut Scratch,
+    ) -> DMatrix<f64> {
         let hn = self.hidden;
-        let mut hess = self.normal_equations(t, x).jtj;
+        let mut hess = self.normal_equations_in(t, x, scratch).jtj;
         let mut z = vec![0.0; hn];
         for (&tn, xn) in t.iter().zip(x) {
             self.hidden_at(tn, &mut z);

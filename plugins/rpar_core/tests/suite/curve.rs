@@ -3,6 +3,7 @@
 
 use nalgebra::{DVector, Vector3};
 use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate, metrics};
+use rpar_core::curve::mlp::Scratch;
 use rpar_core::curve::{Demo, LearnSettings, Mlp, evidence_step, learn};
 use rpar_core::job::JobControl;
 use rpar_core::rng::SplitMix64;
@@ -43,6 +44,40 @@ fn toy_data(rng: &mut SplitMix64) -> (Vec<f64>, Vec<Vector3<f64>>) {
         })
         .collect();
     (t, x)
+}
+
+/// The learner's scratch (the feature matrix kept between steps, the activations of the last
+/// error kept for the normal equations at the same weights and parameters) changes no number:
+/// one scratch carried through errors and normal equations at changing weights, parameters
+/// and point counts gives, bit for bit, what a fresh computation gives.
+#[test]
+fn the_learners_scratch_gives_the_fresh_numbers_bit_for_bit() {
+    let mut rng = SplitMix64::new(8);
+    let mut scratch = Scratch::default();
+    for round in 0..12 {
+        let h = [3, 5, 8][round % 3];
+        let n = [25, 40, 25][round % 3];
+        let t: Vec<f64> = (0..n).map(|_| rng.unit()).collect();
+        let x: Vec<Vector3<f64>> = (0..n)
+            .map(|_| Vector3::new(rng.normal(), rng.normal(), rng.normal()))
+            .collect();
+        let net = Mlp::new(h, DVector::from_fn(Mlp::weight_count(h), |_, _| rng.normal()));
+        // An error first (as an accepted step has), or not, or at other parameters.
+        match round % 4 {
+            0 => assert_eq!(net.data_error_in(&t, &x, &mut scratch), net.data_error(&t, &x)),
+            1 => {
+                let shifted: Vec<f64> = t.iter().map(|v| v * 0.5).collect();
+                let _ = net.data_error_in(&shifted, &x, &mut scratch);
+            }
+            _ => {}
+        }
+        let fresh = net.normal_equations(&t, &x);
+        let kept = net.normal_equations_in(&t, &x, &mut scratch);
+        assert_eq!(kept.ed.to_bits(), fresh.ed.to_bits(), "round {round}: E_D");
+        assert_eq!(kept.grad, fresh.grad, "round {round}: gradient");
+        assert_eq!(kept.jtj, fresh.jtj, "round {round}: JᵀJ");
+        assert_eq!(net.data_hessian_in(&t, &x, &mut scratch), net.data_hessian(&t, &x));
+    }
 }
 
 #[test]
