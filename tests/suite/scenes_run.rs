@@ -11,7 +11,6 @@ use std::path::{Path, PathBuf};
 use rpar_core::Joints;
 use rpar_core::io::read_csv;
 use rpar_core::program::Format;
-use rpar_core::rng::SplitMix64;
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_scene::Scene;
 

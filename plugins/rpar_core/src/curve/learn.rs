@@ -226,6 +226,7 @@ fn train(
     (alpha, beta): (f64, f64),
     steps: usize,
     scratch: &mut Scratch,
+    control: &JobControl,
 ) {
     let nw = mlp.w.len();
     let objective =
@@ -233,6 +234,11 @@ fn train(
     let mut f = objective(mlp, scratch);
     let mut mu = 1e-3 * beta;
     for _ in 0..steps {
+        // A cancelled job (or an abandoned model-selection candidate) stops at the next step;
+        // its caller then returns `Cancelled`.
+        if control.cancelled() {
+            break;
+        }
         let ne = mlp.normal_equations_in(t, x, scratch);
         let g = &ne.grad * beta + &mlp.w * alpha;
         let mut improved = false;
@@ -336,7 +342,7 @@ fn fit(
         } else {
             s.lm_steps
         };
-        train(&mut mlp, (t, x), (alpha, beta), steps, &mut scratch);
+        train(&mut mlp, (t, x), (alpha, beta), steps, &mut scratch, control);
         let (step, ed, ew) = evidence(&mlp, t, x, alpha, beta, &mut scratch);
         let settled =
             (step.alpha - alpha).abs() <= 1e-3 * alpha && (step.beta - beta).abs() <= 1e-3 * beta;
@@ -593,8 +599,10 @@ fn drop_outliers(
 /// trying many sizes stays cheap. Candidates are tried in order until the log evidence has
 /// fallen twice in a row below the best so far.
 ///
-/// One at a time: run side by side on two cores (measured), the pairs of candidates wait for
-/// the larger one and the last pair fits a size the order would never try, which made it slower.
+/// Two candidates are fitted at a time, one a core (each fit is deterministic and its own, so
+/// the choice is the one-at-a-time order's, bit for bit): the decision takes the results in
+/// order, and a candidate past the one that ends the search is abandoned at its next
+/// Levenberg–Marquardt step. Progress is reported candidate by candidate, in order.
 fn select_hidden(
     t: &[f64],
     x: &[Vector3<f64>],
@@ -602,11 +610,118 @@ fn select_hidden(
     control: &JobControl,
 ) -> Result<(usize, Fit, Vec<(usize, f64)>), CurveError> {
     let (ts, xs) = (thinned(t), thinned(x));
+    let n = s.hidden.len();
+    let candidates = Candidates::new(n);
+    std::thread::scope(|scope| {
+        for _ in 0..2.min(n) {
+            scope.spawn(|| candidates.work(&s.hidden, &ts, &xs, s));
+        }
+        let decided = decide(&candidates, &s.hidden, control);
+        candidates.abandon_all();
+        decided
+    })
+}
+
+/// The candidates of [`select_hidden`] being fitted: the next to take, each one's result and
+/// progress, and each one's abandon flag.
+struct Candidates {
+    next: std::sync::atomic::AtomicUsize,
+    abandon: Vec<std::sync::atomic::AtomicBool>,
+    done: std::sync::Mutex<Vec<Option<(Result<Fit, CurveError>, Vec<Progress>)>>>,
+    ready: std::sync::Condvar,
+}
+
+impl Candidates {
+    fn new(n: usize) -> Self {
+        Self {
+            next: 0.into(),
+            abandon: (0..n).map(|_| false.into()).collect(),
+            done: std::sync::Mutex::new((0..n).map(|_| None).collect()),
+            ready: std::sync::Condvar::new(),
+        }
+    }
+
+    /// A worker: fits the next candidate until none is left or the search has ended.
+    fn work(&self, hidden: &[usize], t: &[f64], x: &[Vector3<f64>], s: &LearnSettings) {
+        use std::sync::atomic::Ordering;
+        loop {
+            let i = self.next.fetch_add(1, Ordering::Relaxed);
+            if i >= hidden.len() || self.abandon[i].load(Ordering::Relaxed) {
+                return;
+            }
+            let reports = std::sync::Mutex::new(Vec::new());
+            let collect = |p: &Progress| {
+                reports
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .push(p.clone());
+            };
+            let own = JobControl {
+                cancel: Some(&self.abandon[i]),
+                progress: Some(&collect),
+            };
+            let result = fit(hidden[i], t, x, s, &own);
+            let reports = reports
+                .into_inner()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            let mut done = self
+                .done
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            done[i] = Some((result, reports));
+            self.ready.notify_all();
+        }
+    }
+
+    /// Waits for candidate `i`'s result; `None` when the caller cancelled first.
+    fn take(
+        &self,
+        i: usize,
+        control: &JobControl,
+    ) -> Option<(Result<Fit, CurveError>, Vec<Progress>)> {
+        let mut done = self
+            .done
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        loop {
+            if let Some(r) = done[i].take() {
+                return Some(r);
+            }
+            if control.cancelled() {
+                return None;
+            }
+            done = self
+                .ready
+                .wait_timeout(done, std::time::Duration::from_millis(20))
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .0;
+        }
+    }
+
+    fn abandon_all(&self) {
+        for a in &self.abandon {
+            a.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
+/// The one-at-a-time decision of [`select_hidden`] over the candidates' results, in order.
+fn decide(
+    candidates: &Candidates,
+    hidden: &[usize],
+    control: &JobControl,
+) -> Result<(usize, Fit, Vec<(usize, f64)>), CurveError> {
     let mut best: Option<(usize, Fit)> = None;
     let mut tried = Vec::new();
     let mut worse = 0;
-    for &h in &s.hidden {
-        let f = fit(h, &ts, &xs, s, control)?;
+    for (i, &h) in hidden.iter().enumerate() {
+        let Some((result, reports)) = candidates.take(i, control) else {
+            return Err(CurveError::Cancelled);
+        };
+        for r in &reports {
+            control.report(r);
+        }
+        let f = result?;
         tried.push((h, f.step.log_evidence));
         if best
             .as_ref()
@@ -650,7 +765,7 @@ fn reparameterisation(
         }
         t = reparameterise(&f.mlp, x, s.dense);
         let steps = s.lm_steps.min(10);
-        train(&mut f.mlp, (&t, x), (f.alpha, f.beta), steps, &mut scratch);
+        train(&mut f.mlp, (&t, x), (f.alpha, f.beta), steps, &mut scratch, control);
         let (step, ed, ew) = evidence(&f.mlp, &t, x, f.alpha, f.beta, &mut scratch);
         let prev = iterations[iterations.len() - 1];
         let r = ReparamIteration {
@@ -742,13 +857,16 @@ pub fn learn(
         // The chosen size refined on all the points. β was estimated on a subset; the noise
         // level is the same.
         let mut scratch = Scratch::default();
-        train(&mut f.mlp, (&t, &x), (f.alpha, f.beta), s.lm_steps, &mut scratch);
+        train(&mut f.mlp, (&t, &x), (f.alpha, f.beta), s.lm_steps, &mut scratch, control);
         let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta, &mut scratch);
         f.alpha = step.alpha;
         f.beta = step.beta;
         f.step = step;
         f.ed = ed;
         f.ew = ew;
+    }
+    if control.cancelled() {
+        return Err(CurveError::Cancelled);
     }
     let (iterations, t) = reparameterisation(&mut f, t, &x, s, control)?;
     let covariance = posterior_covariance(&f, &t, &x);

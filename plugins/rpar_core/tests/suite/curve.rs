@@ -305,3 +305,76 @@ fn error_bars_are_positive_and_track_the_noise() {
     }
     assert!((arc.len() as f64 - c.length() / 0.01).abs() <= 2.0);
 }
+
+fn bench_demos() -> Vec<Demo> {
+    let curve = KnownCurve::new(Shape::BentSheet, Vector3::new(0.45, -0.3, 0.1));
+    let mut rng = SplitMix64::new(4);
+    (0..4)
+        .map(|i| demonstrate(&curve, i + 1, &DemoNoise::default(), &mut rng))
+        .collect()
+}
+
+/// Model selection fits two candidates at a time; each candidate's log evidence is, bit for
+/// bit, what that candidate gives fitted alone, and the choice is the one-at-a-time rule's:
+/// the candidates in order until the evidence has fallen twice in a row below the best, the
+/// best of them kept.
+#[test]
+fn candidates_fitted_side_by_side_are_the_candidates_fitted_alone() {
+    let demos = bench_demos();
+    let s = LearnSettings::default();
+    let (_, report) = learn(&demos, None, &s, &JobControl::none()).expect("learns");
+    let tried = &report.hidden_tried;
+    assert!(tried.len() >= 3, "{tried:?}");
+    for &(h, evidence) in tried {
+        let alone = LearnSettings {
+            hidden: vec![h],
+            ..s.clone()
+        };
+        let (_, r) = learn(&demos, None, &alone, &JobControl::none()).expect("learns alone");
+        assert_eq!(r.hidden_tried, vec![(h, evidence)], "H = {h}");
+    }
+    // The order's rule, applied to the evidence.
+    let mut best = 0;
+    let mut worse = 0;
+    let mut stop = tried.len();
+    for (i, (_, e)) in tried.iter().enumerate() {
+        if i == 0 || *e > tried[best].1 {
+            best = i;
+            worse = 0;
+        } else {
+            worse += 1;
+            if worse == 2 {
+                stop = i + 1;
+                break;
+            }
+        }
+    }
+    assert_eq!(stop, tried.len(), "tried exactly up to the second fall: {tried:?}");
+    assert_eq!(report.hidden, tried[best].0);
+    assert_eq!(
+        &s.hidden[..tried.len()],
+        &tried.iter().map(|t| t.0).collect::<Vec<_>>()[..],
+        "in the order given"
+    );
+}
+
+/// A cancel during model selection stops the learner with `Cancelled`, the candidates being
+/// fitted side by side abandoned.
+#[test]
+fn learning_cancelled_during_model_selection_stops() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let demos = bench_demos();
+    let cancel = AtomicBool::new(false);
+    let reports = std::sync::atomic::AtomicUsize::new(0);
+    let progress = |p: &rpar_core::job::Progress| {
+        if p.phase == "evidence" && reports.fetch_add(1, Ordering::Relaxed) == 4 {
+            cancel.store(true, Ordering::Relaxed);
+        }
+    };
+    let control = JobControl {
+        cancel: Some(&cancel),
+        progress: Some(&progress),
+    };
+    let r = learn(&demos, None, &LearnSettings::default(), &control);
+    assert!(matches!(r, Err(rpar_core::curve::CurveError::Cancelled)), "{:?}", r.map(|r| r.1.hidden));
+}
