@@ -613,7 +613,11 @@ fn select_hidden(
     let n = s.hidden.len();
     let candidates = Candidates::new(n);
     std::thread::scope(|scope| {
-        for _ in 0..2.min(n) {
+        let workers = 2.min(n);
+        candidates
+            .live
+            .store(workers, std::sync::atomic::Ordering::SeqCst);
+        for _ in 0..workers {
             scope.spawn(|| candidates.work(&s.hidden, &ts, &xs, s));
         }
         let decided = decide(&candidates, &s.hidden, control);
@@ -626,6 +630,9 @@ fn select_hidden(
 /// progress, and each one's abandon flag.
 struct Candidates {
     next: std::sync::atomic::AtomicUsize,
+    /// Workers still running: a worker that stops (even by a panic, which the scope then
+    /// passes on) is counted out, so the decision never waits for a result no one will give.
+    live: std::sync::atomic::AtomicUsize,
     abandon: Vec<std::sync::atomic::AtomicBool>,
     done: std::sync::Mutex<Vec<Option<(Result<Fit, CurveError>, Vec<Progress>)>>>,
     ready: std::sync::Condvar,
@@ -635,6 +642,7 @@ impl Candidates {
     fn new(n: usize) -> Self {
         Self {
             next: 0.into(),
+            live: 0.into(),
             abandon: (0..n).map(|_| false.into()).collect(),
             done: std::sync::Mutex::new((0..n).map(|_| None).collect()),
             ready: std::sync::Condvar::new(),
@@ -644,6 +652,19 @@ impl Candidates {
     /// A worker: fits the next candidate until none is left or the search has ended.
     fn work(&self, hidden: &[usize], t: &[f64], x: &[Vector3<f64>], s: &LearnSettings) {
         use std::sync::atomic::Ordering;
+        struct CountedOut<'a>(&'a Candidates);
+        impl Drop for CountedOut<'_> {
+            fn drop(&mut self) {
+                let _done = self
+                    .0
+                    .done
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                self.0.live.fetch_sub(1, Ordering::SeqCst);
+                self.0.ready.notify_all();
+            }
+        }
+        let _out = CountedOut(self);
         loop {
             let i = self.next.fetch_add(1, Ordering::Relaxed);
             if i >= hidden.len() || self.abandon[i].load(Ordering::Relaxed) {
@@ -689,6 +710,14 @@ impl Candidates {
             }
             if control.cancelled() {
                 return None;
+            }
+            if self.live.load(std::sync::atomic::Ordering::SeqCst) == 0 {
+                return Some((
+                    Err(CurveError::Settings {
+                        message: "a model-selection worker stopped".into(),
+                    }),
+                    Vec::new(),
+                ));
             }
             done = self
                 .ready
