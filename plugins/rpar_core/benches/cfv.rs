@@ -64,7 +64,15 @@ fn poses(centre: Vector3<f64>, jitter: f64, rng: &mut SplitMix64) -> Vec<Pose> {
 fn bench(c: &mut Criterion) {
     let mut rng = SplitMix64::new(1);
     let settings = ContainSettings::default();
-    for n in [100usize, 1_000, 10_000, 100_000] {
+    // The 100k-sphere volume only when benchmarking (`cargo bench` passes `--bench`): in the
+    // suite's test-mode run of every benchmark its build was most of this one's time.
+    let benchmarking = std::env::args().any(|a| a == "--bench");
+    let sizes: &[usize] = if benchmarking {
+        &[100, 1_000, 10_000, 100_000]
+    } else {
+        &[100, 1_000, 10_000]
+    };
+    for &n in sizes {
         let (cfv, side) = lattice_cfv(n, &mut rng);
         let mid = Vector3::repeat(side * 0.5 - 0.015);
         let inside = poses(mid, 0.01, &mut rng);

@@ -96,8 +96,8 @@ fn bad_scenes_name_the_file_the_place_and_what_was_expected() {
 /// first (a mutation inside a comment leaves the same scene), with its strokes sampled at the
 /// probe's radius instead of half of it: painting the scene's 597 spheres took 44 ms a read,
 /// most of this test's time, and tested nothing of the parser (the painting has its own tests).
-#[test]
-fn the_scene_parser_never_panics_on_mutated_input() {
+/// 1,500 mutations in two tests of 750, which run side by side.
+fn mutated_scenes_never_panic(seed: u64, count: usize) {
     let path = dir().join("pick_place_miniature.ron");
     let base: String = std::fs::read_to_string(&path)
         .expect("Fig. 15's scene")
@@ -112,10 +112,10 @@ fn the_scene_parser_never_panics_on_mutated_input() {
     assert!(scene.cfv.len() > 40, "strokes painted: {}", scene.cfv.len());
     let bytes = base.as_bytes();
     let alphabet = b"()[]{},:.-0123456789eE \n\"abcxyz_";
-    let mut rng = SplitMix64::new(99);
+    let mut rng = SplitMix64::new(seed);
     let mutated = dir().join("mutated.ron");
     let mut read = 0;
-    for _ in 0..1500 {
+    for _ in 0..count {
         let mut b = bytes.to_vec();
         for _ in 0..1 + rng.next_u64() % 4 {
             let i = (rng.next_u64() as usize) % b.len();
@@ -130,5 +130,15 @@ fn the_scene_parser_never_panics_on_mutated_input() {
         let text = String::from_utf8_lossy(&b);
         read += usize::from(Scene::from_str(&text, &mutated).is_ok());
     }
-    eprintln!("{read} of 1500 mutated scenes read");
+    eprintln!("{read} of {count} mutated scenes read");
+}
+
+#[test]
+fn the_scene_parser_never_panics_on_mutated_input() {
+    mutated_scenes_never_panic(99, 750);
+}
+
+#[test]
+fn the_scene_parser_never_panics_on_more_mutated_input() {
+    mutated_scenes_never_panic(100, 750);
 }
