@@ -664,7 +664,15 @@ mod tests {
     #[test]
     fn grey_u8_rounds_as_round_does() {
         let oracle = |v: f64| v.round().clamp(0.0, 255.0) as u8;
-        let mut values = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 0.0, 1e300, -1e300];
+        let mut values = vec![
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -0.0,
+            0.0,
+            1e300,
+            -1e300,
+        ];
         for k in -3..=520 {
             let v = f64::from(k) * 0.5;
             values.extend([v, v.next_up(), v.next_down()]);

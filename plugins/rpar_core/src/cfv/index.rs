@@ -97,13 +97,18 @@ impl SphereGrid {
         // (100k spheres: 4.3 s that way).
         let mut cells = CellMap::default();
         for (i, s) in spheres.iter().enumerate() {
-            g.each_cell(s, |key, _| cells.entry(pack(key)).or_default().push(i as u32));
+            g.each_cell(s, |key, _| {
+                cells.entry(pack(key)).or_default().push(i as u32)
+            });
         }
         let mut depths: Vec<(f64, u32)> = Vec::new();
         for (&key, list) in &mut cells {
             let c = g.centre_of(unpack(key));
             depths.clear();
-            depths.extend(list.iter().map(|&j| (depth_at(&spheres[j as usize], &c), j)));
+            depths.extend(
+                list.iter()
+                    .map(|&j| (depth_at(&spheres[j as usize], &c), j)),
+            );
             depths.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
             list.clear();
             list.extend(depths.iter().map(|d| d.1));
@@ -243,11 +248,27 @@ mod tests {
         let mut rng = SplitMix64::new(9);
         let mut spheres = Vec::new();
         for i in 0..1500 {
-            let c = Vector3::new(rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), rng.range(-0.1, 0.4));
-            let r = if i % 3 == 0 { 0.06 } else { rng.range(0.02, 0.12) };
-            spheres.push(Sphere { center: c, radius: r, stroke: 0 });
+            let c = Vector3::new(
+                rng.range(-0.3, 0.3),
+                rng.range(-0.3, 0.3),
+                rng.range(-0.1, 0.4),
+            );
+            let r = if i % 3 == 0 {
+                0.06
+            } else {
+                rng.range(0.02, 0.12)
+            };
+            spheres.push(Sphere {
+                center: c,
+                radius: r,
+                stroke: 0,
+            });
             if i % 50 == 0 {
-                spheres.push(Sphere { center: c, radius: r, stroke: 1 });
+                spheres.push(Sphere {
+                    center: c,
+                    radius: r,
+                    stroke: 1,
+                });
             }
         }
         let built = SphereGrid::build(&spheres);

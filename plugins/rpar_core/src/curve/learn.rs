@@ -342,7 +342,14 @@ fn fit(
         } else {
             s.lm_steps
         };
-        train(&mut mlp, (t, x), (alpha, beta), steps, &mut scratch, control);
+        train(
+            &mut mlp,
+            (t, x),
+            (alpha, beta),
+            steps,
+            &mut scratch,
+            control,
+        );
         let (step, ed, ew) = evidence(&mlp, t, x, alpha, beta, &mut scratch);
         let settled =
             (step.alpha - alpha).abs() <= 1e-3 * alpha && (step.beta - beta).abs() <= 1e-3 * beta;
@@ -794,7 +801,14 @@ fn reparameterisation(
         }
         t = reparameterise(&f.mlp, x, s.dense);
         let steps = s.lm_steps.min(10);
-        train(&mut f.mlp, (&t, x), (f.alpha, f.beta), steps, &mut scratch, control);
+        train(
+            &mut f.mlp,
+            (&t, x),
+            (f.alpha, f.beta),
+            steps,
+            &mut scratch,
+            control,
+        );
         let (step, ed, ew) = evidence(&f.mlp, &t, x, f.alpha, f.beta, &mut scratch);
         let prev = iterations[iterations.len() - 1];
         let r = ReparamIteration {
@@ -886,7 +900,14 @@ pub fn learn(
         // The chosen size refined on all the points. β was estimated on a subset; the noise
         // level is the same.
         let mut scratch = Scratch::default();
-        train(&mut f.mlp, (&t, &x), (f.alpha, f.beta), s.lm_steps, &mut scratch, control);
+        train(
+            &mut f.mlp,
+            (&t, &x),
+            (f.alpha, f.beta),
+            s.lm_steps,
+            &mut scratch,
+            control,
+        );
         let (step, ed, ew) = evidence(&f.mlp, &t, &x, f.alpha, f.beta, &mut scratch);
         f.alpha = step.alpha;
         f.beta = step.beta;

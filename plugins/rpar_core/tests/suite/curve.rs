@@ -2,8 +2,8 @@
 //! the network's error, and known curves learned from noisy synthetic demonstrations.
 
 use nalgebra::{DVector, Vector3};
-use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate, metrics};
 use rpar_core::curve::mlp::Scratch;
+use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate, metrics};
 use rpar_core::curve::{Demo, LearnSettings, Mlp, evidence_step, learn};
 use rpar_core::job::JobControl;
 use rpar_core::rng::SplitMix64;
@@ -61,10 +61,16 @@ fn the_learners_scratch_gives_the_fresh_numbers_bit_for_bit() {
         let x: Vec<Vector3<f64>> = (0..n)
             .map(|_| Vector3::new(rng.normal(), rng.normal(), rng.normal()))
             .collect();
-        let net = Mlp::new(h, DVector::from_fn(Mlp::weight_count(h), |_, _| rng.normal()));
+        let net = Mlp::new(
+            h,
+            DVector::from_fn(Mlp::weight_count(h), |_, _| rng.normal()),
+        );
         // An error first (as an accepted step has), or not, or at other parameters.
         match round % 4 {
-            0 => assert_eq!(net.data_error_in(&t, &x, &mut scratch), net.data_error(&t, &x)),
+            0 => assert_eq!(
+                net.data_error_in(&t, &x, &mut scratch),
+                net.data_error(&t, &x)
+            ),
             1 => {
                 let shifted: Vec<f64> = t.iter().map(|v| v * 0.5).collect();
                 let _ = net.data_error_in(&shifted, &x, &mut scratch);
@@ -76,7 +82,10 @@ fn the_learners_scratch_gives_the_fresh_numbers_bit_for_bit() {
         assert_eq!(kept.ed.to_bits(), fresh.ed.to_bits(), "round {round}: E_D");
         assert_eq!(kept.grad, fresh.grad, "round {round}: gradient");
         assert_eq!(kept.jtj, fresh.jtj, "round {round}: JᵀJ");
-        assert_eq!(net.data_hessian_in(&t, &x, &mut scratch), net.data_hessian(&t, &x));
+        assert_eq!(
+            net.data_hessian_in(&t, &x, &mut scratch),
+            net.data_hessian(&t, &x)
+        );
     }
 }
 
@@ -349,7 +358,11 @@ fn candidates_fitted_side_by_side_are_the_candidates_fitted_alone() {
             }
         }
     }
-    assert_eq!(stop, tried.len(), "tried exactly up to the second fall: {tried:?}");
+    assert_eq!(
+        stop,
+        tried.len(),
+        "tried exactly up to the second fall: {tried:?}"
+    );
     assert_eq!(report.hidden, tried[best].0);
     assert_eq!(
         &s.hidden[..tried.len()],
@@ -376,5 +389,9 @@ fn learning_cancelled_during_model_selection_stops() {
         progress: Some(&progress),
     };
     let r = learn(&demos, None, &LearnSettings::default(), &control);
-    assert!(matches!(r, Err(rpar_core::curve::CurveError::Cancelled)), "{:?}", r.map(|r| r.1.hidden));
+    assert!(
+        matches!(r, Err(rpar_core::curve::CurveError::Cancelled)),
+        "{:?}",
+        r.map(|r| r.1.hidden)
+    );
 }
