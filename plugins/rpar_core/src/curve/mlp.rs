@@ -151,13 +151,10 @@ impl Mlp {
 
     /// `E_D` over `(t_n, x_n)`.
     pub fn data_error(&self, t: &[f64], x: &[Vector3<f64>]) -> f64 {
-        t.iter()
-            .zip(x)
-            .map(|(&tn, xn)| 0.5 * (self.forward(tn) - xn).norm_squared())
-            .sum()
+        self.data_error_in(t, x, &mut Scratch::default())
     }
 
-    /// [`Mlp::data_error`] (the same number), keeping the hidden activations in `scratch` for
+    /// [`Mlp::data_error`], keeping the hidden activations in `scratch` for
     /// the normal equations at these weights.
     pub fn data_error_in(&self, t: &[f64], x: &[Vector3<f64>], scratch: &mut Scratch) -> f64 {
         let hn = self.hidden;
