@@ -11,5 +11,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/deps.sh
 rpar_ensure_all
-# `cargo run` finds the binary wherever CARGO_TARGET_DIR puts it.
+# The capture helper, which rpar starts beside itself for a camera or a video (it alone loads
+# OpenCV's videoio; see plugins/rpar_tracking/src/capture.rs). `cargo run` finds the binary
+# wherever CARGO_TARGET_DIR puts it.
+cargo build --profile test --locked --bin rpar-capture
 exec cargo run --profile test --locked --bin rpar -- "$@"

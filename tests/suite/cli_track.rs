@@ -560,3 +560,97 @@ fn track_still_measures_a_tracking_error_that_covers_the_true_one() {
         "{err}"
     );
 }
+
+/// A video file is read through the capture helper `rpar-capture` (the one program that loads
+/// OpenCV's videoio): `rpar synth`'s frames written as an MJPEG video track frame for frame,
+/// every marker within 1 cm of the truth. Without the helper, the error says what is missing.
+#[test]
+fn a_video_is_tracked_through_the_capture_helper() {
+    use opencv::core::Size;
+    use opencv::prelude::*;
+    use opencv::videoio::VideoWriter;
+    let dir = tmp("video_frames");
+    let (code, _, err) = rpar(&[
+        "synth",
+        &root("assets/synthetic/marker_sweep.ron"),
+        "--out",
+        &s(&dir),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let video = tmp("sweep.avi");
+    let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').expect("fourcc");
+    let mut writer = VideoWriter::new(s(&video).as_str(), fourcc, 30.0, Size::new(640, 480), false)
+        .expect("writer");
+    for i in 0..60 {
+        let frame = opencv::imgcodecs::imread(
+            s(&dir.join(format!("frame_{i:05}.png"))).as_str(),
+            opencv::imgcodecs::IMREAD_GRAYSCALE,
+        )
+        .expect("frame");
+        writer.write(&frame).expect("write");
+    }
+    writer.release().expect("close");
+    let out = tmp("from_video.jsonl");
+    let track = |env: Option<&str>| {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_rpar"));
+        cmd.args([
+            "track",
+            "--calib",
+            &s(&dir.join("camera.yaml")),
+            "--video",
+            &s(&video),
+            "--markers",
+            &root("assets/markers/default.ron"),
+            "--out",
+            &s(&out),
+        ]);
+        if let Some(helper) = env {
+            cmd.env("RPAR_CAPTURE", helper);
+        }
+        let o = cmd.output().expect("run rpar");
+        (
+            o.status.code().unwrap_or(-1),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (code, err) = track(None);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<Value> = std::fs::read_to_string(&out)
+        .expect("jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    let truths: Vec<Value> = std::fs::read_to_string(dir.join("truth.jsonl"))
+        .expect("truth")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    assert_eq!(lines.len(), 60, "every frame of the video");
+    for (l, t) in lines.iter().zip(&truths) {
+        let markers = l["markers"].as_array().expect("markers");
+        assert_eq!(markers.len(), 2, "{}: base and probe", l["frame"]);
+        for m in markers {
+            let tm = t["markers"]
+                .as_array()
+                .expect("truth")
+                .iter()
+                .find(|x| x["id"] == m["id"])
+                .expect("truth marker");
+            let d: f64 = (0..3)
+                .map(|k| {
+                    (m["tvec"][k].as_f64().expect("t") - tm["tvec"][k].as_f64().expect("t")).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            assert!(d < 0.01, "{}: marker {} off by {d} m", l["frame"], m["id"]);
+        }
+    }
+    std::fs::remove_file(&out).expect("remove");
+    let (code, err) = track(Some("/nonexistent/rpar-capture"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("/nonexistent/rpar-capture") && err.contains("capture helper"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing written");
+}

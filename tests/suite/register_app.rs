@@ -53,6 +53,8 @@ fn scene() -> Scene {
     let CameraConfig::Synthetic(bench) = &mut file.camera else {
         panic!("Fig. 14 has a synthetic camera");
     };
+    // Frames as fast as the app takes them: the test waits for frames, not for the clock.
+    bench.realtime = false;
     bench.eye = [0.5, -0.3, 0.9];
     bench.target = [0.25, 0.0, 0.1];
     bench.probe = PoseSpec {
@@ -94,12 +96,19 @@ fn wrist(app: &mut App) -> MarkerState {
         .expect("the wrist marker")
 }
 
-/// Runs the app for `seconds` of wall time (the camera worker runs at its own pace).
-fn run_for(app: &mut App, seconds: f64) {
-    let t0 = Instant::now();
-    while t0.elapsed().as_secs_f64() < seconds {
+/// Runs the app until the camera worker has delivered `frames` more frames (it renders and
+/// detects on its own thread; the scene's camera is unpaced).
+fn run_frames(app: &mut App, frames: u64) {
+    let status = |app: &App| app.world().resource::<rpar_camera::CameraStatus>().frames;
+    let (f0, t0) = (status(app), Instant::now());
+    while status(app) < f0 + frames {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the camera delivered {} of {frames} frames in 30 s",
+            status(app) - f0
+        );
         app.update();
-        std::thread::sleep(Duration::from_millis(3));
+        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
@@ -139,7 +148,7 @@ fn real_poses(n: usize) -> Vec<(rpar_core::Joints, Pose)> {
 fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mount() {
     let scene = scene();
     let mut app = app(&scene);
-    run_for(&mut app, 0.5);
+    run_frames(&mut app, 15);
     // A start selected on the old mount, to be re-checked on the new one.
     let (_, configs) = &scene.tasks[0];
     app.world_mut()
@@ -153,7 +162,7 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
             id: WRIST,
             base_t_marker: b_t_marker,
         });
-        run_for(&mut app, 0.6);
+        run_frames(&mut app, 18);
         let seen = wrist(&mut app);
         let Some(observed) = seen
             .base_t_marker

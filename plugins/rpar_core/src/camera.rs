@@ -75,8 +75,9 @@ pub type FeedError = Box<dyn std::error::Error + Send + Sync>;
 pub trait FrameFeed {
     /// The next frame, or `None` when the source has ended.
     fn next_frame(&mut self) -> Result<Option<CameraFrame>, FeedError>;
-    /// The rate to pace frames at (synthetic cameras and image folders); `None` for sources
-    /// that pace themselves (a camera, a video at full speed).
+    /// The rate to pace frames at (synthetic cameras and image folders; infinite for frames
+    /// made as fast as the app takes them); `None` for sources that pace themselves (a camera,
+    /// a video at full speed).
     fn pace(&self) -> Option<f64>;
     /// Places the probe marker at `base_T_probe`; only a synthetic camera can.
     fn place_probe(&mut self, base_t_probe: &Pose) {

@@ -150,6 +150,12 @@ fn d_cy() -> f64 {
 fn d_fps() -> f64 {
     30.0
 }
+fn d_realtime() -> bool {
+    true
+}
+fn is_true(b: &bool) -> bool {
+    *b
+}
 fn d_noise() -> f64 {
     1.0
 }
@@ -192,6 +198,11 @@ pub struct SyntheticBench {
     /// Frame rate.
     #[serde(default = "d_fps")]
     pub fps: f64,
+    /// Frames come `1/fps` of wall time apart (`true`, as a camera would), or as fast as the
+    /// app takes them, still stamped `1/fps` apart (`false`: a replay faster than real time, for
+    /// scripted runs and tests that wait for frames rather than for the clock).
+    #[serde(default = "d_realtime", skip_serializing_if = "is_true")]
+    pub realtime: bool,
     /// The camera centre in the base frame (m).
     pub eye: [f64; 3],
     /// The point the camera looks at, in the base frame (m).
@@ -248,6 +259,7 @@ impl Default for SyntheticBench {
             cy: d_cy(),
             dist: vec![],
             fps: d_fps(),
+            realtime: true,
             eye: [1.2, -0.8, 0.8],
             target: [0.0, 0.0, 0.2],
             noise: d_noise(),

@@ -400,7 +400,13 @@ impl TrackingFeed {
                     camera_t_base: bench.base_t_camera()?.inverse(),
                     probe_id: map.by_role(MarkerRole::Probe).map(|m| m.id),
                 },
-                Some(bench.fps),
+                // A bench that is not real-time is paced at an infinite rate: each frame is
+                // made when the app has room for it, with no wait between.
+                Some(if bench.realtime {
+                    bench.fps
+                } else {
+                    f64::INFINITY
+                }),
             ),
             CameraConfig::Device {
                 device,

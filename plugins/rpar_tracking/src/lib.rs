@@ -9,6 +9,7 @@
 pub mod bench;
 pub mod board;
 pub mod calib;
+pub mod capture;
 pub mod detect;
 pub mod feed;
 pub mod handeye;

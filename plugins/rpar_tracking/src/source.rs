@@ -1,15 +1,16 @@
 //! Frame sources behind one trait: a V4L2 camera, a video file, a folder of images, and the
 //! synthetic camera (`crate::synthetic`).
 
+use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Stdio};
 
 use opencv::core::Mat;
-use opencv::imgcodecs;
 use opencv::prelude::*;
-use opencv::videoio::{self, VideoCapture};
 use rpar_core::pose::Pose;
 
 use crate::TrackingError;
+use crate::capture::{CaptureRequest, Message};
 
 /// One frame.
 pub struct Frame {
@@ -31,33 +32,23 @@ pub trait FrameSource {
     fn size(&self) -> (u32, u32);
 }
 
-/// A V4L2 camera or a video file through `videoio`.
+/// A V4L2 camera or a video file, read through the capture helper `rpar-capture`
+/// ([`crate::capture`]: `videoio` is loaded by the helper, not by `rpar`).
 pub struct CaptureSource {
-    cap: VideoCapture,
-    size: (u32, u32),
-    fps: f64,
-    index: usize,
-    name: String,
+    child: Child,
+    stream: CaptureStream<BufReader<ChildStdout>>,
 }
 
 impl CaptureSource {
     /// A camera by index or device path, asking for a resolution and frame rate.
     pub fn camera(device: &str, width: u32, height: u32, fps: f64) -> Result<Self, TrackingError> {
-        let mut cap = match device.parse::<i32>() {
-            Ok(i) => VideoCapture::new(i, videoio::CAP_V4L2)?,
-            Err(_) => VideoCapture::from_file(device, videoio::CAP_V4L2)?,
+        let request = CaptureRequest::Camera {
+            device: device.to_string(),
+            width,
+            height,
+            fps,
         };
-        if !cap.is_opened()? {
-            return Err(TrackingError::File {
-                path: device.to_string(),
-                message: "cannot open the camera (is it connected, and readable by this user?)"
-                    .into(),
-            });
-        }
-        cap.set(videoio::CAP_PROP_FRAME_WIDTH, f64::from(width))?;
-        cap.set(videoio::CAP_PROP_FRAME_HEIGHT, f64::from(height))?;
-        cap.set(videoio::CAP_PROP_FPS, fps)?;
-        Self::finish(cap, device)
+        Self::open(&request, device)
     }
 
     /// A video file.
@@ -69,38 +60,147 @@ impl CaptureSource {
                 message: "no such video file".into(),
             });
         }
-        let cap = VideoCapture::from_file(&name, videoio::CAP_ANY)?;
-        if !cap.is_opened()? {
-            return Err(TrackingError::File {
-                path: name,
-                message: "cannot decode this video".into(),
-            });
-        }
-        Self::finish(cap, &name)
+        Self::open(&CaptureRequest::Video(name.clone()), &name)
     }
 
-    fn finish(cap: VideoCapture, name: &str) -> Result<Self, TrackingError> {
-        let w = cap.get(videoio::CAP_PROP_FRAME_WIDTH)? as u32;
-        let h = cap.get(videoio::CAP_PROP_FRAME_HEIGHT)? as u32;
-        let fps = cap.get(videoio::CAP_PROP_FPS)?;
-        Ok(Self {
-            cap,
-            size: (w, h),
-            fps: if fps > 0.0 { fps } else { 30.0 },
-            index: 0,
-            name: name.to_string(),
-        })
+    /// Starts the helper on `request` and reads its header.
+    fn open(request: &CaptureRequest, name: &str) -> Result<Self, TrackingError> {
+        let helper = capture_helper()?;
+        let mut child = Command::new(&helper)
+            .args(request.args())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| TrackingError::File {
+                path: helper.display().to_string(),
+                message: format!("cannot start the capture helper: {e}"),
+            })?;
+        let Some(stdout) = child.stdout.take() else {
+            return Err(TrackingError::Invalid(
+                "the capture helper has no output".into(),
+            ));
+        };
+        match CaptureStream::open(BufReader::with_capacity(1 << 20, stdout), name) {
+            Ok(stream) => Ok(Self { child, stream }),
+            Err(e) => Err(with_status(e, &mut child)),
+        }
+    }
+}
+
+/// A broken stream's error with how the helper ended, when it has.
+fn with_status(e: TrackingError, child: &mut Child) -> TrackingError {
+    match (e, child.try_wait()) {
+        (TrackingError::File { path, message }, Ok(Some(status))) if !status.success() => {
+            TrackingError::File {
+                path,
+                message: format!("{message} (the capture helper {status})"),
+            }
+        }
+        (e, _) => e,
+    }
+}
+
+impl Drop for CaptureSource {
+    fn drop(&mut self) {
+        // The helper may be blocked writing a frame nobody will read.
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
 }
 
 impl FrameSource for CaptureSource {
     fn next_frame(&mut self) -> Result<Option<Frame>, TrackingError> {
-        let mut m = Mat::default();
-        if !self.cap.read(&mut m)? || m.empty() {
+        let next = self.stream.next_frame();
+        next.map_err(|e| with_status(e, &mut self.child))
+    }
+    fn size(&self) -> (u32, u32) {
+        self.stream.size()
+    }
+}
+
+/// The frames of a capture stream ([`crate::capture`]'s messages), from any reader: the
+/// helper's output in [`CaptureSource`], or a recorded stream.
+pub struct CaptureStream<R: Read> {
+    input: R,
+    size: (u32, u32),
+    fps: f64,
+    index: usize,
+    name: String,
+    ended: bool,
+}
+
+impl<R: Read> CaptureStream<R> {
+    /// Reads the stream's header; a source the helper could not open is its error, under `name`.
+    pub fn open(input: R, name: &str) -> Result<Self, TrackingError> {
+        let mut stream = Self {
+            input,
+            size: (0, 0),
+            fps: 30.0,
+            index: 0,
+            name: name.to_string(),
+            ended: false,
+        };
+        match stream.message()? {
+            Message::Header { width, height, fps } => {
+                stream.size = (width, height);
+                if fps > 0.0 && fps.is_finite() {
+                    stream.fps = fps;
+                }
+                Ok(stream)
+            }
+            Message::Error(message) => Err(TrackingError::File {
+                path: name.to_string(),
+                message,
+            }),
+            other => Err(stream.broken(&format!("a {} before the header", other.kind()))),
+        }
+    }
+
+    /// The next message; the stream's end before the `Z` message is an error.
+    fn message(&mut self) -> Result<Message, TrackingError> {
+        match Message::read_from(&mut self.input) {
+            Ok(Some(m)) => Ok(m),
+            Ok(None) => Err(self.broken("it stopped without a word")),
+            Err(e) => Err(self.broken(&e)),
+        }
+    }
+
+    fn broken(&self, what: &str) -> TrackingError {
+        TrackingError::File {
+            path: self.name.clone(),
+            message: format!("the capture stream broke: {what}"),
+        }
+    }
+}
+
+impl<R: Read> FrameSource for CaptureStream<R> {
+    fn next_frame(&mut self) -> Result<Option<Frame>, TrackingError> {
+        if self.ended {
             return Ok(None);
         }
+        let image = match self.message()? {
+            Message::Frame {
+                rows,
+                cols,
+                channels,
+                data,
+            } => mat_from_pixels(rows, cols, channels, &data)?,
+            Message::End => {
+                self.ended = true;
+                return Ok(None);
+            }
+            Message::Error(message) => {
+                self.ended = true;
+                return Err(TrackingError::File {
+                    path: self.name.clone(),
+                    message,
+                });
+            }
+            Message::Header { .. } => return Err(self.broken("a second header")),
+        };
         let f = Frame {
-            image: m,
+            image,
             name: format!("{}#{}", self.name, self.index),
             time: self.index as f64 / self.fps,
             truth: None,
@@ -111,6 +211,70 @@ impl FrameSource for CaptureSource {
     fn size(&self) -> (u32, u32) {
         self.size
     }
+}
+
+/// Where the capture helper is: `$RPAR_CAPTURE`, else beside the running program (or one folder
+/// up, for a test binary in cargo's `deps`), else on the `PATH`.
+pub fn capture_helper() -> Result<PathBuf, TrackingError> {
+    const NAME: &str = "rpar-capture";
+    if let Some(p) = std::env::var_os("RPAR_CAPTURE") {
+        return Ok(PathBuf::from(p));
+    }
+    let exe_dir = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf));
+    let beside = exe_dir
+        .iter()
+        .flat_map(|d| [d.join(NAME), d.join("..").join(NAME)]);
+    let on_path = std::env::var_os("PATH").into_iter().flat_map(|p| {
+        std::env::split_paths(&p)
+            .map(|d| d.join(NAME))
+            .collect::<Vec<_>>()
+    });
+    beside
+        .chain(on_path)
+        .find(|p| p.is_file())
+        .ok_or_else(|| TrackingError::File {
+            path: NAME.into(),
+            message: "the capture helper for cameras and videos is not installed beside rpar \
+                      nor on the PATH (cargo builds it with `cargo build --bins`; \
+                      RPAR_CAPTURE may name it)"
+                .into(),
+        })
+}
+
+/// A `Mat` of 8-bit pixels (1, 3 or 4 channels), copied from `data` (row by row).
+pub fn mat_from_pixels(
+    rows: u32,
+    cols: u32,
+    channels: u32,
+    data: &[u8],
+) -> Result<Mat, TrackingError> {
+    let typ = match channels {
+        1 => opencv::core::CV_8UC1,
+        3 => opencv::core::CV_8UC3,
+        4 => opencv::core::CV_8UC4,
+        c => {
+            return Err(TrackingError::Invalid(format!(
+                "an image of {c} channels (expected 1, 3 or 4)"
+            )));
+        }
+    };
+    let want = rows as usize * cols as usize * channels as usize;
+    if data.len() != want {
+        return Err(TrackingError::Invalid(format!(
+            "an image of {rows} × {cols} × {channels} with {} bytes (expected {want})",
+            data.len()
+        )));
+    }
+    let mut m = Mat::new_rows_cols_with_default(
+        rows as i32,
+        cols as i32,
+        typ,
+        opencv::core::Scalar::all(0.0),
+    )?;
+    m.data_bytes_mut()?.copy_from_slice(data);
+    Ok(m)
 }
 
 /// A folder of images (`.png`, `.jpg`, `.jpeg`, `.bmp`), in name order, at a nominal rate.
@@ -146,13 +310,7 @@ impl ImageFolder {
         let first = files
             .first()
             .ok_or_else(|| err("no .png, .jpg or .bmp images in this folder".into()))?;
-        let img = imgcodecs::imread(first.display().to_string(), imgcodecs::IMREAD_UNCHANGED)?;
-        if img.empty() {
-            return Err(TrackingError::File {
-                path: first.display().to_string(),
-                message: "cannot decode this image".into(),
-            });
-        }
+        let img = read_image(first)?;
         Ok(Self {
             size: (img.cols() as u32, img.rows() as u32),
             files,
@@ -168,13 +326,7 @@ impl FrameSource for ImageFolder {
             return Ok(None);
         };
         let name = p.display().to_string();
-        let image = imgcodecs::imread(&name, imgcodecs::IMREAD_UNCHANGED)?;
-        if image.empty() {
-            return Err(TrackingError::File {
-                path: name,
-                message: "cannot decode this image".into(),
-            });
-        }
+        let image = read_image(p)?;
         let file = p
             .file_name()
             .map_or(name.clone(), |f| f.to_string_lossy().to_string());
@@ -192,39 +344,139 @@ impl FrameSource for ImageFolder {
     }
 }
 
-/// Writes an image atomically (temporary file, then rename); the format follows the extension.
-pub fn save_image(path: &Path, image: &Mat) -> Result<(), TrackingError> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("png");
-    let tmp = path.with_extension(format!("tmp.{ext}"));
+/// Reads a PNG, JPEG or BMP image (by its content) as 8-bit grey or BGR: a grey image (or one
+/// whose every pixel is grey) is one channel, a colour one loses any alpha (tracking has no use
+/// for it), 16-bit samples are rounded to 8 bits. (Through the `image` crate: OpenCV's `imgcodecs` is not loaded.)
+pub fn read_image(path: &Path) -> Result<Mat, TrackingError> {
     let err = |m: String| TrackingError::File {
         path: path.display().to_string(),
         message: m,
     };
-    if !imgcodecs::imwrite(
-        tmp.display().to_string(),
-        image,
-        &opencv::core::Vector::new(),
-    )? {
-        return Err(err("cannot encode the image".into()));
+    let img = image::ImageReader::open(path)
+        .map_err(|e| err(e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| err(e.to_string()))?
+        .decode()
+        .map_err(|e| err(format!("cannot decode this image: {e}")))?;
+    let (w, h) = (img.width(), img.height());
+    if !img.color().has_color() {
+        return mat_from_pixels(h, w, 1, img.into_luma8().as_raw());
+    }
+    let rgb = img.into_rgb8();
+    // A grey palette (a grey BMP, say) decodes as colour; OpenCV reads it as grey, and so here.
+    if rgb.pixels().all(|p| p[0] == p[1] && p[1] == p[2]) {
+        let grey: Vec<u8> = rgb.pixels().map(|p| p[0]).collect();
+        return mat_from_pixels(h, w, 1, &grey);
+    }
+    let bgr: Vec<u8> = rgb.pixels().flat_map(|p| [p[2], p[1], p[0]]).collect();
+    mat_from_pixels(h, w, 3, &bgr)
+}
+
+/// [`read_image`] as 8-bit grey (colour through OpenCV's `BGR2GRAY`, as detection converts).
+pub fn read_image_grey(path: &Path) -> Result<Mat, TrackingError> {
+    let image = read_image(path)?;
+    if image.channels() == 1 {
+        return Ok(image);
+    }
+    let mut g = Mat::default();
+    opencv::imgproc::cvt_color(&image, &mut g, opencv::imgproc::COLOR_BGR2GRAY, 0)?;
+    Ok(g)
+}
+
+/// Writes an 8-bit grey, BGR or BGRA image atomically (temporary file, then rename) as PNG,
+/// JPEG (quality 95, no alpha) or BMP, after the extension.
+pub fn save_image(path: &Path, image: &Mat) -> Result<(), TrackingError> {
+    use image::ImageEncoder;
+    let err = |m: String| TrackingError::File {
+        path: path.display().to_string(),
+        message: m,
+    };
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    let format = match ext.as_str() {
+        "png" => image::ImageFormat::Png,
+        "jpg" | "jpeg" => image::ImageFormat::Jpeg,
+        "bmp" => image::ImageFormat::Bmp,
+        _ => return Err(err("expected a .png, .jpg or .bmp file name".into())),
+    };
+    if image.depth() != opencv::core::CV_8U || image.empty() {
+        return Err(err("expected an 8-bit image to write".into()));
+    }
+    let copy;
+    let image = if image.is_continuous() {
+        image
+    } else {
+        copy = image.try_clone()?;
+        &copy
+    };
+    let (w, h) = (image.cols() as u32, image.rows() as u32);
+    let bytes = image.data_bytes()?;
+    let jpeg = format == image::ImageFormat::Jpeg;
+    let (data, color): (Vec<u8>, image::ExtendedColorType) = match image.channels() {
+        1 => (bytes.to_vec(), image::ExtendedColorType::L8),
+        3 => (
+            bytes
+                .chunks_exact(3)
+                .flat_map(|p| [p[2], p[1], p[0]])
+                .collect(),
+            image::ExtendedColorType::Rgb8,
+        ),
+        4 if jpeg => (
+            bytes
+                .chunks_exact(4)
+                .flat_map(|p| [p[2], p[1], p[0]])
+                .collect(),
+            image::ExtendedColorType::Rgb8,
+        ),
+        4 => (
+            bytes
+                .chunks_exact(4)
+                .flat_map(|p| [p[2], p[1], p[0], p[3]])
+                .collect(),
+            image::ExtendedColorType::Rgba8,
+        ),
+        c => {
+            return Err(err(format!(
+                "an image of {c} channels (expected 1, 3 or 4)"
+            )));
+        }
+    };
+    let tmp = path.with_extension(format!("tmp.{ext}"));
+    let written = std::fs::File::create(&tmp)
+        .map_err(|e| e.to_string())
+        .and_then(|f| {
+            let mut out = std::io::BufWriter::new(f);
+            let encoded = if jpeg {
+                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 95)
+                    .write_image(&data, w, h, color)
+            } else {
+                image::write_buffer_with_format(&mut out, &data, w, h, color, format)
+            };
+            encoded.map_err(|e| format!("cannot encode the image: {e}"))?;
+            std::io::Write::flush(&mut out).map_err(|e| e.to_string())
+        });
+    if let Err(m) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err(m));
     }
     std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
 }
 
 /// Reads every image of a folder (name order) as grey.
 pub fn read_folder_grey(dir: &Path) -> Result<Vec<(String, Mat)>, TrackingError> {
-    let mut src = ImageFolder::new(dir, 30.0)?;
-    let mut out = Vec::new();
-    while let Some(f) = src.next_frame()? {
-        let grey = if f.image.channels() == 1 {
-            f.image
-        } else {
-            let mut g = Mat::default();
-            opencv::imgproc::cvt_color(&f.image, &mut g, opencv::imgproc::COLOR_BGR2GRAY, 0)?;
-            g
-        };
-        out.push((f.name, grey));
-    }
-    Ok(out)
+    let src = ImageFolder::new(dir, 30.0)?;
+    src.files
+        .iter()
+        .map(|p| {
+            let name = p
+                .file_name()
+                .map_or(p.display().to_string(), |f| f.to_string_lossy().to_string());
+            Ok((name, read_image_grey(p)?))
+        })
+        .collect()
 }
 
 /// Printable images: one marker of `dictionary` (with a one-cell white quiet zone) at

@@ -401,13 +401,7 @@ fn background_image(scene: &SyntheticScene) -> Result<Option<Vec<u8>>, TrackingE
     Ok(match &scene.background_image {
         None => None,
         Some(p) => {
-            let img = opencv::imgcodecs::imread(p, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
-            if img.empty() {
-                return Err(TrackingError::File {
-                    path: p.clone(),
-                    message: "cannot read the background image".into(),
-                });
-            }
+            let img = crate::source::read_image_grey(std::path::Path::new(p))?;
             let mut r = Mat::default();
             imgproc::resize(
                 &img,

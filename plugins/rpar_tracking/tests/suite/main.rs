@@ -4,5 +4,6 @@
 mod boards;
 mod calibration_files;
 mod handeye;
+mod images;
 mod margin;
 mod synthetic;

@@ -192,7 +192,9 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
     use opencv::core::{Mat, Size};
     use opencv::imgproc;
     use opencv::prelude::*;
-    use opencv::videoio::{VideoWriter, VideoWriterTrait};
+    use opencv::videoio::{VideoCaptureTrait, VideoWriter, VideoWriterTrait};
+    use rpar_tracking::capture::{CaptureRequest, serve};
+    use rpar_tracking::source::CaptureStream;
     // Thirty frames of a marker sliding sideways at 0.5 m, written as MJPEG.
     let keys = vec![
         facing(3, 0.5, -0.06, [5.0, -5.0], 0.0),
@@ -235,9 +237,22 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
         writer.write(&bgr).expect("write");
     }
     writer.release().expect("close");
-    // Read back through the video source: every frame, in order, at the file's rate.
-    let mut src = rpar_tracking::source::CaptureSource::video(&path).expect("open video");
+    // Read back through the capture stream that `rpar-capture` serves (here in-process): every
+    // frame, in order, at the file's rate, pixel for pixel what OpenCV decodes from the file.
+    let serve = |path: &std::path::Path| {
+        let mut stream = Vec::new();
+        serve(
+            &CaptureRequest::Video(path.display().to_string()),
+            &mut stream,
+        )
+        .expect("served");
+        stream
+    };
+    let stream = serve(&path);
+    let mut src = CaptureStream::open(stream.as_slice(), "sweep.avi").expect("open video");
     assert_eq!(src.size(), (640, 480));
+    let mut direct =
+        opencv::videoio::VideoCapture::from_file_def(path.to_str().expect("path")).expect("cap");
     let det = Detector::new("DICT_4X4_50")
         .expect("detector")
         .with_response(rpar_tracking::Response::Linear);
@@ -245,6 +260,16 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
     let mut worst: f64 = 0.0;
     while let Some(f) = src.next_frame().expect("decode") {
         assert!((f.time - n as f64 / 30.0).abs() < 1e-9);
+        let mut m = Mat::default();
+        assert!(
+            direct.read(&mut m).expect("read"),
+            "OpenCV has frame {n} too"
+        );
+        assert_eq!(
+            f.image.data_bytes().expect("bytes"),
+            m.data_bytes().expect("bytes"),
+            "frame {n} is OpenCV's, pixel for pixel"
+        );
         let d = det.detect(&f.image).expect("detect");
         assert_eq!(
             d.len(),
@@ -261,11 +286,23 @@ fn a_video_file_plays_back_frame_by_frame_with_the_synthetic_truth() {
     // A file that is not a video is refused with its name.
     let bad = dir.join("not_a_video.avi");
     std::fs::write(&bad, b"this is not a video").expect("write");
-    let err = rpar_tracking::source::CaptureSource::video(&bad)
+    let stream = serve(&bad);
+    let err = CaptureStream::open(stream.as_slice(), &bad.display().to_string())
         .err()
         .expect("refused")
         .to_string();
-    assert!(err.contains("not_a_video.avi"), "{err}");
+    assert!(
+        err.contains("not_a_video.avi") && err.contains("cannot decode this video"),
+        "{err}"
+    );
+    // A stream cut short is an error, not the end of the video.
+    let cut = &serve(&path)[..700_000];
+    let mut src = CaptureStream::open(cut, "sweep.avi").expect("the header is whole");
+    let err = src.next_frame().err().expect("cut short").to_string();
+    assert!(
+        err.contains("sweep.avi") && err.contains("cut short"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
