@@ -1,8 +1,6 @@
 //! PNG encoding of RGBA pixels (through Bevy's image support), for screenshots and plots.
 
-use bevy::asset::RenderAssetUsages;
 use bevy::image::Image;
-use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 
 /// Encodes an image as PNG bytes.
 pub fn encode_image(image: Image) -> Result<Vec<u8>, crate::ImageError> {
@@ -19,22 +17,23 @@ pub fn encode_image(image: Image) -> Result<Vec<u8>, crate::ImageError> {
     Ok(png)
 }
 
-/// Encodes 8-bit RGB pixels (row-major) as PNG bytes.
+/// Encodes 8-bit RGB pixels (row-major) as PNG bytes, as RGBA (opaque), the format
+/// [`encode_image`] writes. Straight to the `image` crate's encoder: through a Bevy `Image`, the
+/// conversions and copies were half of a plot's time in the test build.
 pub fn encode_rgb(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, crate::ImageError> {
-    let rgba: Vec<u8> = rgb
-        .chunks_exact(3)
-        .flat_map(|p| [p[0], p[1], p[2], 255])
-        .collect();
-    let image = Image::new(
-        Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        },
-        TextureDimension::D2,
-        rgba,
-        TextureFormat::Rgba8UnormSrgb,
-        RenderAssetUsages::MAIN_WORLD,
-    );
-    encode_image(image)
+    let mut rgba = vec![255u8; rgb.len() / 3 * 4];
+    for (out, p) in rgba.chunks_exact_mut(4).zip(rgb.chunks_exact(3)) {
+        out[..3].copy_from_slice(p);
+    }
+    let image = image::RgbaImage::from_raw(width, height, rgba).ok_or_else(|| {
+        crate::ImageError::Encode(format!(
+            "{} bytes of RGB are not a {width} × {height} image",
+            rgb.len()
+        ))
+    })?;
+    let mut png = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| crate::ImageError::Encode(e.to_string()))?;
+    Ok(png)
 }
