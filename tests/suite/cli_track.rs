@@ -23,6 +23,50 @@ fn root(rel: &str) -> String {
     format!("{}/{rel}", env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `rpar synth` of the marker sweep (60 frames, their truth and the camera's calibration) into
+/// the temporary folder `name`.
+fn synth_sweep(name: &str) -> PathBuf {
+    let dir = tmp(name);
+    let (code, _, err) = rpar(&[
+        "synth",
+        &root("assets/synthetic/marker_sweep.ron"),
+        "--out",
+        &s(&dir),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    dir
+}
+
+/// The JSON lines of a file.
+fn json_lines(path: &std::path::Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .expect("jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect()
+}
+
+/// Every tracked marker of every frame within `tol` (m) of the synthetic truth of its frame.
+fn within_truth(lines: &[Value], truths: &[Value], tol: f64) {
+    for (l, t) in lines.iter().zip(truths) {
+        for m in l["markers"].as_array().expect("markers") {
+            let tm = t["markers"]
+                .as_array()
+                .expect("truth")
+                .iter()
+                .find(|x| x["id"] == m["id"])
+                .expect("truth marker");
+            let d: f64 = (0..3)
+                .map(|k| {
+                    (m["tvec"][k].as_f64().expect("t") - tm["tvec"][k].as_f64().expect("t")).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            assert!(d < tol, "{}: marker {} off by {d} m", l["frame"], m["id"]);
+        }
+    }
+}
+
 #[test]
 fn track_the_synthetic_bench() {
     let out = tmp("poses.jsonl");
@@ -69,17 +113,10 @@ fn track_the_synthetic_bench() {
 
 #[test]
 fn synth_writes_frames_truth_and_calibration_and_track_reads_them_back() {
-    let dir = tmp("synth");
-    let (code, _, err) = rpar(&[
-        "synth",
-        &root("assets/synthetic/marker_sweep.ron"),
-        "--out",
-        &s(&dir),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let dir = synth_sweep("synth");
     assert!(dir.join("frame_00059.png").is_file());
-    let truth = std::fs::read_to_string(dir.join("truth.jsonl")).expect("truth");
-    assert_eq!(truth.lines().count(), 60);
+    let truths = json_lines(&dir.join("truth.jsonl"));
+    assert_eq!(truths.len(), 60);
     let out = tmp("from_images.jsonl");
     let (code, _, err) = rpar(&[
         "track",
@@ -93,33 +130,7 @@ fn synth_writes_frames_truth_and_calibration_and_track_reads_them_back() {
         &s(&out),
     ]);
     assert_eq!(code, 0, "{err}");
-    let lines: Vec<Value> = std::fs::read_to_string(&out)
-        .expect("jsonl")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect();
-    let truths: Vec<Value> = truth
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect();
-    for (l, t) in lines.iter().zip(&truths) {
-        for m in l["markers"].as_array().expect("markers") {
-            let id = m["id"].as_u64();
-            let tm = t["markers"]
-                .as_array()
-                .expect("truth")
-                .iter()
-                .find(|x| x["id"].as_u64() == id)
-                .expect("truth marker");
-            let d: f64 = (0..3)
-                .map(|k| {
-                    (m["tvec"][k].as_f64().expect("t") - tm["tvec"][k].as_f64().expect("t")).powi(2)
-                })
-                .sum::<f64>()
-                .sqrt();
-            assert!(d < 0.01, "{}: marker {id:?} off by {d} m", l["frame"]);
-        }
-    }
+    within_truth(&json_lines(&out), &truths, 0.01);
     // A calibration for another image size is refused.
     let (code, _, err) = rpar(&[
         "track",
@@ -569,14 +580,7 @@ fn a_video_is_tracked_through_the_capture_helper() {
     use opencv::core::Size;
     use opencv::prelude::*;
     use opencv::videoio::VideoWriter;
-    let dir = tmp("video_frames");
-    let (code, _, err) = rpar(&[
-        "synth",
-        &root("assets/synthetic/marker_sweep.ron"),
-        "--out",
-        &s(&dir),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let dir = synth_sweep("video_frames");
     let video = tmp("sweep.avi");
     let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').expect("fourcc");
     let mut writer = VideoWriter::new(s(&video).as_str(), fourcc, 30.0, Size::new(640, 480), false)
@@ -615,36 +619,13 @@ fn a_video_is_tracked_through_the_capture_helper() {
     };
     let (code, err) = track(None);
     assert_eq!(code, 0, "{err}");
-    let lines: Vec<Value> = std::fs::read_to_string(&out)
-        .expect("jsonl")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect();
-    let truths: Vec<Value> = std::fs::read_to_string(dir.join("truth.jsonl"))
-        .expect("truth")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("json"))
-        .collect();
+    let lines = json_lines(&out);
     assert_eq!(lines.len(), 60, "every frame of the video");
-    for (l, t) in lines.iter().zip(&truths) {
-        let markers = l["markers"].as_array().expect("markers");
-        assert_eq!(markers.len(), 2, "{}: base and probe", l["frame"]);
-        for m in markers {
-            let tm = t["markers"]
-                .as_array()
-                .expect("truth")
-                .iter()
-                .find(|x| x["id"] == m["id"])
-                .expect("truth marker");
-            let d: f64 = (0..3)
-                .map(|k| {
-                    (m["tvec"][k].as_f64().expect("t") - tm["tvec"][k].as_f64().expect("t")).powi(2)
-                })
-                .sum::<f64>()
-                .sqrt();
-            assert!(d < 0.01, "{}: marker {} off by {d} m", l["frame"], m["id"]);
-        }
+    for l in &lines {
+        let n = l["markers"].as_array().map(Vec::len);
+        assert_eq!(n, Some(2), "{}: base and probe", l["frame"]);
     }
+    within_truth(&lines, &json_lines(&dir.join("truth.jsonl")), 0.01);
     std::fs::remove_file(&out).expect("remove");
     let (code, err) = track(Some("/nonexistent/rpar-capture"));
     assert_eq!(code, 2, "{err}");

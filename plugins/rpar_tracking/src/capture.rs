@@ -113,7 +113,7 @@ pub enum Message {
     End,
 }
 
-/// Largest message accepted (a 8K BGRA frame is 133 MB).
+/// Largest message accepted (an 8K BGRA frame is 133 MB).
 const MAX_MESSAGE: usize = 1 << 28;
 
 impl Message {
@@ -224,8 +224,9 @@ impl Message {
 
     /// The frame message of an 8-bit image (other depths are scaled to 8 bits).
     pub fn frame(image: &Mat) -> Result<Self, TrackingError> {
+        let converted;
         let eight = if image.depth() == opencv::core::CV_8U {
-            image.try_clone()?
+            image
         } else {
             let scale = match image.depth() {
                 opencv::core::CV_16U => 1.0 / 257.0,
@@ -234,18 +235,19 @@ impl Message {
             };
             let mut m = Mat::default();
             image.convert_to(&mut m, opencv::core::CV_8U, scale, 0.0)?;
-            m
+            converted = m;
+            &converted
         };
-        let eight = if eight.is_continuous() {
-            eight
+        let data = if eight.is_continuous() {
+            eight.data_bytes()?.to_vec()
         } else {
-            eight.try_clone()?
+            eight.try_clone()?.data_bytes()?.to_vec()
         };
         Ok(Self::Frame {
             rows: eight.rows() as u32,
             cols: eight.cols() as u32,
             channels: eight.channels() as u32,
-            data: eight.data_bytes()?.to_vec(),
+            data,
         })
     }
 }
