@@ -1,4 +1,5 @@
-//! PNG encoding of RGBA pixels (through Bevy's image support), for screenshots and plots.
+//! PNG encoding of RGBA pixels through the `image` crate, for screenshots (a Bevy `Image`) and
+//! plots (RGB pixels).
 
 use bevy::image::Image;
 
@@ -8,13 +9,7 @@ pub fn encode_image(image: Image) -> Result<Vec<u8>, crate::ImageError> {
         .try_into_dynamic()
         .map_err(|e| crate::ImageError::Encode(e.to_string()))?
         .to_rgba8();
-    let mut png = Vec::new();
-    let format = bevy::image::ImageFormat::Png
-        .as_image_crate_format()
-        .ok_or_else(|| crate::ImageError::Encode("no PNG encoder".into()))?;
-    rgba.write_to(&mut std::io::Cursor::new(&mut png), format)
-        .map_err(|e| crate::ImageError::Encode(e.to_string()))?;
-    Ok(png)
+    write_png(&rgba)
 }
 
 /// Encodes 8-bit RGB pixels (row-major) as PNG bytes, as RGBA (opaque), the format
@@ -31,9 +26,13 @@ pub fn encode_rgb(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, crate:
             rgb.len()
         ))
     })?;
+    write_png(&image)
+}
+
+/// The PNG file of RGBA pixels.
+fn write_png(rgba: &image::RgbaImage) -> Result<Vec<u8>, crate::ImageError> {
     let mut png = Vec::new();
-    image
-        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+    rgba.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .map_err(|e| crate::ImageError::Encode(e.to_string()))?;
     Ok(png)
 }

@@ -346,7 +346,8 @@ impl FrameSource for ImageFolder {
 
 /// Reads a PNG, JPEG or BMP image (by its content) as 8-bit grey or BGR: a grey image (or one
 /// whose every pixel is grey) is one channel, a colour one loses any alpha (tracking has no use
-/// for it), 16-bit samples are rounded to 8 bits. (Through the `image` crate: OpenCV's `imgcodecs` is not loaded.)
+/// for it), 16-bit samples are rounded to 8 bits. Through the `image` crate: OpenCV's
+/// `imgcodecs` is not loaded.
 pub fn read_image(path: &Path) -> Result<Mat, TrackingError> {
     let err = |m: String| TrackingError::File {
         path: path.display().to_string(),
