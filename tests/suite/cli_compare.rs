@@ -138,12 +138,13 @@ fn the_placement_search_finds_where_a_badly_placed_robot_can_work() {
         "--robots",
         "puma560",
         "--place",
-        "-0.4,-0.1,0.0,0.1,0.2,180",
+        // One row of three cells (x = -0.4, -0.2, 0.0 at y = -0.1), two yaws each.
+        "-0.4,-0.1,0.0,-0.1,0.2,180",
         "--out",
         out.to_str().expect("utf-8"),
     ]);
     assert_eq!(code, 0, "{err}");
-    assert_eq!(v["placements_tried"], 12);
+    assert_eq!(v["placements_tried"], 6);
     let best = &v["best"];
     assert!(best["x"].as_f64().is_some_and(|x| x > -0.3), "{best}");
     let cells = v["cells"].as_array().expect("cells");

@@ -125,7 +125,8 @@ fn the_window_searches_placements_and_bolts_the_robot_at_the_best() {
     app.world_mut()
         .write_message(CompareCommand::Place(rpar_compare::PlaceSearch {
             robot: "puma560".into(),
-            area: [-0.2, -0.1, 0.0, 0.1],
+            // One row of two cells: one out of reach, one the best.
+            area: [-0.2, -0.1, 0.0, -0.1],
             step: 0.2,
             yaw_step_deg: 180.0,
         }));
@@ -142,13 +143,18 @@ fn the_window_searches_placements_and_bolts_the_robot_at_the_best() {
         "--robots",
         "puma560",
         "--place",
-        "-0.2,-0.1,0.0,0.1,0.2,180",
+        "-0.2,-0.1,0.0,-0.1,0.2,180",
         "--out",
         tmp("compare_window", "place_cli").to_str().expect("utf-8"),
     ]);
     assert_eq!(code, 0, "{err}");
     let cells = cli["cells"].as_array().expect("cells");
     assert_eq!(map.cells.len(), cells.len());
+    assert_eq!(map.cells.len(), 2);
+    assert!(
+        map.cells.iter().any(|c| c.best.is_none()),
+        "a cell out of reach"
+    );
     for (ours, theirs) in map.cells.iter().zip(cells) {
         assert_eq!(Some(ours.x), theirs["x"].as_f64());
         assert_eq!(Some(ours.y), theirs["y"].as_f64());

@@ -1,9 +1,10 @@
 //! Robust to how the user paints: Figs. 14 and 15 painted again as a second user would paint
 //! them (every stroke box's faces moved by up to 1.5 cm, its radius and sample step by up to
-//! 1 cm, seeded), and each task planned by the default search and by RRT-Connect. Wherever
-//! RRT-Connect finds a path the default search finds one too, and it is inside the perturbed
-//! CFV by the dense check of every timed sample. `RPAR_PERTURBED_REPORT=FILE` writes each
-//! leg's planning time, for BENCHMARKS.md's distribution.
+//! 1 cm, seeded), and each task planned by the default search, and by RRT-Connect where the
+//! default search fails. Wherever RRT-Connect finds a path the default search finds one too,
+//! and it is inside the perturbed CFV by the dense check of every timed sample.
+//! `RPAR_PERTURBED_REPORT=FILE` writes each leg's planning time, for BENCHMARKS.md's
+//! distribution.
 
 use std::path::Path;
 
@@ -61,17 +62,20 @@ fn the_default_search_plans_wherever_rrt_connect_does_on_repainted_case_studies(
                 .unwrap_or_else(|e| panic!("{figure} painting {seed}: {e}"));
             for (spec, qs) in &scene.tasks {
                 let v = Validator::new(&scene.robot, &scene.cfv, &[], CheckSettings::default());
-                let rrt = TaskSettings {
-                    planner: PlannerChoice::RrtConnect,
-                    ..spec.settings.clone()
-                };
-                let by_rrt = plan_task(&scene.robot, &v, qs, &rrt, &JobControl::none());
                 let by_default =
                     plan_task(&scene.robot, &v, qs, &spec.settings, &JobControl::none());
                 let name = format!("{figure} painting {seed} task {}", spec.name);
-                match (&by_rrt, &by_default) {
-                    (Ok(_), Err((leg, e))) => panic!("{name}: RRT-Connect plans, leg {leg}: {e}"),
-                    (_, Ok(plan)) => {
+                match &by_default {
+                    // Where the default search fails, RRT-Connect must fail too.
+                    Err((leg, e)) => {
+                        let rrt = TaskSettings {
+                            planner: PlannerChoice::RrtConnect,
+                            ..spec.settings.clone()
+                        };
+                        let by_rrt = plan_task(&scene.robot, &v, qs, &rrt, &JobControl::none());
+                        assert!(by_rrt.is_err(), "{name}: RRT-Connect plans, leg {leg}: {e}");
+                    }
+                    Ok(plan) => {
                         found += 1;
                         for q in &plan.timed.q {
                             assert!(v.check(q).is_ok(), "{name}: a sample leaves the CFV");
@@ -87,7 +91,6 @@ fn the_default_search_plans_wherever_rrt_connect_does_on_repainted_case_studies(
                             ));
                         }
                     }
-                    (Err(_), Err(_)) => {}
                 }
             }
         }

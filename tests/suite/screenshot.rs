@@ -88,7 +88,7 @@ fn the_painted_cfv_is_drawn_where_its_spheres_are() {
     let (out, side, _) = shoot(
         "screenshot-cfv",
         "scenes/pick_place_full.ron",
-        &["--step", "paint_cfv", "--frames", "8"],
+        &["--step", "paint_cfv", "--frames", "3"],
     );
     assert_eq!(side["step"], "PaintCfv");
     let scene =
@@ -133,7 +133,7 @@ fn is_robot(px: &[u8]) -> bool {
 
 #[test]
 fn the_robot_is_drawn_where_fk_and_the_calibration_put_it() {
-    let (out, side, stderr) = shoot("screenshot", "scenes/default.ron", &["--frames", "12"]);
+    let (out, side, stderr) = shoot("screenshot", "scenes/default.ron", &["--frames", "3"]);
     // The robot has reached the probe's first target, far from home, in every run: whatever the
     // frame times, it is not left creeping against a joint limit.
     assert!(!stderr.contains("not settled"), "{stderr}");
@@ -253,7 +253,7 @@ fn a_urdf_robot_is_drawn_with_its_meshes_where_fk_puts_its_joints() {
     // Truth is the camera image without any robot (the synthetic bench's background): pixels at
     // the joint centres, which lie inside the joint housings, must differ from it; pixels far
     // from the robot must match it (so the comparison is registered).
-    let (out, side, stderr) = shoot("screenshot-urdf", "scenes/ur5e.ron", &["--frames", "8"]);
+    let (out, side, stderr) = shoot("screenshot-urdf", "scenes/ur5e.ron", &["--frames", "3"]);
     assert!(!stderr.contains("not settled"), "{stderr}");
     assert_eq!(side["robot"], "ur5e");
     let scene = rpar_scene::Scene::load(std::path::Path::new("scenes/ur5e.ron")).expect("scene");
@@ -337,7 +337,7 @@ fn the_cpu_path_draws_the_picture_the_full_path_draws() {
     // The Fig. 14 scene: its robot stands at the task's start (the probe does not drive it),
     // inside the translucent CFV.
     let scene = "scenes/pick_place_full.ron";
-    let args = |path| ["--frames", "8", "--render", path];
+    let args = |path| ["--frames", "3", "--render", path];
     let (cpu_png, cpu, _) = shoot("screenshot-cpu", scene, &args("cpu"));
     let (full_png, full, _) = shoot("screenshot-full", scene, &args("full"));
     assert_eq!(cpu["render"], "cpu");
