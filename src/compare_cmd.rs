@@ -37,7 +37,7 @@ pub struct CompareArgs {
     /// candidate.
     #[arg(long)]
     pub out: PathBuf,
-    /// Candidates (or placements) run side by side (0: one per core).
+    /// Candidates (or placements) run side by side (0: `RPAR_THREADS`, or one per core).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
     /// Search base placements of the one robot given inside this rectangle of B:
@@ -509,7 +509,7 @@ pub fn run(a: CompareArgs) -> Result<(), CliError> {
     let (scene, original) = load_for_comparison(&a.scene)?;
     std::fs::create_dir_all(&a.out).map_err(|e| CliError::write(&a.out, e))?;
     let base = task_in_tool_poses(&scene, &original);
-    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    let cores = rpar_core::plan::default_threads();
     if let Some(grid) = grid {
         return place(
             &a,

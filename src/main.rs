@@ -23,6 +23,13 @@ pub use rpar::error::{CliError, EXIT_BAD_INPUT, EXIT_NO_SOLUTION};
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
+    let threads = std::env::var_os(rpar_core::plan::THREADS_VAR);
+    if let Err(e) = rpar_core::plan::threads_from_var(
+        threads.as_deref().map(|v| v.to_string_lossy()).as_deref(),
+    ) {
+        eprintln!("rpar: {e}");
+        return ExitCode::from(EXIT_BAD_INPUT);
+    }
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -73,7 +73,7 @@ pub struct PlanArgs {
     /// path dies (overrides --coarse and --no-backtrack).
     #[arg(long)]
     pub paper: bool,
-    /// Beam: threads that check each iteration's candidates (0: one per core). The path is the
+    /// Beam: threads that check each iteration's candidates (0: `RPAR_THREADS`, or one per core). The path is the
     /// same whatever the count.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -122,6 +122,7 @@ fn leg_json(i: usize, o: &PlanOutcome, post: &[Joints]) -> Value {
         "leg": i,
         "search": o.stats.search,
         "coarse": o.stats.coarse,
+        "threads": o.stats.threads,
         "also_tried_coarse": o.stats.also_tried,
         "iterations": o.stats.iterations,
         "expanded": o.stats.expanded,

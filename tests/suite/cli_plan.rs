@@ -262,6 +262,52 @@ fn threads_change_the_time_taken_not_the_path() {
     }
 }
 
+/// `RPAR_THREADS` says what `--threads 0` means (the report names the count; the path is the
+/// same), and a value that is no thread count is refused before anything is written.
+#[test]
+fn the_threads_variable_sets_what_threads_0_means() {
+    let (_, a, b, cfv) = reference_task().expect("task");
+    let cfv_path = tmp("tube-threads-var.json");
+    cfv.save(&cfv_path).expect("save");
+    let (a, b) = (qs(&a), qs(&b));
+    let plan = |var: &str, threads: &str| {
+        let out = tmp(&format!("path-threads-var-{var}-{threads}.csv"));
+        let _ = std::fs::remove_file(&out);
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_rpar"))
+            .env("RPAR_THREADS", var)
+            .args(["plan", "--cfv", cfv_path.to_str().expect("utf8")])
+            .args(["--start", &a, "--goal", &b, "--threads", threads])
+            .args(["--out", out.to_str().expect("utf8")])
+            .output()
+            .expect("run rpar");
+        let report: Value = serde_json::from_slice(&run.stdout).unwrap_or(Value::Null);
+        let stderr = String::from_utf8_lossy(&run.stderr).to_string();
+        let csv = std::fs::read_to_string(&out).ok();
+        (run.status.code(), report, stderr, csv)
+    };
+    let (code, one, err, one_csv) = plan("1", "1");
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(one["legs"][0]["threads"], 1, "{one}");
+    for n in [1, 3] {
+        let (code, rep, err, csv) = plan(&n.to_string(), "0");
+        assert_eq!(code, Some(0), "RPAR_THREADS={n}: {err}");
+        assert_eq!(rep["legs"][0]["threads"], n, "{rep}");
+        assert_eq!(csv, one_csv, "RPAR_THREADS={n}: another path");
+    }
+    // A count set on the command line wins over the variable.
+    let (_, rep, _, _) = plan("3", "2");
+    assert_eq!(rep["legs"][0]["threads"], 2, "{rep}");
+    for bad in ["0", "two", "-2"] {
+        let (code, _, err, csv) = plan(bad, "0");
+        assert_eq!(code, Some(2), "RPAR_THREADS={bad}: {err}");
+        assert!(
+            err.contains(&format!("RPAR_THREADS=\"{bad}\"")) && err.contains("1 or more"),
+            "{err}"
+        );
+        assert_eq!(csv, None, "RPAR_THREADS={bad}: nothing written");
+    }
+}
+
 /// A beam of one dies in the tube, as the paper's search does with `--no-backtrack` (exit 3,
 /// "beam exhausted", no path file); by default it goes on from the frontier and finds a path,
 /// and the report says how often it drew from there.

@@ -613,7 +613,7 @@ pub(crate) fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
             ui.label("threads");
             ui.add(egui::DragValue::new(threads).range(0..=rpar_core::plan::MAX_THREADS))
                 .on_hover_text(
-                    "threads that check each iteration's candidates (0: one per core); \
+                    "threads that check each iteration's candidates (0: RPAR_THREADS, or one per core); \
                      the path is the same whatever the count",
                 );
             ui.end_row();

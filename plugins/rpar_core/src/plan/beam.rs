@@ -37,7 +37,7 @@ use std::collections::{BinaryHeap, HashMap, HashSet};
 
 use serde::{Deserialize, Serialize};
 
-use super::checker::{Checker, MAX_THREADS};
+use super::checker::{Checker, MAX_THREADS, default_threads};
 use super::{
     Budget, Closest, PlanError, PlanLimits, PlanOutcome, PlanProblem, PlanStats, Planner,
     check_ends, dist_to_goal, outcome,
@@ -71,10 +71,10 @@ pub struct BeamSearch {
     /// factor [`auto_coarse`] picks for the task; 1: the plain search at `ε` alone.
     #[serde(default)]
     pub coarse: u32,
-    /// Threads that check an iteration's candidates (0, the default: one per core; at most
-    /// [`MAX_THREADS`]). The path, iterations and expansions are the same for every thread
-    /// count; only the wall time and the number of checks differ (threads check a few
-    /// candidates past the `k`-th valid one). Measured on two cores (BENCHMARKS.md): the
+    /// Threads that check an iteration's candidates (0, the default: `RPAR_THREADS`'s count, or
+    /// one per core; at most [`MAX_THREADS`]). The path, iterations and expansions are the same
+    /// for every thread count; only the wall time and the number of checks differ (threads
+    /// check a few candidates past the `k`-th valid one). Measured on two cores (BENCHMARKS.md): the
     /// reference task 21.1 → 15.8 ms with two threads, Fig. 14's leg 2.04 → 1.61 s. While other
     /// searches run in the process, the helpers share the cores with them.
     #[serde(default)]
@@ -264,7 +264,10 @@ impl Planner for BeamSearch {
 
     fn plan(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
         self.with_checker(problem.validator, |checker| {
-            self.plan_with(problem, control, checker)
+            self.plan_with(problem, control, checker).map(|mut o| {
+                o.stats.threads = checker.threads();
+                o
+            })
         })
     }
 }
@@ -437,10 +440,11 @@ impl BeamSearch {
         Ok(path)
     }
 
-    /// How many threads check candidates: as set, or one per core; never more than `k`.
+    /// How many threads check candidates: as set, or (0) `RPAR_THREADS`'s or one per core
+    /// ([`default_threads`]); never more than `k`.
     pub fn thread_count(&self) -> usize {
         let t = if self.threads == 0 {
-            std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+            default_threads()
         } else {
             self.threads
         };

@@ -32,6 +32,43 @@ fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
 }
 
+/// The environment variable that sets how many threads rpar plans on where a setting leaves it
+/// to rpar (a search's `threads: 0`, `rpar compare --jobs 0`): a whole number, 1 or more. Unset,
+/// one per core. For a machine shared with other work, such as a test harness that already runs
+/// one test per core.
+pub const THREADS_VAR: &str = "RPAR_THREADS";
+
+/// A value of [`THREADS_VAR`] that is not a thread count.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{THREADS_VAR}={value:?}: expected a whole number of threads, 1 or more")]
+pub struct ThreadsVarError {
+    /// The variable's value.
+    pub value: String,
+}
+
+/// The thread count a value of [`THREADS_VAR`] gives (`None`: the variable is unset).
+pub fn threads_from_var(value: Option<&str>) -> Result<Option<usize>, ThreadsVarError> {
+    let Some(value) = value else {
+        return Ok(None);
+    };
+    match value.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(Some(n)),
+        _ => Err(ThreadsVarError {
+            value: value.to_string(),
+        }),
+    }
+}
+
+/// The threads to use where a setting leaves it to rpar: [`THREADS_VAR`]'s, or one per core
+/// (also when the variable holds no thread count; `rpar` refuses such a value at its start).
+pub fn default_threads() -> usize {
+    let var = std::env::var(THREADS_VAR).ok();
+    threads_from_var(var.as_deref())
+        .ok()
+        .flatten()
+        .unwrap_or_else(cores)
+}
+
 /// Counts one running search while it lives.
 struct Running;
 
@@ -285,6 +322,18 @@ mod tests {
                 all
             });
             assert_eq!(answers, truth, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn the_threads_variable_is_a_count_of_one_or_more() {
+        assert_eq!(threads_from_var(None), Ok(None));
+        assert_eq!(threads_from_var(Some("1")), Ok(Some(1)));
+        assert_eq!(threads_from_var(Some(" 3 ")), Ok(Some(3)));
+        for bad in ["0", "-1", "two", "", "1.5"] {
+            let e = threads_from_var(Some(bad)).expect_err(bad);
+            assert!(e.to_string().starts_with("RPAR_THREADS="), "{e}");
+            assert!(e.to_string().contains("1 or more"), "{e}");
         }
     }
 

@@ -19,7 +19,7 @@ use crate::robot::{Joints, MAX_DOF, MIN_DOF, RobotModel};
 use crate::validity::{Invalid, Validator};
 
 pub use beam::{AUTO_COARSE_MAX, BeamSearch, Neighbourhood, auto_coarse};
-pub use checker::MAX_THREADS;
+pub use checker::{MAX_THREADS, THREADS_VAR, ThreadsVarError, default_threads, threads_from_var};
 pub use post::{refine, shortcut, smooth};
 pub use rrt::RrtConnect;
 pub use task::{PlannerChoice, Search, TaskPlan, TaskSettings, fewest_waypoints, plan_task};
@@ -96,6 +96,9 @@ pub struct PlanStats {
     pub search: &'static str,
     /// Beam search: the coarse factor `C` the search ran at (1: none).
     pub coarse: u32,
+    /// The threads that checked candidates (beam search: its thread count, see
+    /// `BeamSearch::threads`; RRT-Connect: 1).
+    pub threads: usize,
     /// Beam search with the factor left to rpar: the other factor whose path was also planned
     /// and post-processed, and lost on effort and cycle time (0: none was tried). `planning_ms`
     /// then counts both searches.

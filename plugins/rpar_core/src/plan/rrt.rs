@@ -160,6 +160,7 @@ impl Planner for RrtConnect {
         let mut a_is_start = true;
         let mut stats = PlanStats {
             planner: self.name(),
+            threads: 1,
             ..Default::default()
         };
         let mut closest = Closest {

@@ -34,7 +34,8 @@ pub enum PlannerChoice {
         /// picked for each leg ([`super::auto_coarse`]); 1: the plain search at `ε`.
         #[serde(default)]
         coarse: u32,
-        /// Threads that check each iteration's candidates (0, the default: one per core).
+        /// Threads that check each iteration's candidates (0, the default: `RPAR_THREADS`'s
+        /// count, or one per core).
         /// The path is the same whatever the count.
         #[serde(default)]
         threads: usize,
