@@ -129,9 +129,15 @@ impl Message {
 
     /// Writes the message.
     pub fn write_to(&self, out: &mut dyn Write) -> std::io::Result<()> {
-        let mut frame_header = [0u8; 12];
+        // The fixed fields before the message's bytes (if any).
+        let mut fields = [0u8; 16];
         let (tag, parts): (u8, Vec<&[u8]>) = match self {
-            Self::Header { .. } => (b'H', Vec::new()),
+            Self::Header { width, height, fps } => {
+                fields[..4].copy_from_slice(&width.to_le_bytes());
+                fields[4..8].copy_from_slice(&height.to_le_bytes());
+                fields[8..].copy_from_slice(&fps.to_le_bytes());
+                (b'H', vec![&fields[..]])
+            }
             Self::Frame {
                 rows,
                 cols,
@@ -139,21 +145,12 @@ impl Message {
                 data,
             } => {
                 for (i, v) in [rows, cols, channels].into_iter().enumerate() {
-                    frame_header[4 * i..4 * i + 4].copy_from_slice(&v.to_le_bytes());
+                    fields[4 * i..4 * i + 4].copy_from_slice(&v.to_le_bytes());
                 }
-                (b'F', vec![&frame_header[..], data])
+                (b'F', vec![&fields[..12], data])
             }
             Self::Error(m) => (b'E', vec![m.as_bytes()]),
             Self::End => (b'Z', Vec::new()),
-        };
-        let mut header = [0u8; 16];
-        let parts = if let Self::Header { width, height, fps } = self {
-            header[..4].copy_from_slice(&width.to_le_bytes());
-            header[4..8].copy_from_slice(&height.to_le_bytes());
-            header[8..].copy_from_slice(&fps.to_le_bytes());
-            vec![&header[..]]
-        } else {
-            parts
         };
         let len: usize = parts.iter().map(|p| p.len()).sum();
         let len = u32::try_from(len)

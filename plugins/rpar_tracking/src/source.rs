@@ -418,16 +418,10 @@ pub fn save_image(path: &Path, image: &Mat) -> Result<(), TrackingError> {
     let jpeg = format == image::ImageFormat::Jpeg;
     let (data, color): (Vec<u8>, image::ExtendedColorType) = match image.channels() {
         1 => (bytes.to_vec(), image::ExtendedColorType::L8),
-        3 => (
+        // BGR to RGB (for JPEG, BGRA too: it has no alpha).
+        c @ 3 | c @ 4 if c == 3 || jpeg => (
             bytes
-                .chunks_exact(3)
-                .flat_map(|p| [p[2], p[1], p[0]])
-                .collect(),
-            image::ExtendedColorType::Rgb8,
-        ),
-        4 if jpeg => (
-            bytes
-                .chunks_exact(4)
+                .chunks_exact(c as usize)
                 .flat_map(|p| [p[2], p[1], p[0]])
                 .collect(),
             image::ExtendedColorType::Rgb8,

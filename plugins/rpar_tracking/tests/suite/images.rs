@@ -1,6 +1,7 @@
 //! Image files are read and written without OpenCV's imgcodecs (whose libraries cost every
 //! start of `rpar`), and read as OpenCV reads them: PNG pixel for pixel, JPEG within the
-//! decoders' rounding (a few grey levels at worst, a tenth on average), and what `rpar` writes comes back as it was.
+//! decoders' rounding (a few grey levels at worst, a tenth on average); what `rpar` writes comes
+//! back as it was.
 
 use std::path::{Path, PathBuf};
 
