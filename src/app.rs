@@ -12,12 +12,15 @@ use bevy::render::render_resource::TextureUsages;
 use bevy::render::settings::{Backends, RenderCreation, WgpuSettings};
 use bevy::window::{ExitCondition, WindowResolution};
 use bevy::winit::WinitPlugin;
-use rpar_camera::{CameraFeedPlugin, CameraSource, FeedSpec, OffscreenTarget};
+use rpar_camera::{CameraFeedPlugin, OffscreenTarget};
 use rpar_markers::{MarkersPlugin, TrackingConfig};
-use rpar_robot::{ProbeTool, RobotChoice, RobotLibrary, RobotPlugin};
+use rpar_robot::{RobotChoice, RobotLibrary, RobotPlugin};
 
-use rpar_scene::{CameraConfig, Scene};
-use rpar_tracking::feed::{TrackingFeed, calibration_for, pinhole};
+use rpar_scene::Scene;
+
+use rpar_tracking::feed::calibration_for;
+
+use crate::scene_source::{camera_source, probe_tool};
 
 /// Width of the side panels together (logical px).
 pub const PANEL_WIDTH: f32 = rpar_ui::PANEL_WIDTH + rpar_ui::TOOLS_WIDTH + 20.0;
@@ -43,59 +46,6 @@ pub fn configure(app: &mut App) {
     rpar_schedule::configure(app);
 }
 
-/// The frame source of a scene's camera section: the OpenCV processor of `rpar_tracking`,
-/// opened on the camera plugin's worker thread.
-pub fn camera_source(scene: &Scene) -> CameraSource {
-    let config = scene.file.camera.clone();
-    let dir = scene.dir.clone();
-    let map = scene.map.clone();
-    CameraSource::new(
-        calibration_for(&config, &dir)
-            .map(|(calib, from_frames)| {
-                if from_frames {
-                    eprintln!("{}", size_note(&config, &calib));
-                }
-                calib
-            })
-            .map(|calib| FeedSpec {
-                description: describe(&config),
-                pinhole: pinhole(&calib),
-                synthetic_probe: match &config {
-                    CameraConfig::Synthetic(b) => Some(b.probe.pose()),
-                    _ => None,
-                },
-                open: Box::new(move || {
-                    let feed = TrackingFeed::open(&config, &dir, &map, calib)?;
-                    Ok(Box::new(feed) as Box<dyn rpar_core::camera::FrameFeed>)
-                }),
-            })
-            .map_err(Into::into),
-    )
-}
-
-/// What the user is told when a calibration file has no image size.
-pub fn size_note(config: &CameraConfig, calib: &rpar_tracking::Calibration) -> String {
-    let file = match config {
-        CameraConfig::Device { calibration, .. }
-        | CameraConfig::Video { calibration, .. }
-        | CameraConfig::Images { calibration, .. } => calibration.as_str(),
-        CameraConfig::Synthetic(_) => "the synthetic camera",
-    };
-    format!(
-        "rpar: {file} gives no image size; using the frames' {}×{}",
-        calib.width, calib.height
-    )
-}
-
-fn describe(c: &CameraConfig) -> String {
-    match c {
-        CameraConfig::Synthetic(b) => format!("synthetic {}×{}", b.width, b.height),
-        CameraConfig::Device { device, .. } => format!("camera {device}"),
-        CameraConfig::Video { path, .. } => format!("video {path}"),
-        CameraConfig::Images { dir, .. } => format!("images {dir}"),
-    }
-}
-
 /// The scene's resources: camera, tracking, robot library and choice, probe tool.
 pub fn insert_scene(app: &mut App, scene: &Scene) {
     app.insert_resource(camera_source(scene))
@@ -112,35 +62,6 @@ pub fn insert_scene(app: &mut App, scene: &Scene) {
             start: Some(scene.start),
         });
     app.insert_resource(probe_tool(scene));
-}
-
-/// The probe's tool: at the marker map's probe tip, or the scene's own `probe_T_tool`.
-pub fn probe_tool(scene: &Scene) -> ProbeTool {
-    let tip = scene
-        .map
-        .by_role(rpar_core::tracking::MarkerRole::Probe)
-        .and_then(|m| m.tip)
-        .map_or(nalgebra::Vector3::zeros(), nalgebra::Vector3::from);
-    let mut tool = ProbeTool::at_tip(&tip);
-    if let Some(p) = scene.probe_tool {
-        tool.probe_t_tool = p;
-    }
-    tool
-}
-
-/// What a Load re-applies of a scene's build-time resources, as the plugins' messages: the
-/// camera (its worker started again on the scene's source), the marker map and tracking, and the
-/// probe's tool frame. (The robot library, the robot and its mount come in `SceneRequests`.)
-pub fn reopen(world: &mut World, scene: &Scene) {
-    // Without the camera plugin (a test's fake camera) the frames come from elsewhere.
-    if world.contains_resource::<Messages<rpar_camera::OpenCamera>>() {
-        world.write_message(rpar_camera::OpenCamera(camera_source(scene)));
-    }
-    world.write_message(rpar_markers::SetTracking(TrackingConfig {
-        map: scene.map.clone(),
-        settings: scene.tracking,
-    }));
-    world.write_message(rpar_robot::SetProbeTool(probe_tool(scene).probe_t_tool));
 }
 
 /// The plugins that do not draw: the workflow, camera feed, markers, robot, CFV, planner,
@@ -251,10 +172,7 @@ pub fn build(scene: &Scene, mode: Mode) -> App {
     app.insert_resource(scene.clone())
         .add_plugins(crate::session::SessionPlugin);
     if mode != Mode::Headless {
-        // "Compare robots" runs this same executable's `rpar compare` on the saved session.
-        if let Ok(exe) = std::env::current_exe() {
-            app.insert_resource(rpar_compare::CompareExe(exe));
-        }
+        // "Compare robots" and "Where to bolt it": the runner `rpar compare` uses, as a job.
         app.add_plugins(rpar_compare::ComparePlugin);
         // The panels' camera writes the frame out over the AR view.
         app.insert_resource(rpar_camera::ViewOverlaid);

@@ -5,13 +5,14 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 use nalgebra::Vector3;
-use rpar_core::cfv::{Cfv, Margins};
+use rpar_core::cfv::{Cfv, Margins, StrokeReport};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{RobotModel, pose};
+use serde::Serialize;
 
 use crate::CliError;
-use crate::cli::{parse_list, print_json};
-use crate::kin::parse_joints;
+use crate::args::parse_joints;
+use crate::args::{parse_list, print_json};
 
 /// Arguments of `rpar cfv`.
 #[derive(Args, Debug)]
@@ -126,17 +127,29 @@ pub fn run(args: CfvArgs) -> Result<(), CliError> {
                 strokes.push(rep);
             }
             cfv.save(&out)?;
-            print_json(&serde_json::json!({
-                "out": out,
-                "r": radius,
-                "r0": r0,
-                "margins": margins,
-                "samples": rows.len(),
-                "added": strokes.iter().map(|s| s.added).sum::<usize>(),
-                "skipped": strokes.iter().map(|s| s.skipped).sum::<usize>(),
-                "strokes": strokes,
-                "spheres": cfv.len(),
-            }))
+            #[derive(Serialize)]
+            struct Painted<'a> {
+                out: &'a std::path::Path,
+                r: f64,
+                r0: f64,
+                margins: &'a Margins,
+                samples: usize,
+                added: usize,
+                skipped: usize,
+                strokes: &'a [StrokeReport],
+                spheres: usize,
+            }
+            print_json(&Painted {
+                out: &out,
+                r: radius,
+                r0,
+                margins: &margins,
+                samples: rows.len(),
+                added: strokes.iter().map(|s| s.added).sum(),
+                skipped: strokes.iter().map(|s| s.skipped).sum(),
+                strokes: &strokes,
+                spheres: cfv.len(),
+            })
         }
         CfvOp::Check {
             cfv,
@@ -157,28 +170,31 @@ pub fn run(args: CfvArgs) -> Result<(), CliError> {
             let v = Validator::new(&robot, &cfv, &[], settings);
             let report = v.report(&q);
             let verdict = v.check(&q);
-            let parts: Vec<_> = report
+            let parts = report
                 .iter()
-                .map(|(name, pose, c)| {
-                    serde_json::json!({ "part": name, "inside": c.inside, "clearance": c.clearance,
-                        "worst_point": <[f64; 3]>::from(c.worst_point), "pose": pose::to_rows(pose) })
+                .map(|(name, pose, c)| Part {
+                    part: name,
+                    inside: c.inside,
+                    clearance: c.clearance,
+                    worst_point: c.worst_point.into(),
+                    pose: pose::to_rows(pose),
                 })
                 .collect();
             let ee_pose = robot.end_effector_pose(&q);
             let ee = &robot.end_effector;
             let (_, _, ee_c) = &report[0];
-            print_json(&serde_json::json!({
-                "inside": verdict.is_ok(),
-                "clearance": ee_c.clearance,
-                "cylinder": {
-                    "base": <[f64; 3]>::from(ee_pose.translation.vector),
-                    "axis": <[f64; 3]>::from(pose::z_axis(&ee_pose)),
-                    "radius": ee.radius,
-                    "length": ee.length,
+            print_json(&Checked {
+                inside: verdict.is_ok(),
+                clearance: ee_c.clearance,
+                cylinder: Cylinder {
+                    base: ee_pose.translation.vector.into(),
+                    axis: pose::z_axis(&ee_pose).into(),
+                    radius: ee.radius,
+                    length: ee.length,
                 },
-                "reason": verdict.err().map(|r| r.to_string()),
-                "parts": parts,
-            }))
+                reason: verdict.err().map(|r| r.to_string()),
+                parts,
+            })
         }
         CfvOp::Stats { cfv, edge } => {
             let c = Cfv::load(&cfv)?;
@@ -194,4 +210,33 @@ pub fn run(args: CfvArgs) -> Result<(), CliError> {
             print_json(&c.quality(edge))
         }
     }
+}
+
+/// `rpar cfv check`'s answer.
+#[derive(Serialize)]
+struct Checked<'a> {
+    inside: bool,
+    clearance: f64,
+    cylinder: Cylinder,
+    reason: Option<String>,
+    parts: Vec<Part<'a>>,
+}
+
+/// The end-effector's bounding cylinder.
+#[derive(Serialize)]
+struct Cylinder {
+    base: [f64; 3],
+    axis: [f64; 3],
+    radius: f64,
+    length: f64,
+}
+
+/// One checked part of the robot.
+#[derive(Serialize)]
+struct Part<'a> {
+    part: &'a str,
+    inside: bool,
+    clearance: f64,
+    worst_point: [f64; 3],
+    pose: [[f64; 4]; 4],
 }

@@ -1,7 +1,6 @@
 //! Command-line grammar (clap) and dispatch to the verbs.
 
 use clap::{Parser, Subcommand};
-use serde::Serialize;
 
 use crate::CliError;
 
@@ -85,33 +84,4 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Demo) => crate::demo::run(),
         None => crate::view_cmd::run_default(),
     }
-}
-
-/// Prints one JSON object on stdout.
-pub fn print_json<T: Serialize>(value: &T) -> Result<(), CliError> {
-    let text = serde_json::to_string(value)?;
-    println!("{text}");
-    Ok(())
-}
-
-/// Parses a comma-separated list of numbers, naming the option in errors.
-pub fn parse_list(option: &str, text: &str, expected: usize) -> Result<Vec<f64>, CliError> {
-    let values: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
-    let values = values.map_err(|e| {
-        CliError::bad_input(format!(
-            "{option} \"{text}\": {e}; expected {expected} comma-separated numbers"
-        ))
-    })?;
-    if values.len() != expected {
-        return Err(CliError::bad_input(format!(
-            "{option} \"{text}\": expected {expected} comma-separated numbers, found {}",
-            values.len()
-        )));
-    }
-    if values.iter().any(|v| !v.is_finite()) {
-        return Err(CliError::bad_input(format!(
-            "{option} \"{text}\": every number must be finite"
-        )));
-    }
-    Ok(values)
 }

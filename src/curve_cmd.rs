@@ -6,19 +6,23 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use nalgebra::Vector3;
 use rpar_core::cfv::Cfv;
+use rpar_core::curve::LearnReport;
 use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate};
 use rpar_core::curve::{Demo, LearnSettings, learn};
-use rpar_core::follow::{FollowError, FollowSettings, default_curve_t_tool, follow};
+use rpar_core::follow::{
+    FollowError, FollowFailure, FollowSettings, RollAttempt, default_curve_t_tool, follow,
+};
+use rpar_core::ik::IkBranch;
 use rpar_core::io::{format_csv, read_csv, write_atomic};
 use rpar_core::job::JobControl;
 use rpar_core::rng::SplitMix64;
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{RobotModel, pose};
-use serde_json::json;
+use serde::Serialize;
 
 use crate::CliError;
-use crate::cli::{parse_list, print_json};
-use crate::kin::parse_joints;
+use crate::args::parse_joints;
+use crate::args::{parse_list, print_json};
 
 /// Arguments of `rpar learn`.
 #[derive(Args, Debug)]
@@ -119,7 +123,7 @@ fn write(path: &std::path::Path, text: &str) -> Result<(), CliError> {
         .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))
 }
 
-fn save_report(path: &Option<PathBuf>, report: &serde_json::Value) -> Result<(), CliError> {
+fn save_report(path: &Option<PathBuf>, report: &impl Serialize) -> Result<(), CliError> {
     match path {
         Some(p) => write(p, &serde_json::to_string_pretty(report)?),
         None => Ok(()),
@@ -159,16 +163,75 @@ pub fn run_learn(a: LearnArgs) -> Result<(), CliError> {
             .iter()
             .map(|s| vec![s.t, s.p.x, s.p.y, s.p.z, s.sd.x, s.sd.y, s.sd.z]),
     );
-    let mut value = serde_json::to_value(&report)?;
-    if let serde_json::Value::Object(m) = &mut value {
-        m.insert("status".into(), json!("learned"));
-        m.insert("length".into(), json!(curve.length()));
-        m.insert("samples".into(), json!(samples.len()));
-        m.insert("learning_ms".into(), json!(ms));
-    }
+    let report = Learned {
+        status: "learned",
+        report: &report,
+        length: curve.length(),
+        samples: samples.len(),
+        learning_ms: ms,
+    };
     write(&a.out, &csv)?;
-    save_report(&a.report, &value)?;
-    print_json(&value)
+    save_report(&a.report, &report)?;
+    print_json(&report)
+}
+
+/// `rpar learn`'s report: how the curve was learned, and what came of it.
+#[derive(Serialize)]
+struct Learned<'a> {
+    status: &'static str,
+    #[serde(flatten)]
+    report: &'a LearnReport,
+    length: f64,
+    samples: usize,
+    learning_ms: f64,
+}
+
+/// `rpar follow`'s report: `found`, `no_roll` (no roll about the tool axis follows the whole
+/// curve) or `error`.
+#[derive(Serialize)]
+struct Followed<'a> {
+    status: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    message: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    robot: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    samples: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    roll: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    roll_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    branch: Option<Option<IkBranch>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    duration_s: Option<Option<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    first_failure_at_roll_0: Option<Option<&'a FollowFailure>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    attempts: Option<&'a [RollAttempt]>,
+}
+
+impl<'a> Followed<'a> {
+    fn status(status: &'static str, message: Option<String>) -> Self {
+        Self {
+            status,
+            message,
+            robot: None,
+            samples: None,
+            roll: None,
+            roll_deg: None,
+            branch: None,
+            duration_s: None,
+            first_failure_at_roll_0: None,
+            attempts: None,
+        }
+    }
+
+    fn attempts(mut self, attempts: &'a [RollAttempt]) -> Self {
+        self.first_failure_at_roll_0 = Some(attempts.first().and_then(|a| a.failure.as_ref()));
+        self.attempts = Some(attempts);
+        self
+    }
 }
 
 /// `rpar follow`.
@@ -215,30 +278,26 @@ pub fn run_follow(a: FollowArgs) -> Result<(), CliError> {
     match follow(&v, &points, &tip, &tool, &settings, &JobControl::none()) {
         Ok(out) => {
             let csv = rpar_core::io::path_csv(&out.t, &out.q);
-            let report = json!({
-                "status": "found",
-                "robot": robot.name,
-                "samples": out.q.len(),
-                "roll": out.roll,
-                "roll_deg": out.roll.to_degrees(),
-                "branch": out.branch,
-                "duration_s": out.t.last(),
-                "first_failure_at_roll_0": out.attempts.first().and_then(|a| a.failure.clone()),
-                "attempts": out.attempts,
-            });
+            let report = Followed {
+                robot: Some(&robot.name),
+                samples: Some(out.q.len()),
+                roll: Some(out.roll),
+                roll_deg: Some(out.roll.to_degrees()),
+                branch: Some(out.branch),
+                duration_s: Some(out.t.last().copied()),
+                ..Followed::status("found", None)
+            }
+            .attempts(&out.attempts);
             write(&a.out, &csv)?;
             save_report(&a.report, &report)?;
             print_json(&report)
         }
         Err(e) => {
             let report = match &e {
-                FollowError::NoRoll { attempts } => json!({
-                    "status": "no_roll",
-                    "message": e.to_string(),
-                    "first_failure_at_roll_0": attempts.first().and_then(|a| a.failure.clone()),
-                    "attempts": attempts,
-                }),
-                other => json!({ "status": "error", "message": other.to_string() }),
+                FollowError::NoRoll { attempts } => {
+                    Followed::status("no_roll", Some(e.to_string())).attempts(attempts)
+                }
+                other => Followed::status("error", Some(other.to_string())),
             };
             save_report(&a.report, &report)?;
             print_json(&report)?;
@@ -287,7 +346,19 @@ pub fn run_demos(a: DemosArgs) -> Result<(), CliError> {
         }),
     );
     write(&a.out, &csv)?;
-    print_json(
-        &json!({ "out": a.out, "demos": a.count, "points": a.points, "length": curve.length() }),
-    )
+    print_json(&Demos {
+        out: &a.out,
+        demos: a.count,
+        points: a.points,
+        length: curve.length(),
+    })
+}
+
+/// `rpar demos`' summary.
+#[derive(Serialize)]
+struct Demos<'a> {
+    out: &'a std::path::Path,
+    demos: u32,
+    points: usize,
+    length: f64,
 }

@@ -72,6 +72,12 @@ pub enum CliError {
     /// An output could not be serialised.
     #[error("cannot format the output: {0}")]
     Json(#[from] serde_json::Error),
+    /// A run, a comparison or a placement search failed.
+    #[error(transparent)]
+    Run(#[from] rpar_run::RunError),
+    /// A placement grid is malformed.
+    #[error(transparent)]
+    Grid(#[from] rpar_run::place::GridError),
     /// A registration's data cannot determine the answer (too few, one axis, collinear, not
     /// rigid).
     #[error("cannot register the robot: {0}")]
@@ -104,6 +110,7 @@ impl CliError {
             Self::Ik(IkError::OutOfReach { .. } | IkError::JointLimits { .. }) => EXIT_NO_SOLUTION,
             Self::Internal(_) | Self::Json(_) | Self::Image(_) => EXIT_INTERNAL,
             Self::Tracking(TrackingError::OpenCv(_)) => EXIT_INTERNAL,
+            Self::Run(e) => run_code(e),
             Self::BadInput(_)
             | Self::Scene(_)
             | Self::Robot(_)
@@ -114,7 +121,23 @@ impl CliError {
             | Self::Tracking(_)
             | Self::Ik(_)
             | Self::Export(_)
+            | Self::Grid(_)
             | Self::Write { .. } => EXIT_BAD_INPUT,
         }
+    }
+}
+
+/// The exit code of a runner's error: bad input for what the user gave (a scene, a robot, a
+/// folder to write), rpar's own failure otherwise.
+fn run_code(e: &rpar_run::RunError) -> u8 {
+    use rpar_run::RunError as R;
+    match e {
+        R::Scene(_)
+        | R::Robot(_)
+        | R::Export(_)
+        | R::CfvFile(_)
+        | R::Write { .. }
+        | R::BadInput(_) => EXIT_BAD_INPUT,
+        _ => EXIT_INTERNAL,
     }
 }

@@ -176,13 +176,23 @@ pub fn run(a: ExportArgs) -> Result<(), CliError> {
         write_atomic(&path, text.as_bytes()).map_err(|e| CliError::write(&path, e))?;
         written.push(path.display().to_string());
     }
-    crate::cli::print_json(&serde_json::json!({
-        "format": format.name(),
-        "robot": robot.name,
-        "rows": q.len(),
-        "waypoints": waypoints.len(),
-        "duration_s": times.last(),
-        "blended": blends.iter().filter(|r| **r > 0.0).count(),
-        "files": written,
-    }))
+    #[derive(serde::Serialize)]
+    struct Exported<'a> {
+        format: &'a str,
+        robot: &'a str,
+        rows: usize,
+        waypoints: usize,
+        duration_s: Option<f64>,
+        blended: usize,
+        files: Vec<String>,
+    }
+    crate::args::print_json(&Exported {
+        format: format.name(),
+        robot: &robot.name,
+        rows: q.len(),
+        waypoints: waypoints.len(),
+        duration_s: times.last().copied(),
+        blended: blends.iter().filter(|r| **r > 0.0).count(),
+        files: written,
+    })
 }

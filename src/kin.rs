@@ -7,7 +7,7 @@ use rpar_core::{IkError, Joints, RobotModel};
 use serde::Serialize;
 
 use crate::CliError;
-use crate::cli::{parse_list, print_json};
+use crate::args::{parse_joints, parse_list, print_json};
 
 /// Arguments of `rpar kin`.
 #[derive(Args, Debug)]
@@ -90,12 +90,6 @@ pub enum KinOp {
     },
 }
 
-/// Parses `--q`-style joint lists of `n` values.
-pub fn parse_joints(option: &str, text: &str, n: usize) -> Result<Joints, CliError> {
-    let v = parse_list(option, text, n)?;
-    Ok(Joints::from_slice(&v))
-}
-
 fn load(robot: &RobotArg) -> Result<RobotModel, CliError> {
     robot.load()
 }
@@ -174,7 +168,11 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
             let r = load(&robot)?;
             let q = parse_joints("--q", &q, r.dof())?;
             let tau = r.gravity_torque(&q);
-            print_json(&serde_json::json!({ "tau": tau }))
+            #[derive(Serialize)]
+            struct Gravity {
+                tau: Joints,
+            }
+            print_json(&Gravity { tau })
         }
         KinOp::Jacobian { robot, q } => {
             let r = load(&robot)?;
@@ -183,37 +181,67 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
             let rows: Vec<Vec<f64>> = (0..6)
                 .map(|i| (0..j.ncols()).map(|c| j[(i, c)]).collect())
                 .collect();
-            print_json(&serde_json::json!({
-                "jacobian": rows,
-                "manipulability": r.manipulability(&q),
-            }))
+            #[derive(Serialize)]
+            struct Jacobian {
+                jacobian: Vec<Vec<f64>>,
+                manipulability: f64,
+            }
+            print_json(&Jacobian {
+                jacobian: rows,
+                manipulability: r.manipulability(&q),
+            })
         }
     }
 }
 
+/// One built-in robot of `rpar robots`.
+#[derive(Serialize)]
+struct RobotItem<'a> {
+    name: &'a str,
+    title: &'a str,
+    manufacturer: &'a str,
+    source: &'a str,
+    dof: usize,
+    solver: &'static str,
+    joints: Vec<String>,
+    tip: &'a str,
+    meshes: usize,
+    warnings: &'a [String],
+    limits_deg: Vec<[f64; 2]>,
+    effort_nm: Vec<Option<f64>>,
+    mass_kg: f64,
+    home: &'a Joints,
+}
+
 /// `rpar robots`: the built-in robots with their joints, IK solver and source.
 pub fn robots() -> Result<(), CliError> {
+    #[derive(Serialize)]
+    struct Robots<'a> {
+        robots: Vec<RobotItem<'a>>,
+    }
     let list = rpar_core::robot::builtins()?;
-    let items: Vec<_> = list
+    let robots = list
         .iter()
-        .map(|r| {
-            serde_json::json!({
-                "name": r.name,
-                "title": r.title,
-                "manufacturer": r.manufacturer,
-                "source": r.source,
-                "dof": r.dof(),
-                "solver": r.solver.label(),
-                "joints": r.joint_names(),
-                "tip": r.tip,
-                "meshes": r.visuals.iter().filter(|v| matches!(v.geometry, rpar_core::robot::Geometry::Mesh { .. })).count(),
-                "warnings": r.warnings,
-                "limits_deg": r.links.iter().map(|l| [l.limits.0.to_degrees(), l.limits.1.to_degrees()]).collect::<Vec<_>>(),
-                "effort_nm": r.effort_limits(),
-                "mass_kg": r.links.iter().map(|l| l.mass).sum::<f64>(),
-                "home": r.home,
-            })
+        .map(|r| RobotItem {
+            name: &r.name,
+            title: &r.title,
+            manufacturer: &r.manufacturer,
+            source: &r.source,
+            dof: r.dof(),
+            solver: r.solver.label(),
+            joints: r.joint_names(),
+            tip: &r.tip,
+            meshes: (r.visuals.iter())
+                .filter(|v| matches!(v.geometry, rpar_core::robot::Geometry::Mesh { .. }))
+                .count(),
+            warnings: &r.warnings,
+            limits_deg: (r.links.iter())
+                .map(|l| [l.limits.0.to_degrees(), l.limits.1.to_degrees()])
+                .collect(),
+            effort_nm: r.effort_limits(),
+            mass_kg: r.links.iter().map(|l| l.mass).sum(),
+            home: &r.home,
         })
         .collect();
-    print_json(&serde_json::json!({ "robots": items }))
+    print_json(&Robots { robots })
 }

@@ -1,6 +1,7 @@
 //! `rpar`: the command-line entry point. Each verb runs one stage of the RPAR method and prints
 //! one JSON object on stdout; errors go to stderr with a non-zero exit code.
 
+mod args;
 mod cfv_cmd;
 mod cli;
 mod compare_cmd;
@@ -8,11 +9,11 @@ mod curve_cmd;
 mod demo;
 mod export_cmd;
 mod kin;
-mod placement;
 mod plan_cmd;
 mod register_cmd;
 mod run_cmd;
 mod track_cmd;
+mod track_line;
 mod view_cmd;
 
 use std::process::ExitCode;
@@ -30,6 +31,7 @@ fn main() -> ExitCode {
         eprintln!("rpar: {e}");
         return ExitCode::from(EXIT_BAD_INPUT);
     }
+    rpar_run::size_global_pool();
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

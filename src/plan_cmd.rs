@@ -5,16 +5,18 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use rpar_core::cfv::Cfv;
+use rpar_core::dynamics::Effort;
 use rpar_core::io::write_atomic;
 use rpar_core::job::JobControl;
+use rpar_core::plan::PlanError;
 use rpar_core::plan::{Neighbourhood, PlanOutcome, Search, TaskSettings, path_length, plan_task};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{Joints, RobotModel};
-use serde_json::{Value, json};
+use serde::Serialize;
 
 use crate::CliError;
-use crate::cli::{parse_list, print_json};
-use crate::kin::parse_joints;
+use crate::args::parse_joints;
+use crate::args::{parse_list, print_json};
 
 /// Which planner.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -105,35 +107,89 @@ pub struct PlanArgs {
 }
 
 /// `--coarse`: `auto` (0) or a factor of at least 1.
-fn parse_coarse(s: &str) -> Result<u32, String> {
+fn parse_coarse(s: &str) -> Result<u32, CoarseError> {
     if s == "auto" {
         return Ok(0);
     }
     match s.parse::<u32>() {
         Ok(c) if c >= 1 => Ok(c),
-        _ => Err(format!(
-            "expected `auto` or a whole factor of at least 1 (1: no coarse stage), found `{s}`"
-        )),
+        _ => Err(CoarseError(s.to_string())),
     }
 }
 
-fn leg_json(i: usize, o: &PlanOutcome, post: &[Joints]) -> Value {
-    json!({
-        "leg": i,
-        "search": o.stats.search,
-        "coarse": o.stats.coarse,
-        "threads": o.stats.threads,
-        "also_tried_coarse": o.stats.also_tried,
-        "iterations": o.stats.iterations,
-        "expanded": o.stats.expanded,
-        "validity_checks": o.stats.validity_checks,
-        "planning_ms": o.stats.planning_ms,
-        "refills": o.stats.refills,
-        "raw_waypoints": o.waypoints.len(),
-        "raw_joint_path_length": o.joint_path_length,
-        "waypoints": post.len(),
-        "joint_path_length": path_length(post),
-    })
+/// A `--coarse` that is neither `auto` nor a factor.
+#[derive(Debug, thiserror::Error)]
+#[error("expected `auto` or a whole factor of at least 1 (1: no coarse stage), found `{0}`")]
+struct CoarseError(String);
+
+/// One leg of `rpar plan`'s report.
+#[derive(Serialize)]
+struct PlanLeg {
+    leg: usize,
+    search: &'static str,
+    coarse: u32,
+    threads: usize,
+    also_tried_coarse: u32,
+    iterations: usize,
+    expanded: usize,
+    validity_checks: u64,
+    planning_ms: f64,
+    refills: usize,
+    raw_waypoints: usize,
+    raw_joint_path_length: f64,
+    waypoints: usize,
+    joint_path_length: f64,
+}
+
+impl PlanLeg {
+    fn of(leg: usize, o: &PlanOutcome, post: &[Joints]) -> Self {
+        Self {
+            leg,
+            search: o.stats.search,
+            coarse: o.stats.coarse,
+            threads: o.stats.threads,
+            also_tried_coarse: o.stats.also_tried,
+            iterations: o.stats.iterations,
+            expanded: o.stats.expanded,
+            validity_checks: o.stats.validity_checks,
+            planning_ms: o.stats.planning_ms,
+            refills: o.stats.refills,
+            raw_waypoints: o.waypoints.len(),
+            raw_joint_path_length: o.joint_path_length,
+            waypoints: post.len(),
+            joint_path_length: path_length(post),
+        }
+    }
+}
+
+/// `rpar plan`'s report when every leg was planned.
+#[derive(Serialize)]
+struct PlanFound<'a> {
+    status: &'static str,
+    planner: &'a str,
+    robot: &'a str,
+    iterations: usize,
+    expanded: usize,
+    validity_checks: u64,
+    planning_ms: f64,
+    refills: usize,
+    waypoints: &'a [Joints],
+    joint_path_length: f64,
+    cost: f64,
+    effort: &'a Effort,
+    duration_s: f64,
+    samples: usize,
+    legs: Vec<PlanLeg>,
+}
+
+/// `rpar plan`'s report when a leg has no path: the planner's error with the leg and message.
+#[derive(Serialize)]
+struct PlanFailed<'a> {
+    #[serde(flatten)]
+    error: &'a PlanError,
+    planner: &'static str,
+    failed_leg: usize,
+    message: String,
 }
 
 fn planner_name(s: &TaskSettings) -> &'static str {
@@ -143,7 +199,7 @@ fn planner_name(s: &TaskSettings) -> &'static str {
     }
 }
 
-fn save_report(path: &Option<PathBuf>, report: &Value) -> Result<(), CliError> {
+fn save_report(path: &Option<PathBuf>, report: &impl Serialize) -> Result<(), CliError> {
     if let Some(p) = path {
         let text = serde_json::to_string_pretty(report)?;
         write_atomic(p, text.as_bytes())
@@ -202,44 +258,38 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
     let plan = match plan_task(&robot, &v, &configs, &settings, &JobControl::none()) {
         Ok(p) => p,
         Err((leg, e)) => {
-            let mut report = serde_json::to_value(&*e)?;
-            if let Value::Object(m) = &mut report {
-                m.insert("planner".into(), json!(planner_name(&settings)));
-                m.insert("failed_leg".into(), json!(leg));
-                m.insert("message".into(), json!(e.to_string()));
-            }
+            let report = PlanFailed {
+                error: &e,
+                planner: planner_name(&settings),
+                failed_leg: leg,
+                message: e.to_string(),
+            };
             save_report(&a.report, &report)?;
             print_json(&report)?;
             return Err(CliError::no_solution(format!("leg {leg}: {e}")));
         }
     };
-    let leg_reports: Vec<Value> = plan
-        .legs
-        .iter()
-        .zip(&plan.leg_waypoints)
-        .enumerate()
-        .map(|(i, (o, post))| leg_json(i, o, post))
-        .collect();
-    let (legs, waypoints, timed) = (&plan.legs, &plan.waypoints, &plan.timed);
-    let csv = rpar_core::io::path_csv(&timed.t, &timed.q);
-    let (effort, cost) = (&plan.effort, plan.cost);
-    let report = json!({
-        "status": "found",
-        "planner": plan.planner,
-        "robot": robot.name,
-        "iterations": legs.iter().map(|l| l.stats.iterations).sum::<usize>(),
-        "expanded": legs.iter().map(|l| l.stats.expanded).sum::<usize>(),
-        "validity_checks": legs.iter().map(|l| l.stats.validity_checks).sum::<u64>(),
-        "planning_ms": legs.iter().map(|l| l.stats.planning_ms).sum::<f64>(),
-        "refills": legs.iter().map(|l| l.stats.refills).sum::<usize>(),
-        "waypoints": waypoints,
-        "joint_path_length": plan.joint_path_length,
-        "cost": cost,
-        "effort": effort,
-        "duration_s": timed.duration,
-        "samples": timed.t.len(),
-        "legs": leg_reports,
-    });
+    let legs = &plan.legs;
+    let csv = rpar_core::io::path_csv(&plan.timed.t, &plan.timed.q);
+    let report = PlanFound {
+        status: "found",
+        planner: &plan.planner,
+        robot: &robot.name,
+        iterations: legs.iter().map(|l| l.stats.iterations).sum(),
+        expanded: legs.iter().map(|l| l.stats.expanded).sum(),
+        validity_checks: legs.iter().map(|l| l.stats.validity_checks).sum(),
+        planning_ms: legs.iter().map(|l| l.stats.planning_ms).sum(),
+        refills: legs.iter().map(|l| l.stats.refills).sum(),
+        waypoints: &plan.waypoints,
+        joint_path_length: plan.joint_path_length,
+        cost: plan.cost,
+        effort: &plan.effort,
+        duration_s: plan.timed.duration,
+        samples: plan.timed.t.len(),
+        legs: (legs.iter().zip(&plan.leg_waypoints).enumerate())
+            .map(|(i, (o, post))| PlanLeg::of(i, o, post))
+            .collect(),
+    };
     write_atomic(&a.out, csv.as_bytes())
         .map_err(|e| CliError::bad_input(format!("{}: {e}", a.out.display())))?;
     save_report(&a.report, &report)?;

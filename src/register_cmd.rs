@@ -8,13 +8,17 @@ use clap::Args;
 use nalgebra::{Matrix4, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rpar_core::io::{read_csv, write_atomic};
 use rpar_core::pose::to_rows;
-use rpar_core::register::{Pair, RegisterSettings, Registration, register_pairs, register_points};
+use rpar_core::register::{
+    Pair, RegisterSettings, Registration, Residual, register_pairs, register_points,
+};
 use rpar_core::{Joints, Pose, RobotModel};
 use rpar_scene::{PoseSpec, RegistrationSpec, Scene, SceneFile};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+
+use crate::track_line::{BaseLine, Rows};
 
 use crate::CliError;
-use crate::cli::print_json;
+use crate::args::print_json;
 use crate::kin::RobotArg;
 
 /// Arguments of `rpar register`.
@@ -58,39 +62,42 @@ pub struct RegisterArgs {
     pub max_rms_mm: f64,
 }
 
-/// A 4×4 homogeneous transform from nested rows, checked: finite, last row `0 0 0 1`, an
-/// orthonormal right-handed rotation.
-fn pose_from_rows(v: &Value, what: &str) -> Result<Pose, String> {
-    let rows = v
-        .as_array()
-        .filter(|r| r.len() == 4)
-        .ok_or_else(|| format!("{what}: expected a 4×4 matrix as 4 rows of 4 numbers"))?;
-    let mut m = Matrix4::zeros();
-    for (i, row) in rows.iter().enumerate() {
-        let row = row
-            .as_array()
-            .filter(|r| r.len() == 4)
-            .ok_or_else(|| format!("{what}: row {i} is not 4 numbers"))?;
-        for (j, x) in row.iter().enumerate() {
-            m[(i, j)] = x
-                .as_f64()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("{what}: row {i}, column {j} is not a finite number"))?;
-        }
+/// Why 4×4 rows are not a pose; `what` names the field.
+#[derive(Debug, thiserror::Error)]
+enum MatrixError {
+    #[error("{what}: the last row must be 0 0 0 1, found {last}")]
+    LastRow { what: String, last: String },
+    #[error(
+        "{what}: the rotation is not orthonormal and right-handed (‖RᵀR − I‖ = {off:.2e}, det {det:.4})"
+    )]
+    Rotation { what: String, off: f64, det: f64 },
+}
+
+impl From<MatrixError> for CliError {
+    fn from(e: MatrixError) -> Self {
+        CliError::bad_input(e.to_string())
     }
+}
+
+/// A 4×4 homogeneous transform from its rows, checked: last row `0 0 0 1`, an orthonormal
+/// right-handed rotation. (The JSON reader has made sure of four rows of four numbers.)
+fn pose_from_matrix(rows: &Rows, what: &str) -> Result<Pose, MatrixError> {
+    let m = Matrix4::from_fn(|i, j| rows[i][j]);
     let last = m.row(3);
     if (last - nalgebra::RowVector4::new(0.0, 0.0, 0.0, 1.0)).norm() > 1e-9 {
-        return Err(format!(
-            "{what}: the last row must be 0 0 0 1, found {last}"
-        ));
+        return Err(MatrixError::LastRow {
+            what: what.to_string(),
+            last: last.to_string(),
+        });
     }
     let r = m.fixed_view::<3, 3>(0, 0).into_owned();
     let off = (r.transpose() * r - nalgebra::Matrix3::identity()).norm();
     if off > 1e-4 || r.determinant() < 0.0 {
-        return Err(format!(
-            "{what}: the rotation is not orthonormal and right-handed (‖RᵀR − I‖ = {off:.2e}, det {:.4})",
-            r.determinant()
-        ));
+        return Err(MatrixError::Rotation {
+            what: what.to_string(),
+            off,
+            det: r.determinant(),
+        });
     }
     let t = Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
     Ok(Pose::from_parts(
@@ -99,38 +106,42 @@ fn pose_from_rows(v: &Value, what: &str) -> Result<Pose, String> {
     ))
 }
 
-fn read_json(path: &Path) -> Result<Value, CliError> {
+/// `pairs.json`: robot poses with the marker's observations.
+#[derive(Deserialize)]
+struct PairsFile {
+    pairs: Vec<PairRows>,
+}
+
+/// One pair of `pairs.json`: `base_T_flange` and the marker's pose in B, as 4×4 rows.
+#[derive(Deserialize)]
+struct PairRows {
+    robot: Rows,
+    observed: Rows,
+}
+
+/// `pairs.json`.
+fn read_pairs(path: &Path) -> Result<Vec<Pair>, CliError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
-    serde_json::from_str(&text).map_err(|e| {
+    let file: PairsFile = serde_json::from_str(&text).map_err(|e| {
         CliError::bad_input(format!(
             "{}:{}:{}: {e}; expected {{\"pairs\": [{{\"robot\": 4×4 rows, \"observed\": 4×4 rows}}, …]}}",
             path.display(),
             e.line(),
             e.column()
         ))
-    })
-}
-
-/// `pairs.json`.
-fn read_pairs(path: &Path) -> Result<Vec<Pair>, CliError> {
-    let v = read_json(path)?;
-    let list = v["pairs"].as_array().ok_or_else(|| {
-        CliError::bad_input(format!(
-            "{}: expected {{\"pairs\": [{{\"robot\": …, \"observed\": …}}, …]}}",
-            path.display()
-        ))
     })?;
-    list.iter()
+    file.pairs
+        .iter()
         .enumerate()
         .map(|(i, p)| {
-            let one = |key: &str| {
-                pose_from_rows(&p[key], &format!("pairs[{i}].{key}"))
+            let one = |rows: &Rows, key: &str| {
+                pose_from_matrix(rows, &format!("pairs[{i}].{key}"))
                     .map_err(|m| CliError::bad_input(format!("{}: {m}", path.display())))
             };
             Ok(Pair {
-                robot: one("robot")?,
-                observed: one("observed")?,
+                robot: one(&p.robot, "robot")?,
+                observed: one(&p.observed, "observed")?,
             })
         })
         .collect()
@@ -192,7 +203,7 @@ fn pairs_from_track(
     a: &RegisterArgs,
     robot: &RobotModel,
     joints: &Path,
-) -> Result<(Vec<Pair>, Vec<Value>), CliError> {
+) -> Result<(Vec<Pair>, Vec<Skipped>), CliError> {
     let (Some(track), Some(marker)) = (&a.track, a.marker) else {
         return Err(CliError::bad_input("--joints needs --track and --marker"));
     };
@@ -217,36 +228,35 @@ fn pairs_from_track(
             )));
         }
         let index = frame as usize;
-        let v: Value = serde_json::from_str(lines[index]).map_err(|e| {
+        let v: BaseLine = serde_json::from_str(lines[index]).map_err(|e| {
             CliError::bad_input(format!(
                 "{}:{}: {e}; expected one of rpar track's JSON lines",
                 track.display(),
                 index + 1
             ))
         })?;
-        let seen = v["markers"].as_array().and_then(|ms| {
-            ms.iter()
-                .find(|m| m["id"].as_u64() == Some(u64::from(marker)))
-        });
-        let observed = match seen.map(|m| &m["base_T"]) {
-            Some(rows) if !rows.is_null() => pose_from_rows(
+        let seen = v.markers.iter().find(|m| m.id == marker);
+        let observed = match seen.map(|m| m.base_t.as_ref()) {
+            Some(Some(rows)) => pose_from_matrix(
                 rows,
                 &format!(
                     "{}:{}: marker {marker}'s base_T",
                     track.display(),
                     index + 1
                 ),
-            )
-            .map_err(CliError::bad_input)?,
-            Some(_) => {
-                skipped.push(
-                    json!({"frame": index, "reason": "the marker was seen but not the base"}),
-                );
+            )?,
+            Some(None) => {
+                skipped.push(Skipped {
+                    frame: index,
+                    reason: "the marker was seen but not the base".into(),
+                });
                 continue;
             }
             None => {
-                skipped
-                    .push(json!({"frame": index, "reason": format!("marker {marker} not seen")}));
+                skipped.push(Skipped {
+                    frame: index,
+                    reason: format!("marker {marker} not seen"),
+                });
                 continue;
             }
         };
@@ -278,36 +288,84 @@ fn touch_points(
     Ok((tool, probe))
 }
 
+/// A frame of `--track` that gave no pair, and why.
+#[derive(Serialize)]
+struct Skipped {
+    frame: usize,
+    reason: String,
+}
+
+/// The registration's mount as the scene writes it.
+#[derive(Serialize)]
+struct MountOut {
+    xyz: [f64; 3],
+    rpy_deg: [f64; 3],
+}
+
+/// A touch point's residual.
+#[derive(Serialize)]
+struct PointResidual {
+    mm: f64,
+}
+
 /// The registration as the command prints it.
-fn report(reg: &Registration, from: &str, samples: usize, skipped: &[Value]) -> Value {
+#[derive(Serialize)]
+struct RegisterOut<'a> {
+    from: &'a str,
+    samples: usize,
+    x: Rows,
+    mount: MountOut,
+    rms_mm: f64,
+    rms_deg: f64,
+    outliers: &'a [usize],
+    sigma_mm: f64,
+    sigma_deg: f64,
+    /// Eq. (3)'s robot margin a gains the registration's own error: its RMS and 3σ.
+    margin_a_mm: f64,
+    method: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    y: Option<Rows>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    per_pair: Option<&'a [Residual]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    skipped: Option<&'a [Skipped]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    per_point: Option<Vec<PointResidual>>,
+}
+
+fn report<'a>(
+    reg: &'a Registration,
+    from: &'a str,
+    samples: usize,
+    skipped: &'a [Skipped],
+) -> RegisterOut<'a> {
     let mount = PoseSpec::from_pose(&reg.mount);
-    let mut v = json!({
-        "from": from,
-        "samples": samples,
-        "x": to_rows(&reg.mount.inverse()),
-        "mount": {"xyz": mount.xyz, "rpy_deg": mount.rpy_deg},
-        "rms_mm": reg.rms_mm,
-        "rms_deg": reg.rms_deg,
-        "outliers": reg.outliers,
-        "sigma_mm": reg.sigma_mm,
-        "sigma_deg": reg.sigma_deg,
-        // Eq. (3)'s robot margin a gains the registration's own error: its RMS and 3σ.
-        "margin_a_mm": reg.margin_a() * 1e3,
-        "method": reg.method,
-    });
-    if from == "pairs" {
-        v["y"] = json!(to_rows(&reg.marker_in_flange));
-        v["per_pair"] = json!(reg.per_pair);
-        v["skipped"] = json!(skipped);
-    } else {
-        v["per_point"] = json!(
+    let pairs = from == "pairs";
+    RegisterOut {
+        from,
+        samples,
+        x: to_rows(&reg.mount.inverse()),
+        mount: MountOut {
+            xyz: mount.xyz,
+            rpy_deg: mount.rpy_deg,
+        },
+        rms_mm: reg.rms_mm,
+        rms_deg: reg.rms_deg,
+        outliers: &reg.outliers,
+        sigma_mm: reg.sigma_mm,
+        sigma_deg: reg.sigma_deg,
+        margin_a_mm: reg.margin_a() * 1e3,
+        method: reg.method,
+        y: pairs.then(|| to_rows(&reg.marker_in_flange)),
+        per_pair: pairs.then_some(&reg.per_pair[..]),
+        skipped: pairs.then_some(skipped),
+        per_point: (!pairs).then(|| {
             reg.per_pair
                 .iter()
-                .map(|r| json!({"mm": r.mm}))
-                .collect::<Vec<_>>()
-        );
+                .map(|r| PointResidual { mm: r.mm })
+                .collect()
+        }),
     }
-    v
 }
 
 /// The scene with the registered mount, written atomically and read back.

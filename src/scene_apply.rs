@@ -211,3 +211,29 @@ impl SceneRequests {
         world.write_message(self.resume);
     }
 }
+
+/// What a Load re-applies of a scene's build-time resources, as the plugins' messages: the
+/// camera (its worker started again on the scene's source), the marker map and tracking, and the
+/// probe's tool frame. (The robot library, the robot and its mount come in `SceneRequests`.)
+fn reopen(world: &mut World, scene: &Scene) {
+    // Without the camera plugin (a test's fake camera) the frames come from elsewhere.
+    if world.contains_resource::<Messages<rpar_camera::OpenCamera>>() {
+        world.write_message(rpar_camera::OpenCamera(crate::scene_source::camera_source(
+            scene,
+        )));
+    }
+    world.write_message(rpar_markers::SetTracking(rpar_markers::TrackingConfig {
+        map: scene.map.clone(),
+        settings: scene.tracking,
+    }));
+    world.write_message(rpar_robot::SetProbeTool(
+        crate::scene_source::probe_tool(scene).probe_t_tool,
+    ));
+}
+
+/// A Load: the scene's build-time resources re-applied ([`reopen`]), then its requests, with the
+/// robot swapped if the scene has another than `current_robot`.
+pub fn reload(world: &mut World, scene: &Scene, current_robot: Option<&str>) {
+    reopen(world, scene);
+    SceneRequests::of(scene, true, current_robot).send(world);
+}

@@ -22,7 +22,8 @@ use rpar_scene::{
     SessionSpec, TaskSpec,
 };
 use rpar_schedule::{
-    AppSystems, Methodology, SessionCommand, SessionOutcome, Step, Workflow, WorkflowSystems,
+    AppSystems, Methodology, Notice, SessionCommand, SessionOutcome, Step, Workflow,
+    WorkflowSystems,
 };
 
 use crate::scene_apply::SceneRequests;
@@ -120,8 +121,7 @@ fn session_commands(world: &mut World) {
             SessionCommand::Load(p) => match Scene::load(p) {
                 Ok(scene) => {
                     let robot = current_robot(world);
-                    crate::app::reopen(world, &scene);
-                    SceneRequests::of(&scene, true, robot.as_deref()).send(world);
+                    crate::scene_apply::reload(world, &scene, robot.as_deref());
                     world.insert_resource(scene);
                     Ok(format!("loaded {}", p.display()))
                 }
@@ -129,7 +129,7 @@ fn session_commands(world: &mut World) {
             },
             SessionCommand::Export(dir) => export(world, dir).map_err(|e| e.to_string()),
         };
-        world.write_message(SessionOutcome(result));
+        world.write_message(SessionOutcome(Notice::of(result)));
     }
 }
 
@@ -284,7 +284,7 @@ fn record_registration(
     let previous = file
         .registration
         .as_ref()
-        .and_then(|r| r.previous_mount.clone())
+        .and_then(|r| r.previous_mount)
         .or_else(|| {
             reg.previous_mount
                 .map(|m| rpar_scene::PoseSpec::from_pose(&m))

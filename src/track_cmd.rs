@@ -3,8 +3,12 @@
 //! calibration.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
+use crate::track_line::{
+    Boards, LineBoard, LineMarker, MappedMarker, PoseLine, TrackLine, TruthLine, TruthMarker,
+    UnmappedMarker,
+};
 use clap::Args;
 use rpar_core::io::write_atomic;
 use rpar_core::pose::{self, Pose};
@@ -17,10 +21,9 @@ use rpar_tracking::calib::{Board, CalibrationFile, Pattern};
 use rpar_tracking::feed::{Processor, TrackingFeed};
 use rpar_tracking::source::{CaptureSource, ImageFolder};
 use rpar_tracking::synthetic::{SyntheticCamera, SyntheticScene};
-use serde_json::{Value, json};
 
 use crate::CliError;
-use crate::cli::print_json;
+use crate::args::print_json;
 
 /// Arguments of `rpar track`.
 #[derive(Args, Debug)]
@@ -232,27 +235,31 @@ fn frame_line(
     frame: &rpar_core::camera::CameraFrame,
     tracked: &rpar_core::tracking::TrackedFrame,
     map_boards: usize,
-) -> Value {
-    let pose_json = |o: &rpar_core::camera::Observation| {
-        let t = o.camera_t_marker.translation.vector;
+) -> TrackLine {
+    let pose = |o: &rpar_core::camera::Observation| {
         (
             rvec_from_rotation(&o.camera_t_marker.rotation),
-            [t.x, t.y, t.z],
+            o.camera_t_marker.translation.vector.into(),
         )
     };
-    let boards: Vec<Value> = frame
+    let mut boards: Vec<LineBoard> = frame
         .observations
         .iter()
         .filter_map(|o| {
-            let (used, total) = o.members?;
-            let (rvec, tvec) = pose_json(o);
-            Some(json!({
-                "id": o.id, "rvec": rvec, "tvec": tvec, "markers_used": used, "markers": total,
-                "reproj_px": o.reproj_px, "outline": o.corners,
-            }))
+            let (markers_used, markers) = o.members?;
+            let (rvec, tvec) = pose(o);
+            Some(LineBoard {
+                id: o.id,
+                rvec,
+                tvec,
+                markers_used,
+                markers,
+                reproj_px: o.reproj_px,
+                outline: o.corners,
+            })
         })
         .collect();
-    let mut markers: Vec<Value> = frame
+    let mut markers: Vec<LineMarker> = frame
         .observations
         .iter()
         .filter(|o| o.members.is_none())
@@ -262,39 +269,38 @@ fn frame_line(
                 .iter()
                 .find(|m| m.id == o.id)
                 .and_then(|m| m.base_t_marker);
-            let (rvec, tvec) = pose_json(o);
-            json!({
-                "id": o.id, "rvec": rvec, "tvec": tvec, "corners": o.corners,
-                "reproj_px": o.reproj_px, "base_T": base_t.as_ref().map(rows), "in_map": true,
+            let (rvec, tvec) = pose(o);
+            LineMarker::Mapped(MappedMarker {
+                id: o.id,
+                rvec,
+                tvec,
+                corners: o.corners,
+                reproj_px: o.reproj_px,
+                base_t: base_t.as_ref().map(rows),
+                in_map: true,
             })
         })
         .collect();
-    markers.extend(
-        frame
-            .unmapped
-            .iter()
-            .map(|(id, corners)| json!({"id": id, "corners": corners, "in_map": false})),
-    );
-    let mut line = json!({
-        "frame": frame.name,
-        "time": frame.time,
-        "markers": markers,
-        "base_frozen": tracked.base_frozen,
-        "probe_tip": tracked.probe_tip.map(<[f64; 3]>::from),
-    });
-    if let Some(obj) = line.as_object_mut() {
+    markers.extend(frame.unmapped.iter().map(|(id, corners)| {
+        LineMarker::Unmapped(UnmappedMarker {
+            id: *id,
+            corners: *corners,
+            in_map: false,
+        })
+    }));
+    TrackLine {
+        frame: frame.name.clone(),
+        time: frame.time,
+        markers,
+        base_frozen: tracked.base_frozen,
+        probe_tip: tracked.probe_tip.map(<[f64; 3]>::from),
         // One board: its pose or null when unseen; several: a list of those seen.
-        match (map_boards, boards.first()) {
-            (0, _) => {}
-            (1, first) => {
-                obj.insert("board".into(), first.cloned().unwrap_or(Value::Null));
-            }
-            _ => {
-                obj.insert("board".into(), Value::Array(boards));
-            }
-        }
+        board: match map_boards {
+            0 => Boards::None,
+            1 => Boards::One((!boards.is_empty()).then(|| boards.swap_remove(0))),
+            _ => Boards::Several(boards),
+        },
     }
-    line
 }
 
 /// What `rpar track` counts over the run, for its summary.
@@ -406,7 +412,23 @@ pub fn run_track(a: TrackArgs) -> Result<(), CliError> {
     if let Some((t0, t1)) = still {
         let m = rpar_core::tracking::tracking_margin(&still_frames, t1 - t0, pivot_rms)
             .map_err(|e| CliError::no_solution(format!("--still {t0},{t1}: {e}")))?;
-        print_json(&json!({ "still": { "from_s": t0, "to_s": t1, "margin": m } }))?;
+        #[derive(serde::Serialize)]
+        struct Still<M> {
+            from_s: f64,
+            to_s: f64,
+            margin: M,
+        }
+        #[derive(serde::Serialize)]
+        struct Margin<M> {
+            still: Still<M>,
+        }
+        print_json(&Margin {
+            still: Still {
+                from_s: t0,
+                to_s: t1,
+                margin: m,
+            },
+        })?;
     }
     Ok(())
 }
@@ -463,22 +485,39 @@ pub fn run_synth(a: SynthArgs) -> Result<(), CliError> {
     let mut n = 0;
     while let Some(f) = cam.next_frame()? {
         rpar_tracking::source::save_image(&a.out.join(format!("{}.png", f.name)), &f.image)?;
-        let markers: Vec<Value> = f
+        let markers = f
             .truth
             .unwrap_or_default()
             .iter()
-            .map(|(id, p)| json!({ "id": id, "rvec": rpar_core::tracking::rvec_from_rotation(&p.rotation), "tvec": <[f64; 3]>::from(p.translation.vector), "camera_T": rows(p) }))
+            .map(|(id, p)| TruthMarker {
+                id: *id,
+                rvec: rvec_from_rotation(&p.rotation),
+                tvec: p.translation.vector.into(),
+                camera_t: rows(p),
+            })
             .collect();
-        truth.push_str(&serde_json::to_string(
-            &json!({ "frame": f.name, "time": f.time, "markers": markers }),
-        )?);
+        truth.push_str(&serde_json::to_string(&TruthLine {
+            frame: f.name.clone(),
+            time: f.time,
+            markers,
+        })?);
         truth.push('\n');
         n += 1;
     }
     write_atomic(&a.out.join("truth.jsonl"), truth.as_bytes())
         .map_err(|e| CliError::bad_input(e.to_string()))?;
     cam.calibration().save(&a.out.join("camera.yaml"), None)?;
-    print_json(&json!({ "out": a.out, "frames": n, "calibration": a.out.join("camera.yaml") }))
+    #[derive(serde::Serialize)]
+    struct Synthesised<'a> {
+        out: &'a Path,
+        frames: usize,
+        calibration: PathBuf,
+    }
+    print_json(&Synthesised {
+        out: &a.out,
+        frames: n,
+        calibration: a.out.join("camera.yaml"),
+    })
 }
 
 /// `rpar pivot`.
@@ -490,30 +529,22 @@ pub fn run_pivot(a: PivotArgs) -> Result<(), CliError> {
         if line.trim().is_empty() {
             continue;
         }
-        let v: Value = serde_json::from_str(line)
-            .map_err(|e| CliError::bad_input(format!("{}:{}: {e}", a.poses.display(), i + 1)))?;
-        let Some(ms) = v["markers"].as_array() else {
-            return Err(CliError::bad_input(format!(
-                "{}:{}: expected a \"markers\" array",
+        let v: PoseLine = serde_json::from_str(line).map_err(|e| {
+            CliError::bad_input(format!(
+                "{}:{}: {e}; expected a line of rpar track or of rpar synth's truth",
                 a.poses.display(),
                 i + 1
-            )));
-        };
-        for m in ms
-            .iter()
-            .filter(|m| m["id"].as_u64() == Some(u64::from(a.id)))
-        {
-            let num = |k: &str, j: usize| {
-                m[k][j].as_f64().ok_or_else(|| {
-                    CliError::bad_input(format!(
-                        "{}:{}: {k} needs three numbers",
-                        a.poses.display(),
-                        i + 1
-                    ))
-                })
+            ))
+        })?;
+        for m in v.markers.iter().filter(|m| m.id == a.id) {
+            let (Some(r), Some(t)) = (m.rvec, m.tvec) else {
+                return Err(CliError::bad_input(format!(
+                    "{}:{}: marker {} has no rvec and tvec (it is not in the map)",
+                    a.poses.display(),
+                    i + 1,
+                    a.id
+                )));
             };
-            let r = [num("rvec", 0)?, num("rvec", 1)?, num("rvec", 2)?];
-            let t = [num("tvec", 0)?, num("tvec", 1)?, num("tvec", 2)?];
             poses.push(Pose::from_parts(
                 nalgebra::Translation3::new(t[0], t[1], t[2]),
                 rotation_from_rvec(r),
@@ -526,9 +557,21 @@ pub fn run_pivot(a: PivotArgs) -> Result<(), CliError> {
     if let (Some(map), Some(out)) = (&a.map, &a.write_map) {
         write_pivot_map(map, out, a.id, &res)?;
     }
-    print_json(
-        &json!({ "tip": <[f64; 3]>::from(res.tip), "pivot": <[f64; 3]>::from(res.pivot), "rms_residual": res.rms_residual, "poses": poses.len(), "map": a.write_map }),
-    )
+    #[derive(serde::Serialize)]
+    struct Pivoted<'a> {
+        tip: [f64; 3],
+        pivot: [f64; 3],
+        rms_residual: f64,
+        poses: usize,
+        map: &'a Option<PathBuf>,
+    }
+    print_json(&Pivoted {
+        tip: res.tip.into(),
+        pivot: res.pivot.into(),
+        rms_residual: res.rms_residual,
+        poses: poses.len(),
+        map: &a.write_map,
+    })
 }
 
 /// A copy of the marker map at `map` with marker `id`'s tip and pivot residual from `res`,
@@ -653,18 +696,50 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), CliError> {
     }
     res.calibration.save(&a.out, Some(res.rms))?;
     let c = &res.calibration;
-    print_json(&json!({
-        "out": a.out,
-        "rms_px": res.rms,
-        "images": images.len(),
-        "used": res.used,
-        "views": res.views.iter().map(|(n, r)| json!({"image": n, "rms_px": r})).collect::<Vec<_>>(),
-        "dropped": res.dropped.iter().map(|(n, r)| json!({"image": n, "rms_px": r})).collect::<Vec<_>>(),
-        "width": c.width,
-        "height": c.height,
-        "fx": c.k[(0, 0)], "fy": c.k[(1, 1)], "cx": c.k[(0, 2)], "cy": c.k[(1, 2)],
-        "distortion": c.dist,
-    }))
+    #[derive(serde::Serialize)]
+    struct View<'a> {
+        image: &'a str,
+        rms_px: f64,
+    }
+    #[derive(serde::Serialize)]
+    struct Calibrated<'a> {
+        out: &'a std::path::Path,
+        rms_px: f64,
+        images: usize,
+        used: usize,
+        views: Vec<View<'a>>,
+        dropped: Vec<View<'a>>,
+        width: u32,
+        height: u32,
+        fx: f64,
+        fy: f64,
+        cx: f64,
+        cy: f64,
+        distortion: &'a [f64],
+    }
+    fn views(v: &[(String, f64)]) -> Vec<View<'_>> {
+        v.iter()
+            .map(|(n, r)| View {
+                image: n,
+                rms_px: *r,
+            })
+            .collect()
+    }
+    print_json(&Calibrated {
+        out: &a.out,
+        rms_px: res.rms,
+        images: images.len(),
+        used: res.used,
+        views: views(&res.views),
+        dropped: views(&res.dropped),
+        width: c.width,
+        height: c.height,
+        fx: c.k[(0, 0)],
+        fy: c.k[(1, 1)],
+        cx: c.k[(0, 2)],
+        cy: c.k[(1, 2)],
+        distortion: &c.dist,
+    })
 }
 
 /// `rpar markers`: the printable kit.
@@ -690,14 +765,14 @@ pub fn run_markers(a: MarkersArgs) -> Result<(), CliError> {
             &a.out.join(&name),
             &rpar_tracking::source::board_image(&map.dictionary, b, ppm)?,
         )?;
-        files.push(json!({
-            "file": name,
-            "board": b.id,
-            "role": role,
-            "pixels_per_m": ppm,
-            "print_at_dpi": ppm * 0.0254,
-            "markers": b.layout.markers().iter().map(|m| m.id).collect::<Vec<_>>(),
-        }));
+        files.push(KitFile::Board {
+            file: name,
+            board: b.id,
+            role,
+            pixels_per_m: ppm,
+            print_at_dpi: ppm * 0.0254,
+            markers: b.layout.markers().iter().map(|m| m.id).collect(),
+        });
     }
     for m in &map.markers {
         let role = format!("{:?}", m.role).to_lowercase();
@@ -706,15 +781,59 @@ pub fn run_markers(a: MarkersArgs) -> Result<(), CliError> {
             &a.out.join(&name),
             &marker_image(&map.dictionary, m.id, 600)?,
         )?;
-        files.push(
-            json!({ "file": name, "id": m.id, "role": role, "print_black_square_side_m": m.size }),
-        );
+        files.push(KitFile::Marker {
+            file: name,
+            id: m.id,
+            role,
+            print_black_square_side_m: m.size,
+        });
     }
     let board = "charuco_7x5_40mm.png";
     save_image(
         &a.out.join(board),
         &charuco_image(&map.dictionary, 7, 5, 0.04, 0.03, 200)?,
     )?;
-    files.push(json!({ "file": board, "print_square_side_m": 0.04, "marker_side_m": 0.03, "squares": "7x5" }));
-    print_json(&json!({ "out": a.out, "dictionary": map.dictionary, "files": files }))
+    files.push(KitFile::Charuco {
+        file: board.into(),
+        print_square_side_m: 0.04,
+        marker_side_m: 0.03,
+        squares: "7x5",
+    });
+    #[derive(serde::Serialize)]
+    struct Kit<'a, D> {
+        out: &'a std::path::Path,
+        dictionary: &'a D,
+        files: Vec<KitFile>,
+    }
+    print_json(&Kit {
+        out: &a.out,
+        dictionary: &map.dictionary,
+        files,
+    })
+}
+
+/// A file of the printable kit.
+#[derive(serde::Serialize)]
+#[serde(untagged)]
+enum KitFile {
+    Board {
+        file: String,
+        board: u32,
+        role: String,
+        pixels_per_m: f64,
+        print_at_dpi: f64,
+        markers: Vec<u32>,
+    },
+    Marker {
+        file: String,
+        id: u32,
+        role: String,
+        print_black_square_side_m: f64,
+    },
+    Charuco {
+        file: String,
+        print_square_side_m: f64,
+        marker_side_m: f64,
+        squares: &'static str,
+    },
 }

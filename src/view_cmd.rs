@@ -328,7 +328,7 @@ fn compare_before_capture(
     }
     let search = match place {
         Some(p) => {
-            let v = crate::cli::parse_list("--place", p, 6)?;
+            let v = crate::args::parse_list("--place", p, 6)?;
             if robots.len() != 1 {
                 return Err(CliError::bad_input(
                     "--place searches the placements of one robot: give one in --compare",

@@ -237,3 +237,197 @@ fn the_peak_torque_is_compared_with_the_urdf_s_limits() {
         "{md}"
     );
 }
+
+/// The scene file of `scene` with `robot` standing at `mount` (none: the robot file's), its
+/// task configurations written as the tool poses the scene's own robot reaches there, and no
+/// expectations, session or registration: what a user would write to try that robot.
+fn scene_with(
+    scene: &rpar_scene::Scene,
+    robot: &str,
+    mount: Option<[f64; 3]>,
+) -> rpar_scene::SceneFile {
+    use rpar_scene::{ConfigSpec, PoseSpec};
+    let mut file = scene.file.rebased(&scene.dir);
+    file.robot.name = robot.into();
+    file.robot.start_deg = None;
+    if let Some(xyz) = mount {
+        file.robot.mount = Some(PoseSpec {
+            xyz,
+            rpy_deg: [0.0, 0.0, 0.0],
+        });
+    }
+    // A configuration given as joints of the scene's own robot becomes the tool pose it
+    // reaches; one given as a pose stays as written.
+    for (spec, qs) in file.tasks.iter_mut().zip(&scene.tasks) {
+        for (c, q) in spec.configurations.iter_mut().zip(&qs.1) {
+            if matches!(c, ConfigSpec::Joints(_)) {
+                let p = PoseSpec::from_pose(&scene.robot.fk(q));
+                *c = ConfigSpec::Pose {
+                    xyz: p.xyz,
+                    rpy_deg: p.rpy_deg,
+                    branch: None,
+                };
+            }
+        }
+    }
+    file.expect.clear();
+    file.session = None;
+    file.registration = None;
+    file
+}
+
+fn write_scene(file: &rpar_scene::SceneFile, path: &std::path::Path) {
+    std::fs::write(
+        path,
+        ron::ser::to_string_pretty(file, ron::ser::PrettyConfig::default()).expect("ron"),
+    )
+    .expect("write");
+}
+
+/// What `rpar run`'s report says of a run: legs found, cycle (tasks and followed curves),
+/// effort, and each joint's peak gravity torque.
+fn run_totals(r: &Value) -> (u64, f64, f64, Vec<f64>) {
+    let (mut legs, mut cycle, mut effort) = (0, 0.0, 0.0);
+    let mut peak: Vec<f64> = Vec::new();
+    for t in r["tasks"].as_array().expect("tasks") {
+        assert_eq!(t["status"], "found", "{t}");
+        legs += t["legs"].as_array().expect("legs").len() as u64;
+        cycle += t["duration_s"].as_f64().expect("duration");
+        effort += t["effort"]["effort"].as_f64().expect("effort");
+        for (j, p) in t["effort"]["peak_torque"]
+            .as_array()
+            .expect("peaks")
+            .iter()
+            .enumerate()
+        {
+            let p = p.as_f64().expect("peak").abs();
+            if j >= peak.len() {
+                peak.push(p);
+            } else {
+                peak[j] = peak[j].max(p);
+            }
+        }
+    }
+    // Curves the scene follows (a curve only learned has no `follow`).
+    for c in r["curves"].as_array().expect("curves") {
+        if let Some(d) = c.get("follow") {
+            cycle += d["duration_s"]
+                .as_f64()
+                .expect("a followed curve's duration");
+        }
+    }
+    (legs, cycle, effort, peak)
+}
+
+/// Each of four robots' rows (the PUMA, UR5e and Panda on Fig. 14, the IRB 120 on Fig. 15,
+/// where each reaches) is what `rpar run` makes of a scene written here with that robot and
+/// mount: the same legs, cycle, effort and peak torque against the robot's own limits.
+#[test]
+fn each_robot_s_row_is_rpar_run_of_a_scene_with_that_robot_and_mount() {
+    for (scene_path, robots) in [
+        (
+            "scenes/pick_place_full.ron",
+            &["puma560", "ur5e", "panda"][..],
+        ),
+        ("scenes/pick_place_miniature.ron", &["irb120"][..]),
+    ] {
+        let scene = rpar_scene::Scene::load(std::path::Path::new(scene_path)).expect("scene");
+        let out = tmp("cli_compare", &format!("four_{}", robots[0]));
+        let (code, v, err) = run_json(&[
+            "compare",
+            scene_path,
+            "--robots",
+            &robots.join(","),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        for (i, name) in robots.iter().enumerate() {
+            let row = &v["robots"][i];
+            assert_eq!(row["robot"], *name);
+            assert_eq!(row["status"], "ok", "{row}");
+            let own = tmp("cli_compare", &format!("own_{name}.ron"));
+            write_scene(&scene_with(&scene, name, None), &own);
+            let dir = tmp("cli_compare", &format!("own_{name}"));
+            let (code, _, err) = run(&[
+                "run",
+                own.to_str().expect("utf-8"),
+                "--out",
+                dir.to_str().expect("utf-8"),
+            ]);
+            assert_eq!(code, 0, "{name}: {err}");
+            let (legs, cycle, effort, peak) = run_totals(&report(&dir));
+            assert!(legs > 0, "{name}");
+            assert_eq!(row["legs_found"].as_u64(), Some(legs), "{name}");
+            assert_eq!(row["legs"].as_u64(), Some(legs), "{name}");
+            assert_eq!(row["cycle_s"].as_f64(), Some(cycle), "{name}");
+            assert_eq!(row["effort"].as_f64(), Some(effort), "{name}");
+            // The ratio against the limits the robot's own data gives (none for the PUMA and
+            // the IRB 120, whose files give no torque limits).
+            let limits = rpar_core::RobotModel::load(name)
+                .expect("robot")
+                .effort_limits();
+            let ratio = peak
+                .iter()
+                .zip(&limits)
+                .filter_map(|(p, l)| l.map(|l| p / l))
+                .fold(None, |m: Option<f64>, r| Some(m.map_or(r, |m| m.max(r))));
+            match (ratio, row["peak_torque_ratio"].as_f64()) {
+                (Some(want), Some(got)) => assert!((got - want).abs() < 1e-12, "{name}"),
+                (None, None) => assert!(limits.iter().all(Option::is_none), "{name}"),
+                (want, got) => panic!("{name}: ratio {want:?} from the run, {got:?} in the row"),
+            }
+        }
+    }
+}
+
+/// Every scene in `scenes/`, its robot bolted 2 m away: the placement search over two cells
+/// (the scene's own mount and one 1.5 m away) finds the scene's own, writes `best.ron`, and
+/// `rpar run` of it does every task and curve in exactly that cell's cycle.
+#[test]
+fn every_scene_moved_out_of_reach_is_placed_back_and_runs_in_its_cell_s_cycle() {
+    let mut scenes: Vec<std::path::PathBuf> = std::fs::read_dir("scenes")
+        .expect("scenes")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    scenes.sort();
+    assert!(scenes.len() >= 9, "{scenes:?}");
+    for path in scenes {
+        let stem = path.file_stem().and_then(|s| s.to_str()).expect("name");
+        let scene = rpar_scene::Scene::load(&path).expect("scene");
+        let robot = scene.file.robot.name.clone();
+        let moved = tmp("cli_compare", &format!("moved_{stem}.ron"));
+        write_scene(&scene_with(&scene, &robot, Some([2.0, 0.0, 0.0])), &moved);
+        let out = tmp("cli_compare", &format!("placed_{stem}"));
+        let (code, v, err) = run_json(&[
+            "compare",
+            moved.to_str().expect("utf-8"),
+            "--robots",
+            &robot,
+            "--place",
+            "0,0,1.5,0,1.5,360",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert_eq!(code, 0, "{stem}: {err}");
+        assert_eq!(v["placements_tried"], 2, "{stem}");
+        let best = &v["best"];
+        assert_eq!(best["x"].as_f64(), Some(0.0), "{stem}: {best}");
+        let far = &v["cells"][1];
+        if !scene.tasks.is_empty() {
+            assert!(far["why"].is_string(), "{stem}: the far cell fails: {far}");
+        }
+        let dir = tmp("cli_compare", &format!("placed_run_{stem}"));
+        let (code, _, err) = run(&[
+            "run",
+            out.join("best.ron").to_str().expect("utf-8"),
+            "--out",
+            dir.to_str().expect("utf-8"),
+        ]);
+        assert_eq!(code, 0, "{stem}: {err}");
+        let (_, cycle, _, _) = run_totals(&report(&dir));
+        assert_eq!(best["cycle_s"].as_f64(), Some(cycle), "{stem}");
+    }
+}

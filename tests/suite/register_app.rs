@@ -20,6 +20,7 @@ use rpar_markers::{Marker, MarkerState};
 use rpar_planner::{PlanRequest, PlannedPath, Role, SelectCommand, Selection};
 use rpar_robot::{RegisterCommand, Robot, RobotRegistration};
 use rpar_scene::{BenchMarker, CameraConfig, PoseSpec, Scene};
+use rpar_schedule::Notice;
 
 use crate::common::tmp;
 use crate::harness;
@@ -241,7 +242,7 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
     let message = app.world().resource::<Selection>().message.clone();
     assert!(
         message.as_ref().is_some_and(|m| match m {
-            Ok(t) | Err(t) => t.contains("new mount"),
+            Notice::Done(t) | Notice::Failed(t) => t.contains("new mount"),
         }),
         "the selection was re-checked: {message:?}"
     );

@@ -18,7 +18,7 @@ use rpar_planner::{
 use rpar_robot::{
     Jog, JogFrame, JointState, Playback, PlaybackCommand, Robot, SetJoints, Trajectory, VolumeCheck,
 };
-use rpar_schedule::{Methodology, Navigate, Step, Workflow, WorkflowFacts};
+use rpar_schedule::{Methodology, Navigate, Notice, Step, Workflow, WorkflowFacts};
 
 const BASE: u32 = 0;
 const PROBE: u32 = 1;
@@ -202,7 +202,9 @@ fn selections_outside_the_cfv_are_refused_and_inside_accepted() {
     app.update();
     let s = app.world().resource::<Selection>().clone();
     assert!(s.start.is_none());
-    let msg = s.message.expect("a message").expect_err("refused");
+    let Some(Notice::Failed(msg)) = s.message else {
+        panic!("refused: {:?}", s.message);
+    };
     assert!(
         msg.contains("start refused") && msg.contains("CFV"),
         "{msg}"
@@ -233,10 +235,9 @@ fn selections_outside_the_cfv_are_refused_and_inside_accepted() {
     let s = app.world().resource::<Selection>().clone();
     assert!(s.intermediates.is_empty());
     assert!(
+        matches!(&s.message, Some(Notice::Failed(m)) if m.contains("limit")),
+        "{:?}",
         s.message
-            .expect("msg")
-            .expect_err("refused")
-            .contains("limit")
     );
     let facts = app.world().resource::<WorkflowFacts>().clone();
     assert_eq!(facts.configurations, 2);
@@ -635,7 +636,7 @@ fn a_saved_session_loads_back_the_same() {
         .resource::<rpar_schedule::SessionStatus>()
         .clone();
     assert!(
-        matches!(status.message, Some(Ok(_))),
+        matches!(status.message, Some(Notice::Done(_))),
         "{:?}",
         status.message
     );
@@ -697,13 +698,10 @@ fn a_saved_session_loads_back_the_same() {
     app2.world_mut()
         .write_message(rpar_schedule::SessionCommand::Load(bad.clone()));
     app2.update();
-    let msg = app2
-        .world()
-        .resource::<rpar_schedule::SessionStatus>()
-        .message
-        .clone()
-        .expect("message")
-        .expect_err("refused");
+    let status = app2.world().resource::<rpar_schedule::SessionStatus>();
+    let Some(Notice::Failed(msg)) = status.message.clone() else {
+        panic!("refused: {:?}", status.message);
+    };
     assert!(
         msg.contains("bad.ron") && msg.contains("session.step"),
         "{msg}"

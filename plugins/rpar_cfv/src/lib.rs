@@ -26,7 +26,7 @@ use rpar_core::validity::{CheckSettings, Validator};
 use rpar_markers::{Erase, Paint, ProbeAction, ProbeState};
 use rpar_robot::{JointState, Robot, VolumeVerdict};
 use rpar_schedule::convert::vec3;
-use rpar_schedule::{AppSystems, Fact, Job, Step};
+use rpar_schedule::{AppSystems, Fact, Job, Notice, Step};
 
 /// The volume the robot must stay in.
 #[derive(Resource, Debug, Clone, Default)]
@@ -147,7 +147,7 @@ pub struct CfvStatus {
     /// The last finished stroke.
     pub last_stroke: Option<StrokeReport>,
     /// The outcome of the last command (Ok: what was done; Err: what went wrong).
-    pub message: Option<Result<String, String>>,
+    pub message: Option<Notice>,
     /// The last quality numbers, and the sphere count they were measured at.
     pub quality: Option<(usize, CfvQuality)>,
     /// A quality job is running.
@@ -285,7 +285,7 @@ fn paint(
                 }
                 status.stroke = volume.0.open_stroke();
             }
-            Err(e) => status.message = Some(Err(e.to_string())),
+            Err(e) => status.message = Some(Notice::Failed(e.to_string())),
         }
     } else if status.stroke.is_some() {
         status.last_stroke = volume.bypass_change_detection().0.end_stroke();
@@ -310,30 +310,30 @@ fn commands(
         let message = match req {
             CfvCommand::Undo => {
                 if volume.0.undo() {
-                    Ok(format!("undone: {} spheres left", volume.0.len()))
+                    Notice::Done(format!("undone: {} spheres left", volume.0.len()))
                 } else {
-                    Err("nothing to undo".to_string())
+                    Notice::failed("nothing to undo")
                 }
             }
             CfvCommand::Clear => {
                 volume.0.clear();
-                Ok("cleared (undo brings it back)".into())
+                Notice::done("cleared (undo brings it back)")
             }
             CfvCommand::Save(path) => match volume.0.save(path) {
-                Ok(()) => Ok(format!(
+                Ok(()) => Notice::Done(format!(
                     "saved {} spheres to {}",
                     volume.0.len(),
                     path.display()
                 )),
-                Err(e) => Err(e.to_string()),
+                Err(e) => Notice::failed(e),
             },
             CfvCommand::Load(path) => match Cfv::load(path) {
                 Ok(cfv) => {
                     let n = cfv.len();
                     volume.0 = cfv;
-                    Ok(format!("loaded {n} spheres from {}", path.display()))
+                    Notice::Done(format!("loaded {n} spheres from {}", path.display()))
                 }
-                Err(e) => Err(e.to_string()),
+                Err(e) => Notice::failed(e),
             },
             CfvCommand::Measure => {
                 let cfv = volume.0.clone();

@@ -1,97 +1,46 @@
 //! Comparing robots in the window (the paper's "evaluation of various robotic options before
 //! selection"): the candidates ticked in the plan step run the session's own tasks and curves
-//! through `rpar compare` — the same verb, so the same numbers as the command line — as one job
-//! with progress and cancel; the table is kept, and any candidate's planned path can be loaded
-//! to play back over the camera image.
+//! through the runner `rpar compare` uses (`rpar_run::compare`), so the same numbers as the
+//! command line, as one job on the async compute pool with typed progress and cancel; the
+//! table is kept, and any candidate's planned path can be loaded to play back over the camera
+//! image. "Where to bolt it" runs the placement search (`rpar_run::place`) the same way.
 //!
 //! | state | kind | written by |
 //! | --- | --- | --- |
 //! | [`Comparison`] | resource | this plugin, on [`CompareCommand`] messages and its job's outcome |
-//! | [`CompareExe`] | resource | the app (the `rpar` executable that runs the comparison) |
 //!
 //! A comparison starts by asking the app to save the session (`SessionCommand::Save` into
-//! [`Comparison::dir`]), and runs `rpar compare DIR/session.ron --robots … --out DIR` when the
-//! save's `SessionOutcome` comes. Each candidate's line on the child's stderr is its progress.
-//! Cancel kills the child (its own `rpar run` children finish the candidate they are on).
+//! [`Comparison::dir`]); when the save's `SessionOutcome` comes, the job reads the saved scene
+//! with the runner's reader and runs it. Its [`Tally`] is the progress (robots, or cells for a
+//! placement search, and what is running); Cancel stops it at the next plan iteration, and a
+//! cancelled job writes no table or map.
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::path::PathBuf;
+use std::sync::Arc;
 
 use bevy::prelude::*;
+use rpar_run::report::{CompareReport, PlacementReport};
+use rpar_run::{Progress, RunError, Tally};
 use rpar_schedule::{
-    AppSystems, JobKind, JobProgress, Running, SessionCommand, SessionOutcome, cancel_jobs,
+    AppSystems, JobKind, JobProgress, Notice, Running, SessionCommand, SessionOutcome, cancel_jobs,
     poll_jobs,
 };
-use serde_json::Value;
 
-/// The `rpar` executable that runs `rpar compare` (the app's own, `std::env::current_exe`).
-#[derive(Resource, Debug, Clone)]
-pub struct CompareExe(pub PathBuf);
+pub use rpar_run::report::{CompareRow, PlacementCell, RowStatus};
 
-/// One candidate's row of the table (`rpar compare`'s JSON row).
+/// A comparison's table (`compare.json`).
+pub type CompareTable = CompareReport;
+
+/// A placement search's map (`placement.json`).
+pub type PlacementMap = PlacementReport;
+
+/// A running job's progress and the seconds since it started.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CompareRow {
-    /// The robot as given.
-    pub robot: String,
-    /// `ok`, `incomplete`, `unreachable` or `error`.
-    pub status: String,
-    /// Why it is not `ok`: the first unreachable configuration, or the error.
-    pub why: Option<String>,
-    /// Legs found and legs.
-    pub legs: (u64, u64),
-    /// Cycle time (s).
-    pub cycle_s: Option<f64>,
-    /// Gravity effort (J).
-    pub effort: Option<f64>,
-    /// The peak gravity torque's largest share of its joint's limit.
-    pub peak_torque_ratio: Option<f64>,
-    /// Planning time (ms).
-    pub planning_ms: Option<f64>,
-    /// Its `rpar run` folder.
-    pub folder: Option<PathBuf>,
-}
-
-impl CompareRow {
-    fn of(v: &Value) -> Self {
-        let text = |k: &str| v[k].as_str().map(str::to_string);
-        let why = v["unreachable"]
-            .as_array()
-            .and_then(|u| u.first())
-            .map(|u| {
-                format!(
-                    "{} #{}: {}",
-                    u["task"].as_str().unwrap_or(""),
-                    u["configuration"],
-                    u["why"].as_str().unwrap_or("")
-                )
-            })
-            .or_else(|| text("error"));
-        Self {
-            robot: text("robot").unwrap_or_default(),
-            status: text("status").unwrap_or_default(),
-            why,
-            legs: (
-                v["legs_found"].as_u64().unwrap_or(0),
-                v["legs"].as_u64().unwrap_or(0),
-            ),
-            cycle_s: v["cycle_s"].as_f64(),
-            effort: v["effort"].as_f64(),
-            peak_torque_ratio: v["peak_torque_ratio"].as_f64(),
-            planning_ms: v["planning_ms"].as_f64(),
-            folder: text("folder").map(PathBuf::from),
-        }
-    }
-}
-
-/// A finished comparison: every candidate's row and the best (every task, shortest cycle, then
-/// least effort), as `rpar compare` chose it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CompareTable {
-    /// One row per candidate, in the order ticked.
-    pub rows: Vec<CompareRow>,
-    /// The best candidate, if one does every task.
-    pub best: Option<String>,
+pub struct JobStatus {
+    /// Done, in all, of what, and what is running.
+    pub progress: Progress,
+    /// Seconds since the start.
+    pub elapsed: f64,
 }
 
 /// The comparison being made: the candidates ticked, the running job, the last table, and the
@@ -104,16 +53,16 @@ pub struct Comparison {
     pub dir: PathBuf,
     /// The entity of the running job.
     pub running: Option<Entity>,
-    /// While it runs: candidates finished, candidates, seconds since the start.
-    pub progress: Option<(usize, usize, f64)>,
-    /// The last comparison's table, or why it failed.
-    pub table: Option<Result<CompareTable, String>>,
+    /// While it runs: how far it is.
+    pub progress: Option<JobStatus>,
+    /// The last comparison's table (why one failed is in `message`).
+    pub table: Option<CompareTable>,
     /// The candidate whose path is loaded for playback (`None`: the session's own robot).
     pub viewing: Option<String>,
     /// What the last command did.
-    pub message: Option<Result<String, String>>,
-    /// The last placement search's map, or why there is none.
-    pub placement: Option<Result<PlacementMap, String>>,
+    pub message: Option<Notice>,
+    /// The last placement search's map (why one failed is in `message`).
+    pub placement: Option<PlacementMap>,
     /// What runs once the session's save, which it waits for, has come.
     pending: Option<Pending>,
 }
@@ -136,36 +85,6 @@ pub struct PlaceSearch {
     pub step: f64,
     /// Spacing of the yaws tried (degrees).
     pub yaw_step_deg: f64,
-}
-
-/// One cell of a placement map.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlacementCell {
-    /// Centre of the cell in B (m).
-    pub x: f64,
-    /// Centre of the cell in B (m).
-    pub y: f64,
-    /// The best yaw there (degrees) and its cycle time (s), when some yaw does every task.
-    pub best: Option<(f64, f64)>,
-    /// Why no yaw does, otherwise.
-    pub why: Option<String>,
-}
-
-/// A placement search's result, as `rpar compare --place` wrote it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlacementMap {
-    /// The robot.
-    pub robot: String,
-    /// Spacing of the cells (m).
-    pub step: f64,
-    /// Height of the robot's base in B (m): where the map is drawn.
-    pub z: f64,
-    /// Every cell.
-    pub cells: Vec<PlacementCell>,
-    /// The best cell's index.
-    pub best: Option<usize>,
-    /// The scene with the robot bolted at the best cell (`best.ron`).
-    pub best_scene: Option<PathBuf>,
 }
 
 impl Default for Comparison {
@@ -197,6 +116,11 @@ impl Comparison {
     pub fn session_file(&self) -> PathBuf {
         self.dir.join("session.ron")
     }
+
+    /// Where a placement search writes its map and `best.ron`.
+    pub fn place_dir(&self) -> PathBuf {
+        self.dir.join("place")
+    }
 }
 
 /// What the compare panel asks.
@@ -227,16 +151,20 @@ pub enum Found {
 }
 
 /// The job's outcome, or why there is none.
-#[derive(Component, Debug, Clone)]
-pub struct CompareDone(pub Result<Found, String>);
+#[derive(Component, Debug)]
+pub struct CompareDone(pub Result<Found, RunError>);
 
-/// A comparison or a placement search as a kind of job.
+/// A comparison or a placement search as a kind of job; its context is its progress.
 pub struct CompareJob;
 
 impl JobKind for CompareJob {
-    type Outcome = Result<Found, String>;
-    type Context = ();
-    fn write_back(entity: &mut bevy::ecs::system::EntityCommands, (): &(), outcome: Self::Outcome) {
+    type Outcome = Result<Found, RunError>;
+    type Context = Arc<Tally>;
+    fn write_back(
+        entity: &mut bevy::ecs::system::EntityCommands,
+        _: &Arc<Tally>,
+        outcome: Self::Outcome,
+    ) {
         entity.insert(CompareDone(outcome));
     }
 }
@@ -272,21 +200,20 @@ impl Plugin for ComparePlugin {
     }
 }
 
-/// `rpar compare`'s own folder name for a candidate is in its row; this is the file the view
-/// loads: the candidate's scene at the simulate step with its first task's path.
-fn view_scene(folder: &Path) -> Result<PathBuf, String> {
+/// The file the view loads for a candidate: its scene at the simulate step with its first
+/// task's path.
+fn view_scene(folder: &std::path::Path) -> Result<PathBuf, ViewError> {
     let scene = folder.join("scene.ron");
-    let text = std::fs::read_to_string(&scene).map_err(|e| format!("{}: {e}", scene.display()))?;
-    let mut file: rpar_scene::SceneFile =
-        ron::from_str(&text).map_err(|e| format!("{}: {e}", scene.display()))?;
+    let read = rpar_scene::Scene::load(&scene)?;
+    let mut file = read.file;
     let task = file
         .tasks
         .first()
         .map(|t| t.name.clone())
-        .ok_or_else(|| format!("{}: no task to play back", scene.display()))?;
+        .ok_or(ViewError::NoTask(scene))?;
     let path = folder.join(format!("path_{task}.csv"));
     if !path.is_file() {
-        return Err(format!("{}: no planned path", path.display()));
+        return Err(ViewError::NoPath(path));
     }
     file.session = Some(rpar_scene::SessionSpec {
         methodology: rpar_scene::MethodologySpec::ClassI,
@@ -295,11 +222,43 @@ fn view_scene(folder: &Path) -> Result<PathBuf, String> {
         plan_path: Some(path.display().to_string()),
     });
     let out = folder.join("view.ron");
-    let text = ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default())
-        .map_err(|e| format!("cannot write the view: {e}"))?;
-    rpar_core::io::write_atomic(&out, text.as_bytes())
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+    let text = ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default())?;
+    rpar_core::io::write_atomic(&out, text.as_bytes()).map_err(|source| ViewError::Write {
+        path: out.clone(),
+        source,
+    })?;
     Ok(out)
+}
+
+/// Why a candidate's path cannot be played.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    /// Nothing has been compared yet.
+    #[error("compare first")]
+    NotCompared,
+    /// The candidate has no run folder (it did not run).
+    #[error("{0} has no run folder")]
+    NoFolder(String),
+    /// Its scene could not be read.
+    #[error(transparent)]
+    Scene(#[from] rpar_scene::SceneError),
+    /// Its scene has no task.
+    #[error("{}: no task to play back", .0.display())]
+    NoTask(PathBuf),
+    /// Its task has no planned path.
+    #[error("{}: no planned path", .0.display())]
+    NoPath(PathBuf),
+    /// The view's scene could not be written as RON.
+    #[error("cannot write the view: {0}")]
+    Ron(#[from] ron::Error),
+    /// The view's scene could not be saved.
+    #[error("{}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 fn commands(
@@ -318,35 +277,33 @@ fn commands(
                 }
             }
             CompareCommand::Start | CompareCommand::Place(_) => {
-                let (pending, total) = match c {
-                    CompareCommand::Place(p) => (Pending::Place(p.clone()), 0),
-                    _ => (Pending::Compare, cmp.ticked.len()),
+                let pending = match c {
+                    CompareCommand::Place(p) => Pending::Place(p.clone()),
+                    _ => Pending::Compare,
                 };
                 if cmp.running.is_some() || cmp.pending.is_some() {
-                    cmp.message = Some(Err("a comparison is running".into()));
+                    cmp.message = Some(Notice::Failed("a comparison is running".into()));
                 } else if pending == Pending::Compare && cmp.ticked.is_empty() {
-                    cmp.message = Some(Err("tick at least one robot".into()));
+                    cmp.message = Some(Notice::Failed("tick at least one robot".into()));
                 } else if let Err(e) = std::fs::create_dir_all(&cmp.dir) {
-                    cmp.message = Some(Err(format!("{}: {e}", cmp.dir.display())));
+                    cmp.message = Some(Notice::Failed(format!("{}: {e}", cmp.dir.display())));
                 } else {
                     cmp.pending = Some(pending);
-                    cmp.progress = Some((0, total, 0.0));
-                    cmp.message = Some(Ok("saving the session…".into()));
+                    cmp.message = Some(Notice::Done("saving the session…".into()));
                     session.write(SessionCommand::Save(cmp.session_file()));
                 }
             }
             CompareCommand::UseBestPlacement => {
-                match cmp
-                    .placement
-                    .as_ref()
-                    .and_then(|p| p.as_ref().ok())
-                    .and_then(|p| p.best_scene.clone())
-                {
+                match cmp.placement.as_ref().and_then(|p| p.best_scene.clone()) {
                     Some(f) => {
                         session.write(SessionCommand::Load(f));
-                        cmp.message = Some(Ok("the robot is bolted at the best placement".into()));
+                        cmp.message = Some(Notice::Done(
+                            "the robot is bolted at the best placement".into(),
+                        ));
                     }
-                    None => cmp.message = Some(Err("no placement does every task".into())),
+                    None => {
+                        cmp.message = Some(Notice::Failed("no placement does every task".into()));
+                    }
                 }
             }
             CompareCommand::Cancel => {
@@ -358,250 +315,151 @@ fn commands(
                 let file = match which {
                     None => Ok(cmp.session_file()),
                     Some(name) => match &cmp.table {
-                        Some(Ok(t)) => t
-                            .rows
+                        Some(t) => t
+                            .robots
                             .iter()
                             .find(|r| &r.robot == name)
                             .and_then(|r| r.folder.clone())
-                            .ok_or_else(|| format!("{name} has no run folder"))
+                            .ok_or_else(|| ViewError::NoFolder(name.clone()))
                             .and_then(|f| view_scene(&f)),
-                        _ => Err("compare first".into()),
+                        None => Err(ViewError::NotCompared),
                     },
                 };
                 match file {
                     Ok(f) => {
                         session.write(SessionCommand::Load(f));
                         cmp.viewing.clone_from(which);
-                        cmp.message = Some(Ok(match which {
+                        cmp.message = Some(Notice::Done(match which {
                             Some(n) => format!("playing {n}'s path"),
                             None => "back to the session".into(),
                         }));
                     }
-                    Err(e) => cmp.message = Some(Err(e)),
+                    Err(e) => cmp.message = Some(Notice::failed(e)),
                 }
             }
         }
     }
 }
 
-/// Runs `rpar compare` on the saved session, each finished candidate reported as progress;
-/// stops (killing the child) when cancelled.
-fn run_compare(
-    exe: &Path,
-    scene: &Path,
+/// The comparison or placement search of the saved session, in this process.
+fn run_job(
+    scene_file: &std::path::Path,
     what: &Pending,
     robots: &[String],
-    out: &Path,
+    out: PathBuf,
+    tally: &Tally,
     control: &rpar_core::job::JobControl,
-) -> Result<Found, String> {
-    let mut command = Command::new(exe);
-    command.arg("compare").arg(scene).arg("--out").arg(out);
+) -> Result<Found, RunError> {
+    let scene = rpar_run::compare::read_scene(scene_file)?;
+    let name = scene_file.display().to_string();
     match what {
-        Pending::Compare => command.arg("--robots").arg(robots.join(",")),
-        Pending::Place(p) => command
-            .arg("--robots")
-            .arg(&p.robot)
-            .arg("--place")
-            .arg(format!(
-                "{},{},{},{},{},{}",
-                p.area[0], p.area[1], p.area[2], p.area[3], p.step, p.yaw_step_deg
-            )),
-    };
-    let mut child = command
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(|e| format!("{}: {e}", exe.display()))?;
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    let stderr = child.stderr.take();
-    let reader = std::thread::spawn(move || {
-        if let Some(s) = stderr {
-            for line in BufReader::new(s).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        }
-    });
-    let mut done = 0;
-    let mut last_error = String::new();
-    let status = loop {
-        while let Ok(line) = rx.try_recv() {
-            // "rpar compare: NAME STATUS" per candidate, "rpar compare --place: N of M
-            // placements" every ten placements.
-            let placements = line
-                .strip_prefix("rpar compare --place: ")
-                .and_then(|r| r.strip_suffix(" placements"))
-                .and_then(|r| r.split_once(" of "))
-                .and_then(|(n, m)| Some((n.parse::<usize>().ok()?, m.parse::<usize>().ok()?)));
-            let (n, total) = match (placements, line.starts_with("rpar compare: ")) {
-                (Some(p), _) => p,
-                (None, true) => {
-                    done += 1;
-                    (done, robots.len())
-                }
-                (None, false) => {
-                    last_error = line;
-                    continue;
-                }
+        Pending::Compare => {
+            let spec = rpar_run::compare::CompareSpec {
+                robots: robots.to_vec(),
+                tip: None,
+                mount: None,
+                out,
             };
-            control.report(&rpar_core::job::Progress {
-                iteration: n,
-                best: total as f64,
-                phase: "compare",
-                values: Vec::new(),
-            });
+            rpar_run::compare::compare(&name, &scene, &spec, tally, control).map(Found::Table)
         }
-        if control.cancelled() {
-            let _ = child.kill();
-            let _ = child.wait();
-            return Err("cancelled".into());
+        Pending::Place(p) => {
+            let grid = rpar_run::place::Grid {
+                x0: p.area[0].min(p.area[2]),
+                y0: p.area[1].min(p.area[3]),
+                x1: p.area[0].max(p.area[2]),
+                y1: p.area[1].max(p.area[3]),
+                step: p.step,
+                yaw_step: p.yaw_step_deg,
+            };
+            let base = rpar_run::compare::task_in_tool_poses(&scene);
+            let (file, robot) = rpar_run::compare::with_robot(&p.robot, None, &base, None);
+            let robot = robot?;
+            rpar_run::place::search(&robot, &p.robot, &scene, &file, &grid, &out, tally, control)
+                .map(Found::Placement)
         }
-        match child.try_wait() {
-            Ok(Some(s)) => break s,
-            Ok(None) => std::thread::sleep(std::time::Duration::from_millis(20)),
-            Err(e) => return Err(e.to_string()),
-        }
-    };
-    let _ = reader.join();
-    let file = match what {
-        Pending::Compare => "compare.json",
-        Pending::Place(_) => "placement.json",
-    };
-    let json = out.join(file);
-    let text = std::fs::read_to_string(&json)
-        .map_err(|_| format!("rpar compare failed ({status}): {last_error}"))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))?;
-    Ok(match what {
-        Pending::Compare => Found::Table(CompareTable {
-            rows: v["robots"]
-                .as_array()
-                .map(|rows| rows.iter().map(CompareRow::of).collect())
-                .unwrap_or_default(),
-            best: v["best"].as_str().map(str::to_string),
-        }),
-        Pending::Place(p) => Found::Placement(placement_map(&v, p, out)),
-    })
-}
-
-/// `placement.json` as a map, drawn at the height of the best scene's mount.
-fn placement_map(v: &Value, p: &PlaceSearch, out: &Path) -> PlacementMap {
-    let cells: Vec<PlacementCell> = v["cells"]
-        .as_array()
-        .map(|cells| {
-            cells
-                .iter()
-                .map(|c| PlacementCell {
-                    x: c["x"].as_f64().unwrap_or(0.0),
-                    y: c["y"].as_f64().unwrap_or(0.0),
-                    best: c["yaw_deg"].as_f64().zip(c["cycle_s"].as_f64()),
-                    why: c["why"].as_str().map(str::to_string),
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    let b = &v["best"];
-    let best = cells.iter().position(|c| {
-        Some(c.x) == b["x"].as_f64() && Some(c.y) == b["y"].as_f64() && c.best.is_some()
-    });
-    let scene = out.join("best.ron");
-    let z = std::fs::read_to_string(&scene)
-        .ok()
-        .and_then(|t| ron::from_str::<rpar_scene::SceneFile>(&t).ok())
-        .and_then(|f| f.robot.mount.map(|m| m.xyz[2]))
-        .unwrap_or(0.0);
-    PlacementMap {
-        robot: p.robot.clone(),
-        step: p.step,
-        z,
-        cells,
-        best,
-        best_scene: scene.is_file().then_some(scene),
     }
 }
 
 fn start_after_save(
     mut outcomes: MessageReader<SessionOutcome>,
     mut cmp: ResMut<Comparison>,
-    exe: Option<Res<CompareExe>>,
     mut cmd: Commands,
 ) {
     for SessionOutcome(result) in outcomes.read() {
         let Some(what) = cmp.pending.take() else {
             continue;
         };
-        let Some(exe) = exe.as_ref() else {
-            cmp.message = Some(Err("no rpar executable to run the comparison".into()));
-            continue;
-        };
-        if let Err(e) = result {
-            cmp.message = Some(Err(format!("the session could not be saved: {e}")));
+        if let Notice::Failed(e) = result {
+            cmp.message = Some(Notice::Failed(format!(
+                "the session could not be saved: {e}"
+            )));
             continue;
         }
         let out = match &what {
             Pending::Compare => cmp.dir.clone(),
-            Pending::Place(_) => cmp.dir.join("place"),
+            Pending::Place(_) => cmp.place_dir(),
         };
-        cmp.message = Some(Ok(match &what {
+        cmp.message = Some(Notice::Done(match &what {
             Pending::Compare => format!("comparing {}…", cmp.ticked.join(", ")),
             Pending::Place(p) => format!("searching where to bolt {}…", p.robot),
         }));
-        let (exe, scene, robots) = (exe.0.clone(), cmp.session_file(), cmp.ticked.clone());
-        let job = Running::<CompareJob>::start((), move |control| {
-            run_compare(&exe, &scene, &what, &robots, &out, control)
+        let (scene, robots) = (cmp.session_file(), cmp.ticked.clone());
+        let tally = Arc::new(Tally::default());
+        let watched = tally.clone();
+        let job = Running::<CompareJob>::start(tally, move |control| {
+            run_job(&scene, &what, &robots, out, &watched, control)
         });
+        cmp.progress = None;
         cmp.running = Some(cmd.spawn(job).id());
     }
 }
 
-/// The job's progress (the candidates done) and its table, into [`Comparison`].
+/// The job's progress (its tally) and its outcome, into [`Comparison`].
 fn collect(
     mut cmp: ResMut<Comparison>,
-    jobs: Query<(Entity, Option<&JobProgress>, Option<&CompareDone>)>,
+    jobs: Query<(
+        Option<&Running<CompareJob>>,
+        Option<&JobProgress>,
+        Option<&CompareDone>,
+    )>,
     mut cmd: Commands,
 ) {
     let Some(e) = cmp.running else {
         return;
     };
-    let Ok((_, progress, done)) = jobs.get(e) else {
+    let Ok((running, progress, done)) = jobs.get(e) else {
         return;
     };
     if let Some(CompareDone(result)) = done {
         cmp.message = Some(match result {
-            Ok(Found::Table(t)) => Ok(format!(
+            Ok(Found::Table(t)) => Notice::Done(format!(
                 "compared {} robots; best: {}",
-                t.rows.len(),
+                t.robots.len(),
                 t.best.as_deref().unwrap_or("none does every task")
             )),
-            Ok(Found::Placement(m)) => Ok(match m.best.map(|b| &m.cells[b]) {
-                Some(c) => format!(
+            Ok(Found::Placement(m)) => Notice::Done(match m.best {
+                Some(b) => format!(
                     "{}: best at ({:.2}, {:.2}) m, yaw {:.0}°, {:.2} s",
-                    m.robot,
-                    c.x,
-                    c.y,
-                    c.best.map_or(0.0, |b| b.0),
-                    c.best.map_or(0.0, |b| b.1)
+                    m.robot, b.x, b.y, b.yaw_deg, b.cycle_s
                 ),
                 None => format!("{}: no placement does every task", m.robot),
             }),
-            Err(e) => Err(e.clone()),
+            Err(e) => Notice::failed(e),
         });
         match result {
-            Ok(Found::Table(t)) => cmp.table = Some(Ok(t.clone())),
-            Ok(Found::Placement(m)) => cmp.placement = Some(Ok(m.clone())),
+            Ok(Found::Table(t)) => cmp.table = Some(t.clone()),
+            Ok(Found::Placement(m)) => cmp.placement = Some(m.clone()),
             // The message says why.
             Err(_) => {}
         }
         cmp.running = None;
         cmp.progress = None;
         cmd.entity(e).despawn();
-    } else if let Some(p) = progress {
-        let total = if p.best > 0.0 {
-            p.best as usize
-        } else {
-            cmp.progress.map_or(0, |x| x.1)
-        };
-        let now = Some((p.iteration, total, p.elapsed));
+    } else if let Some(r) = running {
+        let now = Some(JobStatus {
+            progress: r.context().snapshot(),
+            elapsed: progress.map_or(0.0, |p| p.elapsed),
+        });
         if cmp.progress != now {
             cmp.progress = now;
         }
@@ -612,27 +470,28 @@ fn collect(
 /// the shortest cycle, through yellow, to red for the longest; dark red where no yaw does every
 /// task), the best outlined in white, and the best yaw as a line from its centre.
 fn draw_placement(cmp: Res<Comparison>, mut gizmos: Gizmos) {
-    let Some(Ok(map)) = &cmp.placement else {
+    let Some(map) = &cmp.placement else {
         return;
     };
     let times: Vec<f64> = map
         .cells
         .iter()
-        .filter_map(|c| c.best.map(|b| b.1))
+        .filter_map(|c| c.best().map(|b| b.1))
         .collect();
     let (lo, hi) = times
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &t| {
             (a.min(t), b.max(t))
         });
-    let half = 0.45 * map.step;
+    let step = map.grid.step;
+    let half = 0.45 * step;
     let z = map.z + 0.002;
     let square = |x: f64, y: f64, h: f64| {
         [(-h, -h), (h, -h), (h, h), (-h, h), (-h, -h)]
             .map(|(dx, dy)| Vec3::new((x + dx) as f32, (y + dy) as f32, z as f32))
     };
     for (i, c) in map.cells.iter().enumerate() {
-        let color = match c.best {
+        let color = match c.best() {
             Some((_, t)) => {
                 let u = if hi > lo {
                     ((t - lo) / (hi - lo)) as f32
@@ -653,9 +512,9 @@ fn draw_placement(cmp: Res<Comparison>, mut gizmos: Gizmos) {
                 color,
             );
         }
-        if map.best == Some(i) {
-            gizmos.linestrip(square(c.x, c.y, 0.5 * map.step), Color::WHITE);
-            if let Some((yaw, _)) = c.best {
+        if map.best_cell == Some(i) {
+            gizmos.linestrip(square(c.x, c.y, 0.5 * step), Color::WHITE);
+            if let Some((yaw, _)) = c.best() {
                 let (s, co) = yaw.to_radians().sin_cos();
                 gizmos.line(
                     Vec3::new(c.x as f32, c.y as f32, z as f32),

@@ -165,6 +165,22 @@ pub fn path_effort(robot: &RobotModel, waypoints: &[Joints]) -> Effort {
     e
 }
 
+/// The cumulative gravity effort at each sample of a path through `q` (J): 0 at the first, then
+/// the running sum of [`segment_effort`] over the segments, so that its last value is the
+/// path's [`Effort::effort`] up to the order of additions. The one curve of effort against
+/// time: the window's playback plots and the runner's joint-profile plots both draw it.
+pub fn cumulative_effort(robot: &RobotModel, q: &[Joints]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(q.len());
+    let mut acc = 0.0;
+    for (i, qi) in q.iter().enumerate() {
+        if i > 0 {
+            acc += segment_effort(robot, &q[i - 1], qi);
+        }
+        out.push(acc);
+    }
+    out
+}
+
 /// The gravity effort of one straight joint-space segment `a → b`, `Σ_j |τ_g,j(q̄)·Δq_j|` (J).
 ///
 /// The beam search costs every candidate move with it, most of them moves of one joint. Only

@@ -17,7 +17,7 @@ use rpar_core::pose::Pose;
 use rpar_markers::{ProbeAction, ProbeState, Record};
 use rpar_robot::{PlaybackCommand, Robot, Trajectory};
 use rpar_schedule::convert::vec3;
-use rpar_schedule::{CancelJob, Fact, JobProgress, Step};
+use rpar_schedule::{CancelJob, Fact, JobProgress, Notice, Step};
 
 use crate::{
     CurveFailed, FollowJob, FollowRequest, FollowedPath, LearnJob, LearnRequest, LearnedPath,
@@ -41,7 +41,7 @@ pub struct Demonstrations {
     /// Polyline points picked along the curve, start to end.
     pub polyline: Vec<Vector3<f64>>,
     /// The last outcome (Ok: done; Err: refused).
-    pub message: Option<Result<String, String>>,
+    pub message: Option<Notice>,
     next_id: u32,
 }
 
@@ -230,14 +230,14 @@ pub(crate) fn demo_commands(
             (DemoCommand::Accept, Some((e, t))) => {
                 commands.entity(e).despawn();
                 if t.points.len() < MIN_TRACE_POINTS {
-                    Err(format!(
+                    Notice::Failed(format!(
                         "the trace has {} points; a demonstration needs {MIN_TRACE_POINTS} (move the probe along the curve while recording)",
                         t.points.len()
                     ))
                 } else {
                     let n = t.points.len();
                     demos.push(t.points.clone());
-                    Ok(format!(
+                    Notice::Done(format!(
                         "demonstration {} accepted ({n} points)",
                         demos.demos.len()
                     ))
@@ -245,23 +245,23 @@ pub(crate) fn demo_commands(
             }
             (DemoCommand::Reject, Some((e, _))) => {
                 commands.entity(e).despawn();
-                Ok("trace rejected".into())
+                Notice::Done("trace rejected".into())
             }
             (DemoCommand::Accept | DemoCommand::Reject, None) => {
-                Err("there is no finished trace: hold Space and trace the curve".into())
+                Notice::Failed("there is no finished trace: hold Space and trace the curve".into())
             }
             (DemoCommand::Remove(i), _) => {
                 if *i < demos.demos.len() {
                     demos.demos.remove(*i);
-                    Ok(format!("demonstration {} removed", i + 1))
+                    Notice::Done(format!("demonstration {} removed", i + 1))
                 } else {
-                    Err(format!("there is no demonstration {}", i + 1))
+                    Notice::Failed(format!("there is no demonstration {}", i + 1))
                 }
             }
             (DemoCommand::Clear, _) => {
                 demos.demos.clear();
                 demos.polyline.clear();
-                Ok("demonstrations cleared".into())
+                Notice::Done("demonstrations cleared".into())
             }
         });
     }
@@ -289,7 +289,7 @@ pub(crate) fn curve_commands(
     for req in requests.read() {
         let state = current.entity.and_then(|e| curves.get(e).ok());
         let refuse = |demos: &mut Demonstrations, why: &str| {
-            demos.message = Some(Err(why.to_string()));
+            demos.message = Some(Notice::Failed(why.to_string()));
         };
         match req {
             CurveCommand::Learn => {
@@ -319,7 +319,7 @@ pub(crate) fn curve_commands(
                     continue;
                 }
                 current.orientation = Some(tip);
-                demos.message = Some(Ok("start orientation set".into()));
+                demos.message = Some(Notice::Done("start orientation set".into()));
             }
             CurveCommand::Follow => {
                 let (Some(e), Some(tip)) = (current.entity, current.orientation) else {

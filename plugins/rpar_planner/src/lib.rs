@@ -23,7 +23,7 @@ use rpar_core::plan::{PlanError, TaskPlan, TaskSettings, plan_task};
 use rpar_core::robot::{Joints, RobotModel};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_robot::{JointState, PlaybackCommand, Robot, Trajectory};
-use rpar_schedule::{AppSystems, Fact, JobKind, Running, Step, cancel_jobs, poll_jobs};
+use rpar_schedule::{AppSystems, Fact, JobKind, Notice, Running, Step, cancel_jobs, poll_jobs};
 pub use rpar_schedule::{CancelJob, JobProgress};
 
 /// Plan a Class I task: start, intermediate configurations, goal.
@@ -191,7 +191,7 @@ pub struct Selection {
     /// The goal.
     pub goal: Option<Joints>,
     /// Why the last selection was refused, or what it took.
-    pub message: Option<Result<String, String>>,
+    pub message: Option<Notice>,
 }
 
 impl Selection {
@@ -342,12 +342,11 @@ fn recheck_on_new_mount(
         lost.push("the planned path (plan again)".into());
     }
     selection.message = Some(if lost.is_empty() {
-        Ok(
-            "on the new mount every selected configuration and the plan are still inside the CFV"
-                .into(),
+        Notice::done(
+            "on the new mount every selected configuration and the plan are still inside the CFV",
         )
     } else {
-        Err(format!(
+        Notice::Failed(format!(
             "on the new mount these are no longer inside the CFV: {}",
             lost.join("; ")
         ))
@@ -375,14 +374,14 @@ fn select(
             SelectCommand::TakeCurrent(role) => match robots.iter().next() {
                 Some((_, j)) => (role, j.q),
                 None => {
-                    selection.message = Some(Err("there is no robot".into()));
+                    selection.message = Some(Notice::Failed("there is no robot".into()));
                     continue;
                 }
             },
             SelectCommand::Take(role, q) => (role, q),
         };
         let Some((robot, _)) = robots.iter().next() else {
-            selection.message = Some(Err("there is no robot".into()));
+            selection.message = Some(Notice::Failed("there is no robot".into()));
             continue;
         };
         let verdict = match volume.as_deref() {
@@ -398,7 +397,7 @@ fn select(
             Role::Goal => "goal",
         };
         match verdict {
-            Err(why) => selection.message = Some(Err(format!("{name} refused: {why}"))),
+            Err(why) => selection.message = Some(Notice::Failed(format!("{name} refused: {why}"))),
             Ok(()) => {
                 match role {
                     Role::Start => selection.start = Some(q),
@@ -406,7 +405,7 @@ fn select(
                     Role::Goal => selection.goal = Some(q),
                 }
                 let deg = q.map(f64::to_degrees);
-                selection.message = Some(Ok(format!(
+                selection.message = Some(Notice::Done(format!(
                     "{name} set: [{:.1}, {:.1}, {:.1}, {:.1}, {:.1}, {:.1}]°",
                     deg[0], deg[1], deg[2], deg[3], deg[4], deg[5]
                 )));
@@ -432,11 +431,12 @@ fn plan_commands(
             }
             PlanCommand::Start => {
                 let Some(configurations) = selection.configurations() else {
-                    selection.message = Some(Err("select a start and a goal first".into()));
+                    selection.message =
+                        Some(Notice::Failed("select a start and a goal first".into()));
                     continue;
                 };
                 if let Err(e) = settings.0.check() {
-                    selection.message = Some(Err(format!("planner settings: {e}")));
+                    selection.message = Some(Notice::Failed(format!("planner settings: {e}")));
                     continue;
                 }
                 if let Some(old) = current.0.take() {

@@ -38,14 +38,7 @@ impl Trajectory {
             .map(|q| vec3(&robot.fk(q).translation.vector))
             .collect();
         let torque: Vec<Joints> = q.iter().map(|q| robot.gravity_torque(q)).collect();
-        let mut effort = Vec::with_capacity(q.len());
-        let mut acc = 0.0;
-        for i in 0..q.len() {
-            if i > 0 {
-                acc += rpar_core::dynamics::segment_effort(robot, &q[i - 1], &q[i]);
-            }
-            effort.push(acc);
-        }
+        let effort = rpar_core::dynamics::cumulative_effort(robot, q);
         Some(Self {
             name: name.into(),
             t: t.to_vec(),

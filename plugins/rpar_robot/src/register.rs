@@ -6,9 +6,12 @@
 use bevy::prelude::*;
 use rpar_core::pose::{Pose, distance};
 use rpar_core::register::{
-    Pair, RegisterSettings, Registration, format_pairs_csv, parse_pairs_csv, register_pairs,
+    Pair, RegisterError, RegisterSettings, Registration, format_pairs_csv, parse_pairs_csv,
+    register_pairs,
 };
 use rpar_core::robot::Joints;
+
+use rpar_schedule::Notice;
 
 use crate::{JointState, Robot};
 
@@ -22,13 +25,13 @@ pub struct RobotRegistration {
     /// Pairs in the order they were recorded.
     pub pairs: Vec<RecordedPair>,
     /// The last solve, or why it failed.
-    pub result: Option<Result<Registration, String>>,
+    pub result: Option<Result<Registration, RegisterError>>,
     /// The registration whose mount the robot stands on, if one was accepted.
     pub accepted: Option<Registration>,
     /// The robot's mount before the first accepted registration.
     pub previous_mount: Option<Pose>,
     /// What the last command did.
-    pub message: Option<Result<String, String>>,
+    pub message: Option<Notice>,
     /// The registration the loaded scene records (its pairs are not in the scene).
     pub recorded: Option<RecordedRegistration>,
 }
@@ -91,22 +94,60 @@ fn flange_pose(robot: &Robot, q: &Joints) -> Pose {
 
 /// The pairs of a pairs CSV, each row's joints inside the robot's limits; or what is wrong, with
 /// the file and line. Nothing changes when any row is wrong.
-fn load_pairs(robot: &Robot, path: &std::path::Path) -> Result<Vec<RecordedPair>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn load_pairs(robot: &Robot, path: &std::path::Path) -> Result<Vec<RecordedPair>, PairsError> {
     let name = path.display().to_string();
-    let rows = parse_pairs_csv(&text, &name, robot.model.dof()).map_err(|e| e.to_string())?;
+    let text = std::fs::read_to_string(path).map_err(|e| PairsError::Read {
+        path: name.clone(),
+        source: e,
+    })?;
+    let rows = parse_pairs_csv(&text, &name, robot.model.dof())?;
     rows.into_iter()
         .map(|(line, p)| {
             if robot.model.within_limits(&p.q, 1e-9) {
                 Ok(p)
             } else {
-                Err(format!(
-                    "{name}:{line}: the joints are outside {}'s limits",
-                    robot.model.name
-                ))
+                Err(PairsError::OutsideLimits {
+                    path: name.clone(),
+                    line,
+                    robot: robot.model.name.clone(),
+                })
             }
         })
         .collect()
+}
+
+/// Why a pairs file could not be loaded or saved.
+#[derive(Debug, thiserror::Error)]
+pub enum PairsError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A row is malformed.
+    #[error(transparent)]
+    Csv(#[from] rpar_core::io::CsvError),
+    /// A row's joints are outside the robot's limits.
+    #[error("{path}:{line}: the joints are outside {robot}'s limits")]
+    OutsideLimits {
+        /// The file.
+        path: String,
+        /// The row's line.
+        line: usize,
+        /// The robot.
+        robot: String,
+    },
+    /// The file could not be written.
+    #[error("{path}: {source}")]
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 /// Applies [`RegisterCommand`]s.
@@ -117,13 +158,13 @@ pub(crate) fn registration(
 ) {
     for c in commands.read() {
         let Some((mut robot, mut joints)) = robots.iter_mut().next() else {
-            reg.message = Some(Err("there is no robot".into()));
+            reg.message = Some(Notice::Failed("there is no robot".into()));
             continue;
         };
         match c {
             RegisterCommand::Record { q, observed } => {
                 if q.len() != robot.model.dof() || !robot.model.within_limits(q, 1e-9) {
-                    reg.message = Some(Err(format!(
+                    reg.message = Some(Notice::Failed(format!(
                         "pair refused: the joints must be {} values inside {}'s limits",
                         robot.model.dof(),
                         robot.model.name
@@ -135,13 +176,13 @@ pub(crate) fn registration(
                     observed: *observed,
                 });
                 reg.result = None;
-                reg.message = Some(Ok(format!("pair {} recorded", reg.pairs.len())));
+                reg.message = Some(Notice::Done(format!("pair {} recorded", reg.pairs.len())));
             }
             RegisterCommand::Drop(i) => {
                 if *i < reg.pairs.len() {
                     reg.pairs.remove(*i);
                     reg.result = None;
-                    reg.message = Some(Ok(format!("pair {} dropped", i + 1)));
+                    reg.message = Some(Notice::Done(format!("pair {} dropped", i + 1)));
                 }
             }
             RegisterCommand::Solve => {
@@ -155,17 +196,17 @@ pub(crate) fn registration(
                     .collect();
                 let r = register_pairs(&pairs, &RegisterSettings::default());
                 reg.message = Some(match &r {
-                    Ok(s) => Ok(format!(
+                    Ok(s) => Notice::Done(format!(
                         "solved: {:.2} mm, {:.3}° RMS; mount ±{:.2} mm, ±{:.3}° (1σ)",
                         s.rms_mm, s.rms_deg, s.sigma_mm, s.sigma_deg
                     )),
-                    Err(e) => Err(e.to_string()),
+                    Err(e) => Notice::failed(e),
                 });
-                reg.result = Some(r.map_err(|e| e.to_string()));
+                reg.result = Some(r);
             }
             RegisterCommand::Accept => {
                 let Some(Ok(solved)) = reg.result.clone() else {
-                    reg.message = Some(Err("solve first".into()));
+                    reg.message = Some(Notice::Failed("solve first".into()));
                     continue;
                 };
                 let before = robot.model.mount;
@@ -176,7 +217,7 @@ pub(crate) fn registration(
                 // The links follow the new mount.
                 joints.set_changed();
                 let (dp, da) = distance(&before, &solved.mount);
-                reg.message = Some(Ok(format!(
+                reg.message = Some(Notice::Done(format!(
                     "the robot now stands where the real one does: moved {:.1} mm and {:.2}°",
                     dp * 1e3,
                     da.to_degrees()
@@ -205,18 +246,21 @@ pub(crate) fn registration(
                         );
                         reg.pairs = pairs;
                         reg.result = None;
-                        Ok(msg)
+                        Notice::Done(msg)
                     }
-                    Err(e) => Err(e),
+                    Err(e) => Notice::failed(e),
                 });
             }
             RegisterCommand::Save(path) => {
                 let text = format_pairs_csv(robot.model.dof(), &reg.pairs);
-                reg.message = Some(
+                reg.message = Some(Notice::of(
                     rpar_core::io::write_atomic(path, text.as_bytes())
                         .map(|()| format!("{} pairs saved to {}", reg.pairs.len(), path.display()))
-                        .map_err(|e| format!("{}: {e}", path.display())),
-                );
+                        .map_err(|e| PairsError::Write {
+                            path: path.display().to_string(),
+                            source: e,
+                        }),
+                ));
             }
         }
     }

@@ -794,9 +794,36 @@ fn joints_deg(robot: &RobotModel, d: &[f64]) -> Result<Joints, ConfigError> {
     Ok(q)
 }
 
+/// How a scene is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// Resolve each task's configurations to joints of the scene's robot (a pose it cannot
+    /// reach is an error naming the configuration). Off, the tasks are checked (names, counts,
+    /// settings) but [`Scene::tasks`] is left empty: the reading of a scene whose own robot
+    /// cannot do its tasks, for the comparison of other robots and the placement search.
+    pub resolve_tasks: bool,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        Self {
+            resolve_tasks: true,
+        }
+    }
+}
+
 impl Scene {
     /// Parses scene text; `path` names the file in errors and anchors relative paths.
     pub fn from_str(text: &str, path: &Path) -> Result<Self, SceneError> {
+        Self::from_str_with(text, path, ReadOptions::default())
+    }
+
+    /// [`Scene::from_str`] with the options given.
+    pub fn from_str_with(
+        text: &str,
+        path: &Path,
+        options: ReadOptions,
+    ) -> Result<Self, SceneError> {
         let file: SceneFile = rpar_core::io::from_ron(text, path, SCENE_EXAMPLE)?;
         if file.version != SCENE_VERSION {
             return Err(SceneError::Version {
@@ -811,17 +838,24 @@ impl Scene {
         let reader = Reader {
             path: path.to_path_buf(),
             dir,
+            options,
         };
         reader.read(file)
     }
 
     /// Loads a scene file.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
+        Self::load_with(path, ReadOptions::default())
+    }
+
+    /// Loads a scene file with the options given: the one reading of a scene file, which every
+    /// verb and the window use.
+    pub fn load_with(path: &Path, options: ReadOptions) -> Result<Self, SceneError> {
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_str(&text, path)
+        Self::from_str_with(&text, path, options)
     }
 }
 
@@ -829,6 +863,7 @@ impl Scene {
 struct Reader {
     path: PathBuf,
     dir: PathBuf,
+    options: ReadOptions,
 }
 
 impl Reader {
@@ -967,6 +1002,9 @@ impl Reader {
             t.settings
                 .check()
                 .map_err(|e| self.invalid(format!("{field}.settings"), e))?;
+            if !self.options.resolve_tasks {
+                continue;
+            }
             let mut qs: Vec<Joints> = Vec::new();
             for (j, c) in t.configurations.iter().enumerate() {
                 let seed = qs.last().copied().unwrap_or(*start);

@@ -12,10 +12,12 @@ use bevy::prelude::*;
 
 pub mod convert;
 pub mod jobs;
+pub mod notice;
 pub mod testing;
 pub mod workflow;
 
 pub use jobs::{CancelJob, Job, JobKind, JobProgress, Running, cancel_jobs, poll_jobs};
+pub use notice::Notice;
 pub use workflow::{
     Fact, Methodology, Navigate, SessionCommand, SessionOutcome, SessionStatus, Step, Workflow,
     WorkflowFacts, WorkflowPlugin, WorkflowSystems,

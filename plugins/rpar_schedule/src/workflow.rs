@@ -5,6 +5,7 @@
 //! against [`WorkflowFacts`], which the plugins keep up to date, and a refused move says why in
 //! [`Workflow::message`].
 
+use crate::Notice;
 use bevy::prelude::*;
 
 /// A step of a methodology.
@@ -398,11 +399,11 @@ pub enum SessionCommand {
 /// How a [`SessionCommand`] went, sent by the app that carried it out: Ok with what was written
 /// or read, Err with what went wrong.
 #[derive(Message, Debug, Clone, PartialEq)]
-pub struct SessionOutcome(pub Result<String, String>);
+pub struct SessionOutcome(pub Notice);
 
 /// The outcome of the last [`SessionCommand`], kept by the workflow plugin.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct SessionStatus {
     /// Ok: what was written or read; Err: what went wrong.
-    pub message: Option<Result<String, String>>,
+    pub message: Option<Notice>,
 }

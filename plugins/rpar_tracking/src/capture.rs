@@ -61,15 +61,17 @@ impl CaptureRequest {
     }
 
     /// The request the helper's arguments make.
-    pub fn parse(args: &[String]) -> Result<Self, String> {
-        let usage = "expected `camera DEVICE WIDTH HEIGHT FPS` or `video PATH`";
+    pub fn parse(args: &[String]) -> Result<Self, RequestError> {
         match args {
             [kind, device, w, h, fps] if kind == "camera" => {
-                let num = |s: &str, what: &str| {
+                let num = |s: &str, what: &'static str| {
                     s.parse::<f64>()
                         .ok()
                         .filter(|v| v.is_finite() && *v > 0.0)
-                        .ok_or_else(|| format!("{what} `{s}`: expected a positive number"))
+                        .ok_or_else(|| RequestError::NotPositive {
+                            what,
+                            found: s.to_string(),
+                        })
                 };
                 Ok(Self::Camera {
                     device: device.clone(),
@@ -79,9 +81,70 @@ impl CaptureRequest {
                 })
             }
             [kind, path] if kind == "video" => Ok(Self::Video(path.clone())),
-            _ => Err(format!("rpar-capture: {usage}")),
+            _ => Err(RequestError::Usage),
         }
     }
+}
+
+/// Why the helper's arguments make no request.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RequestError {
+    /// Neither form.
+    #[error("rpar-capture: expected `camera DEVICE WIDTH HEIGHT FPS` or `video PATH`")]
+    Usage,
+    /// A size or rate that is not a positive number.
+    #[error("{what} `{found}`: expected a positive number")]
+    NotPositive {
+        /// Which argument.
+        what: &'static str,
+        /// What it was.
+        found: String,
+    },
+}
+
+/// Why the frame stream cannot be read on.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StreamError {
+    /// Reading failed.
+    #[error("{0}")]
+    Read(String),
+    /// The stream ended inside a message.
+    #[error("a message cut short: {0}")]
+    CutShort(String),
+    /// A message longer than any frame.
+    #[error("a message of {0} bytes (at most {MAX_MESSAGE})")]
+    TooLong(usize),
+    /// A frame whose pixels do not fill its size.
+    #[error("a frame of {rows} × {cols} × {channels} with {bytes} bytes of pixels")]
+    BadFrame {
+        /// Rows.
+        rows: u32,
+        /// Columns.
+        cols: u32,
+        /// Channels.
+        channels: u32,
+        /// Bytes of pixels.
+        bytes: usize,
+    },
+    /// A message of no kind the stream has.
+    #[error("a message tagged {tag:?} of {len} bytes (expected H, F, E or Z)")]
+    BadTag {
+        /// The tag.
+        tag: char,
+        /// Its length.
+        len: usize,
+    },
+}
+
+/// Why the source cannot be opened, in words for the user.
+#[derive(Debug, thiserror::Error)]
+enum OpenError {
+    #[error("OpenCV: {0}")]
+    OpenCv(#[from] opencv::Error),
+    #[error("cannot open the camera (is it connected, and readable by this user?)")]
+    Camera,
+    #[error("cannot decode this video")]
+    Video,
 }
 
 /// One message of the stream.
@@ -164,24 +227,24 @@ impl Message {
     }
 
     /// Reads the next message; `Ok(None)` when the stream ends before one begins.
-    pub fn read_from(input: &mut dyn Read) -> Result<Option<Self>, String> {
+    pub fn read_from(input: &mut dyn Read) -> Result<Option<Self>, StreamError> {
         let mut head = [0u8; 5];
         match input.read_exact(&mut head[..1]) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(None),
-            Err(e) => return Err(e.to_string()),
+            Err(e) => return Err(StreamError::Read(e.to_string())),
         }
         input
             .read_exact(&mut head[1..])
-            .map_err(|e| format!("a message cut short: {e}"))?;
+            .map_err(|e| StreamError::CutShort(e.to_string()))?;
         let len = u32::from_le_bytes([head[1], head[2], head[3], head[4]]) as usize;
         if len > MAX_MESSAGE {
-            return Err(format!("a message of {len} bytes (at most {MAX_MESSAGE})"));
+            return Err(StreamError::TooLong(len));
         }
         let mut body = vec![0u8; len];
         input
             .read_exact(&mut body)
-            .map_err(|e| format!("a message cut short: {e}"))?;
+            .map_err(|e| StreamError::CutShort(e.to_string()))?;
         let u32_at = |b: &[u8], i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
         match head[0] {
             b'H' if len == 16 => Ok(Some(Self::Header {
@@ -195,10 +258,12 @@ impl Message {
                 let (rows, cols, channels) = (u32_at(&body, 0), u32_at(&body, 4), u32_at(&body, 8));
                 let want = rows as usize * cols as usize * channels as usize;
                 if want != len - 12 || !matches!(channels, 1 | 3 | 4) {
-                    return Err(format!(
-                        "a frame of {rows} × {cols} × {channels} with {} bytes of pixels",
-                        len - 12
-                    ));
+                    return Err(StreamError::BadFrame {
+                        rows,
+                        cols,
+                        channels,
+                        bytes: len - 12,
+                    });
                 }
                 body.drain(..12);
                 Ok(Some(Self::Frame {
@@ -212,10 +277,10 @@ impl Message {
                 String::from_utf8_lossy(&body).into_owned(),
             ))),
             b'Z' if len == 0 => Ok(Some(Self::End)),
-            t => Err(format!(
-                "a message tagged {:?} of {len} bytes (expected H, F, E or Z)",
-                char::from(t)
-            )),
+            t => Err(StreamError::BadTag {
+                tag: char::from(t),
+                len,
+            }),
         }
     }
 
@@ -255,7 +320,7 @@ impl Message {
 pub fn serve(request: &CaptureRequest, out: &mut dyn Write) -> std::io::Result<()> {
     let mut cap = match open(request) {
         Ok(cap) => cap,
-        Err(message) => return finish(out, Message::Error(message)),
+        Err(e) => return finish(out, Message::Error(e.to_string())),
     };
     let size = |cap: &VideoCapture| -> opencv::Result<Message> {
         Ok(Message::Header {
@@ -290,8 +355,7 @@ fn finish(out: &mut dyn Write, last: Message) -> std::io::Result<()> {
 }
 
 /// The opened capture, or why it cannot be opened (in words for the user).
-fn open(request: &CaptureRequest) -> Result<VideoCapture, String> {
-    let cv = |e: opencv::Error| format!("OpenCV: {e}");
+fn open(request: &CaptureRequest) -> Result<VideoCapture, OpenError> {
     match request {
         CaptureRequest::Camera {
             device,
@@ -302,24 +366,19 @@ fn open(request: &CaptureRequest) -> Result<VideoCapture, String> {
             let mut cap = match device.parse::<i32>() {
                 Ok(i) => VideoCapture::new(i, videoio::CAP_V4L2),
                 Err(_) => VideoCapture::from_file(device, videoio::CAP_V4L2),
+            }?;
+            if !cap.is_opened()? {
+                return Err(OpenError::Camera);
             }
-            .map_err(cv)?;
-            if !cap.is_opened().map_err(cv)? {
-                return Err(
-                    "cannot open the camera (is it connected, and readable by this user?)".into(),
-                );
-            }
-            cap.set(videoio::CAP_PROP_FRAME_WIDTH, f64::from(*width))
-                .map_err(cv)?;
-            cap.set(videoio::CAP_PROP_FRAME_HEIGHT, f64::from(*height))
-                .map_err(cv)?;
-            cap.set(videoio::CAP_PROP_FPS, *fps).map_err(cv)?;
+            cap.set(videoio::CAP_PROP_FRAME_WIDTH, f64::from(*width))?;
+            cap.set(videoio::CAP_PROP_FRAME_HEIGHT, f64::from(*height))?;
+            cap.set(videoio::CAP_PROP_FPS, *fps)?;
             Ok(cap)
         }
         CaptureRequest::Video(path) => {
-            let cap = VideoCapture::from_file(path, videoio::CAP_ANY).map_err(cv)?;
-            if !cap.is_opened().map_err(cv)? {
-                return Err("cannot decode this video".into());
+            let cap = VideoCapture::from_file(path, videoio::CAP_ANY)?;
+            if !cap.is_opened()? {
+                return Err(OpenError::Video);
             }
             Ok(cap)
         }
@@ -411,18 +470,18 @@ mod tests {
         }
         bad_frame.extend_from_slice(&[0; 5]);
         let e = Message::read_from(&mut bad_frame.as_slice()).expect_err("4 pixels, 5 bytes");
-        assert!(e.contains("2 × 2 × 1 with 5 bytes"), "{e}");
+        assert!(e.to_string().contains("2 × 2 × 1 with 5 bytes"), "{e}");
         let e = Message::read_from(&mut [b'Q', 0, 0, 0, 0].as_slice()).expect_err("tag");
-        assert!(e.contains("'Q'"), "{e}");
+        assert!(e.to_string().contains("'Q'"), "{e}");
         let e = Message::read_from(&mut [b'F', 255, 255, 255, 255].as_slice()).expect_err("len");
-        assert!(e.contains("at most"), "{e}");
+        assert!(e.to_string().contains("at most"), "{e}");
         let mut cut = Vec::new();
         Message::Error("a long reason".into())
             .write_to(&mut cut)
             .expect("write");
         cut.truncate(8);
         let e = Message::read_from(&mut cut.as_slice()).expect_err("cut");
-        assert!(e.contains("cut short"), "{e}");
+        assert!(e.to_string().contains("cut short"), "{e}");
     }
 
     /// The helper's arguments make the request they came from; bad ones name what is expected.
@@ -441,9 +500,12 @@ mod tests {
         }
         let args = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         let e = CaptureRequest::parse(&args(&["camera", "0", "640", "x", "30"])).expect_err("x");
-        assert!(e.contains("height `x`"), "{e}");
+        assert!(e.to_string().contains("height `x`"), "{e}");
         let e = CaptureRequest::parse(&args(&["tape", "a"])).expect_err("tape");
-        assert!(e.contains("camera DEVICE WIDTH HEIGHT FPS"), "{e}");
+        assert!(
+            e.to_string().contains("camera DEVICE WIDTH HEIGHT FPS"),
+            "{e}"
+        );
     }
 
     /// A frame message holds the image's pixels; a 16-bit image is scaled to 8 bits.

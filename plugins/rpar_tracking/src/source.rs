@@ -162,7 +162,7 @@ impl<R: Read> CaptureStream<R> {
         match Message::read_from(&mut self.input) {
             Ok(Some(m)) => Ok(m),
             Ok(None) => Err(self.broken("it stopped without a word")),
-            Err(e) => Err(self.broken(&e)),
+            Err(e) => Err(self.broken(&e.to_string())),
         }
     }
 

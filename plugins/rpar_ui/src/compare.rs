@@ -3,7 +3,9 @@
 //! table, and load any candidate's path to watch it play back.
 
 use bevy_egui::egui;
-use rpar_compare::{CompareCommand, CompareTable, PlaceSearch, PlacementMap};
+use rpar_compare::{CompareCommand, CompareTable, JobStatus, PlaceSearch, PlacementMap, RowStatus};
+
+use rpar_schedule::Notice;
 
 use crate::{GREEN, RED};
 
@@ -14,16 +16,16 @@ pub struct CompareView<'a> {
     pub robots: &'a [String],
     /// The robots ticked.
     pub ticked: &'a [String],
-    /// While a comparison runs: candidates done, candidates, seconds.
-    pub progress: Option<(usize, usize, f64)>,
+    /// While a comparison or placement search runs: how far it is.
+    pub progress: Option<&'a JobStatus>,
     /// The last table, or why there is none.
-    pub table: Option<&'a Result<CompareTable, String>>,
+    pub table: Option<&'a CompareTable>,
     /// The candidate whose path is loaded, if any.
     pub viewing: Option<&'a str>,
     /// What the last command did.
-    pub message: Option<&'a Result<String, String>>,
+    pub message: Option<&'a Notice>,
     /// The last placement search's map.
-    pub placement: Option<&'a Result<PlacementMap, String>>,
+    pub placement: Option<&'a PlacementMap>,
 }
 
 /// The placement search's rectangle and spacings as the user sets them.
@@ -65,7 +67,7 @@ pub fn compare_panel(
     }
     ui.label(
         "Each robot ticked runs this session's tasks on its painted CFV (the tool poses solved \
-         again for it), side by side, through rpar compare.",
+         again for it), side by side, as rpar compare runs them.",
     );
     ui.horizontal_wrapped(|ui| {
         for r in view.robots {
@@ -76,10 +78,20 @@ pub fn compare_panel(
         }
     });
     match view.progress {
-        Some((done, total, secs)) => {
-            ui.horizontal(|ui| {
+        Some(s) => {
+            let p = &s.progress;
+            ui.horizontal_wrapped(|ui| {
                 ui.spinner();
-                ui.label(format!("{done} of {total} robots done · {secs:.1} s"));
+                ui.label(format!(
+                    "{} of {} {} done · {:.1} s",
+                    p.done,
+                    p.total,
+                    p.unit.plural(),
+                    s.elapsed
+                ));
+                if !p.running.is_empty() {
+                    ui.weak(format!("running {}", p.running.join(", ")));
+                }
                 if ui.button("Cancel").clicked() {
                     out.push(CompareCommand::Cancel);
                 }
@@ -95,12 +107,8 @@ pub fn compare_panel(
             }
         }
     }
-    match view.table {
-        Some(Ok(t)) => table(ui, t, view.viewing, &mut out),
-        Some(Err(e)) => {
-            ui.colored_label(RED, e);
-        }
-        None => {}
+    if let Some(t) = view.table {
+        table(ui, t, view.viewing, &mut out);
     }
     if view.viewing.is_some() && ui.button("Back to the session's robot").clicked() {
         out.push(CompareCommand::View(None));
@@ -124,30 +132,32 @@ fn table(
                 ui.strong(h);
             }
             ui.end_row();
-            for r in &t.rows {
+            for r in &t.robots {
                 let best = t.best.as_deref() == Some(r.robot.as_str());
+                let m = r.run.as_ref();
+                let ok = r.status == RowStatus::Ok;
                 let name = if best {
                     format!("{} ★", r.robot)
                 } else {
                     r.robot.clone()
                 };
-                let color = if r.status == "ok" { GREEN } else { RED };
+                let color = if ok { GREEN } else { RED };
                 let label = ui.colored_label(color, name);
-                let hover = match (&r.why, r.planning_ms) {
-                    (Some(why), _) => format!("{}: {why}", r.status),
-                    (None, Some(ms)) => format!("{}; planned in {ms:.0} ms", r.status),
-                    (None, None) => r.status.clone(),
+                let status = r.status.as_str();
+                let hover = match (r.why(), m) {
+                    (Some(why), _) => format!("{status}: {why}"),
+                    (None, Some(m)) => format!("{status}; planned in {:.0} ms", m.planning_ms),
+                    (None, None) => status.to_string(),
                 };
                 label.on_hover_text(hover);
-                ui.label(if r.status == "ok" {
-                    format!("{}/{}", r.legs.0, r.legs.1)
-                } else {
-                    r.status.clone()
+                ui.label(match m.filter(|_| ok) {
+                    Some(m) => format!("{}/{}", m.legs_found, m.legs),
+                    None => status.to_string(),
                 });
-                ui.label(cell(r.cycle_s, 2));
-                ui.label(cell(r.effort, 1));
+                ui.label(cell(m.map(|m| m.cycle_s), 2));
+                ui.label(cell(m.map(|m| m.effort), 1));
                 ui.label(
-                    r.peak_torque_ratio
+                    m.and_then(|m| m.peak_torque_ratio)
                         .map_or_else(|| "—".into(), |x| format!("{:.0} %", x * 100.0)),
                 );
                 ui.end_row();
@@ -158,7 +168,7 @@ fn table(
         None => "no robot does every task".into(),
     });
     ui.horizontal_wrapped(|ui| {
-        for r in t.rows.iter().filter(|r| r.status == "ok") {
+        for r in t.robots.iter().filter(|r| r.status == RowStatus::Ok) {
             let playing = viewing == Some(r.robot.as_str());
             if ui
                 .add_enabled(!playing, egui::Button::new(format!("play {}", r.robot)))
@@ -237,45 +247,40 @@ fn place_section(
             yaw_step_deg: form.yaw_step_deg,
         }));
     }
-    match view.placement {
-        Some(Ok(m)) => {
-            let ok = m.cells.iter().filter(|c| c.best.is_some()).count();
-            match m.best.map(|b| &m.cells[b]) {
-                Some(c) => {
-                    let (yaw, t) = c.best.unwrap_or_default();
-                    ui.label(format!(
-                        "{}: {ok} of {} cells do every task; best at ({:.2}, {:.2}) m, yaw \
-                         {yaw:.0}°, {t:.2} s (outlined in the view)",
-                        m.robot,
-                        m.cells.len(),
-                        c.x,
-                        c.y
-                    ));
-                    if ui
-                        .add_enabled(
-                            m.best_scene.is_some(),
-                            egui::Button::new("Move the robot there"),
-                        )
-                        .clicked()
-                    {
-                        out.push(CompareCommand::UseBestPlacement);
-                    }
-                }
-                None => {
-                    ui.colored_label(
-                        RED,
-                        format!(
-                            "{}: no cell of the {} lets it do every task",
-                            m.robot,
-                            m.cells.len()
-                        ),
-                    );
+    if let Some(m) = view.placement {
+        let ok = m.cells.iter().filter(|c| c.best().is_some()).count();
+        match m.best {
+            Some(b) => {
+                ui.label(format!(
+                    "{}: {ok} of {} cells do every task; best at ({:.2}, {:.2}) m, yaw \
+                     {:.0}°, {:.2} s (outlined in the view)",
+                    m.robot,
+                    m.cells.len(),
+                    b.x,
+                    b.y,
+                    b.yaw_deg,
+                    b.cycle_s
+                ));
+                if ui
+                    .add_enabled(
+                        m.best_scene.is_some(),
+                        egui::Button::new("Move the robot there"),
+                    )
+                    .clicked()
+                {
+                    out.push(CompareCommand::UseBestPlacement);
                 }
             }
+            None => {
+                ui.colored_label(
+                    RED,
+                    format!(
+                        "{}: no cell of the {} lets it do every task",
+                        m.robot,
+                        m.cells.len()
+                    ),
+                );
+            }
         }
-        Some(Err(e)) => {
-            ui.colored_label(RED, e);
-        }
-        None => {}
     }
 }

@@ -174,7 +174,7 @@ pub(crate) fn learn_panel(ui: &mut egui::Ui, c: &mut CurveTools, hidden_text: &m
             c.command.write(CurveCommand::Cancel);
         }
     });
-    message(ui, &c.demos.message.clone().filter(|m| m.is_err()));
+    message(ui, &c.demos.message.clone().filter(|m| !m.is_done()));
     if learning && let Some(p) = &progress {
         ui.horizontal(|ui| {
             ui.spinner();

@@ -18,15 +18,9 @@
 pub mod compare;
 
 /// What a command did: green when it went, red with why when it did not.
-pub(crate) fn outcome_line(ui: &mut egui::Ui, m: Option<&Result<String, String>>) {
-    match m {
-        Some(Ok(t)) => {
-            ui.colored_label(GREEN, t);
-        }
-        Some(Err(t)) => {
-            ui.colored_label(RED, t);
-        }
-        None => {}
+pub(crate) fn outcome_line(ui: &mut egui::Ui, m: Option<&Notice>) {
+    if let Some(n) = m {
+        ui.colored_label(if n.is_done() { GREEN } else { RED }, n.text());
     }
 }
 mod curves;
@@ -53,7 +47,9 @@ use rpar_markers::{
     Marker, MarkerState, MouseProbe, PanelCapture, PointerCaptured, ProbeState, WorldState,
 };
 use rpar_robot::JogFrame;
-use rpar_schedule::{Navigate, SessionCommand, SessionStatus, Step, Workflow, WorkflowFacts};
+use rpar_schedule::{
+    Navigate, Notice, SessionCommand, SessionStatus, Step, Workflow, WorkflowFacts,
+};
 
 /// Width of the left panel (logical px).
 pub const PANEL_WIDTH: f32 = 250.0;

@@ -3,10 +3,9 @@
 //! exist), Cancel while a job runs, its progress and a failed leg.
 
 use bevy_egui::egui;
-use rpar_core::plan::PlannerChoice;
+use rpar_core::plan::{Neighbourhood, PlannerChoice, Search};
 use rpar_schedule::JobProgress;
 
-use crate::tools::{beam_settings, planner_limits};
 use crate::{AMBER, RED};
 
 /// What the planner's controls show, as plain state (a test draws and clicks them).
@@ -98,4 +97,135 @@ pub fn planner_controls(ui: &mut egui::Ui, v: &PlannerView) -> Vec<PlannerAction
         ui.colored_label(RED, format!("leg {}: {error}", leg + 1));
     }
     out
+}
+
+/// The beam search's settings: the paper's switch, k, ε, the neighbourhood, coarse to fine,
+/// threads and what to do when the beam dies (nothing for RRT-Connect).
+fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
+    if let PlannerChoice::Beam {
+        k,
+        eps_deg,
+        neighbourhood,
+        coarse,
+        threads,
+        backtrack,
+        search,
+    } = planner
+    {
+        let mut paper = *search == Search::Paper;
+        ui.checkbox(&mut paper, "paper's search (§3.3)")
+            .on_hover_text(
+                "the paper's beam search exactly: steps of ε only, and it stops with \"beam \
+             exhausted\" when every path dies (slower; the default plans coarse to fine)",
+            );
+        *search = if paper {
+            Search::Paper
+        } else {
+            Search::Default
+        };
+        egui::Grid::new("beam").show(ui, |ui| {
+            ui.label("beam width k");
+            ui.add(egui::DragValue::new(k).range(1..=200));
+            ui.end_row();
+            ui.label("ε per joint");
+            if eps_deg.is_empty() {
+                eps_deg.push(2.0);
+            }
+            ui.horizontal(|ui| {
+                for e in eps_deg.iter_mut() {
+                    ui.add(
+                        egui::DragValue::new(e)
+                            .range(0.1..=20.0)
+                            .speed(0.1)
+                            .suffix("°"),
+                    );
+                }
+            });
+            ui.end_row();
+            ui.label("neighbourhood");
+            egui::ComboBox::from_id_salt("nbh")
+                .selected_text(match neighbourhood {
+                    Neighbourhood::Axis => "±ε one joint (12)",
+                    Neighbourhood::Full => "{−ε,0,ε}⁶ (728)",
+                })
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(neighbourhood, Neighbourhood::Axis, "±ε one joint (12)");
+                    ui.selectable_value(neighbourhood, Neighbourhood::Full, "{−ε,0,ε}⁶ (728)");
+                });
+            ui.end_row();
+            ui.add_enabled_ui(!paper, |ui| ui.label("coarse to fine"));
+            ui.add_enabled_ui(!paper, |ui| coarse_setting(ui, coarse));
+            ui.end_row();
+            ui.label("threads");
+            ui.add(egui::DragValue::new(threads).range(0..=rpar_core::plan::MAX_THREADS))
+                .on_hover_text(
+                    "threads that check each iteration's candidates (0: RPAR_THREADS, or one per core); \
+                     the path is the same whatever the count",
+                );
+            ui.end_row();
+            ui.label("when the beam dies");
+            ui.add_enabled(
+                !paper,
+                egui::Checkbox::new(backtrack, "go on from the frontier"),
+            )
+            .on_hover_text(
+                "when every path is stuck, take the next candidates from all the nodes \
+                 kept so far instead of stopping (off: the paper's search, which stops \
+                 with \"beam exhausted\")",
+            );
+            ui.end_row();
+        });
+    }
+}
+
+/// The limits per leg, the smoothing and the speed.
+fn planner_limits(ui: &mut egui::Ui, s: &mut rpar_core::plan::TaskSettings) {
+    egui::Grid::new("limits").show(ui, |ui| {
+        ui.label("iterations per leg");
+        ui.add(egui::DragValue::new(&mut s.max_iterations).range(10..=1_000_000));
+        ui.end_row();
+        ui.label("time per leg");
+        ui.add(
+            egui::DragValue::new(&mut s.max_time_s)
+                .range(0.5..=600.0)
+                .suffix(" s"),
+        );
+        ui.end_row();
+        ui.label("smoothing rounds");
+        ui.add(egui::DragValue::new(&mut s.smooth).range(0..=10));
+        ui.end_row();
+        ui.label("speed");
+        ui.add(
+            egui::Slider::new(&mut s.speed, 0.05..=1.0)
+                .custom_formatter(|v, _| format!("{:.0} %", v * 100.0)),
+        );
+        ui.end_row();
+    });
+}
+
+/// The planner: settings, run, progress, cancel, statistics.
+/// The coarse factor: automatic (0), off (1) or a factor of 2 to 16.
+fn coarse_setting(ui: &mut egui::Ui, coarse: &mut u32) {
+    ui.horizontal(|ui| {
+        let label = match *coarse {
+            0 => "auto".to_string(),
+            1 => "off".to_string(),
+            c => format!("× {c}"),
+        };
+        egui::ComboBox::from_id_salt("coarse")
+            .selected_text(label)
+            .show_ui(ui, |ui| {
+                ui.selectable_value(coarse, 0, "auto")
+                    .on_hover_text("the largest factor ≤ 4 that the start and goal leave room for");
+                ui.selectable_value(coarse, 1, "off");
+                if ui.selectable_label(*coarse > 1, "factor").clicked() && *coarse < 2 {
+                    *coarse = 4;
+                }
+            })
+            .response
+            .on_hover_text("search at a multiple of ε first, then refine at ε");
+        if *coarse > 1 {
+            ui.add(egui::DragValue::new(coarse).range(2..=16).prefix("× "));
+        }
+    });
 }

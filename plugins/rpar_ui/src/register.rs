@@ -4,10 +4,11 @@
 
 use bevy_egui::egui;
 use rpar_core::pose::Pose;
-use rpar_core::register::Registration;
+use rpar_core::register::{RegisterError, Registration};
 use rpar_core::robot::Joints;
 use rpar_core::tracking::MarkerStatus;
 use rpar_robot::{RecordedPair, RegisterCommand};
+use rpar_schedule::Notice;
 
 use crate::{GREEN, RED};
 
@@ -24,9 +25,9 @@ pub struct RegistrationView<'a> {
     /// The pairs recorded.
     pub pairs: &'a [RecordedPair],
     /// The last solve.
-    pub result: Option<&'a Result<Registration, String>>,
+    pub result: Option<&'a Result<Registration, RegisterError>>,
     /// What the last command did.
-    pub message: Option<&'a Result<String, String>>,
+    pub message: Option<&'a Notice>,
 }
 
 /// Joints typed as degrees, comma separated: `n` finite numbers, or why not.

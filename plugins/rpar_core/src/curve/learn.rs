@@ -606,10 +606,11 @@ fn drop_outliers(
 /// trying many sizes stays cheap. Candidates are tried in order until the log evidence has
 /// fallen twice in a row below the best so far.
 ///
-/// Two candidates are fitted at a time, one a core (each fit is deterministic and its own, so
-/// the choice is the one-at-a-time order's, bit for bit): the decision takes the results in
-/// order, and a candidate past the one that ends the search is abandoned at its next
-/// Levenberg–Marquardt step. Progress is reported candidate by candidate, in order.
+/// Two candidates are fitted at a time on the work-stealing pool (`rayon::join`; each fit is
+/// deterministic and its own, so the choice is the one-at-a-time order's, bit for bit): the
+/// decision takes the results in order, and when the first of a pair ends the search, the
+/// second is abandoned at its next Levenberg–Marquardt step. Progress is reported candidate by
+/// candidate, in order.
 fn select_hidden(
     t: &[f64],
     x: &[Vector3<f64>],
@@ -617,165 +618,116 @@ fn select_hidden(
     control: &JobControl,
 ) -> Result<(usize, Fit, Vec<(usize, f64)>), CurveError> {
     let (ts, xs) = (thinned(t), thinned(x));
-    let n = s.hidden.len();
-    let candidates = Candidates::new(n);
-    std::thread::scope(|scope| {
-        let workers = 2.min(n);
-        candidates
-            .live
-            .store(workers, std::sync::atomic::Ordering::SeqCst);
-        for _ in 0..workers {
-            scope.spawn(|| candidates.work(&s.hidden, &ts, &xs, s));
-        }
-        let decided = decide(&candidates, &s.hidden, control);
-        candidates.abandon_all();
-        decided
-    })
-}
-
-/// The candidates of [`select_hidden`] being fitted: the next to take, each one's result and
-/// progress, and each one's abandon flag.
-struct Candidates {
-    next: std::sync::atomic::AtomicUsize,
-    /// Workers still running: a worker that stops (even by a panic, which the scope then
-    /// passes on) is counted out, so the decision never waits for a result no one will give.
-    live: std::sync::atomic::AtomicUsize,
-    abandon: Vec<std::sync::atomic::AtomicBool>,
-    done: std::sync::Mutex<Vec<Option<(Result<Fit, CurveError>, Vec<Progress>)>>>,
-    ready: std::sync::Condvar,
-}
-
-impl Candidates {
-    fn new(n: usize) -> Self {
-        Self {
-            next: 0.into(),
-            live: 0.into(),
-            abandon: (0..n).map(|_| false.into()).collect(),
-            done: std::sync::Mutex::new((0..n).map(|_| None).collect()),
-            ready: std::sync::Condvar::new(),
-        }
-    }
-
-    /// A worker: fits the next candidate until none is left or the search has ended.
-    fn work(&self, hidden: &[usize], t: &[f64], x: &[Vector3<f64>], s: &LearnSettings) {
-        use std::sync::atomic::Ordering;
-        struct CountedOut<'a>(&'a Candidates);
-        impl Drop for CountedOut<'_> {
-            fn drop(&mut self) {
-                let _done = self
-                    .0
-                    .done
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner);
-                self.0.live.fetch_sub(1, Ordering::SeqCst);
-                self.0.ready.notify_all();
-            }
-        }
-        let _out = CountedOut(self);
-        loop {
-            let i = self.next.fetch_add(1, Ordering::Relaxed);
-            if i >= hidden.len() || self.abandon[i].load(Ordering::Relaxed) {
-                return;
-            }
-            let reports = std::sync::Mutex::new(Vec::new());
-            let collect = |p: &Progress| {
-                reports
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner)
-                    .push(p.clone());
-            };
-            let own = JobControl {
-                cancel: Some(&self.abandon[i]),
-                progress: Some(&collect),
-            };
-            let result = fit(hidden[i], t, x, s, &own);
-            let reports = reports
-                .into_inner()
-                .unwrap_or_else(std::sync::PoisonError::into_inner);
-            let mut done = self
-                .done
-                .lock()
-                .unwrap_or_else(std::sync::PoisonError::into_inner);
-            done[i] = Some((result, reports));
-            self.ready.notify_all();
-        }
-    }
-
-    /// Waits for candidate `i`'s result; `None` when the caller cancelled first.
-    fn take(
-        &self,
-        i: usize,
-        control: &JobControl,
-    ) -> Option<(Result<Fit, CurveError>, Vec<Progress>)> {
-        let mut done = self
-            .done
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        loop {
-            if let Some(r) = done[i].take() {
-                return Some(r);
-            }
-            if control.cancelled() {
-                return None;
-            }
-            if self.live.load(std::sync::atomic::Ordering::SeqCst) == 0 {
-                return Some((
-                    Err(CurveError::Settings {
-                        message: "a model-selection worker stopped".into(),
-                    }),
-                    Vec::new(),
-                ));
-            }
-            done = self
-                .ready
-                .wait_timeout(done, std::time::Duration::from_millis(20))
-                .unwrap_or_else(std::sync::PoisonError::into_inner)
-                .0;
-        }
-    }
-
-    fn abandon_all(&self) {
-        for a in &self.abandon {
-            a.store(true, std::sync::atomic::Ordering::Relaxed);
-        }
-    }
-}
-
-/// The one-at-a-time decision of [`select_hidden`] over the candidates' results, in order.
-fn decide(
-    candidates: &Candidates,
-    hidden: &[usize],
-    control: &JobControl,
-) -> Result<(usize, Fit, Vec<(usize, f64)>), CurveError> {
-    let mut best: Option<(usize, Fit)> = None;
-    let mut tried = Vec::new();
-    let mut worse = 0;
-    for (i, &h) in hidden.iter().enumerate() {
-        let Some((result, reports)) = candidates.take(i, control) else {
+    let mut decision = Decision::default();
+    let mut i = 0;
+    while i < s.hidden.len() {
+        if control.cancelled() {
             return Err(CurveError::Cancelled);
-        };
-        for r in &reports {
-            control.report(r);
         }
-        let f = result?;
-        tried.push((h, f.step.log_evidence));
-        if best
+        let second = std::sync::atomic::AtomicBool::new(false);
+        let pair = s.hidden.get(i + 1).copied();
+        let (first, next) = rayon::join(
+            || {
+                let r = fit_reporting(s.hidden[i], &ts, &xs, s, control.cancel);
+                // The second is not needed if this one ends the search (or the caller stopped).
+                if control.cancelled() || decision.ends_with(&r.0) {
+                    second.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+                r
+            },
+            || pair.map(|h| fit_reporting(h, &ts, &xs, s, Some(&second))),
+        );
+        for (h, (result, reports)) in std::iter::once((s.hidden[i], first)).chain(pair.zip(next)) {
+            if control.cancelled() {
+                return Err(CurveError::Cancelled);
+            }
+            for r in &reports {
+                control.report(r);
+            }
+            if decision.take(h, result?) {
+                return decision.chosen();
+            }
+        }
+        i += 2;
+    }
+    decision.chosen()
+}
+
+/// A candidate's fit with the progress it reported; it stops when `stop` is set (the caller's
+/// cancel, or the decision's "not needed").
+fn fit_reporting(
+    hidden: usize,
+    t: &[f64],
+    x: &[Vector3<f64>],
+    s: &LearnSettings,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+) -> (Result<Fit, CurveError>, Vec<Progress>) {
+    let reports = std::sync::Mutex::new(Vec::new());
+    let collect = |p: &Progress| {
+        reports
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .push(p.clone());
+    };
+    let own = JobControl {
+        cancel: stop,
+        progress: Some(&collect),
+    };
+    let result = fit(hidden, t, x, s, &own);
+    let reports = reports
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    (result, reports)
+}
+
+/// The one-at-a-time decision of [`select_hidden`]: the best candidate so far, how many in a
+/// row have been worse, and every candidate's log evidence.
+#[derive(Default)]
+struct Decision {
+    best: Option<(usize, Fit)>,
+    tried: Vec<(usize, f64)>,
+    worse: usize,
+}
+
+impl Decision {
+    /// Whether this result, taken next, would end the search (an error, or a second worse
+    /// candidate in a row).
+    fn ends_with(&self, result: &Result<Fit, CurveError>) -> bool {
+        match result {
+            Err(_) => true,
+            Ok(f) => {
+                self.worse >= 1
+                    && self
+                        .best
+                        .as_ref()
+                        .is_some_and(|(_, b)| f.step.log_evidence <= b.step.log_evidence)
+            }
+        }
+    }
+
+    /// Takes candidate `h`'s fit; whether the search ends here.
+    fn take(&mut self, h: usize, f: Fit) -> bool {
+        self.tried.push((h, f.step.log_evidence));
+        if self
+            .best
             .as_ref()
             .is_none_or(|(_, b)| f.step.log_evidence > b.step.log_evidence)
         {
-            best = Some((h, f));
-            worse = 0;
+            self.best = Some((h, f));
+            self.worse = 0;
+            false
         } else {
-            worse += 1;
-            if worse >= 2 {
-                break;
-            }
+            self.worse += 1;
+            self.worse >= 2
         }
     }
-    let (hidden, f) = best.ok_or(CurveError::Settings {
-        message: "no candidate".into(),
-    })?;
-    Ok((hidden, f, tried))
+
+    fn chosen(self) -> Result<(usize, Fit, Vec<(usize, f64)>), CurveError> {
+        let (hidden, f) = self.best.ok_or(CurveError::Settings {
+            message: "no candidate".into(),
+        })?;
+        Ok((hidden, f, self.tried))
+    }
 }
 
 /// Re-parameterisation (eq. (8)) until SSE, SSW and γ have settled `reparam_patience` times in

@@ -453,7 +453,7 @@ impl BeamSearch {
 
     /// Runs `f` with a checker on [`Self::thread_count`] threads, made once for the whole plan
     /// (coarse to fine runs many short searches).
-    fn with_checker<R>(&self, v: &Validator, f: impl FnOnce(&Checker) -> R) -> R {
+    fn with_checker<R: Send>(&self, v: &Validator, f: impl FnOnce(&Checker) -> R + Send) -> R {
         Checker::scoped(v, self.thread_count(), f)
     }
 

@@ -1,32 +1,20 @@
 //! The beam search's candidate checker: the segments of one iteration's batch checked on the
-//! search's own thread and up to [`MAX_THREADS`]` − 1` helpers, the answers in the batch's
-//! order, so the search decides exactly as on one thread.
+//! work-stealing pool (`rayon`), the answers in the batch's order, so the search decides exactly
+//! as on one thread.
 //!
-//! Why hand-written workers and not a pool from a crate: a batch holds a few to a few dozen
-//! segment checks and takes tens of microseconds, about as long as waking a parked thread, and
-//! a plan runs thousands of batches. Waking threads per batch (`std::thread::scope` per batch,
-//! or a work-stealing pool's `join`/`scope`) costs that wake-up every time; these helpers live
-//! for the whole plan and poll for the next batch (spin, then yield, then sleep), so a batch
-//! starts on every thread at once. Measured on two cores (BENCHMARKS.md): Fig. 15's table leg
-//! 3.4–3.8 s on one thread, 2.7 s with one helper polling. The process-wide count of running
-//! searches benches a helper while other searches share the cores, so two plans on two cores
-//! run side by side on one thread each rather than four threads fighting for two cores.
+//! The search runs on a worker of the pool (moved there by [`Checker::scoped`] when it is not
+//! on one already), so a batch is a `join` onto that worker's own deque: its checks are stolen
+//! by the pool's idle workers while the search's own thread ranks the next batch, then helps
+//! with whatever is left. Searches side by side (a comparison's candidates, a placement's
+//! cells, the window's jobs) share the pool's threads by work stealing: nothing counts them.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use rayon::prelude::*;
 
 use crate::robot::Joints;
 use crate::validity::Validator;
 
 /// The most threads the beam search checks candidates on.
 pub const MAX_THREADS: usize = 8;
-
-/// Beam searches running in this process (each job of the window or of `rpar run` plans on its
-/// own task-pool thread). While several run, a search's helper threads share the cores with the
-/// others: helper `i` takes work only while `i` is less than the cores per running search, so
-/// two searches on two cores run side by side on one thread each instead of four threads
-/// contending for two cores. It changes who checks a candidate, never the path.
-static RUNNING: AtomicUsize = AtomicUsize::new(0);
 
 fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
@@ -69,113 +57,11 @@ pub fn default_threads() -> usize {
         .unwrap_or_else(cores)
 }
 
-/// Counts one running search while it lives.
-struct Running;
-
-impl Running {
-    fn start() -> Self {
-        RUNNING.fetch_add(1, Ordering::Relaxed);
-        Running
-    }
-}
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        RUNNING.fetch_sub(1, Ordering::Relaxed);
-    }
-}
-
-/// Whether helper `i` (1-based; the search's own thread is 0) may take work now: always while
-/// the search runs alone (it has the threads it asked for), else while `i` is less than its
-/// share of the cores.
-fn helper_may_work(i: usize) -> bool {
-    let running = RUNNING.load(Ordering::Relaxed);
-    running <= 1 || i < (cores() / running).max(1)
-}
-
-/// Checks batches of candidate segments on the caller's thread and up to `workers` more. Every
-/// thread takes the batch's next unchecked candidate until none is left, so the caller never
-/// waits for a worker that the system has not scheduled, only for candidates a worker has in
-/// hand. A batch takes tens of microseconds, about as long as waking a parked thread, so the
-/// workers wait for the next one by polling (spinning, then yielding, then sleeping when the
-/// search pauses), and end with the search.
+/// Checks batches of candidate segments: on the caller's thread alone for one thread, else on
+/// the pool while the caller works on (see the module's text).
 pub(super) struct Checker<'v, 'a> {
     v: &'v Validator<'a>,
-    pool: Option<Arc<Pool>>,
     threads: usize,
-}
-
-/// What the search shares with its workers.
-#[derive(Default)]
-struct Pool {
-    /// Incremented for each batch posted; `usize::MAX` ends the workers.
-    posted: AtomicUsize,
-    batch: Mutex<Arc<Batch>>,
-}
-
-/// One batch of candidate segments and its answers.
-#[derive(Default)]
-struct Batch {
-    segs: Vec<(Joints, Joints)>,
-    /// The next candidate nobody has taken.
-    next: AtomicUsize,
-    /// Candidates whose answer is in `ok`.
-    done: AtomicUsize,
-    ok: Vec<AtomicBool>,
-}
-
-impl Batch {
-    /// Checks candidates until none is left untaken.
-    fn work(&self, v: &Validator) {
-        loop {
-            let i = self.next.fetch_add(1, Ordering::Relaxed);
-            let Some((a, b)) = self.segs.get(i) else {
-                return;
-            };
-            self.ok[i].store(Checker::one(v, a, b), Ordering::Relaxed);
-            self.done.fetch_add(1, Ordering::Release);
-        }
-    }
-}
-
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
-}
-
-impl Pool {
-    /// Helper `index`'s loop: takes each posted batch's unchecked candidates while it may work
-    /// ([`helper_may_work`]); the search's own thread checks whatever no helper takes.
-    fn serve(&self, v: &Validator, index: usize) {
-        let mut seen = 0;
-        let mut polls = 0u32;
-        loop {
-            let posted = self.posted.load(Ordering::Acquire);
-            if posted == usize::MAX {
-                return;
-            }
-            if polls.is_multiple_of(64) && !helper_may_work(index) {
-                // Benched while other searches share the cores: no spinning.
-                seen = posted;
-                std::thread::sleep(std::time::Duration::from_micros(200));
-                continue;
-            }
-            if posted == seen {
-                polls = polls.saturating_add(1);
-                if polls < 256 {
-                    std::hint::spin_loop();
-                } else if polls < 4096 {
-                    std::thread::yield_now();
-                } else {
-                    std::thread::sleep(std::time::Duration::from_micros(100));
-                }
-                continue;
-            }
-            seen = posted;
-            polls = 0;
-            let batch = lock(&self.batch).clone();
-            batch.work(v);
-        }
-    }
 }
 
 impl Checker<'_, '_> {
@@ -187,97 +73,55 @@ impl Checker<'_, '_> {
         v.segment_from_valid_ok(a, b)
     }
 
-    /// Whether each segment `a → b` (with `a` valid) is valid, in order. With helpers, the
-    /// search's thread calls `meanwhile` after posting the batch and while it waits for a
-    /// helper's last candidate, until it returns false (work of the search's own that does not
-    /// depend on the answers).
+    /// Whether each segment `a → b` (with `a` valid) is valid, in order. On more than one
+    /// thread, the caller's thread calls `meanwhile` until it returns false while the pool
+    /// checks (work of the search's own that does not depend on the answers).
     pub(super) fn check(
         &self,
         segs: Vec<(Joints, Joints)>,
-        meanwhile: &mut dyn FnMut() -> bool,
+        meanwhile: &mut (dyn FnMut() -> bool + Send),
     ) -> Vec<bool> {
-        let Some(pool) = self.pool.as_ref().filter(|_| segs.len() > 1) else {
+        if self.threads <= 1 || segs.len() <= 1 {
             return segs.iter().map(|(a, b)| Self::one(self.v, a, b)).collect();
-        };
-        let n = segs.len();
-        let batch = Arc::new(Batch {
-            ok: (0..n).map(|_| AtomicBool::new(false)).collect(),
-            segs,
-            ..Batch::default()
-        });
-        *lock(&pool.batch) = batch.clone();
-        pool.posted.fetch_add(1, Ordering::Release);
-        let mut more = meanwhile();
-        while more && batch.next.load(Ordering::Relaxed) < n {
-            more = meanwhile();
         }
-        batch.work(self.v);
-        // Only candidates a worker has in hand are left; meanwhile the search works on.
-        let mut polls = 0u32;
-        while batch.done.load(Ordering::Acquire) < n {
-            if more {
-                more = meanwhile();
-                continue;
-            }
-            polls = polls.saturating_add(1);
-            if polls < 256 {
-                std::hint::spin_loop();
-            } else {
-                std::thread::yield_now();
-            }
-        }
-        batch.ok.iter().map(|b| b.load(Ordering::Relaxed)).collect()
-    }
-}
-
-impl Drop for Checker<'_, '_> {
-    fn drop(&mut self) {
-        if let Some(pool) = &self.pool {
-            pool.posted.store(usize::MAX, Ordering::Release);
-        }
+        let v = self.v;
+        let ((), ok) = rayon::join(
+            || while meanwhile() {},
+            || {
+                segs.par_iter()
+                    .with_max_len(1)
+                    .map(|(a, b)| Self::one(v, a, b))
+                    .collect()
+            },
+        );
+        ok
     }
 }
 
 impl<'v, 'a> Checker<'v, 'a> {
-    /// Runs `f` with a checker on `threads` threads (the caller's and `threads − 1` helpers,
-    /// which end when `f` returns), counting one running search meanwhile.
-    pub(super) fn scoped<R>(
+    /// Runs `f` with a checker on `threads` threads: on one, here; on more, with the search on
+    /// a worker of the current pool (the global one unless the caller installed another).
+    pub(super) fn scoped<R: Send>(
         v: &'v Validator<'a>,
         threads: usize,
-        f: impl FnOnce(&Checker) -> R,
+        f: impl FnOnce(&Checker) -> R + Send,
     ) -> R {
-        let _running = Running::start();
-        if threads <= 1 {
-            return f(&Checker {
-                v,
-                pool: None,
-                threads: 1,
-            });
+        let checker = Checker {
+            v,
+            threads: threads.max(1),
+        };
+        if checker.threads <= 1 || rayon::current_thread_index().is_some() {
+            return f(&checker);
         }
-        std::thread::scope(|scope| {
-            let pool = Arc::new(Pool::default());
-            for i in 1..threads {
-                let p = pool.clone();
-                scope.spawn(move || p.serve(v, i));
-            }
-            f(&Checker {
-                v,
-                pool: Some(pool),
-                threads,
-            })
-        })
+        rayon::scope(|_| f(&checker))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cfv::{Cfv, Sphere};
     use crate::rng::SplitMix64;
     use crate::validity::CheckSettings;
-
-    /// The two tests count running searches: one at a time.
-    static SERIAL: Mutex<()> = Mutex::new(());
 
     /// Segments from valid configurations of the reference task, some leaving the CFV.
     fn batch(v: &Validator, rng: &mut SplitMix64, start: &Joints) -> Vec<(Joints, Joints)> {
@@ -293,9 +137,11 @@ mod tests {
         out
     }
 
+    /// Every thread count, on pools of one to three threads and nested two deep (searches side
+    /// by side inside a parallel loop), gives the answers of one by one, in order, with the
+    /// work meanwhile done.
     #[test]
     fn every_thread_count_gives_the_answers_of_one_by_one_in_order() {
-        let _serial = lock(&SERIAL);
         let (robot, start, _, cfv) = crate::scenario::reference_task().expect("task");
         let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
         let mut rng = SplitMix64::new(5);
@@ -305,13 +151,13 @@ mod tests {
             .map(|(a, b)| v.segment_from_valid_ok(a, b))
             .collect();
         assert!(truth.iter().any(|ok| *ok) && truth.iter().any(|ok| !*ok));
-        for threads in 1..=4 {
+        let run = |threads: usize| {
             // Fresh validators: none inherits another run's remembered checks.
             let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
             let mut calls = 0;
             let answers = Checker::scoped(&v, threads, |c| {
                 assert_eq!(c.threads(), threads);
-                // Several batches through the same helpers, with work meanwhile.
+                // Several batches through the same checker, with work meanwhile.
                 let mut all = Vec::new();
                 for chunk in segs.chunks(7) {
                     all.extend(c.check(chunk.to_vec(), &mut || {
@@ -321,8 +167,32 @@ mod tests {
                 }
                 all
             });
-            assert_eq!(answers, truth, "{threads} threads");
+            if threads > 1 {
+                assert!(calls > 0, "the work meanwhile was done");
+            }
+            answers
+        };
+        for pool_threads in 1..=3 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(pool_threads)
+                .build()
+                .expect("pool");
+            pool.install(|| {
+                for threads in 1..=4 {
+                    assert_eq!(
+                        run(threads),
+                        truth,
+                        "{threads} threads, pool of {pool_threads}"
+                    );
+                }
+                let side_by_side: Vec<Vec<bool>> = (1..=4).into_par_iter().map(&run).collect();
+                for (t, answers) in side_by_side.iter().enumerate() {
+                    assert_eq!(*answers, truth, "side by side, {} threads", t + 1);
+                }
+            });
         }
+        // Outside any pool: the search moves onto the global pool's workers.
+        assert_eq!(run(2), truth);
     }
 
     #[test]
@@ -335,34 +205,5 @@ mod tests {
             assert!(e.to_string().starts_with("RPAR_THREADS="), "{e}");
             assert!(e.to_string().contains("1 or more"), "{e}");
         }
-    }
-
-    #[test]
-    fn helpers_are_benched_while_other_searches_share_the_cores() {
-        let _serial = lock(&SERIAL);
-        // A CFV far from the arm: every segment is refused, quickly.
-        let (robot, _, _, _) = crate::scenario::reference_task().expect("task");
-        let cfv = Cfv::from_spheres(vec![Sphere {
-            center: nalgebra::Vector3::new(5.0, 5.0, 5.0),
-            radius: 0.1,
-            stroke: 0,
-        }]);
-        let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-        let q = Joints::zeros(6);
-        let before = RUNNING.load(Ordering::Relaxed);
-        Checker::scoped(&v, 2, |c| {
-            assert!(RUNNING.load(Ordering::Relaxed) > before);
-            // Alone, helper 1 works; with as many searches as cores, only the search's own
-            // thread does.
-            let n = cores();
-            let running = RUNNING.load(Ordering::Relaxed);
-            assert_eq!(helper_may_work(1), running <= 1 || 1 < (n / running).max(1));
-            assert_eq!(c.check(vec![(q, q); 5], &mut || false), vec![false; 5]);
-        });
-        assert_eq!(
-            RUNNING.load(Ordering::Relaxed),
-            before,
-            "the count ends with the search"
-        );
     }
 }

@@ -151,12 +151,12 @@ impl PackagePaths {
     }
 
     /// Parses `NAME=DIR`.
-    pub fn parse_pair(s: &str) -> Result<(String, PathBuf), String> {
+    pub fn parse_pair(s: &str) -> Result<(String, PathBuf), PackagePairError> {
         match s.split_once('=') {
             Some((n, d)) if !n.trim().is_empty() && !d.trim().is_empty() => {
                 Ok((n.trim().to_string(), PathBuf::from(d.trim())))
             }
-            _ => Err(format!("expected NAME=DIR, found '{s}'")),
+            _ => Err(PackagePairError(s.to_string())),
         }
     }
 
@@ -1290,3 +1290,8 @@ pub fn from_wrapper_str(
     critical_parts(&w, &mut m, (&urdf_text, &urdf_path, &opts), &invalid)?;
     Ok(m)
 }
+
+/// A `--package` that is not `NAME=DIR`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("expected NAME=DIR, found '{0}'")]
+pub struct PackagePairError(pub String);

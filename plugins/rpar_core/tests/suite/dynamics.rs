@@ -7,7 +7,7 @@ use crate::common;
 use std::f64::consts::{FRAC_PI_4, PI};
 
 use nalgebra::{Point3, Vector3};
-use rpar_core::dynamics::{path_effort, segment_effort};
+use rpar_core::dynamics::{cumulative_effort, path_effort, segment_effort};
 use rpar_core::rng::SplitMix64;
 use rpar_core::{Joints, RobotModel};
 
@@ -187,4 +187,55 @@ fn path_net_work_equals_the_change_in_potential_energy() {
             .fold(0.0, f64::max);
         assert!(e.peak_torque[j] >= peak - 1e-12);
     }
+}
+
+/// The cumulative effort (the one curve the playback and the joint-profile plots draw) starts at
+/// 0, never falls, ends at the path's effort, and on a monotone one-joint climb its every value
+/// is the work against gravity so far, the change in potential energy.
+#[test]
+fn the_cumulative_effort_ends_at_the_path_effort_and_on_a_climb_is_the_potential_gained() {
+    for r in robots() {
+        let mut rng = SplitMix64::new(11);
+        let path: Vec<Joints> = (0..40).map(|_| random_q(&r, &mut rng)).collect();
+        let c = cumulative_effort(&r, &path);
+        assert_eq!(c.len(), path.len());
+        assert_eq!(c[0], 0.0);
+        assert!(c.windows(2).all(|w| w[1] >= w[0]), "{}", r.name);
+        let total = path_effort(&r, &path).effort;
+        let last = c[c.len() - 1];
+        assert!(
+            (last - total).abs() <= 1e-9 * total.max(1.0),
+            "{}: {last} vs {total}",
+            r.name
+        );
+    }
+    // The PUMA's shoulder turning the arm one way until gravity's torque on it changes sign:
+    // up to there the effort is |work against gravity| = |ΔV| at every sample.
+    let r = RobotModel::load("puma560").expect("puma560");
+    let a = Joints::from([0.0, -1.2, 0.0, 0.0, 0.0, 0.0]);
+    let b = Joints::from([0.0, 1.2, 0.0, 0.0, 0.0, 0.0]);
+    let n = 2400;
+    let full: Vec<Joints> = (0..=n)
+        .map(|i| a + (b - a) * (i as f64 / n as f64))
+        .collect();
+    let sign = r.gravity_torque(&full[0])[1].signum();
+    let path: Vec<Joints> = full
+        .into_iter()
+        .take_while(|q| r.gravity_torque(q)[1].signum() == sign)
+        .collect();
+    assert!(path.len() > 400, "a climb of {} samples only", path.len());
+    let c = cumulative_effort(&r, &path);
+    for i in (0..path.len()).step_by(100) {
+        let dv = (r.potential_energy(&path[i]) - r.potential_energy(&a)).abs();
+        assert!(
+            (c[i] - dv).abs() < 1e-5 * dv.max(1.0),
+            "sample {i}: {} vs ΔV {dv}",
+            c[i]
+        );
+    }
+    assert!(
+        c[path.len() - 1] > 1.0,
+        "the climb gains {} J only",
+        c[path.len() - 1]
+    );
 }

@@ -8,8 +8,8 @@ use rpar_core::{Joints, RobotModel};
 use rpar_robot::{
     DriveByProbe, JointState, ProbeTool, Robot, RobotLink, SetJoints, VolumeCheck, VolumeVerdict,
 };
-use rpar_schedule::Step;
 use rpar_schedule::testing::headless;
+use rpar_schedule::{Notice, Step};
 
 fn app() -> App {
     let mut app = headless();
@@ -127,7 +127,7 @@ fn registration_pairs_load_from_a_csv_solve_and_save_back() {
     app.update();
     let reg = app.world().resource::<RobotRegistration>().clone();
     assert!(
-        matches!(&reg.message, Some(Ok(m)) if m.starts_with("10 pairs loaded")),
+        matches!(&reg.message, Some(Notice::Done(m)) if m.starts_with("10 pairs loaded")),
         "{:?}",
         reg.message
     );
@@ -175,7 +175,7 @@ fn registration_pairs_load_from_a_csv_solve_and_save_back() {
         app.update();
         let reg = app.world().resource::<RobotRegistration>();
         assert!(
-            matches!(&reg.message, Some(Err(m)) if m.contains(want)),
+            matches!(&reg.message, Some(Notice::Failed(m)) if m.contains(want)),
             "{name}: {:?}",
             reg.message
         );

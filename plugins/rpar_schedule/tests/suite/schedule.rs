@@ -9,7 +9,7 @@ use bevy::prelude::*;
 use rpar_core::job::{JobControl, Progress};
 use rpar_schedule::testing::{headless, run_until};
 use rpar_schedule::{
-    CancelJob, Fact, JobKind, JobProgress, Methodology, Navigate, Running, SessionOutcome,
+    CancelJob, Fact, JobKind, JobProgress, Methodology, Navigate, Notice, Running, SessionOutcome,
     SessionStatus, Step, Workflow, WorkflowFacts, WorkflowPlugin, cancel_jobs, poll_jobs,
 };
 
@@ -170,12 +170,13 @@ fn facts_from_the_plugins_gate_the_steps() {
 #[test]
 fn session_outcomes_are_kept_and_step_keys_are_the_scene_formats() {
     let mut app = workflow_app();
-    app.world_mut()
-        .write_message(SessionOutcome(Err("mine.ron: no such folder".into())));
+    app.world_mut().write_message(SessionOutcome(Notice::Failed(
+        "mine.ron: no such folder".into(),
+    )));
     app.update();
     assert_eq!(
         app.world().resource::<SessionStatus>().message,
-        Some(Err("mine.ron: no such folder".into()))
+        Some(Notice::Failed("mine.ron: no such folder".into()))
     );
     let keys: Vec<&str> = Step::ALL.iter().map(|s| s.key()).collect();
     assert_eq!(keys, rpar_scene::STEP_KEYS);

@@ -5,16 +5,19 @@
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
 use rpar_compare::{
-    CompareCommand, CompareRow, CompareTable, PlaceSearch, PlacementCell, PlacementMap,
+    CompareCommand, CompareRow, CompareTable, JobStatus, PlaceSearch, PlacementCell, PlacementMap,
+    RowStatus,
 };
+use rpar_run::report::{BestCell, GridReport, Measures, Unreachable};
+use rpar_run::{Progress, Unit};
 use rpar_ui::compare::{CompareView, PlaceForm, compare_panel};
 
 struct Panel {
     ticked: Vec<String>,
-    progress: Option<(usize, usize, f64)>,
-    table: Option<Result<CompareTable, String>>,
+    progress: Option<JobStatus>,
+    table: Option<CompareTable>,
     viewing: Option<String>,
-    placement: Option<Result<PlacementMap, String>>,
+    placement: Option<PlacementMap>,
     form: PlaceForm,
     sent: Vec<CompareCommand>,
 }
@@ -32,7 +35,7 @@ fn harness(state: Panel) -> Harness<'static, Panel> {
             let view = CompareView {
                 robots: &names,
                 ticked: &s.ticked,
-                progress: s.progress,
+                progress: s.progress.as_ref(),
                 table: s.table.as_ref(),
                 viewing: s.viewing.as_deref(),
                 message: None,
@@ -57,17 +60,43 @@ fn panel() -> Panel {
     }
 }
 
-fn row(robot: &str, status: &str, cycle: Option<f64>) -> CompareRow {
+fn measures(cycle: f64) -> Measures {
+    Measures {
+        legs_found: 1,
+        legs: 1,
+        planning_ms: 20.0,
+        cycle_s: cycle,
+        joint_path_rad: 1.0,
+        effort: 10.0 * cycle,
+        peak_torque_nm: vec![0.0; 6],
+        torque_limits_nm: vec![None; 6],
+        peak_torque_ratio: None,
+        peak_torque_joint: None,
+        min_manipulability: None,
+        min_clearance_m: None,
+        curves_followed: 0,
+        curves: 0,
+    }
+}
+
+fn row(robot: &str, status: RowStatus, cycle: Option<f64>) -> CompareRow {
     CompareRow {
         robot: robot.into(),
-        status: status.into(),
-        why: (status != "ok").then(|| "transfer #0: out of reach".to_string()),
-        legs: if status == "ok" { (1, 1) } else { (0, 0) },
-        cycle_s: cycle,
-        effort: cycle.map(|c| 10.0 * c),
-        peak_torque_ratio: None,
-        planning_ms: cycle.map(|_| 20.0),
+        status,
+        error: None,
+        title: None,
+        configurations_reachable: vec![status != RowStatus::Unreachable],
+        unreachable: (status == RowStatus::Unreachable)
+            .then(|| Unreachable {
+                task: "transfer".into(),
+                configuration: 0,
+                reachable: false,
+                why: "out of reach".into(),
+            })
+            .into_iter()
+            .collect(),
         folder: None,
+        run: cycle.map(measures),
     }
 }
 
@@ -85,7 +114,15 @@ fn compare_waits_for_a_tick_and_runs_with_progress_until_cancelled() {
     h.get_by_label("Compare").click();
     h.run();
     assert_eq!(h.state().sent, vec![CompareCommand::Start]);
-    h.state_mut().progress = Some((1, 2, 0.8));
+    h.state_mut().progress = Some(JobStatus {
+        progress: Progress {
+            done: 1,
+            total: 2,
+            unit: Unit::Robots,
+            running: vec!["panda".into()],
+        },
+        elapsed: 0.8,
+    });
     h.state_mut().sent.clear();
     // The spinner repaints every frame: step the harness rather than run it to rest.
     h.run_steps(2);
@@ -94,6 +131,7 @@ fn compare_waits_for_a_tick_and_runs_with_progress_until_cancelled() {
         "no second start while running"
     );
     h.get_by_label("1 of 2 robots done · 0.8 s");
+    h.get_by_label("running panda");
     h.get_by_label("Cancel").click();
     h.run_steps(2);
     assert_eq!(h.state().sent, vec![CompareCommand::Cancel]);
@@ -102,14 +140,15 @@ fn compare_waits_for_a_tick_and_runs_with_progress_until_cancelled() {
 #[test]
 fn the_table_names_the_best_and_plays_the_robots_that_did_every_task() {
     let mut state = panel();
-    state.table = Some(Ok(CompareTable {
-        rows: vec![
-            row("irb120", "unreachable", None),
-            row("ur5e", "ok", Some(2.59)),
-            row("panda", "ok", Some(1.33)),
+    state.table = Some(CompareTable {
+        scene: "session.ron".into(),
+        robots: vec![
+            row("irb120", RowStatus::Unreachable, None),
+            row("ur5e", RowStatus::Ok, Some(2.59)),
+            row("panda", RowStatus::Ok, Some(1.33)),
         ],
         best: Some("panda".into()),
-    }));
+    });
     let mut h = harness(state);
     h.run();
     h.get_by_label("panda ★");
@@ -167,27 +206,44 @@ fn a_placement_search_needs_one_robot_and_offers_its_best_cell() {
     );
     // A map: its best cell named, and the move offered.
     h.state_mut().sent.clear();
-    h.state_mut().placement = Some(Ok(PlacementMap {
+    h.state_mut().placement = Some(PlacementMap {
         robot: "puma560".into(),
-        step: 0.2,
+        grid: GridReport {
+            x0: -0.2,
+            y0: 0.0,
+            x1: 0.0,
+            y1: 0.0,
+            step: 0.2,
+            yaw_step_deg: 90.0,
+        },
         z: 0.0,
+        placements_tried: 8,
+        placements_planned: 4,
         cells: vec![
             PlacementCell {
                 x: -0.2,
                 y: 0.0,
-                best: None,
+                yaw_deg: None,
                 why: Some("out of reach".into()),
+                run: None,
             },
             PlacementCell {
                 x: 0.0,
                 y: 0.0,
-                best: Some((90.0, 2.2)),
+                yaw_deg: Some(90.0),
                 why: None,
+                run: Some(measures(2.2)),
             },
         ],
-        best: Some(1),
+        best_cell: Some(1),
+        best: Some(BestCell {
+            x: 0.0,
+            y: 0.0,
+            yaw_deg: 90.0,
+            cycle_s: 2.2,
+        }),
         best_scene: Some("best.ron".into()),
-    }));
+    });
     h.run();
     h.get_by_label_contains("1 of 2 cells do every task; best at (0.00, 0.00) m, yaw 90°, 2.20 s");
     h.get_by_label("Move the robot there").click();

@@ -16,7 +16,7 @@ struct Panel {
     current_q: Joints,
     wrist: Option<(u32, Option<Pose>, MarkerStatus)>,
     pairs: Vec<RecordedPair>,
-    result: Option<Result<Registration, String>>,
+    result: Option<Result<Registration, rpar_core::register::RegisterError>>,
     text: String,
     csv: String,
     sent: Vec<RegisterCommand>,

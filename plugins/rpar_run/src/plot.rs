@@ -30,22 +30,6 @@ fn font() -> Result<(), ImageError> {
         .clone()
 }
 
-/// The cumulative gravity effort `Σ|τ_g(q̄)·Δq|` (J) at each sample of a timed path.
-pub fn cumulative_effort(robot: &RobotModel, q: &[Joints]) -> Vec<f64> {
-    let mut out = Vec::with_capacity(q.len());
-    let mut acc = 0.0;
-    out.push(0.0);
-    for w in q.windows(2) {
-        let mid = (w[0] + w[1]) / 2.0;
-        let tau = robot.gravity_torque(&mid);
-        acc += (0..robot.dof())
-            .map(|j| (tau[j] * (w[1][j] - w[0][j])).abs())
-            .sum::<f64>();
-        out.push(acc);
-    }
-    out
-}
-
 /// Draws the joint profiles (degrees) and the cumulative effort against time; PNG bytes.
 pub fn joint_profiles(
     title: &str,
@@ -115,7 +99,7 @@ pub fn joint_profiles(
             .label_font(("sans-serif", 13))
             .draw()
             .map_err(|x| e(&x))?;
-        let effort = cumulative_effort(robot, q);
+        let effort = rpar_core::dynamics::cumulative_effort(robot, q);
         let e_max = effort.last().copied().unwrap_or(0.0).max(1e-6) * 1.08;
         let mut chart = ChartBuilder::on(&bottom)
             .margin(12)

@@ -1,0 +1,334 @@
+//! Where to bolt the robot: a grid of base placements (x, y and yaw on the bench, in B) is
+//! searched. Each placement is first checked cheaply (every task configuration's tool pose has
+//! an IK solution inside the CFV); only those that pass are run, as a comparison runs a
+//! candidate (its tasks planned, its curves followed; the curves learned once for all), and
+//! measured ([`Measures`]). The score is the cycle time; the best placement is written as a
+//! scene that `rpar run` runs to the same cycle.
+
+use std::path::Path;
+
+use rpar_core::RobotModel;
+use rpar_core::curve::CurveError;
+use rpar_core::follow::FollowError;
+use rpar_core::job::JobControl;
+use rpar_core::plan::PlanError;
+use rpar_core::pose::from_xyz_rpy;
+use rpar_scene::{PoseSpec, Scene, SceneFile};
+
+use crate::compare::reach;
+use crate::report::{BestCell, GridReport, Measures, PlacementCell, PlacementReport, Unreachable};
+use crate::run::{Learning, cancelled, learn_curves, run_with};
+use crate::{RunError, Tally, Unit};
+
+/// The grid: a rectangle of B, its step (m) and the yaw step (degrees).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    /// Corners of the rectangle (m).
+    pub x0: f64,
+    /// See `x0`.
+    pub y0: f64,
+    /// See `x0`.
+    pub x1: f64,
+    /// See `x0`.
+    pub y1: f64,
+    /// Spacing of the cells (m).
+    pub step: f64,
+    /// Spacing of the yaws (degrees).
+    pub yaw_step: f64,
+}
+
+/// A grid that cannot be searched: the text given and what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("--place \"{text}\": {expected}")]
+pub struct GridError {
+    /// The text given.
+    pub text: String,
+    /// What is wrong and what was expected.
+    pub expected: String,
+}
+
+/// The most placements (cells × yaws) one search tries.
+pub const MAX_PLACEMENTS: usize = 20_000;
+
+impl Grid {
+    /// `x0,y0,x1,y1[,step[,yaw_step_deg]]` (defaults 0.1 m and 90°).
+    pub fn parse(text: &str) -> Result<Self, GridError> {
+        let bad = |expected: String| GridError {
+            text: text.to_string(),
+            expected,
+        };
+        let v: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
+        let v = v.map_err(|e| bad(e.to_string()))?;
+        if !(4..=6).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
+            return Err(bad(
+                "expected x0,y0,x1,y1[,step[,yaw_step_deg]] as finite numbers".into(),
+            ));
+        }
+        let g = Self {
+            x0: v[0].min(v[2]),
+            y0: v[1].min(v[3]),
+            x1: v[0].max(v[2]),
+            y1: v[1].max(v[3]),
+            step: v.get(4).copied().unwrap_or(0.1),
+            yaw_step: v.get(5).copied().unwrap_or(90.0),
+        };
+        if g.step <= 0.0 || g.yaw_step <= 0.0 || g.yaw_step > 360.0 {
+            return Err(bad(
+                "the step must be positive and the yaw step in (0, 360]°".into(),
+            ));
+        }
+        if g.cells().len() * g.yaws().len() > MAX_PLACEMENTS {
+            return Err(bad("more than 20,000 placements; use a larger step".into()));
+        }
+        Ok(g)
+    }
+
+    /// The values from `a` to `b` every `step`.
+    pub fn axis(a: f64, b: f64, step: f64) -> Vec<f64> {
+        let n = ((b - a) / step + 1e-9).floor() as usize;
+        (0..=n).map(|i| a + step * i as f64).collect()
+    }
+
+    /// Cell centres, row by row (x fastest).
+    pub fn cells(&self) -> Vec<(f64, f64)> {
+        let xs = Self::axis(self.x0, self.x1, self.step);
+        Self::axis(self.y0, self.y1, self.step)
+            .into_iter()
+            .flat_map(|y| xs.iter().map(move |&x| (x, y)))
+            .collect()
+    }
+
+    /// Yaws (degrees) from 0.
+    pub fn yaws(&self) -> Vec<f64> {
+        let n = (360.0 / self.yaw_step - 1e-9).ceil().max(1.0) as usize;
+        (0..n).map(|i| self.yaw_step * i as f64).collect()
+    }
+}
+
+/// Why a placement does not do every task.
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum CellFailure {
+    /// A configuration is out of the robot's reach there.
+    #[error("{} #{}: {}", .0.task, .0.configuration, .0.why)]
+    Unreachable(Unreachable),
+    /// A task's leg has no path.
+    #[error("{task} leg {}: {error}", leg + 1)]
+    NoPath {
+        /// The task.
+        task: String,
+        /// The leg (0-based).
+        leg: usize,
+        /// Why.
+        error: Box<PlanError>,
+    },
+    /// A curve could not be learned.
+    #[error("{curve}: learning: {error}")]
+    Learning {
+        /// The curve.
+        curve: String,
+        /// Why.
+        error: CurveError,
+    },
+    /// A learned curve could not be followed.
+    #[error("{curve}: following: {error}")]
+    Following {
+        /// The curve.
+        curve: String,
+        /// Why.
+        error: FollowError,
+    },
+}
+
+/// One placement's outcome: its measures when it does every task, or why not, and whether it
+/// was planned (its configurations all reachable).
+fn evaluate(
+    robot: &RobotModel,
+    scene: &Scene,
+    file: &SceneFile,
+    learned: &[Learning],
+    control: &JobControl,
+) -> Result<(Result<Measures, CellFailure>, bool), RunError> {
+    let tasks = match reach(robot, &scene.cfv, &file.tasks) {
+        Ok(t) => t,
+        Err(mut u) => {
+            let first = u.swap_remove(0);
+            return Ok((Err(CellFailure::Unreachable(first)), false));
+        }
+    };
+    let runs = run_with(robot, &scene.cfv, &tasks, &scene.curves, learned, control);
+    if cancelled(&runs) || control.cancelled() {
+        return Err(RunError::Cancelled);
+    }
+    let failure = runs
+        .tasks
+        .iter()
+        .find_map(|(spec, _, p)| {
+            p.as_ref().err().map(|(leg, e)| CellFailure::NoPath {
+                task: spec.name.clone(),
+                leg: *leg,
+                error: e.clone(),
+            })
+        })
+        .or_else(|| {
+            runs.curves
+                .iter()
+                .find_map(|c| match (&c.learned, &c.follow) {
+                    (Err(e), _) => Some(CellFailure::Learning {
+                        curve: c.name.clone(),
+                        error: e.clone(),
+                    }),
+                    (Ok(_), Some(Err(e))) => Some(CellFailure::Following {
+                        curve: c.name.clone(),
+                        error: e.clone(),
+                    }),
+                    (Ok(_), None | Some(Ok(_))) => None,
+                })
+        });
+    Ok((
+        match failure {
+            Some(why) => Err(why),
+            None => Ok(Measures::of(&runs, &scene.cfv)),
+        },
+        true,
+    ))
+}
+
+/// Searches `grid` for `robot` (loaded on the scene's mount, whose height it keeps; the scene's
+/// tasks as tool poses in `file`), cells side by side on the current pool, each cell's yaws in
+/// turn; writes `placement.json`, `placement.png` and, when some placement does every task,
+/// `best.ron` into `out` once every cell is done. Cancelled, it stops within a plan iteration
+/// and writes nothing.
+pub fn search(
+    robot: &RobotModel,
+    name: &str,
+    scene: &Scene,
+    file: &SceneFile,
+    grid: &Grid,
+    out: &Path,
+    tally: &Tally,
+    control: &JobControl,
+) -> Result<PlacementReport, RunError> {
+    use rayon::prelude::*;
+    let z = robot.mount.translation.vector.z;
+    let cells = grid.cells();
+    let yaws = grid.yaws();
+    tally.begin(Unit::Cells, cells.len());
+    let learned = learn_curves(&scene.curves, control);
+    // Per cell: its best yaw's measures, the first yaw's reason otherwise, and how many of its
+    // placements were planned.
+    let evaluated: Vec<(PlacementCell, usize)> = cells
+        .par_iter()
+        .map(|&(x, y)| {
+            if control.cancelled() {
+                return Err(RunError::Cancelled);
+            }
+            let label = format!("({x:.2}, {y:.2})");
+            tally.start(&label);
+            let mut cell = PlacementCell {
+                x,
+                y,
+                yaw_deg: None,
+                why: None,
+                run: None,
+            };
+            let mut planned = 0usize;
+            for &yaw in &yaws {
+                let mut r = robot.clone();
+                r.mount = from_xyz_rpy([x, y, z], [0.0, 0.0, yaw.to_radians()]);
+                let (outcome, was_planned) = evaluate(&r, scene, file, &learned, control)?;
+                planned += usize::from(was_planned);
+                match outcome {
+                    Ok(m) if cell.run.as_ref().is_none_or(|b| m.cycle_s < b.cycle_s) => {
+                        cell.yaw_deg = Some(yaw);
+                        cell.run = Some(m);
+                    }
+                    Err(e) if cell.why.is_none() => cell.why = Some(e.to_string()),
+                    _ => {}
+                }
+            }
+            if cell.run.is_some() {
+                cell.why = None;
+            }
+            tally.finish(&label, if cell.run.is_some() { "ok" } else { "no" });
+            Ok((cell, planned))
+        })
+        .collect::<Result<_, RunError>>()?;
+    let planned = evaluated.iter().map(|(_, p)| p).sum();
+    let results: Vec<PlacementCell> = evaluated.into_iter().map(|(c, _)| c).collect();
+    if control.cancelled() {
+        return Err(RunError::Cancelled);
+    }
+    let best_cell = results
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.best().map(|(_, t)| (i, t)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i);
+    let best = best_cell.and_then(|i| {
+        let c = &results[i];
+        c.best().map(|(yaw_deg, cycle_s)| BestCell {
+            x: c.x,
+            y: c.y,
+            yaw_deg,
+            cycle_s,
+        })
+    });
+    let write = |f: &str, bytes: &[u8]| {
+        let path = out.join(f);
+        rpar_core::io::write_atomic(&path, bytes).map_err(|source| RunError::Write { path, source })
+    };
+    std::fs::create_dir_all(out).map_err(|source| RunError::Write {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    // The best scene is checked by the scene reader before anything is written.
+    let best_scene = match best {
+        Some(b) => {
+            let mut f = file.clone();
+            f.robot.mount = Some(PoseSpec {
+                xyz: [b.x, b.y, z],
+                rpy_deg: [0.0, 0.0, b.yaw_deg],
+            });
+            let text = ron::ser::to_string_pretty(&f, ron::ser::PrettyConfig::default())?;
+            let path = out.join("best.ron");
+            Scene::from_str(&text, &path)?;
+            Some((path, text))
+        }
+        None => None,
+    };
+    let heat: Vec<Option<f64>> = results.iter().map(|c| c.best().map(|(_, t)| t)).collect();
+    let png = crate::plot::placement_heat_map(
+        &format!("{name}: cycle time by base placement (best yaw per cell)"),
+        &Grid::axis(grid.x0, grid.x1, grid.step),
+        &Grid::axis(grid.y0, grid.y1, grid.step),
+        &heat,
+        best_cell,
+    )?;
+    let report = PlacementReport {
+        robot: name.to_string(),
+        grid: GridReport {
+            x0: grid.x0,
+            y0: grid.y0,
+            x1: grid.x1,
+            y1: grid.y1,
+            step: grid.step,
+            yaw_step_deg: grid.yaw_step,
+        },
+        z,
+        placements_tried: cells.len() * yaws.len(),
+        placements_planned: planned,
+        cells: results,
+        best_cell,
+        best,
+        best_scene: best_scene.as_ref().map(|(p, _)| p.clone()),
+    };
+    write(
+        "placement.json",
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write("placement.png", &png)?;
+    if let Some((_, text)) = &best_scene {
+        write("best.ron", text.as_bytes())?;
+    }
+    Ok(report)
+}
