@@ -60,7 +60,26 @@ fn a_row_agrees_with_rpar_run_and_an_out_of_reach_robot_names_its_configuration(
     );
     assert!(close(&row["effort"], &task["effort"]["effort"]));
     assert!(close(&row["joint_path_rad"], &task["joint_path_length"]));
-    assert!(row["min_manipulability"].as_f64().is_some_and(|m| m > 0.0));
+    // The least manipulability along the path: Yoshikawa's measure at every sample of the
+    // candidate's own timed path, worked out here from its CSV.
+    let puma = rpar_core::RobotModel::load("puma560").expect("puma560");
+    let csv = std::fs::read_to_string(out.join("puma560/path_transfer.csv")).expect("path");
+    let least = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().expect("number")).collect();
+            puma.manipulability(&rpar_core::Joints::from_slice(&v[1..]))
+        })
+        .fold(f64::INFINITY, f64::min);
+    let m = row["min_manipulability"]
+        .as_f64()
+        .expect("min_manipulability");
+    assert!(least.is_finite() && least > 0.0, "{least}");
+    assert!(
+        (m - least).abs() <= 1e-6 * least,
+        "{m} against {least} from the path"
+    );
     for f in [
         "compare.json",
         "compare.md",

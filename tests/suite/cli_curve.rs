@@ -59,18 +59,37 @@ fn demos_learn_follow() {
         &s(&report),
     ]);
     assert_eq!(code, 0, "{err}");
-    for key in [
-        "alpha",
-        "beta",
-        "gamma",
-        "hidden",
-        "log_evidence",
-        "iterations",
-        "rejected",
-    ] {
-        assert!(rep.get(key).is_some(), "report has {key}");
-    }
+    // The report on stdout is the one written.
+    let written: Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("json");
+    assert_eq!(written, rep);
+    assert_eq!(rep["status"], "learned");
+    assert_eq!(rep["points"], 600, "3 demonstrations of 200 points");
+    assert_eq!(rep["rejected"].as_array().map(Vec::len), Some(0), "{rep}");
+    // The evidence framework keeps the hidden layer of the largest evidence it tried.
+    let tried = rep["hidden_tried"].as_array().expect("hidden_tried");
+    let best = tried
+        .iter()
+        .max_by(|x, y| x[1].as_f64().partial_cmp(&y[1].as_f64()).expect("evidence"))
+        .expect("a size tried");
+    let hidden = rep["hidden"].as_f64().expect("hidden");
+    assert_eq!(best[0].as_f64(), Some(hidden), "{rep}");
+    // γ, the well-determined parameters, lies between 0 and the weights of a 1-H-3 network.
+    let weights = 5.0 * hidden + 3.0;
+    let gamma = rep["gamma"].as_f64().expect("gamma");
+    assert!(
+        gamma > 0.0 && gamma < weights,
+        "γ {gamma} of {weights} weights"
+    );
+    // β is the noise's precision: the noise it gives is the demonstrations' (1 mm), within
+    // the spread of three traces.
+    let beta = rep["beta"].as_f64().expect("beta");
+    let sd = rep["noise_sd"].as_f64().expect("noise_sd");
+    assert!((sd - beta.powf(-0.5)).abs() < 1e-12, "σ = β^-½");
+    assert!((0.25e-3..1.5e-3).contains(&sd), "noise {sd} m against 1 mm");
+    assert!(rep["alpha"].as_f64().is_some_and(|a| a > 0.0), "{rep}");
     let rows = read_rows(&curve);
+    assert_eq!(rep["samples"].as_u64(), Some(rows.len() as u64));
     assert!(
         rows.iter()
             .all(|r| r.len() == 7 && r[4] > 0.0 && r[5] > 0.0 && r[6] > 0.0)
@@ -83,6 +102,18 @@ fn demos_learn_follow() {
     let rms =
         (pts.iter().map(|p| truth.distance(p).powi(2)).sum::<f64>() / pts.len() as f64).sqrt();
     assert!(rms < 0.0015, "learned curve RMS {rms} m");
+    // Its length is the true curve's, and the sampled polyline's.
+    let length = rep["length"].as_f64().expect("length");
+    let polyline: f64 = pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    assert!(
+        (length - truth.length()).abs() < 0.02 * truth.length(),
+        "{length} m against the true {} m",
+        truth.length()
+    );
+    assert!(
+        (length - polyline).abs() < 0.01 * length,
+        "{length} m against {polyline} m"
+    );
     // A CFV painted on the probe side of the learned curve.
     // Straight above: for a planar curve the frame keeps X on the plane normal.
     let probe = pts[0] + Vector3::new(0.0, 0.0, 0.3);

@@ -106,17 +106,42 @@ fn puma_gravity_through_the_cli_matches_the_toolbox() {
 
 #[test]
 fn bad_input_exits_2_with_a_message() {
-    for args in [
-        vec!["kin", "fk", "--q", "1,2,3"],
-        vec!["kin", "fk", "--q", "1,2,x,4,5,6"],
-        vec!["kin", "fk", "--robot", "nosuch", "--q", "0,0,0,0,0,0"],
-        vec!["kin", "ik", "--pose", "0.5,0,0.5,0,0,0,0"],
-        vec!["kin", "gravity", "--q", "0,0,0,0,0,inf"],
+    // Each error names the option (or the robot) and what was expected of it.
+    for (args, names, expected) in [
+        (
+            vec!["kin", "fk", "--q", "1,2,3"],
+            "--q \"1,2,3\"",
+            "expected 6 comma-separated numbers, found 3",
+        ),
+        (
+            vec!["kin", "fk", "--q", "1,2,x,4,5,6"],
+            "--q \"1,2,x,4,5,6\"",
+            "expected 6 comma-separated numbers",
+        ),
+        (
+            vec!["kin", "fk", "--robot", "nosuch", "--q", "0,0,0,0,0,0"],
+            "unknown robot 'nosuch'",
+            "not a built-in (puma560",
+        ),
+        (
+            vec!["kin", "ik", "--pose", "0.5,0,0.5,0,0,0,0"],
+            "--pose",
+            "must not be zero",
+        ),
+        (
+            vec!["kin", "gravity", "--q", "0,0,0,0,0,inf"],
+            "--q \"0,0,0,0,0,inf\"",
+            "every number must be finite",
+        ),
     ] {
         let (code, out, err) = rpar(&args);
         assert_eq!(code, 2, "{args:?}: {err}");
         assert!(out.is_null(), "nothing on stdout for bad input");
-        assert!(err.starts_with("rpar: ") && err.len() > 12, "{err}");
+        assert!(
+            err.starts_with(&format!("rpar: {names}")),
+            "{args:?}: {err}"
+        );
+        assert!(err.contains(expected), "{args:?}: {err}");
     }
     let dir = std::env::temp_dir().join(format!("rpar-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("tmp");
@@ -187,6 +212,12 @@ fn robot_files_that_cannot_be_right_exit_2_with_their_line() {
             "<mass value=\"-8\"/>",
             "at least 0 kg",
         ),
+        (
+            "inf_origin.urdf",
+            "xyz=\"0 0 0.1625\"",
+            "xyz=\"0 0 inf\"",
+            "expected a finite number, found `inf`",
+        ),
     ] {
         let at = text.find(from).expect("needle");
         let line = text[..at].lines().count();
@@ -203,5 +234,36 @@ fn robot_files_that_cannot_be_right_exit_2_with_their_line() {
             );
             assert!(stderr.contains(expected), "{name}: {stderr}");
         }
+    }
+}
+
+/// A URDF whose joints loop back (the base's fixed joint hung under the forearm): exit 2, the
+/// file named, the cycle spelled out link by link, nothing on stdout.
+#[test]
+fn a_robot_file_whose_joints_form_a_cycle_exits_2_naming_the_cycle() {
+    let text = std::fs::read_to_string("assets/robots/ur5e/ur5e.urdf").expect("urdf");
+    let from = "<joint name=\"base_link-base_link_inertia\" type=\"fixed\">\n        <parent link=\"base_link\"/>";
+    assert!(text.contains(from), "the base's fixed joint");
+    let looped = text.replacen(
+        from,
+        "<joint name=\"base_link-base_link_inertia\" type=\"fixed\">\n        <parent link=\"forearm_link\"/>",
+        1,
+    );
+    let dir = crate::common::tmp("cli_kin", "cycle_urdf");
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let file = dir.join("cycle.urdf");
+    std::fs::write(&file, looped).expect("write");
+    let robot = file.to_str().expect("utf-8");
+    for verb in ["fk", "gravity"] {
+        let (code, out, stderr) =
+            rpar(&["kin", verb, "--robot", robot, "--q", "0,-1.2,1.2,0,1.5,0"]);
+        assert_eq!(code, 2, "{verb}: {stderr}");
+        assert_eq!(out, Value::Null, "{verb}: nothing on stdout");
+        assert!(stderr.contains("cycle.urdf"), "{stderr}");
+        assert!(
+            stderr.contains("form a cycle")
+                && stderr.contains("forearm_link → base_link_inertia → shoulder_link"),
+            "{stderr}"
+        );
     }
 }

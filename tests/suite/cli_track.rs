@@ -47,12 +47,16 @@ fn json_lines(path: &std::path::Path) -> Vec<Value> {
 }
 
 /// Every tracked marker of every frame within `tol` (m) of the synthetic truth of its frame.
-fn within_truth(lines: &[Value], truths: &[Value], tol: f64) {
+/// Every tracked marker within `tol` of its true position, a line a frame of the truth, and at
+/// least `share` of the truth's marker sightings tracked (a run that tracks nothing fails).
+fn within_truth(lines: &[Value], truths: &[Value], tol: f64, share: f64) {
+    assert_eq!(lines.len(), truths.len(), "a line a frame of the truth");
+    let (mut tracked, mut truth_total) = (0usize, 0usize);
     for (l, t) in lines.iter().zip(truths) {
+        let truth = t["markers"].as_array().expect("truth");
+        truth_total += truth.len();
         for m in l["markers"].as_array().expect("markers") {
-            let tm = t["markers"]
-                .as_array()
-                .expect("truth")
+            let tm = truth
                 .iter()
                 .find(|x| x["id"] == m["id"])
                 .expect("truth marker");
@@ -63,8 +67,14 @@ fn within_truth(lines: &[Value], truths: &[Value], tol: f64) {
                 .sum::<f64>()
                 .sqrt();
             assert!(d < tol, "{}: marker {} off by {d} m", l["frame"], m["id"]);
+            tracked += 1;
         }
     }
+    assert!(truth_total > 0, "the truth has markers");
+    assert!(
+        tracked as f64 >= share * truth_total as f64,
+        "{tracked} of {truth_total} true marker sightings tracked, under {share}"
+    );
 }
 
 #[test]
@@ -130,7 +140,7 @@ fn synth_writes_frames_truth_and_calibration_and_track_reads_them_back() {
         &s(&out),
     ]);
     assert_eq!(code, 0, "{err}");
-    within_truth(&json_lines(&out), &truths, 0.01);
+    within_truth(&json_lines(&out), &truths, 0.01, 0.95);
     // A calibration for another image size is refused.
     let (code, _, err) = rpar(&[
         "track",
@@ -625,7 +635,7 @@ fn a_video_is_tracked_through_the_capture_helper() {
         let n = l["markers"].as_array().map(Vec::len);
         assert_eq!(n, Some(2), "{}: base and probe", l["frame"]);
     }
-    within_truth(&lines, &json_lines(&dir.join("truth.jsonl")), 0.01);
+    within_truth(&lines, &json_lines(&dir.join("truth.jsonl")), 0.01, 0.95);
     std::fs::remove_file(&out).expect("remove");
     let (code, err) = track(Some("/nonexistent/rpar-capture"));
     assert_eq!(code, 2, "{err}");

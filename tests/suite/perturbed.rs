@@ -1,15 +1,16 @@
 //! Robust to how the user paints: Figs. 14 and 15 painted again as a second user would paint
 //! them (every stroke box's faces moved by up to 1.5 cm, its radius and sample step by up to
-//! 1 cm, seeded), and each task planned by the default search, and by RRT-Connect where the
-//! default search fails. Wherever RRT-Connect finds a path the default search finds one too,
-//! and it is inside the perturbed CFV by the dense check of every timed sample.
+//! 1 cm, seeded), and each task planned by the default search. Its path is inside the
+//! perturbed CFV by the dense check of every timed sample; where it finds none, it has searched
+//! the whole ε lattice from the frontier (its completeness at that resolution), and RRT-Connect
+//! finds none either.
 //! `RPAR_PERTURBED_REPORT=FILE` writes each leg's planning time, for BENCHMARKS.md's
 //! distribution.
 
 use std::path::Path;
 
 use rpar_core::job::JobControl;
-use rpar_core::plan::{PlannerChoice, TaskSettings, plan_task};
+use rpar_core::plan::{PlanError, PlannerChoice, TaskSettings, plan_task};
 use rpar_core::rng::SplitMix64;
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_scene::{Scene, SceneFile, StrokeSpec};
@@ -46,7 +47,7 @@ fn repainted(file: &SceneFile, seed: u64) -> SceneFile {
 
 #[test]
 fn the_default_search_plans_wherever_rrt_connect_does_on_repainted_case_studies() {
-    let mut found = 0;
+    let (mut found, mut failed) = (0, 0);
     let mut times = Vec::new();
     for (figure, path) in [
         ("fig14", "scenes/pick_place_full.ron"),
@@ -66,8 +67,22 @@ fn the_default_search_plans_wherever_rrt_connect_does_on_repainted_case_studies(
                     plan_task(&scene.robot, &v, qs, &spec.settings, &JobControl::none());
                 let name = format!("{figure} painting {seed} task {}", spec.name);
                 match &by_default {
-                    // Where the default search fails, RRT-Connect must fail too.
+                    // Where the default search fails, the failure must be its proof: the search
+                    // went on from the frontier until no lattice node was left, so no path on
+                    // the ε lattice joins the configurations inside this CFV. RRT-Connect is run
+                    // there too and must not find one either.
                     Err((leg, e)) => {
+                        failed += 1;
+                        assert!(
+                            matches!(
+                                **e,
+                                PlanError::BeamExhausted {
+                                    searched_all: true,
+                                    ..
+                                }
+                            ),
+                            "{name}: leg {leg} fails without exhausting the lattice: {e}"
+                        );
                         let rrt = TaskSettings {
                             planner: PlannerChoice::RrtConnect,
                             ..spec.settings.clone()
@@ -95,7 +110,10 @@ fn the_default_search_plans_wherever_rrt_connect_does_on_repainted_case_studies(
             }
         }
     }
-    assert!(found >= 2 * PAINTINGS as usize, "{found} tasks planned");
+    assert!(
+        found >= 2 * PAINTINGS as usize,
+        "{found} tasks planned, {failed} not"
+    );
     if let Ok(out) = std::env::var("RPAR_PERTURBED_REPORT") {
         let mut text = "figure,painting,task,planning_ms,coarse\n".to_string();
         text.push_str(&times.join("\n"));

@@ -220,12 +220,24 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
         dp * 1e3 < 2.0 && da.to_degrees() < 0.2,
         "mount in the tracked B"
     );
-    // Against the true B, the base marker's own error adds, and no more.
-    let (tp, ta) = distance(&accepted.mount, &true_mount());
-    let reach = true_mount().translation.vector.norm() + 0.1;
+    // The base marker's own error is part of the budget: bounded here at 1 mm and 0.1° (a
+    // 15 cm marker at 1.1 m; README's registration section states it).
     assert!(
-        tp <= dp + b_mm + b_rad * reach + 1e-4 && ta <= da + b_rad + 1e-6,
-        "against the true B: {:.2} mm, {:.3}°",
+        b_mm * 1e3 < 1.0 && b_rad.to_degrees() < 0.1,
+        "B tracked {:.2} mm, {:.3}° off",
+        b_mm * 1e3,
+        b_rad.to_degrees()
+    );
+    // Against the true mount, whatever B's error: within 2 mm and 0.2°.
+    let (tp, ta) = distance(&accepted.mount, &true_mount());
+    eprintln!(
+        "against the true mount: {:.2} mm, {:.3}°",
+        tp * 1e3,
+        ta.to_degrees()
+    );
+    assert!(
+        tp * 1e3 < 2.0 && ta.to_degrees() < 0.2,
+        "against the true mount: {:.2} mm, {:.3}°",
         tp * 1e3,
         ta.to_degrees()
     );
@@ -289,4 +301,42 @@ fn the_app_registers_the_robot_from_the_synthetic_camera_and_plans_on_the_new_mo
         .world()
         .get::<PlannedPath>(e)
         .is_some()));
+    // The plan stands at the accepted mount: its robot is bolted there, and its path starts and
+    // ends at the task's tool poses in B through that mount (on the old one the same joints
+    // would put the tool elsewhere).
+    let planned = app.world().get::<PlannedPath>(e).expect("planned").clone();
+    assert_eq!(
+        planned.robot.mount, accepted.mount,
+        "planned on the accepted mount"
+    );
+    let ends = [
+        planned.plan.timed.q.first().copied().expect("a start"),
+        planned.plan.timed.q.last().copied().expect("an end"),
+    ];
+    let targets = [
+        &spec.configurations[0],
+        &spec.configurations[spec.configurations.len() - 1],
+    ];
+    for (q, c) in ends.iter().zip(targets) {
+        let rpar_scene::ConfigSpec::Pose { xyz, rpy_deg, .. } = c else {
+            panic!("tool poses");
+        };
+        let target = PoseSpec {
+            xyz: *xyz,
+            rpy_deg: *rpy_deg,
+        }
+        .pose();
+        let (p, a) = distance(&planned.robot.fk(q), &target);
+        assert!(
+            p < 1e-6 && a < 1e-6,
+            "the path's end is the task's pose: {p} m, {a} rad"
+        );
+        let mut old = planned.robot.clone();
+        old.mount = scene.robot.mount;
+        let (p_old, _) = distance(&old.fk(q), &target);
+        assert!(
+            p_old > 1e-3,
+            "on the old mount the tool would be {p_old} m away"
+        );
+    }
 }

@@ -21,15 +21,21 @@ fn bench(c: &mut Criterion) {
         .map(|i| demonstrate(&curve, i + 1, &DemoNoise::default(), &mut rng))
         .collect();
     let settings = LearnSettings::default();
+    let learned = |demos: &[_]| {
+        learn(demos, None, &settings, &JobControl::none())
+            .unwrap_or_else(|e| panic!("the benchmark's demonstrations do not learn: {e}"))
+    };
+    let (curve, _) = learned(&demos);
+    assert!(
+        curve.length() > 0.1,
+        "a learned curve of {} m",
+        curve.length()
+    );
     c.bench_function("learn/4x200", |b| {
-        b.iter(|| {
-            black_box(learn(&demos, None, &settings, &JobControl::none()).map(|r| r.1.hidden))
-        });
+        b.iter(|| black_box(learned(&demos).1.hidden));
     });
     // Following: a 0.42 m seam sampled 500 times, a CFV painted on the probe side.
-    let Ok(robot) = rpar_core::RobotModel::load("puma560") else {
-        return;
-    };
+    let robot = rpar_core::RobotModel::load("puma560").expect("the built-in PUMA 560");
     let pts: Vec<Vector3<f64>> = (0..500)
         .map(|i| {
             let u = f64::from(i) / 499.0;
@@ -43,9 +49,8 @@ fn bench(c: &mut Criterion) {
         .collect();
     let probe = pts[0] + Vector3::new(-0.15, 0.0, 0.25);
     let tan = follow::tangents(&pts);
-    let Some(first) = follow::start_frame(&pts[0], &tan[0], &probe) else {
-        return;
-    };
+    let first = follow::start_frame(&pts[0], &tan[0], &probe)
+        .expect("the probe is off the seam's tangent: a start frame");
     let frames = follow::rotation_minimising_frames(&pts, &tan, &first);
     let mut spheres = Vec::new();
     for (p, f) in pts.iter().zip(&frames).step_by(8) {
@@ -61,17 +66,13 @@ fn bench(c: &mut Criterion) {
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
     let tool = follow::default_curve_t_tool(&robot);
     let fs = follow::FollowSettings::default();
-    assert!(
-        follow::follow(&v, &pts, &probe, &tool, &fs, &JobControl::none()).is_ok(),
-        "the benchmark curve is followable"
-    );
+    let followed = || {
+        follow::follow(&v, &pts, &probe, &tool, &fs, &JobControl::none())
+            .unwrap_or_else(|e| panic!("the benchmark seam is not followed: {e}"))
+    };
+    assert_eq!(followed().q.len(), pts.len(), "a configuration a sample");
     c.bench_function("follow/500", |b| {
-        b.iter(|| {
-            black_box(
-                follow::follow(&v, &pts, &probe, &tool, &fs, &JobControl::none())
-                    .map(|o| o.q.len()),
-            )
-        });
+        b.iter(|| black_box(followed().q.len()));
     });
 }
 

@@ -25,25 +25,27 @@ fn configurations(robot: &RobotModel, n: usize) -> Vec<Joints> {
 }
 
 /// The PUMA 560 URDF of the tests with a 5 cm offset before joint 6: no closed form.
-fn offset_puma() -> Option<RobotModel> {
+fn offset_puma() -> RobotModel {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/urdf");
-    let text = std::fs::read_to_string(dir.join("puma560.urdf")).ok()?;
+    let text = std::fs::read_to_string(dir.join("puma560.urdf"))
+        .unwrap_or_else(|e| panic!("tests/data/urdf/puma560.urdf: {e}"));
     let text = text.replacen(
         r#"<child link="link6"/><origin xyz="0.000000000"#,
         r#"<child link="link6"/><origin xyz="0.050000000"#,
         1,
     );
-    let mut r = from_urdf_str(&text, &dir.join("offset.urdf"), &LoadOptions::default()).ok()?;
+    let mut r = from_urdf_str(&text, &dir.join("offset.urdf"), &LoadOptions::default())
+        .unwrap_or_else(|e| panic!("the offset PUMA: {e}"));
     r.name = "puma_offset".into();
-    Some(r)
+    r
 }
 
 fn bench(c: &mut Criterion) {
     let mut robots: Vec<RobotModel> = ["puma560", "irb120", "kr6r900", "ur5e", "panda"]
         .iter()
-        .filter_map(|n| RobotModel::load(n).ok())
+        .map(|n| RobotModel::load(n).unwrap_or_else(|e| panic!("built-in robot {n}: {e}")))
         .collect();
-    robots.extend(offset_puma());
+    robots.push(offset_puma());
     for robot in &robots {
         let name = robot.name.as_str();
         let qs = configurations(robot, 256);
@@ -54,6 +56,39 @@ fn bench(c: &mut Criterion) {
             .iter()
             .map(|q| q + Joints::from_fn(q.len(), |_| rng.range(-0.02, 0.02)))
             .collect();
+        // Every pose is the FK of joints inside the limits. The closed forms answer each, from
+        // the home and from a nearby seed; the numerical solvers nearly each (their misses are
+        // printed, and at most a tenth is allowed). The IK benchmarks time the poses answered,
+        // so that they never time a failure.
+        let closed = robot.solver.dh().is_some();
+        let least = if closed {
+            poses.len()
+        } else {
+            poses.len() * 9 / 10
+        };
+        let answered = |what: &str, ok: &dyn Fn(usize) -> bool| -> Vec<usize> {
+            let a: Vec<usize> = (0..poses.len()).filter(|&k| ok(k)).collect();
+            eprintln!(
+                "{name}: IK {what} answers {} of {} poses",
+                a.len(),
+                poses.len()
+            );
+            assert!(
+                a.len() >= least,
+                "{name}: IK {what} answers {} of {} poses, fewer than {least}",
+                a.len(),
+                poses.len()
+            );
+            a
+        };
+        let from_home = answered("from the home", &|k| {
+            robot
+                .ik(&poses[k], &robot.home)
+                .is_ok_and(|s| !s.is_empty())
+        });
+        let from_near = answered("from a nearby seed", &|k| {
+            robot.ik_nearest(&poses[k], &near[k]).is_ok()
+        });
         let mut i = 0;
         c.bench_function(&format!("{name}/fk"), |b| {
             b.iter(|| {
@@ -63,29 +98,31 @@ fn bench(c: &mut Criterion) {
         });
         c.bench_function(&format!("{name}/ik_all_solutions"), |b| {
             b.iter(|| {
-                i = (i + 1) % poses.len();
-                black_box(robot.ik(black_box(&poses[i]), &robot.home).map(|s| s.len()))
+                i = (i + 1) % from_home.len();
+                let sols = robot
+                    .ik(black_box(&poses[from_home[i]]), &robot.home)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+                black_box(sols.len())
             });
         });
         c.bench_function(&format!("{name}/ik_nearest_from_nearby_seed"), |b| {
             b.iter(|| {
-                i = (i + 1) % poses.len();
-                black_box(
-                    robot
-                        .ik_nearest(black_box(&poses[i]), &near[i])
-                        .map(|s| s.q),
-                )
+                i = (i + 1) % from_near.len();
+                let k = from_near[i];
+                let s = robot
+                    .ik_nearest(black_box(&poses[k]), &near[k])
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+                black_box(s.q)
             });
         });
         if robot.solver.dh().is_some() {
             c.bench_function(&format!("{name}/ik_closed_form_only"), |b| {
                 b.iter(|| {
                     i = (i + 1) % poses.len();
-                    black_box(
-                        robot
-                            .ik_unlimited(black_box(&poses[i]), &robot.home)
-                            .map(|s| s.len()),
-                    )
+                    let sols = robot
+                        .ik_unlimited(black_box(&poses[i]), &robot.home)
+                        .unwrap_or_else(|e| panic!("{name}: {e}"));
+                    black_box(sols.len())
                 });
             });
         }
@@ -107,7 +144,7 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("ur5e_load_with_meshes", |b| {
         b.iter(|| {
-            let r = RobotModel::load("ur5e").ok()?;
+            let r = RobotModel::load("ur5e").expect("the built-in UR5e");
             let mut triangles = 0;
             for v in &r.visuals {
                 if let Geometry::Mesh {
@@ -116,10 +153,15 @@ fn bench(c: &mut Criterion) {
                     ..
                 } = &v.geometry
                 {
-                    triangles += collision::triangles(p, *scale).ok()?.indices.len() / 3;
+                    triangles += collision::triangles(p, *scale)
+                        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+                        .indices
+                        .len()
+                        / 3;
                 }
             }
-            Some(black_box(triangles))
+            assert!(triangles > 0, "the UR5e's meshes have triangles");
+            black_box(triangles)
         });
     });
     group.finish();
@@ -134,12 +176,16 @@ fn bench(c: &mut Criterion) {
         3,
     );
     let settings = rpar_core::register::RegisterSettings::default();
+    let register = |pairs: &[_]| {
+        rpar_core::register::register_pairs(pairs, &settings)
+            .unwrap_or_else(|e| panic!("20 synthetic pairs do not register: {e}"))
+    };
+    assert!(
+        register(&pairs).rms_mm < 2.0,
+        "0.5 mm of noise registers within 2 mm"
+    );
     c.bench_function("register/20_pairs", |b| {
-        b.iter(|| {
-            black_box(
-                rpar_core::register::register_pairs(black_box(&pairs), &settings).map(|r| r.rms_mm),
-            )
-        });
+        b.iter(|| black_box(register(black_box(&pairs)).rms_mm));
     });
 }
 

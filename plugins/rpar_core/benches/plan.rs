@@ -16,9 +16,8 @@ use rpar_core::scenario::reference_task;
 use rpar_core::validity::{CheckSettings, Validator};
 
 fn bench(c: &mut Criterion) {
-    let Ok((robot, a, b, cfv)) = reference_task() else {
-        return;
-    };
+    let (robot, a, b, cfv) =
+        reference_task().unwrap_or_else(|e| panic!("the reference task cannot be built: {e}"));
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
     let beam = BeamSearch {
         coarse: 1,
@@ -76,15 +75,14 @@ fn bench(c: &mut Criterion) {
                     out.effort.effort
                 );
             }
-            Err(e) => eprintln!("{label}: {e}"),
+            Err(e) => panic!("{label} does not plan the reference task: {e}"),
         }
         c.bench_function(&format!("plan_reference/{label}"), |bch| {
             bch.iter(|| {
-                black_box(
-                    planner
-                        .plan(&problem, &JobControl::none())
-                        .map(|o| o.waypoints.len()),
-                )
+                let out = planner
+                    .plan(&problem, &JobControl::none())
+                    .unwrap_or_else(|e| panic!("{label}: {e}"));
+                black_box(out.waypoints.len())
             });
         });
     }

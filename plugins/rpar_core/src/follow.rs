@@ -409,7 +409,7 @@ fn timing(robot: &RobotModel, q: &[Joints], s: &[f64], speed: f64) -> Vec<f64> {
     let mut t = vec![0.0];
     for i in 1..q.len() {
         let mut dt = (s[i] - s[i - 1]) / speed;
-        for j in 0..6 {
+        for j in 0..robot.dof() {
             dt = dt.max((q[i][j] - q[i - 1][j]).abs() / vmax[j]);
         }
         t.push(t[i - 1] + dt);

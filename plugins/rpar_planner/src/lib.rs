@@ -404,11 +404,10 @@ fn select(
                     Role::Intermediate => selection.intermediates.push(q),
                     Role::Goal => selection.goal = Some(q),
                 }
-                let deg = q.map(f64::to_degrees);
-                selection.message = Some(Notice::Done(format!(
-                    "{name} set: [{:.1}, {:.1}, {:.1}, {:.1}, {:.1}, {:.1}]°",
-                    deg[0], deg[1], deg[2], deg[3], deg[4], deg[5]
-                )));
+                // Every joint of the arm, six or seven.
+                let deg: Vec<String> = q.iter().map(|x| format!("{:.1}", x.to_degrees())).collect();
+                selection.message =
+                    Some(Notice::Done(format!("{name} set: [{}]°", deg.join(", "))));
             }
         }
     }

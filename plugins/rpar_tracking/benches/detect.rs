@@ -55,31 +55,33 @@ fn scene(w: u32, h: u32, f: f64) -> SyntheticScene {
     }
 }
 
+/// The reason a benchmark cannot run, as its panic.
+fn must<T, E: std::fmt::Display>(what: &str, r: Result<T, E>) -> T {
+    r.unwrap_or_else(|e| panic!("{what}: {e}"))
+}
+
 fn bench(c: &mut Criterion) {
     for (w, h, f) in [(640u32, 480u32, 600.0), (1280, 720, 1000.0)] {
-        let Ok(mut cam) = SyntheticCamera::new(scene(w, h, f)) else {
-            return;
-        };
+        let mut cam = must("the synthetic camera", SyntheticCamera::new(scene(w, h, f)));
         let calib = cam.calibration().clone();
-        let Ok(Some(frame)) = cam.next_frame() else {
-            return;
+        let frame = must("a synthetic frame", cam.next_frame()).expect("the camera's first frame");
+        let det = must("the DICT_4X4_50 detector", Detector::new("DICT_4X4_50"));
+        let poses = |image: &opencv::core::Mat| -> usize {
+            let d = must("detection", det.detect(image));
+            let posed: Vec<_> = d
+                .iter()
+                .map(|m| {
+                    must(
+                        "a marker's pose",
+                        marker_pose(m, if m.id == 0 { 0.08 } else { 0.05 }, &calib, None),
+                    )
+                })
+                .collect();
+            posed.len()
         };
-        let Ok(det) = Detector::new("DICT_4X4_50") else {
-            return;
-        };
-        let n = det.detect(&frame.image).map(|d| d.len()).unwrap_or(0);
-        assert_eq!(n, 2, "both markers detected at {w}×{h}");
+        assert_eq!(poses(&frame.image), 2, "both markers posed at {w}×{h}");
         c.bench_function(&format!("detect_and_pose/{w}x{h}"), |b| {
-            b.iter(|| {
-                let d = det.detect(black_box(&frame.image)).unwrap_or_default();
-                let poses: Vec<_> = d
-                    .iter()
-                    .filter_map(|m| {
-                        marker_pose(m, if m.id == 0 { 0.08 } else { 0.05 }, &calib, None).ok()
-                    })
-                    .collect();
-                black_box(poses.len())
-            });
+            b.iter(|| black_box(poses(black_box(&frame.image))));
         });
     }
 }
@@ -88,33 +90,34 @@ fn bench(c: &mut Criterion) {
 /// camera's calibration.
 fn first_frame(
     name: &str,
-) -> Option<(
+) -> (
     rpar_scene::Scene,
     rpar_tracking::synthetic::SyntheticCamera,
     rpar_tracking::Frame,
     rpar_tracking::Calibration,
-)> {
+) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../scenes")
         .join(name);
-    let scene = rpar_scene::Scene::load(&path).ok()?;
+    let scene = must(name, rpar_scene::Scene::load(&path));
     let rpar_scene::CameraConfig::Synthetic(bench) = &scene.file.camera else {
-        return None;
+        panic!("{name}: the benchmark needs a synthetic camera");
     };
-    let mut cam = rpar_tracking::bench::camera(bench, &scene.map).ok()?;
-    let frame = cam.next_frame().ok()??;
+    let mut cam = must(name, rpar_tracking::bench::camera(bench, &scene.map));
+    let frame = must(name, cam.next_frame()).unwrap_or_else(|| panic!("{name}: no first frame"));
     let calib = rpar_tracking::bench::calibration(bench);
-    Some((scene, cam, frame, calib))
+    (scene, cam, frame, calib)
 }
 
 fn default_scene(c: &mut Criterion) {
-    let Some((scene, mut cam, mut frame, calib)) = first_frame("default.ron") else {
-        return;
-    };
-    let Ok(classic) = Detector::new(&scene.map.dictionary) else {
-        return;
-    };
-    let found = classic.detect(&frame.image).unwrap_or_default();
+    let (scene, mut cam, mut frame, calib) = first_frame("default.ron");
+    let classic = must("the scene's detector", Detector::new(&scene.map.dictionary));
+    let found = must("detection", classic.detect(&frame.image));
+    assert!(
+        found.len() >= 2,
+        "the default scene shows {} markers: not its base and probe",
+        found.len()
+    );
     let side = |d: &rpar_tracking::detect::Detection| {
         let c = d.corners;
         ((c[0][0] - c[1][0]).hypot(c[0][1] - c[1][1]))
@@ -132,21 +135,22 @@ fn default_scene(c: &mut Criterion) {
     g.bench_function("synthetic_frame", |b| {
         b.iter(|| {
             t += 1.0 / 30.0;
-            black_box(cam.render(black_box(t)).map(|m| m.rows()))
+            black_box(must("a synthetic frame", cam.render(black_box(t))).rows())
         });
     });
     g.bench_function("detect_whole_frame_classic", |b| {
-        b.iter(|| black_box(classic.detect(black_box(&frame.image)).map(|d| d.len())));
+        b.iter(|| black_box(must("detection", classic.detect(black_box(&frame.image))).len()));
     });
     for min_px in [16.0, 32.0] {
-        let Ok(a3) = Detector::aruco3(&scene.map.dictionary, min_px, calib.width.max(calib.height))
-        else {
-            return;
-        };
-        let n = a3.detect(&frame.image).map(|d| d.len()).unwrap_or(0);
+        let a3 = must(
+            "the ArUco 3 detector",
+            Detector::aruco3(&scene.map.dictionary, min_px, calib.width.max(calib.height)),
+        );
+        let n = must("detection", a3.detect(&frame.image)).len();
         eprintln!("aruco3 with markers from {min_px} px: {n} found");
+        assert!(n > 0, "aruco3 from {min_px} px finds no marker");
         g.bench_function(format!("detect_whole_frame_aruco3_{min_px}px"), |b| {
-            b.iter(|| black_box(a3.detect(black_box(&frame.image)).map(|d| d.len())));
+            b.iter(|| black_box(must("detection", a3.detect(black_box(&frame.image))).len()));
         });
     }
     processors(&mut g, &calib, &scene.map, &mut frame);
@@ -163,11 +167,16 @@ fn processors(
 ) {
     use rpar_tracking::feed::Processor;
     for windows in [false, true] {
-        let Ok(mut p) = Processor::new(calib.clone(), map.clone(), false) else {
-            return;
-        };
+        let mut p = must(
+            "the frame processor",
+            Processor::new(calib.clone(), map.clone(), false),
+        );
         p.set_windows(windows);
-        let _ = p.process(0, frame);
+        let first = must("the first frame's processing", p.process(0, frame));
+        assert!(
+            !first.observations.is_empty(),
+            "the first frame sees nothing"
+        );
         let mut i = 0;
         g.bench_function(
             if windows {
@@ -180,7 +189,7 @@ fn processors(
                     i += 1;
                     // Frames at 30 fps of video time, for the full-frame search's clock.
                     frame.time = i as f64 / 30.0;
-                    black_box(p.process(i, frame).map(|f| f.observations.len()))
+                    black_box(must("processing", p.process(i, frame)).observations.len())
                 });
             },
         );
@@ -196,24 +205,22 @@ fn processors(
 /// its first frame), and one board pose from 23 markers of the ArUco library's real photograph.
 fn board_scene(c: &mut Criterion) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let Some((scene, _, mut frame, calib)) = first_frame("board_base.ron") else {
-        return;
-    };
+    let (scene, _, mut frame, calib) = first_frame("board_base.ron");
     let mut g = c.benchmark_group("board_scene_640x480");
     processors(&mut g, &calib, &scene.map, &mut frame);
     let data = root.join("tests/data/boards/aruco_board_24");
-    let (Ok(img), Ok(file)) = (
+    let img = must(
+        "image-test.png",
         opencv::imgcodecs::imread(
             data.join("image-test.png").to_string_lossy().into_owned(),
             opencv::imgcodecs::IMREAD_GRAYSCALE,
         ),
+    );
+    let file = must(
+        "intrinsics.yml",
         rpar_tracking::calib::CalibrationFile::load(&data.join("intrinsics.yml")),
-    ) else {
-        return;
-    };
-    let Ok(calib) = file.sized(640, 480) else {
-        return;
-    };
+    );
+    let calib = must("intrinsics.yml at 640×480", file.sized(640, 480));
     let mut spec = rpar_core::tracking::BoardSpec {
         id: 1000,
         role: rpar_core::tracking::MarkerRole::Base,
@@ -221,24 +228,25 @@ fn board_scene(c: &mut Criterion) {
         origin: None,
         tip: None,
     };
-    if spec.read_files(&data, "board").is_err() {
-        return;
-    }
-    let (Ok(geometry), Ok(detector)) =
-        (spec.geometry("board"), Detector::new("DICT_ARUCO_ORIGINAL"))
-    else {
-        return;
+    must("board_meters.yml", spec.read_files(&data, "board"));
+    let geometry = must("the board's geometry", spec.geometry("board"));
+    let detector = must(
+        "the DICT_ARUCO_ORIGINAL detector",
+        Detector::new("DICT_ARUCO_ORIGINAL"),
+    );
+    let dets = must("detection", detector.detect(&img));
+    assert!(
+        dets.len() >= 20,
+        "{} of the photograph's 24 markers",
+        dets.len()
+    );
+    let pose = || {
+        rpar_tracking::board::board_pose(&geometry, black_box(&dets), &calib, None)
+            .unwrap_or_else(|e| panic!("no board pose from {} markers: {e}", dets.len()))
     };
-    let dets = detector.detect(&img).unwrap_or_default();
+    let _ = pose();
     g.bench_function("board_pose_real_24", |b| {
-        b.iter(|| {
-            black_box(rpar_tracking::board::board_pose(
-                &geometry,
-                black_box(&dets),
-                &calib,
-                None,
-            ))
-        });
+        b.iter(|| black_box(pose()));
     });
     g.finish();
 }

@@ -26,7 +26,7 @@ pub(crate) fn outcome_line(ui: &mut egui::Ui, m: Option<&Notice>) {
 mod curves;
 pub mod margin;
 pub mod planner;
-mod plots;
+pub mod plots;
 pub mod register;
 pub mod steps;
 mod tools;

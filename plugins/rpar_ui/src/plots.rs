@@ -9,14 +9,45 @@ use rpar_robot::{Playback, PlaybackCommand, Trajectory};
 
 use crate::{PLOTS_HEIGHT, PanelLayout, root_ui};
 
-const JOINT_COLORS: [egui::Color32; 6] = [
+/// One colour a joint, for as many joints as an arm can have.
+const JOINT_COLORS: [egui::Color32; rpar_core::joints::MAX_DOF] = [
     egui::Color32::from_rgb(230, 80, 70),
     egui::Color32::from_rgb(240, 160, 40),
     egui::Color32::from_rgb(90, 200, 90),
     egui::Color32::from_rgb(70, 170, 230),
     egui::Color32::from_rgb(150, 110, 230),
     egui::Color32::from_rgb(220, 100, 200),
+    egui::Color32::from_rgb(200, 200, 200),
 ];
+
+/// One line of a plot: its name, colour and points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    /// The legend's name.
+    pub name: String,
+    /// Its colour.
+    pub color: egui::Color32,
+    /// `[t, value]` at each sample.
+    pub points: Vec<[f64; 2]>,
+}
+
+/// The joint plot's lines (degrees) and the torque plot's (N·m): one a joint of the robot,
+/// whatever its count, each in its own colour.
+pub fn joint_series(tr: &Trajectory) -> (Vec<Series>, Vec<Series>) {
+    let dof = tr.q.first().map_or(0, |q| q.len());
+    let line = |name: String, j: usize, f: &dyn Fn(usize) -> f64| Series {
+        name,
+        color: JOINT_COLORS[j % JOINT_COLORS.len()],
+        points: (0..tr.t.len()).map(|i| [tr.t[i], f(i)]).collect(),
+    };
+    let joints = (0..dof)
+        .map(|j| line(format!("q{}", j + 1), j, &|i| tr.q[i][j].to_degrees()))
+        .collect();
+    let torques = (0..dof)
+        .map(|j| line(format!("τ{}", j + 1), j, &|i| tr.torque[i][j]))
+        .collect();
+    (joints, torques)
+}
 
 pub(crate) fn plots_panel(
     mut contexts: EguiContexts,
@@ -57,10 +88,10 @@ pub(crate) fn plots_panel(
                         .x_axis_label("t (s)")
                         .y_axis_label(y.to_string())
                 };
+                let (joints, torques) = joint_series(tr);
                 let r = plot("joints", "joint (°)").show(ui, |p| {
-                    for (j, c) in JOINT_COLORS.iter().enumerate() {
-                        let pts = series(&|i| tr.q[i][j].to_degrees());
-                        p.line(Line::new(format!("q{}", j + 1), pts).color(*c));
+                    for s in joints {
+                        p.line(Line::new(s.name, s.points).color(s.color));
                     }
                     p.vline(VLine::new("now", now).color(egui::Color32::WHITE));
                     p.pointer_coordinate()
@@ -69,9 +100,8 @@ pub(crate) fn plots_panel(
                     target = r.inner.map(|c| c.x);
                 }
                 let r = plot("torque", "gravity τ (N·m)").show(ui, |p| {
-                    for (j, c) in JOINT_COLORS.iter().enumerate() {
-                        let pts = series(&|i| tr.torque[i][j]);
-                        p.line(Line::new(format!("τ{}", j + 1), pts).color(*c));
+                    for s in torques {
+                        p.line(Line::new(s.name, s.points).color(s.color));
                     }
                     p.vline(VLine::new("now", now).color(egui::Color32::WHITE));
                     p.pointer_coordinate()

@@ -217,3 +217,66 @@ fn an_unreachable_curve_fails_with_every_roll_reported() {
         other => panic!("expected NoRoll, got {other:?}"),
     }
 }
+
+/// The largest share of its speed limit any joint reaches between samples, and which joint.
+fn peak_speed_share(robot: &RobotModel, q: &[rpar_core::Joints], t: &[f64]) -> (f64, usize) {
+    let vmax = robot.vmax();
+    let mut peak = (0.0, 0);
+    for i in 1..q.len() {
+        for j in 0..robot.dof() {
+            let share = (q[i][j] - q[i - 1][j]).abs() / (t[i] - t[i - 1]) / vmax[j];
+            if share > peak.0 {
+                peak = (share, j);
+            }
+        }
+    }
+    peak
+}
+
+/// The Panda's seven joints all keep their speed limits along a followed seam: with its
+/// seventh joint's limit cut to a tenth of what the seam asks of it, the timing stretches and
+/// the seventh joint is the one at its limit, at it and not over.
+#[test]
+fn following_with_seven_joints_keeps_the_seventh_within_its_speed_limit() {
+    let robot = RobotModel::load("panda").expect("panda");
+    let pts: Vec<Vector3<f64>> = seam(80)
+        .iter()
+        .map(|p| Vector3::new(p.x, p.y, p.z + 0.3))
+        .collect();
+    let probe = pts[0] + Vector3::new(-0.15, 0.0, 0.25);
+    let cfv = Cfv::from_spheres(vec![Sphere {
+        center: Vector3::new(0.3, 0.0, 0.4),
+        radius: 1.2,
+        stroke: 0,
+    }]);
+    let tool = default_curve_t_tool(&robot);
+    let run = |r: &RobotModel| {
+        let v = Validator::new(r, &cfv, &[], CheckSettings::default());
+        follow(
+            &v,
+            &pts,
+            &probe,
+            &tool,
+            &FollowSettings::default(),
+            &JobControl::none(),
+        )
+        .expect("the Panda follows the seam")
+    };
+    let free = run(&robot);
+    assert_eq!(free.q[0].len(), 7);
+    let (share, _) = peak_speed_share(&robot, &free.q, &free.t);
+    assert!(share <= 1.0 + 1e-9, "a joint at {share} of its limit");
+    // The seventh joint's fastest move at the tool speed alone, and a limit a tenth of it.
+    let asked = (1..free.q.len())
+        .map(|i| (free.q[i][6] - free.q[i - 1][6]).abs() / (free.t[i] - free.t[i - 1]))
+        .fold(0.0, f64::max);
+    assert!(asked > 0.0, "the seam turns the seventh joint");
+    let mut slow = robot.clone();
+    slow.links[6].vmax = asked / 10.0;
+    let out = run(&slow);
+    let (share, joint) = peak_speed_share(&slow, &out.q, &out.t);
+    assert_eq!(joint, 6, "the seventh joint sets the pace");
+    assert!((share - 1.0).abs() < 1e-9, "at its limit: {share}");
+    let (d_free, d_slow) = (free.t[free.t.len() - 1], out.t[out.t.len() - 1]);
+    assert!(d_slow > 1.5 * d_free, "{d_slow} s against {d_free} s");
+}

@@ -331,21 +331,31 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
 fn sequential_tasks_chain_legs_and_cancel_stops() {
     let (robot, a, b, cfv) = reference_task().expect("task");
     let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
-    let mid = (a + b) * 0.5;
-    if v.check(&mid).is_ok() {
-        let legs = plan_sequence(
-            &BeamSearch::default(),
-            &v,
-            &[a, mid, b],
-            PlanLimits::default(),
-            &GravityEffort,
-            &JobControl::none(),
-        )
-        .expect("two legs");
-        assert_eq!(legs.len(), 2);
-        assert_eq!(legs[0].waypoints.last(), Some(&mid));
-        assert_eq!(legs[1].waypoints.first(), Some(&mid));
-        assert_eq!(legs[1].waypoints.last(), Some(&b));
+    // The intermediate goal: the middle node of a planned path from a to b, valid by
+    // construction, so the two-leg case is always checked.
+    let direct = BeamSearch::default()
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("the reference task plans");
+    assert!(direct.waypoints.len() >= 3, "a path with a middle node");
+    let mid = direct.waypoints[direct.waypoints.len() / 2];
+    assert!(v.check(&mid).is_ok(), "a path's node is valid");
+    assert!(mid != a && mid != b);
+    let legs = plan_sequence(
+        &BeamSearch::default(),
+        &v,
+        &[a, mid, b],
+        PlanLimits::default(),
+        &GravityEffort,
+        &JobControl::none(),
+    )
+    .expect("two legs");
+    assert_eq!(legs.len(), 2);
+    assert_eq!(legs[0].waypoints.first(), Some(&a));
+    assert_eq!(legs[0].waypoints.last(), Some(&mid));
+    assert_eq!(legs[1].waypoints.first(), Some(&mid));
+    assert_eq!(legs[1].waypoints.last(), Some(&b));
+    for leg in &legs {
+        assert_path_inside(&robot, &cfv, &leg.waypoints);
     }
     let cancel = AtomicBool::new(true);
     let control = JobControl {

@@ -5,5 +5,6 @@
 mod compare;
 mod margin;
 mod planner;
+mod plots;
 mod register;
 mod steps;
