@@ -13,6 +13,7 @@ mod cli_register;
 mod cli_track;
 mod common;
 mod compare_window;
+mod docs;
 mod harness;
 mod jobs;
 mod perturbed;

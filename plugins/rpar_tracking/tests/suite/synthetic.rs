@@ -414,7 +414,19 @@ fn searching_the_previous_windows_finds_what_the_whole_frame_finds() {
                     errors_windowed.push(dp);
                     errors_whole.push(pose::distance(&o.camera_t_marker, &t).0);
                 }
-                None => assert_eq!(o.id, 2, "frame {i}: marker {} lost in its window", o.id),
+                // The one miss README states: a marker new to the view (never yet found by
+                // the windowed search) until the next clocked whole-frame search, at most
+                // 0.1 s after the whole-frame search first finds it.
+                None => {
+                    let since = first_seen[0].map_or(f64::INFINITY, |f| (i - f) as f64 / 30.0);
+                    assert!(
+                        o.id == 2 && first_seen[1].is_none() && since <= FULL_SEARCH_PERIOD_S,
+                        "frame {i}: marker {} missed by the windows ({since:.3} s after it \
+                         appeared; windows found it before: {})",
+                        o.id,
+                        first_seen[1].is_some()
+                    );
+                }
             }
         }
         if b.observations.iter().any(|o| o.id == 2) && first_seen[1].is_none() {
