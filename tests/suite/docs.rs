@@ -117,16 +117,18 @@ fn every_ron_and_json_block_of_the_docs_is_read_by_rpar_s_own_readers() {
     assert!(read >= 6, "{read} blocks read");
 }
 
-/// The README's robot example is the built-in PUMA 560's own numbers: the same FK and gravity
+/// The docs' robot file example is the built-in PUMA 560's own numbers: the same FK and gravity
 /// torques at random joints.
 #[test]
-fn the_readme_s_robot_file_example_is_the_built_in_puma() {
-    let (line, _, text) = blocks(Path::new("README.md"))
+fn the_docs_robot_file_example_is_the_built_in_puma() {
+    let (file, line, text) = docs()
         .into_iter()
-        .find(|(_, info, _)| info == "ron robot")
+        .flat_map(|f| blocks(&f).into_iter().map(move |b| (f.clone(), b)))
+        .find(|(_, (_, info, _))| info == "ron robot")
+        .map(|(f, (line, _, text))| (f, line, text))
         .expect("a robot block");
     let r = RobotModel::from_ron_str(&text, Path::new("assets/robots/readme.ron"))
-        .unwrap_or_else(|e| panic!("README.md:{line}: {e}"));
+        .unwrap_or_else(|e| panic!("{}:{line}: {e}", file.display()));
     let puma = RobotModel::load("puma560").expect("puma560");
     let mut rng = rpar_core::rng::SplitMix64::new(3);
     for _ in 0..50 {
@@ -137,4 +139,11 @@ fn the_readme_s_robot_file_example_is_the_built_in_puma() {
         assert!(dp < 1e-12 && da < 1e-12, "FK at {q:?}");
         assert!((r.gravity_torque(&q) - puma.gravity_torque(&q)).norm() < 1e-9);
     }
+}
+
+/// The README is the overview; the reference lives in `docs/`.
+#[test]
+fn the_readme_is_an_overview_of_at_most_300_lines() {
+    let n = std::fs::read_to_string("README.md").expect("README").lines().count();
+    assert!(n <= 300, "README.md has {n} lines");
 }
