@@ -144,6 +144,9 @@ fn the_docs_robot_file_example_is_the_built_in_puma() {
 /// The README is the overview; the reference lives in `docs/`.
 #[test]
 fn the_readme_is_an_overview_of_at_most_300_lines() {
-    let n = std::fs::read_to_string("README.md").expect("README").lines().count();
+    let n = std::fs::read_to_string("README.md")
+        .expect("README")
+        .lines()
+        .count();
     assert!(n <= 300, "README.md has {n} lines");
 }

@@ -16,6 +16,7 @@ mod compare_window;
 mod docs;
 mod harness;
 mod jobs;
+mod panels;
 mod perturbed;
 mod register_app;
 mod scene_files;

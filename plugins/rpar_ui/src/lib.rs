@@ -314,6 +314,38 @@ fn steps_list(ui: &mut egui::Ui, l: &mut Left, current: Step) {
     }
 }
 
+/// Draws the workflow list (the methodology, its steps, Back and Next) into `ui` from `world`'s
+/// state, as the left panel does, leaving the navigation it asks for in `world`: a test clicks
+/// it in an `egui_kittest` harness and updates the app.
+///
+/// # Errors
+/// When the world lacks the workflow's resources (the error names one).
+pub fn draw_steps_list(
+    ui: &mut egui::Ui,
+    world: &mut World,
+) -> Result<(), bevy::ecs::system::SystemParamValidationError> {
+    let mut system: bevy::ecs::system::SystemState<(
+        Res<Workflow>,
+        Res<WorkflowFacts>,
+        Res<State<Step>>,
+        MessageWriter<Navigate>,
+    )> = bevy::ecs::system::SystemState::new(world);
+    {
+        let (workflow, facts, step, mut navigate) = system.get_mut(world)?;
+        let view = steps::StepsView {
+            methodology: workflow.methodology,
+            current: *step.get(),
+            facts: &facts,
+            message: workflow.message.as_deref(),
+        };
+        for n in steps::steps_panel(ui, &view) {
+            navigate.write(n);
+        }
+    }
+    system.apply(world);
+    Ok(())
+}
+
 /// Save and Load of the session file.
 fn session_section(ui: &mut egui::Ui, l: &mut Left, state: &mut UiState) {
     ui.separator();
@@ -422,25 +454,7 @@ fn tools_panel(
         .show(&mut root, |ui| {
             ui.heading(step.title());
             ui.separator();
-            egui::ScrollArea::vertical().show(ui, |ui| match step {
-                Step::Familiarise => tools::robot_panel(ui, &mut t, state),
-                Step::PaintCfv => tools::cfv_panel(ui, &mut t, state),
-                Step::SelectConfigurations => tools::selection_panel(ui, &mut t, state),
-                Step::Plan => tools::planner_panel(ui, &mut t, state),
-                Step::Simulate => {
-                    let source = t.current_plan.0;
-                    tools::playback_panel(ui, &mut t, state, source);
-                }
-                Step::Demonstrate => curves::demonstrate_panel(ui, &mut c),
-                Step::LearnCurve => curves::learn_panel(ui, &mut c, &mut state.hidden_text),
-                Step::SetOrientation => curves::orient_panel(ui, &mut c),
-                Step::FollowCurve => {
-                    curves::follow_panel(ui, &mut c);
-                    ui.separator();
-                    let source = c.current.entity;
-                    tools::playback_panel(ui, &mut t, state, source);
-                }
-            });
+            egui::ScrollArea::vertical().show(ui, |ui| step_panel(ui, step, &mut t, &mut c, state));
         });
     layout.tools_width = panel.response.rect.width();
     let over = ctx.egui_wants_pointer_input() || ctx.is_pointer_over_egui();
@@ -452,6 +466,60 @@ fn tools_panel(
     if captured.is_none_or(|c| *c != now) {
         capture.write(PanelCapture(now));
     }
+    Ok(())
+}
+
+/// The tools of `step`, as the right panel draws them.
+fn step_panel(
+    ui: &mut egui::Ui,
+    step: Step,
+    t: &mut tools::Tools,
+    c: &mut curves::CurveTools,
+    state: &mut UiState,
+) {
+    match step {
+        Step::Familiarise => tools::robot_panel(ui, t, state),
+        Step::PaintCfv => tools::cfv_panel(ui, t, state),
+        Step::SelectConfigurations => tools::selection_panel(ui, t, state),
+        Step::Plan => tools::planner_panel(ui, t, state),
+        Step::Simulate => {
+            let source = t.current_plan.0;
+            tools::playback_panel(ui, t, state, source);
+        }
+        Step::Demonstrate => curves::demonstrate_panel(ui, c),
+        Step::LearnCurve => curves::learn_panel(ui, c, &mut state.hidden_text),
+        Step::SetOrientation => curves::orient_panel(ui, c),
+        Step::FollowCurve => {
+            curves::follow_panel(ui, c);
+            ui.separator();
+            let source = c.current.entity;
+            tools::playback_panel(ui, t, state, source);
+        }
+    }
+}
+
+/// Draws the tools of `step` into `ui` from `world`'s state, exactly as the right panel does,
+/// and leaves the messages they send in `world` for its systems: a test draws the real panel
+/// in an `egui_kittest` harness, clicks by label, and then updates the app. The world needs
+/// the logic plugins, [`UiState`] and the compare plugin's messages.
+///
+/// # Errors
+/// When the world lacks a resource the tools read (the error names it).
+pub fn draw_step_tools(
+    ui: &mut egui::Ui,
+    world: &mut World,
+    step: Step,
+) -> Result<(), bevy::ecs::system::SystemParamValidationError> {
+    let mut system: bevy::ecs::system::SystemState<(
+        tools::Tools,
+        curves::CurveTools,
+        ResMut<UiState>,
+    )> = bevy::ecs::system::SystemState::new(world);
+    {
+        let (mut t, mut c, mut state) = system.get_mut(world)?;
+        step_panel(ui, step, &mut t, &mut c, &mut state);
+    }
+    system.apply(world);
     Ok(())
 }
 

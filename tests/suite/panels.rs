@@ -1,0 +1,244 @@
+//! The step panels through the app: the real panel code (`rpar_ui::draw_step_tools`) drawn
+//! from a headless app's state in an `egui_kittest` harness, clicked by label, and the app
+//! updated, so that each click is seen to change the app: the planner's settings, a plan job
+//! spawned, locked while it runs and cancelled, a ticked robot, a jog, the CFV cleared and
+//! brought back, a configuration selected, and playback stepped.
+
+use bevy::prelude::*;
+use egui_kittest::Harness;
+use egui_kittest::kittest::{NodeT, Queryable};
+use rpar_core::plan::{PlannerChoice, Search};
+use rpar_planner::{CurrentPlan, PlanJob, PlannedPath, PlannerSettings, Selection};
+use rpar_robot::{JointState, Playback};
+use rpar_schedule::Step;
+
+use crate::harness;
+
+/// Fig. 14 opened as the window opens it, with the compare plugin and the panels' own state.
+fn fig14() -> App {
+    let (app, _) = harness::scene_app_with("scenes/pick_place_full.ron", |app| {
+        app.add_plugins(rpar_compare::ComparePlugin)
+            .init_resource::<rpar_ui::UiState>();
+    });
+    app
+}
+
+/// The real tools of `step`, drawn from the app.
+fn panel(app: App, step: Step) -> Harness<'static, App> {
+    Harness::new_ui_state(
+        move |ui, app: &mut App| {
+            rpar_ui::draw_step_tools(ui, app.world_mut(), step)
+                .unwrap_or_else(|e| panic!("the {step:?} tools' state: {e}"));
+        },
+        app,
+    )
+}
+
+/// Lets the app carry out what the panel sent, then draws the panel again (a few frames: a
+/// running job's spinner keeps repainting).
+fn settle(h: &mut Harness<'static, App>) {
+    h.state_mut().update();
+    h.run_steps(3);
+}
+
+fn joints(app: &mut App) -> rpar_core::Joints {
+    let w = app.world_mut();
+    let mut q = w.query::<&JointState>();
+    q.single(w).expect("one robot").q
+}
+
+#[test]
+fn the_plan_panel_sets_the_search_plans_locks_its_settings_and_cancels() {
+    let mut h = panel(fig14(), Step::Plan);
+    h.run_steps(3);
+    // The paper's search, ticked in the panel, is the planner's setting in the app.
+    h.get_by_label("paper's search (§3.3)").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let s = h.state().world().resource::<PlannerSettings>().0.clone();
+    assert!(
+        matches!(
+            s.planner,
+            PlannerChoice::Beam {
+                search: Search::Paper,
+                ..
+            }
+        ),
+        "{:?}",
+        s.planner
+    );
+    // A robot ticked for comparison is ticked in the app.
+    h.get_by_label("panda").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let ticked = h
+        .state()
+        .world()
+        .resource::<rpar_compare::Comparison>()
+        .ticked
+        .clone();
+    assert!(ticked.contains(&"panda".to_string()), "{ticked:?}");
+    // Plan spawns a job (the paper's search on Fig. 14 takes over a second).
+    h.get_by_label("Plan").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let job = h
+        .state()
+        .world()
+        .resource::<CurrentPlan>()
+        .0
+        .expect("a plan job");
+    assert!(
+        h.state().world().get::<PlanJob>(job).is_some(),
+        "the job runs"
+    );
+    // While it runs, the settings are locked and Plan is disabled.
+    h.run_steps(3);
+    assert!(h.get_by_label("Plan").accesskit_node().is_disabled());
+    assert!(
+        h.get_by_label("paper's search (§3.3)")
+            .accesskit_node()
+            .is_disabled()
+    );
+    // Cancel stops it.
+    h.get_by_label("Cancel").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert!(
+        harness::run_until(h.state_mut(), |app| app
+            .world()
+            .get::<PlanJob>(job)
+            .is_none()),
+        "the job stops"
+    );
+    assert!(
+        h.state().world().get::<PlannedPath>(job).is_none(),
+        "a cancelled job plans nothing"
+    );
+    h.run_steps(3);
+    assert!(!h.get_by_label("Plan").accesskit_node().is_disabled());
+}
+
+#[test]
+fn the_robot_panel_jogs_the_robot() {
+    let mut h = panel(fig14(), Step::Familiarise);
+    h.run_steps(3);
+    let before = joints(h.state_mut());
+    h.get_all_by_label("+")
+        .next()
+        .expect("a jog button")
+        .click();
+    h.run_steps(3);
+    settle(&mut h);
+    settle(&mut h);
+    let after = joints(h.state_mut());
+    assert!(
+        (after - before).amax() > 1e-6,
+        "the jog moved the robot: {before:?} → {after:?}"
+    );
+}
+
+#[test]
+fn the_cfv_panel_clears_the_volume_and_undo_brings_it_back() {
+    let mut h = panel(fig14(), Step::PaintCfv);
+    h.run_steps(3);
+    let n = h.state().world().resource::<rpar_cfv::CfvVolume>().0.len();
+    assert!(n >= 100, "Fig. 14's CFV: {n} spheres");
+    h.get_by_label("Clear").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert_eq!(
+        h.state().world().resource::<rpar_cfv::CfvVolume>().0.len(),
+        0
+    );
+    h.get_by_label("Undo stroke").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert_eq!(
+        h.state().world().resource::<rpar_cfv::CfvVolume>().0.len(),
+        n
+    );
+}
+
+#[test]
+fn the_selection_panel_takes_the_robot_s_configuration_as_the_start() {
+    let mut h = panel(fig14(), Step::SelectConfigurations);
+    h.run_steps(3);
+    h.get_by_label("Clear selection").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert!(h.state().world().resource::<Selection>().start.is_none());
+    let q = joints(h.state_mut());
+    h.get_by_label("Set start").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let s = h.state().world().resource::<Selection>().clone();
+    assert_eq!(s.start, Some(q), "{:?}", s.message);
+}
+
+#[test]
+fn the_playback_panel_steps_the_planned_path() {
+    let mut app = fig14();
+    app.world_mut()
+        .write_message(rpar_planner::PlanCommand::Start);
+    app.update();
+    let job = app.world().resource::<CurrentPlan>().0.expect("a plan job");
+    assert!(harness::run_until(&mut app, |app| app
+        .world()
+        .get::<PlannedPath>(job)
+        .is_some()));
+    let mut h = panel(app, Step::Simulate);
+    h.run_steps(3);
+    // Play loads the path and plays it; pause holds it.
+    h.get_by_label("Play ▶").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let p = h.state().world().resource::<Playback>().clone();
+    assert_eq!(p.source, Some(job));
+    assert!(p.playing, "{p:?}");
+    h.get_by_label("⏸").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert!(!h.state().world().resource::<Playback>().playing);
+    let t0 = h.state().world().resource::<Playback>().time;
+    h.get_by_label("▶|").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let t1 = h.state().world().resource::<Playback>().time;
+    assert!(t1 > t0, "one sample on: {t0} → {t1}");
+    h.get_by_label("⏮").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert_eq!(h.state().world().resource::<Playback>().time, 0.0);
+}
+
+/// The methodology switched in the workflow list is the app's: Class II and its first step.
+#[test]
+fn the_workflow_list_switches_the_methodology() {
+    use rpar_schedule::{Methodology, Workflow};
+    let mut h = Harness::new_ui_state(
+        |ui, app: &mut App| {
+            rpar_ui::draw_steps_list(ui, app.world_mut())
+                .unwrap_or_else(|e| panic!("the workflow's state: {e}"));
+        },
+        fig14(),
+    );
+    h.run_steps(3);
+    assert_eq!(
+        h.state().world().resource::<Workflow>().methodology,
+        Methodology::ClassI
+    );
+    h.get_by_role(bevy_egui::egui::accesskit::Role::ComboBox)
+        .click();
+    h.run_steps(3);
+    h.get_by_label(Methodology::ClassII.title()).click();
+    h.run_steps(3);
+    settle(&mut h);
+    h.state_mut().update();
+    let w = h.state().world();
+    assert_eq!(w.resource::<Workflow>().methodology, Methodology::ClassII);
+    assert_eq!(
+        *w.resource::<State<Step>>().get(),
+        Methodology::ClassII.steps()[0]
+    );
+}
