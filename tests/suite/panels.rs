@@ -242,3 +242,147 @@ fn the_workflow_list_switches_the_methodology() {
         Methodology::ClassII.steps()[0]
     );
 }
+
+/// Fig. 17's scene (a seam on a bent sheet) opened as the window opens it, with `demos` in
+/// place of its traces when given.
+fn fig17(demos: Option<Vec<rpar_core::curve::Demo>>) -> App {
+    let (mut app, _) = harness::scene_app_with("scenes/curve_sheet_full.ron", |app| {
+        app.add_plugins(rpar_compare::ComparePlugin)
+            .init_resource::<rpar_ui::UiState>();
+    });
+    if let Some(demos) = demos {
+        app.world_mut().write_message(rpar_curves::RestoreCurves {
+            demos,
+            polyline: Vec::new(),
+            settings: rpar_curves::CurveSettings::default(),
+            orientation: None,
+            learn: false,
+            follow: false,
+        });
+        app.update();
+    }
+    app
+}
+
+fn demos(app: &App) -> usize {
+    app.world()
+        .resource::<rpar_curves::Demonstrations>()
+        .demos
+        .len()
+}
+
+/// The demonstration panel removes a trace and clears them all.
+#[test]
+fn the_demonstration_panel_removes_and_clears_traces() {
+    let mut h = panel(fig17(None), Step::Demonstrate);
+    h.run_steps(3);
+    let n = demos(h.state());
+    assert!(n >= 2, "Fig. 17's traces: {n}");
+    h.get_all_by_label("×")
+        .next()
+        .expect("a remove button")
+        .click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert_eq!(demos(h.state()), n - 1);
+    h.get_by_label("Clear all").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert_eq!(demos(h.state()), 0);
+}
+
+/// The learn panel starts a learning job, locks its settings while it runs and cancels it;
+/// then learns the curve, and the orientation and follow panels set the start frame and start
+/// a follow job that follows it.
+#[test]
+fn the_curve_panels_learn_cancel_orient_and_follow() {
+    use rpar_core::curve::synth::{DemoNoise, KnownCurve, Shape, demonstrate};
+    // Eight long traces: learning them takes seconds, long enough to cancel.
+    let curve = KnownCurve::new(Shape::BentSheet, nalgebra::Vector3::new(0.6, -0.3, 0.1));
+    let mut rng = rpar_core::rng::SplitMix64::new(5);
+    let noise = DemoNoise {
+        points: 1500,
+        ..DemoNoise::default()
+    };
+    let long: Vec<_> = (1..=8)
+        .map(|i| demonstrate(&curve, i, &noise, &mut rng))
+        .collect();
+    let mut h = panel(fig17(Some(long)), Step::LearnCurve);
+    h.run_steps(3);
+    h.get_by_label("Learn the curve").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let running = |app: &mut App| {
+        let w = app.world_mut();
+        let mut q = w.query::<&rpar_curves::LearnJob>();
+        q.iter(w).count()
+    };
+    assert_eq!(running(h.state_mut()), 1, "a learning job runs");
+    assert!(
+        h.get_by_label("Learn the curve")
+            .accesskit_node()
+            .is_disabled()
+    );
+    h.get_by_label("Cancel").click();
+    h.run_steps(3);
+    settle(&mut h);
+    assert!(harness::run_until(h.state_mut(), |app| running(app) == 0));
+    assert!(
+        h.state()
+            .world()
+            .resource::<rpar_curves::CurrentCurve>()
+            .entity
+            .is_none()
+            || {
+                let e = h
+                    .state()
+                    .world()
+                    .resource::<rpar_curves::CurrentCurve>()
+                    .entity;
+                e.and_then(|e| h.state().world().get::<rpar_curves::LearnedPath>(e))
+                    .is_none()
+            },
+        "a cancelled job learns nothing"
+    );
+    // The scene's own traces learned from the panel, then the start frame set and the curve
+    // followed from theirs.
+    let mut h = panel(fig17(None), Step::LearnCurve);
+    h.run_steps(3);
+    h.get_by_label("Learn the curve").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let learned = |app: &mut App| {
+        let e = app.world().resource::<rpar_curves::CurrentCurve>().entity;
+        e.is_some_and(|e| app.world().get::<rpar_curves::LearnedPath>(e).is_some())
+    };
+    assert!(
+        harness::run_until(h.state_mut(), learned),
+        "the curve is learned"
+    );
+    let app = std::mem::replace(h.state_mut(), App::new());
+    let mut h = panel(app, Step::SetOrientation);
+    h.run_steps(3);
+    h.get_by_label("Set the start orientation").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let tip = h
+        .state()
+        .world()
+        .resource::<rpar_curves::CurrentCurve>()
+        .orientation;
+    assert!(tip.is_some(), "the start frame is set from the probe");
+    let app = std::mem::replace(h.state_mut(), App::new());
+    let mut h = panel(app, Step::FollowCurve);
+    h.run_steps(3);
+    h.get_by_label("Follow the curve").click();
+    h.run_steps(3);
+    settle(&mut h);
+    let followed = |app: &mut App| {
+        let e = app.world().resource::<rpar_curves::CurrentCurve>().entity;
+        e.is_some_and(|e| {
+            app.world().get::<rpar_curves::FollowedPath>(e).is_some()
+                || app.world().get::<rpar_curves::FollowJob>(e).is_some()
+        })
+    };
+    assert!(followed(h.state_mut()), "a follow job is spawned");
+}
