@@ -16,6 +16,7 @@ mod compare_window;
 mod docs;
 mod harness;
 mod jobs;
+mod learning;
 mod panels;
 mod perturbed;
 mod register_app;
