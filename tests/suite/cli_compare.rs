@@ -338,7 +338,7 @@ fn run_totals(r: &Value) -> (u64, f64, f64, Vec<f64>) {
     (legs, cycle, effort, peak)
 }
 
-/// Each of four robots' rows (the PUMA, UR5e and Panda on Fig. 14, the IRB 120 on Fig. 15,
+/// Each of four robots' rows (the PUMA, `UR5e` and Panda on Fig. 14, the IRB 120 on Fig. 15,
 /// where each reaches) is what `rpar run` makes of a scene written here with that robot and
 /// mount: the same legs, cycle, effort and peak torque against the robot's own limits.
 #[test]

@@ -184,7 +184,7 @@ fn demo_runs_and_passes_its_checks() {
     );
 }
 
-/// Hand-edited copies of the UR5e's URDF that cannot be right: `rpar kin fk` and `rpar kin
+/// Hand-edited copies of the `UR5e`'s URDF that cannot be right: `rpar kin fk` and `rpar kin
 /// gravity` exit 2 naming the file, the line, the joint or link and what was expected, and
 /// print nothing on stdout (they used to print `null` poses and torques with exit 0).
 #[test]
