@@ -93,123 +93,141 @@ pub fn run(args: CfvArgs) -> Result<(), CliError> {
             margins,
             onto,
             out,
-        } => {
-            let margins = parse_margins(margins.as_deref())?;
-            if !(radius.is_finite() && radius > 0.0) {
-                return Err(CliError::bad_input(
-                    "--radius: expected the physical sphere's radius in metres, > 0",
-                ));
-            }
-            let r0 = margins.virtual_radius(radius).ok_or_else(|| {
-                CliError::bad_input(format!(
-                    "--radius {radius} m is not larger than the margins ({} m): eq. (3) leaves no sphere",
-                    margins.total()
-                ))
-            })?;
-            let rows = rpar_core::io::read_csv(&samples, &["stroke", "x", "y", "z"])?;
-            let mut cfv = match &onto {
-                Some(p) => Cfv::load(p)?,
-                None => Cfv::new(),
-            };
-            let mut strokes = Vec::new();
-            let mut current: Option<f64> = None;
-            for (_, r) in &rows {
-                if current != Some(r[0]) {
-                    if let Some(rep) = cfv.end_stroke() {
-                        strokes.push(rep);
-                    }
-                    cfv.begin_stroke();
-                    current = Some(r[0]);
-                }
-                cfv.paint_sample(Vector3::new(r[1], r[2], r[3]), r0);
-            }
-            if let Some(rep) = cfv.end_stroke() {
-                strokes.push(rep);
-            }
-            cfv.save(&out)?;
-            #[derive(Serialize)]
-            struct Painted<'a> {
-                out: &'a std::path::Path,
-                r: f64,
-                r0: f64,
-                margins: &'a Margins,
-                samples: usize,
-                added: usize,
-                skipped: usize,
-                strokes: &'a [StrokeReport],
-                spheres: usize,
-            }
-            print_json(&Painted {
-                out: &out,
-                r: radius,
-                r0,
-                margins: &margins,
-                samples: rows.len(),
-                added: strokes.iter().map(|s| s.added).sum(),
-                skipped: strokes.iter().map(|s| s.skipped).sum(),
-                strokes: &strokes,
-                spheres: cfv.len(),
-            })
-        }
+        } => paint(&samples, radius, margins.as_deref(), onto.as_deref(), &out),
         CfvOp::Check {
             cfv,
             robot,
             q,
             resolution,
-        } => {
-            let cfv = Cfv::load(&cfv)?;
-            let robot = RobotModel::load(&robot)?;
-            let q = parse_joints("--q", &q, robot.dof())?;
-            if !(resolution.is_finite() && resolution > 0.0) {
-                return Err(CliError::bad_input(
-                    "--resolution: expected a positive length in metres",
-                ));
-            }
-            let mut settings = CheckSettings::default();
-            settings.contain.resolution = resolution;
-            let v = Validator::new(&robot, &cfv, &[], settings);
-            let report = v.report(&q);
-            let verdict = v.check(&q);
-            let parts = report
-                .iter()
-                .map(|(name, pose, c)| Part {
-                    part: name,
-                    inside: c.inside,
-                    clearance: c.clearance,
-                    worst_point: c.worst_point.into(),
-                    pose: pose::to_rows(pose),
-                })
-                .collect();
-            let ee_pose = robot.end_effector_pose(&q);
-            let ee = &robot.end_effector;
-            let (_, _, ee_c) = &report[0];
-            print_json(&Checked {
-                inside: verdict.is_ok(),
-                clearance: ee_c.clearance,
-                cylinder: Cylinder {
-                    base: ee_pose.translation.vector.into(),
-                    axis: pose::z_axis(&ee_pose).into(),
-                    radius: ee.radius,
-                    length: ee.length,
-                },
-                reason: verdict.err().map(|r| r.to_string()),
-                parts,
-            })
-        }
-        CfvOp::Stats { cfv, edge } => {
-            let c = Cfv::load(&cfv)?;
-            let edge = match edge {
-                Some(e) if e.is_finite() && e > 0.0 => e,
-                Some(_) => {
-                    return Err(CliError::bad_input(
-                        "--edge: expected a positive length in metres",
-                    ));
-                }
-                None => c.default_quality_edge(),
-            };
-            print_json(&c.quality(edge))
-        }
+        } => check(&cfv, &robot, &q, resolution),
+        CfvOp::Stats { cfv, edge } => stats(&cfv, edge),
     }
+}
+
+/// `rpar cfv paint`: the probe samples painted stroke by stroke at the virtual radius of
+/// eq. (3), onto a CFV file or a new CFV.
+fn paint(
+    samples: &std::path::Path,
+    radius: f64,
+    margins: Option<&str>,
+    onto: Option<&std::path::Path>,
+    out: &std::path::Path,
+) -> Result<(), CliError> {
+    let margins = parse_margins(margins)?;
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(CliError::bad_input(
+            "--radius: expected the physical sphere's radius in metres, > 0",
+        ));
+    }
+    let r0 = margins.virtual_radius(radius).ok_or_else(|| {
+        CliError::bad_input(format!(
+            "--radius {radius} m is not larger than the margins ({} m): eq. (3) leaves no sphere",
+            margins.total()
+        ))
+    })?;
+    let rows = rpar_core::io::read_csv(samples, &["stroke", "x", "y", "z"])?;
+    let mut cfv = match onto {
+        Some(p) => Cfv::load(p)?,
+        None => Cfv::new(),
+    };
+    let mut strokes = Vec::new();
+    let mut current: Option<f64> = None;
+    for (_, r) in &rows {
+        if current != Some(r[0]) {
+            if let Some(rep) = cfv.end_stroke() {
+                strokes.push(rep);
+            }
+            cfv.begin_stroke();
+            current = Some(r[0]);
+        }
+        cfv.paint_sample(Vector3::new(r[1], r[2], r[3]), r0);
+    }
+    if let Some(rep) = cfv.end_stroke() {
+        strokes.push(rep);
+    }
+    cfv.save(out)?;
+    print_json(&Painted {
+        out,
+        r: radius,
+        r0,
+        margins: &margins,
+        samples: rows.len(),
+        added: strokes.iter().map(|s| s.added).sum(),
+        skipped: strokes.iter().map(|s| s.skipped).sum(),
+        strokes: &strokes,
+        spheres: cfv.len(),
+    })
+}
+
+/// `rpar cfv paint`'s answer.
+#[derive(Serialize)]
+struct Painted<'a> {
+    out: &'a std::path::Path,
+    r: f64,
+    r0: f64,
+    margins: &'a Margins,
+    samples: usize,
+    added: usize,
+    skipped: usize,
+    strokes: &'a [StrokeReport],
+    spheres: usize,
+}
+
+/// `rpar cfv check`: every critical part of the robot at `q` against the CFV.
+fn check(cfv: &std::path::Path, robot: &str, q: &str, resolution: f64) -> Result<(), CliError> {
+    let cfv = Cfv::load(cfv)?;
+    let robot = RobotModel::load(robot)?;
+    let q = parse_joints("--q", q, robot.dof())?;
+    if !(resolution.is_finite() && resolution > 0.0) {
+        return Err(CliError::bad_input(
+            "--resolution: expected a positive length in metres",
+        ));
+    }
+    let mut settings = CheckSettings::default();
+    settings.contain.resolution = resolution;
+    let v = Validator::new(&robot, &cfv, &[], settings);
+    let report = v.report(&q);
+    let verdict = v.check(&q);
+    let parts = report
+        .iter()
+        .map(|(name, pose, c)| Part {
+            part: name,
+            inside: c.inside,
+            clearance: c.clearance,
+            worst_point: c.worst_point.into(),
+            pose: pose::to_rows(pose),
+        })
+        .collect();
+    let ee_pose = robot.end_effector_pose(&q);
+    let ee = &robot.end_effector;
+    let (_, _, ee_c) = &report[0];
+    print_json(&Checked {
+        inside: verdict.is_ok(),
+        clearance: ee_c.clearance,
+        cylinder: Cylinder {
+            base: ee_pose.translation.vector.into(),
+            axis: pose::z_axis(&ee_pose).into(),
+            radius: ee.radius,
+            length: ee.length,
+        },
+        reason: verdict.err().map(|r| r.to_string()),
+        parts,
+    })
+}
+
+/// `rpar cfv stats`: the CFV's union volume, fill and sphericity.
+fn stats(cfv: &std::path::Path, edge: Option<f64>) -> Result<(), CliError> {
+    let c = Cfv::load(cfv)?;
+    let edge = match edge {
+        Some(e) if e.is_finite() && e > 0.0 => e,
+        Some(_) => {
+            return Err(CliError::bad_input(
+                "--edge: expected a positive length in metres",
+            ));
+        }
+        None => c.default_quality_edge(),
+    };
+    print_json(&c.quality(edge))
 }
 
 /// `rpar cfv check`'s answer.

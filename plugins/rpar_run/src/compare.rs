@@ -107,16 +107,11 @@ pub fn solve_configurations(
         .collect()
 }
 
-/// The scene's tasks with their configurations solved for `robot`, or the unreachable ones.
-pub fn reach(
-    robot: &RobotModel,
-    cfv: &rpar_core::cfv::Cfv,
-    tasks: &[TaskSpec],
-) -> Result<Vec<(TaskSpec, Vec<Joints>)>, Vec<Unreachable>> {
-    let solved = solve_configurations(robot, cfv, tasks);
-    let unreachable: Vec<Unreachable> = tasks
+/// The configurations `solved` (by [`solve_configurations`]) could not reach, each named.
+fn unreachable(tasks: &[TaskSpec], solved: &[Vec<Result<Joints, Unreach>>]) -> Vec<Unreachable> {
+    tasks
         .iter()
-        .zip(&solved)
+        .zip(solved)
         .flat_map(|(t, qs)| {
             qs.iter().enumerate().filter_map(move |(i, q)| {
                 q.as_ref().err().map(|why| Unreachable {
@@ -127,9 +122,19 @@ pub fn reach(
                 })
             })
         })
-        .collect();
-    if !unreachable.is_empty() {
-        return Err(unreachable);
+        .collect()
+}
+
+/// The scene's tasks with their configurations solved for `robot`, or the unreachable ones.
+pub fn reach(
+    robot: &RobotModel,
+    cfv: &rpar_core::cfv::Cfv,
+    tasks: &[TaskSpec],
+) -> Result<Vec<(TaskSpec, Vec<Joints>)>, Vec<Unreachable>> {
+    let solved = solve_configurations(robot, cfv, tasks);
+    let missing = unreachable(tasks, &solved);
+    if !missing.is_empty() {
+        return Err(missing);
     }
     Ok(tasks
         .iter()
@@ -275,8 +280,8 @@ fn candidate(
     row.folder = Some(dir.clone());
     let solved = solve_configurations(&robot, &scene.cfv, &file.tasks);
     row.configurations_reachable = solved.iter().flatten().map(Result::is_ok).collect();
-    if let Err(u) = reach(&robot, &scene.cfv, &file.tasks) {
-        row.unreachable = u;
+    row.unreachable = unreachable(&file.tasks, &solved);
+    if !row.unreachable.is_empty() {
         row.status = RowStatus::Unreachable;
         return Ok(row);
     }

@@ -193,6 +193,112 @@ fn evaluate(
     ))
 }
 
+/// One cell of the grid: each yaw at `(x, y, z)` in turn, the best yaw's measures kept (the
+/// first yaw's reason otherwise), and how many of its placements were planned.
+fn search_cell(
+    robot: &RobotModel,
+    (x, y, z): (f64, f64, f64),
+    yaws: &[f64],
+    (scene, file, learned): (&Scene, &SceneFile, &[Learning]),
+    tally: &Tally,
+    control: &JobControl,
+) -> Result<(PlacementCell, usize), RunError> {
+    if control.cancelled() {
+        return Err(RunError::Cancelled);
+    }
+    let label = format!("({x:.2}, {y:.2})");
+    tally.start(&label);
+    let mut cell = PlacementCell {
+        x,
+        y,
+        yaw_deg: None,
+        why: None,
+        run: None,
+    };
+    let mut planned = 0usize;
+    for &yaw in yaws {
+        let mut r = robot.clone();
+        r.mount = from_xyz_rpy([x, y, z], [0.0, 0.0, yaw.to_radians()]);
+        let (outcome, was_planned) = evaluate(&r, scene, file, learned, control)?;
+        planned += usize::from(was_planned);
+        match outcome {
+            Ok(m) if cell.run.as_ref().is_none_or(|b| m.cycle_s < b.cycle_s) => {
+                cell.yaw_deg = Some(yaw);
+                cell.run = Some(m);
+            }
+            Err(e) if cell.why.is_none() => cell.why = Some(e.to_string()),
+            _ => {}
+        }
+    }
+    if cell.run.is_some() {
+        cell.why = None;
+    }
+    tally.finish(&label, if cell.run.is_some() { "ok" } else { "no" });
+    Ok((cell, planned))
+}
+
+/// The index of the cell with the shortest cycle, and its best placement.
+fn best_of(cells: &[PlacementCell]) -> (Option<usize>, Option<BestCell>) {
+    let best_cell = cells
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.best().map(|(_, t)| (i, t)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i);
+    let best = best_cell.and_then(|i| {
+        let c = &cells[i];
+        c.best().map(|(yaw_deg, cycle_s)| BestCell {
+            x: c.x,
+            y: c.y,
+            yaw_deg,
+            cycle_s,
+        })
+    });
+    (best_cell, best)
+}
+
+/// `best.ron`'s path and text: the scene file with the robot bolted at `best` (height `z`),
+/// checked by the scene reader before anything is written.
+fn best_scene(
+    file: &SceneFile,
+    best: &BestCell,
+    z: f64,
+    out: &Path,
+) -> Result<(std::path::PathBuf, String), RunError> {
+    let mut f = file.clone();
+    f.robot.mount = Some(PoseSpec {
+        xyz: [best.x, best.y, z],
+        rpy_deg: [0.0, 0.0, best.yaw_deg],
+    });
+    let text = ron::ser::to_string_pretty(&f, ron::ser::PrettyConfig::default())?;
+    let path = out.join("best.ron");
+    Scene::from_str(&text, &path)?;
+    Ok((path, text))
+}
+
+/// Writes `placement.json`, `placement.png` and `best.ron` (when there is a best) into `out`,
+/// each through a temporary file.
+fn write_placement(
+    out: &Path,
+    report: &PlacementReport,
+    png: &[u8],
+    best: Option<&str>,
+) -> Result<(), RunError> {
+    let write = |f: &str, bytes: &[u8]| {
+        let path = out.join(f);
+        rpar_core::io::write_atomic(&path, bytes).map_err(|source| RunError::Write { path, source })
+    };
+    write(
+        "placement.json",
+        serde_json::to_string_pretty(report)?.as_bytes(),
+    )?;
+    write("placement.png", png)?;
+    if let Some(text) = best {
+        write("best.ron", text.as_bytes())?;
+    }
+    Ok(())
+}
+
 /// Searches `grid` for `robot` (loaded on the scene's mount, whose height it keeps; the scene's
 /// tasks as tool poses in `file`), cells side by side on the current pool, each cell's yaws in
 /// turn; writes `placement.json`, `placement.png` and, when some placement does every task,
@@ -214,43 +320,17 @@ pub fn search(
     let yaws = grid.yaws();
     tally.begin(Unit::Cells, cells.len());
     let learned = learn_curves(&scene.curves, control);
-    // Per cell: its best yaw's measures, the first yaw's reason otherwise, and how many of its
-    // placements were planned.
     let evaluated: Vec<(PlacementCell, usize)> = cells
         .par_iter()
         .map(|&(x, y)| {
-            if control.cancelled() {
-                return Err(RunError::Cancelled);
-            }
-            let label = format!("({x:.2}, {y:.2})");
-            tally.start(&label);
-            let mut cell = PlacementCell {
-                x,
-                y,
-                yaw_deg: None,
-                why: None,
-                run: None,
-            };
-            let mut planned = 0usize;
-            for &yaw in &yaws {
-                let mut r = robot.clone();
-                r.mount = from_xyz_rpy([x, y, z], [0.0, 0.0, yaw.to_radians()]);
-                let (outcome, was_planned) = evaluate(&r, scene, file, &learned, control)?;
-                planned += usize::from(was_planned);
-                match outcome {
-                    Ok(m) if cell.run.as_ref().is_none_or(|b| m.cycle_s < b.cycle_s) => {
-                        cell.yaw_deg = Some(yaw);
-                        cell.run = Some(m);
-                    }
-                    Err(e) if cell.why.is_none() => cell.why = Some(e.to_string()),
-                    _ => {}
-                }
-            }
-            if cell.run.is_some() {
-                cell.why = None;
-            }
-            tally.finish(&label, if cell.run.is_some() { "ok" } else { "no" });
-            Ok((cell, planned))
+            search_cell(
+                robot,
+                (x, y, z),
+                &yaws,
+                (scene, file, &learned),
+                tally,
+                control,
+            )
         })
         .collect::<Result<_, RunError>>()?;
     let planned = evaluated.iter().map(|(_, p)| p).sum();
@@ -258,44 +338,12 @@ pub fn search(
     if control.cancelled() {
         return Err(RunError::Cancelled);
     }
-    let best_cell = results
-        .iter()
-        .enumerate()
-        .filter_map(|(i, c)| c.best().map(|(_, t)| (i, t)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(i, _)| i);
-    let best = best_cell.and_then(|i| {
-        let c = &results[i];
-        c.best().map(|(yaw_deg, cycle_s)| BestCell {
-            x: c.x,
-            y: c.y,
-            yaw_deg,
-            cycle_s,
-        })
-    });
-    let write = |f: &str, bytes: &[u8]| {
-        let path = out.join(f);
-        rpar_core::io::write_atomic(&path, bytes).map_err(|source| RunError::Write { path, source })
-    };
+    let (best_cell, best) = best_of(&results);
     std::fs::create_dir_all(out).map_err(|source| RunError::Write {
         path: out.to_path_buf(),
         source,
     })?;
-    // The best scene is checked by the scene reader before anything is written.
-    let best_scene = match best {
-        Some(b) => {
-            let mut f = file.clone();
-            f.robot.mount = Some(PoseSpec {
-                xyz: [b.x, b.y, z],
-                rpy_deg: [0.0, 0.0, b.yaw_deg],
-            });
-            let text = ron::ser::to_string_pretty(&f, ron::ser::PrettyConfig::default())?;
-            let path = out.join("best.ron");
-            Scene::from_str(&text, &path)?;
-            Some((path, text))
-        }
-        None => None,
-    };
+    let best_scene = best.map(|b| best_scene(file, &b, z, out)).transpose()?;
     let heat: Vec<Option<f64>> = results.iter().map(|c| c.best().map(|(_, t)| t)).collect();
     let png = crate::plot::placement_heat_map(
         &format!("{name}: cycle time by base placement (best yaw per cell)"),
@@ -322,13 +370,11 @@ pub fn search(
         best,
         best_scene: best_scene.as_ref().map(|(p, _)| p.clone()),
     };
-    write(
-        "placement.json",
-        serde_json::to_string_pretty(&report)?.as_bytes(),
+    write_placement(
+        out,
+        &report,
+        &png,
+        best_scene.as_ref().map(|(_, t)| t.as_str()),
     )?;
-    write("placement.png", &png)?;
-    if let Some((_, text)) = &best_scene {
-        write("best.ron", text.as_bytes())?;
-    }
     Ok(report)
 }

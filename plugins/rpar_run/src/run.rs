@@ -205,14 +205,14 @@ pub fn cancelled(runs: &Runs) -> bool {
         })
 }
 
-/// The smallest manipulability `√det(J·Jᵀ)` and CFV clearance of the end effector over a path.
+/// The smallest manipulability ([`RobotModel::manipulability`]) and CFV clearance of the end
+/// effector over a path.
 fn path_margins(robot: &RobotModel, cfv: &Cfv, q: &[Joints]) -> (f64, Option<f64>) {
     let settings = rpar_core::cfv::ContainSettings::default();
     let mut manip = f64::INFINITY;
     let mut clearance: Option<f64> = None;
     for qi in q {
-        let j = robot.jacobian(qi);
-        manip = manip.min((j.clone() * j.transpose()).determinant().max(0.0).sqrt());
+        manip = manip.min(robot.manipulability(qi));
         if !cfv.is_empty() {
             let ee = &robot.end_effector;
             let c = cfv.contains_cylinder(

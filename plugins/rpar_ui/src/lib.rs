@@ -303,14 +303,25 @@ fn workflow_panel(
 /// The methodology, its steps (done, here, why not yet) and Back / Next, from the workflow's
 /// state; the navigation asked for goes to the workflow plugin.
 fn steps_list(ui: &mut egui::Ui, l: &mut Left, current: Step) {
+    steps_into(ui, &l.workflow, &l.facts, current, &mut l.navigate);
+}
+
+/// The workflow list drawn from the workflow's state, its navigation sent.
+fn steps_into(
+    ui: &mut egui::Ui,
+    workflow: &Workflow,
+    facts: &WorkflowFacts,
+    current: Step,
+    navigate: &mut MessageWriter<Navigate>,
+) {
     let view = steps::StepsView {
-        methodology: l.workflow.methodology,
+        methodology: workflow.methodology,
         current,
-        facts: &l.facts,
-        message: l.workflow.message.as_deref(),
+        facts,
+        message: workflow.message.as_deref(),
     };
     for n in steps::steps_panel(ui, &view) {
-        l.navigate.write(n);
+        navigate.write(n);
     }
 }
 
@@ -332,15 +343,7 @@ pub fn draw_steps_list(
     )> = bevy::ecs::system::SystemState::new(world);
     {
         let (workflow, facts, step, mut navigate) = system.get_mut(world)?;
-        let view = steps::StepsView {
-            methodology: workflow.methodology,
-            current: *step.get(),
-            facts: &facts,
-            message: workflow.message.as_deref(),
-        };
-        for n in steps::steps_panel(ui, &view) {
-            navigate.write(n);
-        }
+        steps_into(ui, &workflow, &facts, *step.get(), &mut navigate);
     }
     system.apply(world);
     Ok(())
