@@ -83,6 +83,11 @@ pub struct PlanArgs {
     /// instead of going on from the frontier of unchecked neighbours.
     #[arg(long)]
     pub no_backtrack: bool,
+    /// Beam: the CFV's guide, radians of ranking for each reach of the end-effector's way to
+    /// the goal through the CFV (default: 32 for the default search with the factor left to
+    /// rpar, none otherwise; 0: rank by the joint distance alone, as the paper does).
+    #[arg(long)]
+    pub guide: Option<f64>,
     /// Iteration limit per leg.
     #[arg(long, default_value_t = 20_000)]
     pub max_iterations: usize,
@@ -242,6 +247,7 @@ pub fn run(a: PlanArgs) -> Result<(), CliError> {
                 } else {
                     Search::Default
                 },
+                guide: a.guide,
             },
             PlannerChoice::RrtConnect => rpar_core::plan::PlannerChoice::RrtConnect,
         },

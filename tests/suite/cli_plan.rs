@@ -321,8 +321,9 @@ fn a_narrow_beam_goes_on_from_the_frontier_unless_told_not_to() {
     assert_eq!(code, 3, "{err}");
     assert_eq!(rep["status"], "beam_exhausted", "{rep}");
     assert!(!out.exists(), "no path file on failure");
+    // Unguided, as the paper ranks: guided by the CFV, a beam of one does not die in the tube.
     let out = tmp("path-backtrack.csv");
-    let (code, rep, err) = plan(&cfv_path, &a, &b, &["--beam", "1"], &out);
+    let (code, rep, err) = plan(&cfv_path, &a, &b, &["--beam", "1", "--guide", "0"], &out);
     assert_eq!(code, 0, "{err}");
     assert_eq!(rep["status"], "found");
     assert!(rep["refills"].as_u64().expect("refills") > 0, "{rep}");

@@ -20,10 +20,14 @@ use crate::perturbed::repainted;
 
 const ROBOTS: [&str; 5] = ["puma560", "irb120", "kr6r900", "ur5e", "panda"];
 
+/// The most iterations any leg of the grid may take.
+const MAX_ITERATIONS: u64 = 1_000;
+
 #[test]
 fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
     let mut report = vec!["scene,painting,robot,task,leg,planning_ms,iterations".to_string()];
     let (mut planned, mut unreachable) = (0, 0);
+    let mut slowest: (u64, String) = (0, String::new());
     for path in [
         "scenes/pick_place_full.ron",
         "scenes/pick_place_miniature.ron",
@@ -79,6 +83,10 @@ fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
                         Some(legs) => {
                             planned += 1;
                             for (l, leg) in legs.iter().enumerate() {
+                                let it = leg["iterations"].as_u64().unwrap_or(u64::MAX);
+                                if it > slowest.0 {
+                                    slowest = (it, format!("{name} {task} leg {l}"));
+                                }
                                 report.push(format!(
                                     "{path},{},{},{task},{l},{:.1},{}",
                                     painting.unwrap_or(0),
@@ -114,6 +122,14 @@ fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
     assert!(
         planned >= 12,
         "{planned} tasks planned, {unreachable} arms unreachable"
+    );
+    // The worst case, counted in iterations (the same on any machine): before the CFV's guide
+    // the KR 6's Fig. 15 conveyor leg took 10,486; guided, none takes more than 500.
+    assert!(
+        slowest.0 <= MAX_ITERATIONS,
+        "{} took {} iterations",
+        slowest.1,
+        slowest.0
     );
     if let Ok(out) = std::env::var("RPAR_GRID_REPORT") {
         std::fs::write(out, report.join("\n") + "\n").expect("report");

@@ -77,6 +77,7 @@ fn cancelling_stops_the_job_and_leaves_none_behind() {
             threads: 1,
             backtrack: true,
             search: Search::Default,
+            guide: None,
         },
         max_iterations: 10_000_000,
         max_time_s: 600.0,

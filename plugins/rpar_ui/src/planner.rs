@@ -110,6 +110,7 @@ fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
         threads,
         backtrack,
         search,
+        ..
     } = planner
     {
         let mut paper = *search == Search::Paper;

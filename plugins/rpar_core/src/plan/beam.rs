@@ -38,6 +38,7 @@ use std::collections::{BinaryHeap, HashMap, HashSet};
 use serde::{Deserialize, Serialize};
 
 use super::checker::{Checker, MAX_THREADS, default_threads};
+use super::guide::Guide;
 use super::{
     Budget, Closest, PlanError, PlanLimits, PlanOutcome, PlanProblem, PlanStats, Planner,
     check_ends, dist_to_goal, outcome,
@@ -88,6 +89,15 @@ pub struct BeamSearch {
     /// neighbour left (or at the limits).
     #[serde(default = "yes")]
     pub backtrack: bool,
+    /// Rank candidates by their joint distance to the goal plus this many radians for each
+    /// reach of the end-effector's way to the goal through the CFV ([`Guide`]); 0, the default,
+    /// ranks by the joint distance alone, as the paper does.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub guide: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Serde's default for a setting that is on unless turned off.
@@ -104,6 +114,7 @@ impl Default for BeamSearch {
             coarse: 0,
             threads: 0,
             backtrack: true,
+            guide: 0.0,
         }
     }
 }
@@ -144,6 +155,7 @@ impl BeamSearch {
             coarse: 1,
             threads: 0,
             backtrack: false,
+            guide: 0.0,
         }
     }
 
@@ -299,9 +311,12 @@ impl BeamSearch {
             o.stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
             o
         };
+        let guide =
+            (self.guide > 0.0).then(|| Guide::to_configuration(v, &problem.goal, self.guide));
+        let guide = guide.as_ref();
         if factor <= 1 {
             return self
-                .plain(problem, control, checker)
+                .plain(problem, control, checker, guide)
                 .map(|o| named(o, self.search_name(1)));
         }
         // The coarse stage stops when its beam dies: the plain search then takes over at ε,
@@ -324,7 +339,7 @@ impl BeamSearch {
             ..Default::default()
         };
         let left = |stats: &PlanStats| limits_left(problem, stats, started);
-        let rough = match coarse.plain(problem, control, checker) {
+        let rough = match coarse.plain(problem, control, checker, guide) {
             Ok(o) => o,
             Err(e) => {
                 if matches!(e, PlanError::Cancelled { .. }) {
@@ -335,7 +350,7 @@ impl BeamSearch {
                     add_counts(&mut stats, s);
                 }
                 let rest = piece_of(problem, problem.start, problem.goal, left(&stats));
-                return fine.plain(&rest, control, checker).map(|mut o| {
+                return fine.plain(&rest, control, checker, guide).map(|mut o| {
                     add_counts(&mut stats, &o.stats);
                     o.stats = stats;
                     named(o, "coarse_to_fine_fell_back")
@@ -418,7 +433,7 @@ impl BeamSearch {
             let mut limits = limits_left(problem, stats, started);
             limits.max_iterations = limits.max_iterations.min(REFINE_ITERATIONS);
             let piece = piece_of(problem, from, w[1], limits);
-            match self.plain(&piece, control, checker) {
+            match self.plain(&piece, control, checker, None) {
                 Ok(o) => {
                     add_counts(stats, &o.stats);
                     path.extend(o.waypoints.into_iter().skip(1));
@@ -466,6 +481,7 @@ impl BeamSearch {
         problem: &PlanProblem,
         control: &JobControl,
         checker: &Checker,
+        guide: Option<&Guide>,
     ) -> Result<PlanOutcome, PlanError> {
         if self.k == 0 {
             return Err(PlanError::Settings {
@@ -481,7 +497,7 @@ impl BeamSearch {
         let checks0 = v.checks();
         let budget = Budget::new(problem.limits);
         check_ends(problem)?;
-        let mut run = PlainSearch::new(self, problem)?;
+        let mut run = PlainSearch::new(self, problem, guide)?;
         let finish = |stats: &mut PlanStats, it: usize| {
             stats.iterations = it;
             stats.validity_checks = v.checks() - checks0;
@@ -536,6 +552,7 @@ type Ranked = (f64, f64, Key, usize, u16);
 struct PlainSearch<'s, 'p> {
     search: &'s BeamSearch,
     problem: &'s PlanProblem<'p>,
+    guide: Option<&'s Guide>,
     eps: Joints,
     offsets: Vec<Key>,
     nodes: Vec<Node>,
@@ -550,7 +567,11 @@ struct PlainSearch<'s, 'p> {
 }
 
 impl<'s, 'p> PlainSearch<'s, 'p> {
-    fn new(search: &'s BeamSearch, problem: &'s PlanProblem<'p>) -> Result<Self, PlanError> {
+    fn new(
+        search: &'s BeamSearch,
+        problem: &'s PlanProblem<'p>,
+        guide: Option<&'s Guide>,
+    ) -> Result<Self, PlanError> {
         let n = problem.validator.robot().dof();
         let eps = search.eps_for(n)?;
         let start = problem.start;
@@ -559,6 +580,7 @@ impl<'s, 'p> PlainSearch<'s, 'p> {
         Ok(Self {
             search,
             problem,
+            guide,
             eps,
             offsets: search.offsets(n),
             nodes: vec![Node {
@@ -593,7 +615,16 @@ impl<'s, 'p> PlainSearch<'s, 'p> {
     }
 
     fn dist(&self, k: &Key) -> f64 {
-        dist_to_goal(&self.q_of(k), &self.problem.goal)
+        self.rank(&self.q_of(k))
+    }
+
+    /// What the beam ranks by: the dist-to-goal, plus the guide's term when there is one.
+    fn rank(&self, q: &Joints) -> f64 {
+        let d = dist_to_goal(q, &self.problem.goal);
+        match self.guide {
+            Some(g) => d + g.term(self.problem.validator, q),
+            None => d,
+        }
     }
 
     fn within(&self, k: &Key) -> bool {
@@ -651,7 +682,7 @@ impl<'s, 'p> PlainSearch<'s, 'p> {
                 let key = add(&bkey, off);
                 let q = self.q_of(&key);
                 if robot.within_limits(&q, 0.0) {
-                    cands.push((dist_to_goal(&q, &self.problem.goal), key, b, o as u16));
+                    cands.push((self.rank(&q), key, b, o as u16));
                 }
             }
         }
@@ -751,8 +782,12 @@ impl<'s, 'p> PlainSearch<'s, 'p> {
                     cost,
                 });
                 next.push(self.nodes.len() - 1);
-                if dist < self.closest.distance {
-                    self.closest = Closest { q, distance: dist };
+                let distance = match self.guide {
+                    Some(_) => dist_to_goal(&q, &self.problem.goal),
+                    None => dist,
+                };
+                if distance < self.closest.distance {
+                    self.closest = Closest { q, distance };
                 }
             }
             at = end;

@@ -1,7 +1,8 @@
 //! The default search from the goal too, when the forward search runs long. A beam that ranks
 //! by the distance to the goal can circle a pocket near the goal for thousands of iterations
 //! that the same search from the goal leaves at once (the KR 6's Fig. 15 table leg: 6,242
-//! iterations forward, 73 from the goal; BENCHMARKS.md).
+//! iterations forward, 73 from the goal; guided by the CFV, 500 forward and 149 from the goal;
+//! BENCHMARKS.md).
 //!
 //! The forward search runs as before. Once it has run [`STAGGER`] iterations without a path,
 //! the same search starts from the goal on a thread of its own, checking on that one thread, so
@@ -10,7 +11,7 @@
 //! started at the forward search's [`STAGGER`]th iteration: it wins when `STAGGER + n_reverse <
 //! n_forward`. So the answer does not depend on which search finishes first in time, and each
 //! search stops as soon as it can no longer win. A leg the forward search plans within
-//! [`STAGGER`] iterations is planned exactly as before. A path found from the goal is
+//! [`STAGGER`] iterations is planned by it alone. A path found from the goal is
 //! reversed: each of its segments was checked as it stands, so it is as valid the other way.
 
 use std::sync::Mutex;
@@ -19,8 +20,11 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use super::{PlanError, PlanOutcome, PlanProblem, Planner, outcome};
 use crate::job::{JobControl, Progress};
 
-/// Forward iterations before the search from the goal starts.
-pub const STAGGER: usize = 250;
+/// Forward iterations before the search from the goal starts. Guided by the CFV
+/// ([`super::Guide`]), the case studies' legs on every arm take 41–500 iterations (the grid of
+/// `tests/suite/grid.rs`), so the search from the goal starts early: at 250 the KR 6's Fig. 15
+/// table leg, which it plans in 149, took 332 ms; at 50, 215 ms (release, BENCHMARKS.md).
+pub const STAGGER: usize = 50;
 
 /// The most iterations the search from the goal runs.
 pub const REVERSE_MAX: usize = 1_000;
@@ -104,6 +108,10 @@ impl<P: Planner> Planner for BothEnds<P> {
             f
         });
         let r = found.into_inner().ok().flatten();
+        let threads = match &f {
+            Ok(o) => o.stats.threads,
+            Err(e) => e.stats().map_or(1, |s| s.threads.max(1)),
+        };
         let mut kept = match (f, r) {
             (Ok(f), Some(r)) if r.stats.iterations + STAGGER < f.stats.iterations => {
                 from_goal(problem, r)
@@ -112,6 +120,8 @@ impl<P: Planner> Planner for BothEnds<P> {
             (Err(_), Some(r)) => from_goal(problem, r),
             (Err(e), None) => return Err(e),
         };
+        // The threads are the forward search's, as set; the search from the goal has one.
+        kept.stats.threads = threads;
         kept.stats.validity_checks = problem.validator.checks().saturating_sub(checks0);
         kept.stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
         Ok(kept)

@@ -5,6 +5,7 @@
 mod beam;
 mod both_ends;
 mod checker;
+mod guide;
 mod post;
 mod rrt;
 mod task;
@@ -21,6 +22,7 @@ use crate::validity::{Invalid, Validator};
 
 pub use beam::{AUTO_COARSE_MAX, BeamSearch, Neighbourhood, auto_coarse};
 pub use checker::{MAX_THREADS, THREADS_VAR, ThreadsVarError, default_threads, threads_from_var};
+pub use guide::{GUIDE_WEIGHT, Guide};
 pub use post::{refine, shortcut, smooth};
 pub use rrt::RrtConnect;
 pub use task::{PlannerChoice, Search, TaskPlan, TaskSettings, fewest_waypoints, plan_task};

@@ -117,8 +117,9 @@ pub(super) fn refine_cost(
 }
 
 /// Moves the interior waypoints of a shortcut path to lower its effort and cycle time
-/// (`E/E₀ + T/T₀`), keeping its waypoint count, its ends and every segment valid by the
-/// validator's own check.
+/// (`E/E₀ + T/T₀`), keeping its ends and every segment valid by the validator's own check. A
+/// waypoint moved onto its neighbour is dropped (a stop of no length would take no time, which
+/// no robot program can say), so the count never grows.
 ///
 /// Shortcutting keeps the fewest waypoints but leaves them where the search happened to put
 /// them; a coarser search puts them on a coarser lattice. This is a pattern search: each interior
@@ -142,7 +143,7 @@ pub fn refine(v: &Validator, path: &[Joints], speed: f64, max_moves: usize) -> V
             for j in 0..p[i].len() {
                 for sign in [1.0, -1.0] {
                     if spent >= max_moves {
-                        return p;
+                        return without_repeats(p);
                     }
                     let mut trial = p.clone();
                     trial[i][j] += sign * step;
@@ -168,5 +169,23 @@ pub fn refine(v: &Validator, path: &[Joints], speed: f64, max_moves: usize) -> V
             step *= 0.5;
         }
     }
-    p
+    without_repeats(p)
+}
+
+/// The path without interior waypoints equal to the one before; its ends as they were.
+fn without_repeats(p: Vec<Joints>) -> Vec<Joints> {
+    let (Some(&first), Some(&last)) = (p.first(), p.last()) else {
+        return p;
+    };
+    let mut out: Vec<Joints> = vec![first];
+    for q in &p[1..p.len() - 1] {
+        if out.last().is_some_and(|l| (q - l).norm() > 1e-12) {
+            out.push(*q);
+        }
+    }
+    if out.len() > 1 && out.last().is_some_and(|l| (last - l).norm() <= 1e-12) {
+        out.pop();
+    }
+    out.push(last);
+    out
 }

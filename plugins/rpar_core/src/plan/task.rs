@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
+use super::guide::GUIDE_WEIGHT;
 use super::post::refine_cost;
 use super::{
     BeamSearch, GravityEffort, Neighbourhood, PlanError, PlanLimits, PlanOutcome, PlanProblem,
@@ -47,6 +48,13 @@ pub enum PlannerChoice {
         /// no coarse stage, no backtracking.
         #[serde(default)]
         search: Search,
+        /// The CFV's guide ([`super::Guide`]): candidates ranked by their joint distance to the
+        /// goal plus this many radians for each reach of the end-effector's way to the goal
+        /// through the CFV. Unset: rpar's choice, [`GUIDE_WEIGHT`] for the full default search
+        /// (the factor left to rpar, going on from the frontier), none for a fixed factor, no
+        /// backtracking or the paper's search; 0: none.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        guide: Option<f64>,
     },
     /// RRT-Connect.
     RrtConnect,
@@ -63,6 +71,7 @@ impl Default for PlannerChoice {
             threads: b.threads,
             backtrack: b.backtrack,
             search: Search::Default,
+            guide: None,
         }
     }
 }
@@ -79,10 +88,16 @@ impl PlannerChoice {
                 threads,
                 backtrack,
                 search,
+                guide,
             } => {
                 if *k == 0 {
                     return Err(PlanError::Settings {
                         message: "the beam width k must be at least 1".into(),
+                    });
+                }
+                if guide.is_some_and(|w| !(w.is_finite() && w >= 0.0)) {
+                    return Err(PlanError::Settings {
+                        message: "the guide's weight must be a finite number, at least 0".into(),
                     });
                 }
                 let eps: Vec<f64> = eps_deg.iter().map(|d| d.to_radians()).collect();
@@ -94,6 +109,11 @@ impl PlannerChoice {
                         ..BeamSearch::paper(*k, eps)
                     },
                     Search::Default => {
+                        // The full default (the factor left to rpar, going on from the
+                        // frontier) is guided by the CFV and also searches from the goal when
+                        // the forward search runs long; a fixed factor or no backtracking is the
+                        // one search asked for.
+                        let full = *coarse == 0 && *backtrack;
                         let beam = BeamSearch {
                             k: *k,
                             eps,
@@ -101,11 +121,9 @@ impl PlannerChoice {
                             coarse: *coarse,
                             threads: *threads,
                             backtrack: *backtrack,
+                            guide: guide.unwrap_or(if full { GUIDE_WEIGHT } else { 0.0 }),
                         };
-                        // The full default (the factor left to rpar, going on from the
-                        // frontier) also searches from the goal when the forward search runs
-                        // long; a fixed factor or no backtracking is the one search asked for.
-                        if *coarse == 0 && *backtrack {
+                        if full {
                             let reverse = BeamSearch {
                                 threads: 1,
                                 ..beam.clone()

@@ -264,6 +264,7 @@ fn where_two_branches_meet_the_cheaper_is_kept() {
         coarse: 1,
         threads: 1,
         backtrack: true,
+        guide: 0.0,
     };
     let out = beam
         .plan(&problem(&v, start, goal, &cost), &JobControl::none())
@@ -316,6 +317,7 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
         coarse: 1,
         threads: 1,
         backtrack: true,
+        guide: 0.0,
     };
     let one = beam
         .plan(&problem(&v, a, b, &JointDistance), &JobControl::none())
@@ -393,7 +395,7 @@ fn refining_waypoints_lowers_effort_and_cycle_time_and_stays_inside() {
     };
     let (e0, t0) = measure(&short);
     let fine = refine(&v, &short, 1.0, 400);
-    assert_eq!(fine.len(), short.len());
+    assert!(fine.len() <= short.len());
     assert_eq!((fine.first(), fine.last()), (Some(&a), Some(&b)));
     let (e1, t1) = measure(&fine);
     assert!(
@@ -403,6 +405,99 @@ fn refining_waypoints_lowers_effort_and_cycle_time_and_stays_inside() {
     assert_path_inside(&robot, &cfv, &fine);
     // With no budget it changes nothing.
     assert_eq!(refine(&v, &short, 1.0, 0), short);
+}
+
+/// A waypoint the refinement moves onto its neighbour is dropped: a stop of no length takes no
+/// time, and a robot program's waypoint times must increase. Half a degree of base turn from
+/// the start, on the way to ten degrees, costs a stop that collapsing it onto the start saves.
+#[test]
+fn a_waypoint_refined_onto_its_neighbour_is_dropped() {
+    let robot = RobotModel::load("puma560").expect("puma");
+    let a = robot.home;
+    let (mut b, mut c) = (a, a);
+    b[0] += 0.5f64.to_radians();
+    c[0] += 10f64.to_radians();
+    let cfv = Cfv::from_spheres(vec![Sphere {
+        center: rpar_core::scenario::end_effector_centre(&robot, &a),
+        radius: 2.0,
+        stroke: 0,
+    }]);
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let fine = refine(&v, &[a, b, c], 1.0, 400);
+    assert_eq!(
+        fine,
+        vec![a, c],
+        "the half-degree stop is gone, the ends exact"
+    );
+    let timed = time_parameterise(&robot, &fine, 0.01, 1.0);
+    assert!(
+        timed.waypoint_times.windows(2).all(|w| w[1] > w[0]),
+        "{:?}",
+        timed.waypoint_times
+    );
+    assert!(
+        path_duration(&robot, &fine, 1.0) < path_duration(&robot, &[a, b, c], 1.0),
+        "the stop cost time"
+    );
+}
+
+/// The CFV's guide measures the way through the painted volume, not the straight line: along a
+/// U of spheres (up 0.3 m, across 0.4 m, down 0.3 m) from one foot to the other it is the U's
+/// length less what the two corners cut (at most two radii each), where the straight line is
+/// 0.4 m; a sphere painted apart has no way, nor has a point outside every sphere.
+#[test]
+fn the_guide_follows_the_painted_way_round_a_bend() {
+    use rpar_core::plan::Guide;
+    let (r, step) = (0.05, 0.02);
+    let corners: [Vector3<f64>; 4] = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(0.0, 0.0, 0.3),
+        Vector3::new(0.4, 0.0, 0.3),
+        Vector3::new(0.4, 0.0, 0.0),
+    ];
+    let mut spheres = Vec::new();
+    for w in corners.windows(2) {
+        let n = ((w[1] - w[0]).norm() / step).round() as usize;
+        for i in 0..n {
+            spheres.push(Sphere {
+                center: w[0] + (w[1] - w[0]) * (i as f64 / n as f64),
+                radius: r,
+                stroke: 0,
+            });
+        }
+    }
+    spheres.push(Sphere {
+        center: corners[3],
+        radius: r,
+        stroke: 0,
+    });
+    let apart = Vector3::new(2.0, 0.0, 0.0);
+    spheres.push(Sphere {
+        center: apart,
+        radius: r,
+        stroke: 0,
+    });
+    let cfv = Cfv::from_spheres(spheres);
+    let guide = Guide::new(&cfv, &corners[3], 1.0);
+    let u = 1.0;
+    let from_foot = guide.distance(&cfv, &corners[0]);
+    assert!(
+        (u - 4.0 * r..=u + 1e-9).contains(&from_foot),
+        "{from_foot} m round the U (its length {u} m, the straight line 0.4 m)"
+    );
+    let at_goal = guide.distance(&cfv, &corners[3]);
+    assert!(at_goal < 1e-9, "{at_goal}");
+    let top = guide.distance(&cfv, &corners[1]);
+    assert!(
+        (0.7 - 2.0 * r..=0.7 + 1e-9).contains(&top),
+        "{top} m from the first corner (0.7 m along the U)"
+    );
+    assert!(guide.distance(&cfv, &apart).is_infinite());
+    assert!(
+        guide
+            .distance(&cfv, &Vector3::new(0.2, 0.0, 0.0))
+            .is_infinite()
+    );
 }
 
 #[test]
