@@ -259,6 +259,16 @@ impl Detector {
     }
 }
 
+/// A contiguous copy of `m` when its rows are not contiguous (a window of a larger frame), for
+/// code that reads its bytes at once: `contiguous(m)?.as_ref().unwrap_or(m)`.
+pub(crate) fn contiguous(m: &Mat) -> opencv::Result<Option<Mat>> {
+    if m.is_continuous() {
+        Ok(None)
+    } else {
+        m.try_clone().map(Some)
+    }
+}
+
 /// The image as 8-bit grey (a copy only when it has colour).
 pub(crate) fn grey_of(image: &impl opencv::core::ToInputArray) -> Result<Mat, TrackingError> {
     let input = image.input_array()?;
@@ -464,13 +474,8 @@ pub(crate) fn refine_by_edges(
         return Ok(());
     }
     // A window of a larger frame is copied out whole (its rows are not contiguous).
-    let owned;
-    let grey = if grey.is_continuous() {
-        grey
-    } else {
-        owned = grey.try_clone()?;
-        &owned
-    };
+    let owned = contiguous(grey)?;
+    let grey = owned.as_ref().unwrap_or(grey);
     let px = Pixels::of(grey)?;
     let p: Vec<[f64; 2]> = c.iter().map(|q| [f64::from(q.x), f64::from(q.y)]).collect();
     let side = (0..4)

@@ -132,13 +132,8 @@ impl ResponseTally {
         if grey.typ() != opencv::core::CV_8UC1 || bits < 3 {
             return Ok(());
         }
-        let owned;
-        let grey = if grey.is_continuous() {
-            grey
-        } else {
-            owned = grey.try_clone()?;
-            &owned
-        };
+        let owned = crate::detect::contiguous(grey)?;
+        let grey = owned.as_ref().unwrap_or(grey);
         let side = (0..4)
             .map(|k| {
                 let (a, b) = (corners[k], corners[(k + 1) % 4]);

@@ -406,13 +406,8 @@ pub fn save_image(path: &Path, image: &Mat) -> Result<(), TrackingError> {
     if image.depth() != opencv::core::CV_8U || image.empty() {
         return Err(err("expected an 8-bit image to write".into()));
     }
-    let copy;
-    let image = if image.is_continuous() {
-        image
-    } else {
-        copy = image.try_clone()?;
-        &copy
-    };
+    let copy = crate::detect::contiguous(image)?;
+    let image = copy.as_ref().unwrap_or(image);
     let (w, h) = (image.cols() as u32, image.rows() as u32);
     let bytes = image.data_bytes()?;
     let jpeg = format == image::ImageFormat::Jpeg;

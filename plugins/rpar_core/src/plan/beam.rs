@@ -766,7 +766,7 @@ impl<'s, 'p> PlainSearch<'s, 'p> {
                 if next.len() == k {
                     break;
                 }
-                let (dist, cost, key, parent, o) = ranked[i];
+                let (_, cost, key, parent, o) = ranked[i];
                 if !ok {
                     match self.frontier.as_mut() {
                         Some(f) => f.refuse(parent, o),
@@ -782,10 +782,8 @@ impl<'s, 'p> PlainSearch<'s, 'p> {
                     cost,
                 });
                 next.push(self.nodes.len() - 1);
-                let distance = match self.guide {
-                    Some(_) => dist_to_goal(&q, &self.problem.goal),
-                    None => dist,
-                };
+                // The closest approach in joint distance, whatever the ranking.
+                let distance = dist_to_goal(&q, &self.problem.goal);
                 if distance < self.closest.distance {
                     self.closest = Closest { q, distance };
                 }
