@@ -450,3 +450,63 @@ fn every_scene_moved_out_of_reach_is_placed_back_and_runs_in_its_cell_s_cycle() 
         assert_eq!(best["cycle_s"].as_f64(), Some(cycle), "{stem}");
     }
 }
+
+/// The placement search does not plan a yaw whose cycle's lower bound is over a cycle already
+/// found, and loses nothing by it: on two cells of Fig. 14, four yaws each, every placement
+/// run on its own by `rpar run` (its mount written in the scene) gives the truth, and the
+/// search's best placement, and each cell's best cycle, are exactly the truth's. The yaws it
+/// pruned are ones that either have no path (searched to the limit, seconds each) or are
+/// slower than the best.
+#[test]
+fn the_placement_search_prunes_only_placements_that_cannot_be_the_best() {
+    let path = std::path::Path::new("scenes/pick_place_full.ron");
+    let scene = rpar_scene::Scene::load(path).expect("Fig. 14");
+    let z = scene.robot.mount.translation.vector.z;
+    let out = tmp("cli_compare", "pruned_place");
+    let (code, v, err) = run_json(&[
+        "compare",
+        path.to_str().expect("utf-8"),
+        "--robots",
+        "puma560",
+        "--place",
+        "-0.05,0.15,0.05,0.15,0.1,90",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["placements_tried"], 8);
+    let pruned = v["placements_pruned"].as_u64().expect("pruned");
+    assert!(pruned >= 1, "{v}");
+    let best = v["best"]["cycle_s"].as_f64().expect("a best");
+    let mut overall = f64::INFINITY;
+    for (k, x) in [-0.05, 0.05].into_iter().enumerate() {
+        let mut cell = f64::INFINITY;
+        for yaw in [0.0, 90.0, 180.0, 270.0] {
+            let mut file = scene_with(&scene, "puma560", Some([x, 0.15, z]));
+            if let Some(m) = file.robot.mount.as_mut() {
+                m.rpy_deg[2] = yaw;
+            }
+            let f = tmp("cli_compare", &format!("pruned_{k}_{yaw}.ron"));
+            write_scene(&file, &f);
+            let dir = tmp("cli_compare", &format!("pruned_run_{k}_{yaw}"));
+            let (code, _, _) = run(&[
+                "run",
+                f.to_str().expect("utf-8"),
+                "--out",
+                dir.to_str().expect("utf-8"),
+            ]);
+            assert_eq!(code, 0, "rpar run of ({x}, 0.15) at {yaw}°");
+            let r = report(&dir);
+            let found = r["tasks"]
+                .as_array()
+                .is_some_and(|t| t.iter().all(|t| t["status"] == "found"));
+            if found {
+                cell = cell.min(run_totals(&r).1);
+            }
+        }
+        let reported = v["cells"][k]["cycle_s"].as_f64().expect("a cycle");
+        assert_eq!(reported, cell, "cell {k}: {}", v["cells"][k]);
+        overall = overall.min(cell);
+    }
+    assert_eq!(best, overall);
+}

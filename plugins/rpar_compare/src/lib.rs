@@ -468,7 +468,8 @@ fn collect(
 
 /// The placement map on the bench, in the AR view: each cell a square in its colour (green for
 /// the shortest cycle, through yellow, to red for the longest; dark red where no yaw does every
-/// task), the best outlined in white, and the best yaw as a line from its centre.
+/// task, grey where every yaw that might was pruned), the best outlined in white, and the best
+/// yaw as a line from its centre.
 fn draw_placement(cmp: Res<Comparison>, mut gizmos: Gizmos) {
     let Some(map) = &cmp.placement else {
         return;
@@ -500,6 +501,8 @@ fn draw_placement(cmp: Res<Comparison>, mut gizmos: Gizmos) {
                 };
                 Color::srgba((2.0 * u).min(1.0), (2.0 * (1.0 - u)).min(1.0), 0.1, 0.9)
             }
+            // Every yaw pruned: it cannot beat the best (grey), or no yaw does every task.
+            None if c.cycle_at_least_s.is_some() => Color::srgba(0.5, 0.5, 0.5, 0.7),
             None => Color::srgba(0.45, 0.05, 0.05, 0.7),
         };
         // The square and its fill of parallel strokes.

@@ -3,19 +3,22 @@
 //! an IK solution inside the CFV); only those that pass are run, as a comparison runs a
 //! candidate (its tasks planned, its curves followed; the curves learned once for all), and
 //! measured ([`Measures`]). The score is the cycle time; the best placement is written as a
-//! scene that `rpar run` runs to the same cycle.
+//! scene that `rpar run` runs to the same cycle. Within a cell, a yaw whose cycle cannot beat
+//! the cell's best so far (by a lower bound) is not planned, which changes no cell's result.
 
 use std::path::Path;
 
-use rpar_core::RobotModel;
 use rpar_core::curve::CurveError;
 use rpar_core::follow::FollowError;
 use rpar_core::job::JobControl;
 use rpar_core::plan::PlanError;
+use rpar_core::plan::min_duration;
 use rpar_core::pose::from_xyz_rpy;
-use rpar_scene::{PoseSpec, Scene, SceneFile};
+use rpar_core::{Joints, RobotModel};
+use rpar_scene::{PoseSpec, Scene, SceneFile, TaskSpec};
 
 use crate::compare::reach;
+use crate::plot::Heat;
 use crate::report::{BestCell, GridReport, Measures, PlacementCell, PlacementReport, Unreachable};
 use crate::run::{Learning, cancelled, learn_curves, run_with};
 use crate::{RunError, Tally, Unit};
@@ -139,23 +142,36 @@ pub enum CellFailure {
     },
 }
 
-/// One placement's outcome: its measures when it does every task, or why not, and whether it
-/// was planned (its configurations all reachable).
+/// A placement's tasks with their configurations solved, or why one is out of reach.
+type Reached = Result<Vec<(TaskSpec, Vec<Joints>)>, Unreachable>;
+
+/// The tasks' configurations solved for `robot` at its placement (the first unreachable one
+/// otherwise).
+fn reach_all(robot: &RobotModel, scene: &Scene, file: &SceneFile) -> Reached {
+    reach(robot, &scene.cfv, &file.tasks).map_err(|mut u| u.swap_remove(0))
+}
+
+/// A lower bound on the cycle of `tasks` (s): each leg's [`min_duration`] at its task's speed,
+/// summed. A followed curve only adds to a cycle, so no placement does the tasks faster.
+fn cycle_bound(robot: &RobotModel, tasks: &[(TaskSpec, Vec<Joints>)]) -> f64 {
+    tasks
+        .iter()
+        .flat_map(|(spec, qs)| {
+            qs.windows(2)
+                .map(|w| min_duration(robot, &w[0], &w[1], spec.settings.speed))
+        })
+        .sum()
+}
+
+/// One reachable placement's outcome: its measures when it does every task, or why not.
 fn evaluate(
     robot: &RobotModel,
     scene: &Scene,
-    file: &SceneFile,
+    tasks: &[(TaskSpec, Vec<Joints>)],
     learned: &[Learning],
     control: &JobControl,
-) -> Result<(Result<Measures, CellFailure>, bool), RunError> {
-    let tasks = match reach(robot, &scene.cfv, &file.tasks) {
-        Ok(t) => t,
-        Err(mut u) => {
-            let first = u.swap_remove(0);
-            return Ok((Err(CellFailure::Unreachable(first)), false));
-        }
-    };
-    let runs = run_with(robot, &scene.cfv, &tasks, &scene.curves, learned, control);
+) -> Result<Result<Measures, CellFailure>, RunError> {
+    let runs = run_with(robot, &scene.cfv, tasks, &scene.curves, learned, control);
     if cancelled(&runs) || control.cancelled() {
         return Err(RunError::Cancelled);
     }
@@ -184,57 +200,164 @@ fn evaluate(
                     (Ok(_), None | Some(Ok(_))) => None,
                 })
         });
-    Ok((
-        match failure {
-            Some(why) => Err(why),
-            None => Ok(Measures::of(&runs, &scene.cfv)),
-        },
-        true,
-    ))
+    Ok(match failure {
+        Some(why) => Err(why),
+        None => Ok(Measures::of(&runs, &scene.cfv)),
+    })
 }
 
-/// One cell of the grid: each yaw at `(x, y, z)` in turn, the best yaw's measures kept (the
-/// first yaw's reason otherwise), and how many of its placements were planned.
-fn search_cell(
-    robot: &RobotModel,
-    (x, y, z): (f64, f64, f64),
-    yaws: &[f64],
-    (scene, file, learned): (&Scene, &SceneFile, &[Learning]),
-    tally: &Tally,
-    control: &JobControl,
-) -> Result<(PlacementCell, usize), RunError> {
-    if control.cancelled() {
-        return Err(RunError::Cancelled);
-    }
-    let label = format!("({x:.2}, {y:.2})");
-    tally.start(&label);
-    let mut cell = PlacementCell {
-        x,
-        y,
-        yaw_deg: None,
-        why: None,
-        run: None,
-    };
-    let mut planned = 0usize;
-    for &yaw in yaws {
-        let mut r = robot.clone();
-        r.mount = from_xyz_rpy([x, y, z], [0.0, 0.0, yaw.to_radians()]);
-        let (outcome, was_planned) = evaluate(&r, scene, file, learned, control)?;
-        planned += usize::from(was_planned);
-        match outcome {
-            Ok(m) if cell.run.as_ref().is_none_or(|b| m.cycle_s < b.cycle_s) => {
-                cell.yaw_deg = Some(yaw);
-                cell.run = Some(m);
-            }
-            Err(e) if cell.why.is_none() => cell.why = Some(e.to_string()),
-            _ => {}
+/// How a cell's yaws were spent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Spent {
+    /// Placements planned (every configuration reachable).
+    planned: usize,
+    /// Placements reachable but not planned ([`CellSearch`]).
+    pruned: usize,
+}
+
+/// One cell of the grid being searched: its yaws at `(x, y, z)`, each solved for its
+/// configurations and bounded ([`cycle_bound`]); the reachable ones planned in the order of
+/// their bound, the best yaw's measures kept (ties to the first yaw).
+///
+/// A yaw is not planned when its bound is over the bound it is given (the best cycle of the
+/// grid's first round, [`search`]) or over the cell's best so far: it could not have beaten
+/// either. So the grid's best placement is exactly what planning every yaw would give, and so is
+/// each cell's best unless a yaw was pruned by the grid's bound alone. A yaw whose leg has no
+/// path (searched to its limit, seconds) is skipped whenever its bound lets it be.
+struct CellSearch {
+    x: f64,
+    y: f64,
+    /// Each yaw's robot and tasks, or why it is out of reach.
+    placed: Vec<(RobotModel, Reached)>,
+    /// The reachable yaws' indices and bounds, lowest bound first.
+    order: Vec<(usize, f64)>,
+    /// How many of `order` have been planned or pruned.
+    done: usize,
+    best: Option<(usize, Measures)>,
+    failed: Vec<Option<CellFailure>>,
+    /// The lowest bound of a yaw pruned.
+    pruned_bound: Option<f64>,
+    spent: Spent,
+}
+
+impl CellSearch {
+    fn new(
+        robot: &RobotModel,
+        (x, y, z): (f64, f64, f64),
+        yaws: &[f64],
+        scene: &Scene,
+        file: &SceneFile,
+    ) -> Self {
+        let placed: Vec<(RobotModel, Reached)> = yaws
+            .iter()
+            .map(|&yaw| {
+                let mut r = robot.clone();
+                r.mount = from_xyz_rpy([x, y, z], [0.0, 0.0, yaw.to_radians()]);
+                let reached = reach_all(&r, scene, file);
+                (r, reached)
+            })
+            .collect();
+        let mut order: Vec<(usize, f64)> = placed
+            .iter()
+            .enumerate()
+            .filter_map(|(i, (r, t))| t.as_ref().ok().map(|t| (i, cycle_bound(r, t))))
+            .collect();
+        order.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        Self {
+            x,
+            y,
+            failed: (0..placed.len()).map(|_| None).collect(),
+            placed,
+            order,
+            done: 0,
+            best: None,
+            pruned_bound: None,
+            spent: Spent::default(),
         }
     }
-    if cell.run.is_some() {
-        cell.why = None;
+
+    /// The best cycle so far.
+    fn best_cycle(&self) -> Option<f64> {
+        self.best.as_ref().map(|(_, m)| m.cycle_s)
     }
-    tally.finish(&label, if cell.run.is_some() { "ok" } else { "no" });
-    Ok((cell, planned))
+
+    /// Plans the next yaws in order until `count` of them are done, pruning by `bound` and the
+    /// cell's best.
+    fn run(
+        &mut self,
+        count: usize,
+        bound: f64,
+        (scene, learned): (&Scene, &[Learning]),
+        control: &JobControl,
+    ) -> Result<(), RunError> {
+        while self.done < count.min(self.order.len()) {
+            let (i, lb) = self.order[self.done];
+            self.done += 1;
+            if lb > bound || self.best_cycle().is_some_and(|b| lb > b) {
+                self.spent.pruned += 1;
+                self.pruned_bound = Some(self.pruned_bound.map_or(lb, |p: f64| p.min(lb)));
+                continue;
+            }
+            let (r, Ok(tasks)) = &self.placed[i] else {
+                continue;
+            };
+            self.spent.planned += 1;
+            match evaluate(r, scene, tasks, learned, control)? {
+                Ok(m) => {
+                    let better = self.best.as_ref().is_none_or(|(j, b)| {
+                        m.cycle_s.total_cmp(&b.cycle_s).then(i.cmp(j)).is_lt()
+                    });
+                    if better {
+                        self.best = Some((i, m));
+                    }
+                }
+                Err(e) => self.failed[i] = Some(e),
+            }
+        }
+        Ok(())
+    }
+
+    /// The cell's report: the best yaw's measures, or the first yaw's reason.
+    fn finish(self, yaws: &[f64]) -> (PlacementCell, Spent) {
+        let (x, y, spent) = (self.x, self.y, self.spent);
+        let pruned = self.pruned_bound;
+        let cell = match self.best {
+            Some((i, m)) => PlacementCell {
+                x,
+                y,
+                yaw_deg: Some(yaws[i]),
+                why: None,
+                cycle_at_least_s: None,
+                yaws_pruned: spent.pruned,
+                run: Some(m),
+            },
+            None => PlacementCell {
+                x,
+                y,
+                yaw_deg: None,
+                why: self
+                    .placed
+                    .iter()
+                    .zip(self.failed)
+                    .find_map(|((_, reached), f)| match (reached, f) {
+                        (Err(u), _) => Some(CellFailure::Unreachable(u.clone()).to_string()),
+                        (Ok(_), f) => f.map(|e| e.to_string()),
+                    })
+                    .or_else(|| {
+                        pruned.map(|lb| {
+                            format!(
+                                "pruned: no yaw's cycle can be under {lb:.3} s, over the best \
+                                 placement's"
+                            )
+                        })
+                    }),
+                cycle_at_least_s: pruned,
+                yaws_pruned: spent.pruned,
+                run: None,
+            },
+        };
+        (cell, spent)
+    }
 }
 
 /// The index of the cell with the shortest cycle, and its best placement.
@@ -320,20 +443,40 @@ pub fn search(
     let yaws = grid.yaws();
     tally.begin(Unit::Cells, cells.len());
     let learned = learn_curves(&scene.curves, control);
-    let evaluated: Vec<(PlacementCell, usize)> = cells
+    let context = (scene, learned.as_slice());
+    // First round: each cell's yaw of lowest bound, side by side. Its best cycle bounds the
+    // second round, in which every other yaw that could beat it is planned.
+    let mut searches: Vec<CellSearch> = cells
         .par_iter()
         .map(|&(x, y)| {
-            search_cell(
-                robot,
-                (x, y, z),
-                &yaws,
-                (scene, file, &learned),
-                tally,
-                control,
-            )
+            if control.cancelled() {
+                return Err(RunError::Cancelled);
+            }
+            tally.start(&format!("({x:.2}, {y:.2})"));
+            let mut c = CellSearch::new(robot, (x, y, z), &yaws, scene, file);
+            c.run(1, f64::INFINITY, context, control)?;
+            Ok(c)
         })
         .collect::<Result<_, RunError>>()?;
-    let planned = evaluated.iter().map(|(_, p)| p).sum();
+    let bound = searches
+        .iter()
+        .filter_map(CellSearch::best_cycle)
+        .fold(f64::INFINITY, f64::min);
+    searches
+        .par_iter_mut()
+        .try_for_each(|c| -> Result<(), RunError> {
+            if control.cancelled() {
+                return Err(RunError::Cancelled);
+            }
+            c.run(usize::MAX, bound, context, control)?;
+            let ok = if c.best.is_some() { "ok" } else { "no" };
+            tally.finish(&format!("({:.2}, {:.2})", c.x, c.y), ok);
+            Ok(())
+        })?;
+    let evaluated: Vec<(PlacementCell, Spent)> =
+        searches.into_iter().map(|c| c.finish(&yaws)).collect();
+    let planned = evaluated.iter().map(|(_, s)| s.planned).sum();
+    let pruned = evaluated.iter().map(|(_, s)| s.pruned).sum();
     let results: Vec<PlacementCell> = evaluated.into_iter().map(|(c, _)| c).collect();
     if control.cancelled() {
         return Err(RunError::Cancelled);
@@ -344,7 +487,14 @@ pub fn search(
         source,
     })?;
     let best_scene = best.map(|b| best_scene(file, &b, z, out)).transpose()?;
-    let heat: Vec<Option<f64>> = results.iter().map(|c| c.best().map(|(_, t)| t)).collect();
+    let heat: Vec<Heat> = results
+        .iter()
+        .map(|c| match (c.best(), c.cycle_at_least_s) {
+            (Some((_, t)), _) => Heat::Cycle(t),
+            (None, Some(t)) => Heat::AtLeast(t),
+            (None, None) => Heat::Nothing,
+        })
+        .collect();
     let png = crate::plot::placement_heat_map(
         &format!("{name}: cycle time by base placement (best yaw per cell)"),
         &Grid::axis(grid.x0, grid.x1, grid.step),
@@ -365,6 +515,7 @@ pub fn search(
         z,
         placements_tried: cells.len() * yaws.len(),
         placements_planned: planned,
+        placements_pruned: pruned,
         cells: results,
         best_cell,
         best,

@@ -188,15 +188,35 @@ pub fn comparison_bars(
     crate::png::encode_rgb(&buf, w, h)
 }
 
-/// A heat map of a value over a grid of cells (`xs` × `ys`, row by row, x fastest; `None`
-/// drawn grey), the `best` cell outlined; PNG bytes.
+/// A heat map cell: its cycle (s), a lower bound on it (its yaws pruned) or nothing (no yaw
+/// does every task).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Heat {
+    /// The best yaw's cycle.
+    Cycle(f64),
+    /// Pruned: the cycle is over this.
+    AtLeast(f64),
+    /// No yaw does every task.
+    Nothing,
+}
+
+/// A heat map of the cycle over a grid of cells (`xs` × `ys`, row by row, x fastest; a cell
+/// without a cycle drawn grey, with its bound as `>t` when pruned), the `best` cell outlined;
+/// PNG bytes.
 pub fn placement_heat_map(
     title: &str,
     xs: &[f64],
     ys: &[f64],
-    values: &[Option<f64>],
+    heat: &[Heat],
     best: Option<usize>,
 ) -> Result<Vec<u8>, ImageError> {
+    let values: Vec<Option<f64>> = heat
+        .iter()
+        .map(|h| match h {
+            Heat::Cycle(t) => Some(*t),
+            Heat::AtLeast(_) | Heat::Nothing => None,
+        })
+        .collect();
     font()?;
     let (w, h) = (640u32, 600u32);
     let mut buf = vec![255u8; (w * h * 3) as usize];
@@ -258,10 +278,15 @@ pub fn placement_heat_map(
                         colour(v).filled(),
                     )))
                     .map_err(|x| e(&x))?;
-                if let Some(v) = v {
+                let label = match heat.get(k) {
+                    Some(Heat::Cycle(v)) => Some(format!("{v:.1}")),
+                    Some(Heat::AtLeast(v)) => Some(format!(">{v:.1}")),
+                    Some(Heat::Nothing) | None => None,
+                };
+                if let Some(label) = label {
                     chart
                         .draw_series(std::iter::once(Text::new(
-                            format!("{v:.1}"),
+                            label,
                             (x - hx * 0.5, y),
                             ("sans-serif", 11),
                         )))

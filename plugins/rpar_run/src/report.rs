@@ -451,12 +451,25 @@ pub struct PlacementCell {
     /// The best yaw (degrees), when some yaw does every task.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub yaw_deg: Option<f64>,
-    /// Why no yaw does (the first yaw's reason).
+    /// Why no yaw does (the first yaw's reason), or that every yaw that might was pruned.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub why: Option<String>,
+    /// When no yaw planned does every task and some were pruned: the lowest lower bound on a
+    /// pruned yaw's cycle (s), over the best placement's cycle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cycle_at_least_s: Option<f64>,
+    /// Yaws reachable but not planned: their cycle's lower bound was over the grid's first
+    /// round's best cycle or the cell's own best, so they could not have beaten it. The cell's
+    /// cycle is then the best of the yaws planned.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub yaws_pruned: usize,
     /// The best yaw's measures (its `cycle_s` is the cell's score).
     #[serde(flatten)]
     pub run: Option<Measures>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 impl PlacementCell {
@@ -490,8 +503,13 @@ pub struct PlacementReport {
     pub z: f64,
     /// Placements (cells × yaws) tried.
     pub placements_tried: usize,
-    /// Placements whose configurations were all reachable, so that they were planned.
+    /// Placements planned: their configurations all reachable, and their cycle's lower bound
+    /// not over a cycle already found.
     pub placements_planned: usize,
+    /// Placements reachable but not planned: their cycle's lower bound (each leg's slowest
+    /// joint at its own limits) was over a cycle already found, so they could not have been
+    /// the best.
+    pub placements_pruned: usize,
     /// Every cell, row by row (x fastest).
     pub cells: Vec<PlacementCell>,
     /// The index in `cells` of the best.

@@ -249,10 +249,20 @@ fn place_section(
     }
     if let Some(m) = view.placement {
         let ok = m.cells.iter().filter(|c| c.best().is_some()).count();
+        let pruned = m
+            .cells
+            .iter()
+            .filter(|c| c.best().is_none() && c.cycle_at_least_s.is_some())
+            .count();
+        let pruned = if pruned > 0 {
+            format!(" ({pruned} more not planned: they cannot beat the best, grey)")
+        } else {
+            String::new()
+        };
         match m.best {
             Some(b) => {
                 ui.label(format!(
-                    "{}: {ok} of {} cells do every task; best at ({:.2}, {:.2}) m, yaw \
+                    "{}: {ok} of {} cells do every task{pruned}; best at ({:.2}, {:.2}) m, yaw \
                      {:.0}°, {:.2} s (outlined in the view)",
                     m.robot,
                     m.cells.len(),

@@ -276,10 +276,18 @@ impl Planner for BeamSearch {
 
     fn plan(&self, problem: &PlanProblem, control: &JobControl) -> Result<PlanOutcome, PlanError> {
         self.with_checker(problem.validator, |checker| {
-            self.plan_with(problem, control, checker).map(|mut o| {
-                o.stats.threads = checker.threads();
-                o
-            })
+            let threads = checker.threads();
+            self.plan_with(problem, control, checker)
+                .map(|mut o| {
+                    o.stats.threads = threads;
+                    o
+                })
+                .map_err(|mut e| {
+                    if let Some((_, s)) = e.searched_mut() {
+                        s.threads = threads;
+                    }
+                    e
+                })
         })
     }
 }
@@ -350,11 +358,31 @@ impl BeamSearch {
                     add_counts(&mut stats, s);
                 }
                 let rest = piece_of(problem, problem.start, problem.goal, left(&stats));
-                return fine.plain(&rest, control, checker, guide).map(|mut o| {
-                    add_counts(&mut stats, &o.stats);
-                    o.stats = stats;
-                    named(o, "coarse_to_fine_fell_back")
-                });
+                return match fine.plain(&rest, control, checker, guide) {
+                    Ok(mut o) => {
+                        add_counts(&mut stats, &o.stats);
+                        o.stats = stats;
+                        Ok(named(o, "coarse_to_fine_fell_back"))
+                    }
+                    // Both stages' counts, and the nearer of their closest approaches: the
+                    // coarse stage may have spent the whole limit.
+                    Err(mut f) => {
+                        let mut e = e;
+                        if let (Some((closest, s)), Some((coarse_closest, _))) =
+                            (f.searched_mut(), e.searched_mut())
+                        {
+                            add_counts(&mut stats, s);
+                            stats.search = "coarse_to_fine_fell_back";
+                            stats.validity_checks = v.checks() - checks0;
+                            stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
+                            *s = stats;
+                            if coarse_closest.distance < closest.distance {
+                                *closest = coarse_closest.clone();
+                            }
+                        }
+                        Err(f)
+                    }
+                };
             }
         };
         add_counts(&mut stats, &rough.stats);

@@ -118,7 +118,14 @@ impl<P: Planner> Planner for BothEnds<P> {
             }
             (Ok(f), _) => f,
             (Err(_), Some(r)) => from_goal(problem, r),
-            (Err(e), None) => return Err(e),
+            (Err(mut e), None) => {
+                // Both searches' checks and the whole wait, as for a path found.
+                if let Some((_, s)) = e.searched_mut() {
+                    s.validity_checks = problem.validator.checks().saturating_sub(checks0);
+                    s.planning_ms = started.elapsed().as_secs_f64() * 1e3;
+                }
+                return Err(e);
+            }
         };
         // The threads are the forward search's, as set; the search from the goal has one.
         kept.stats.threads = threads;

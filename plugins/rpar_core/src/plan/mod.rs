@@ -26,7 +26,7 @@ pub use guide::{GUIDE_WEIGHT, Guide};
 pub use post::{refine, shortcut, smooth};
 pub use rrt::RrtConnect;
 pub use task::{PlannerChoice, Search, TaskPlan, TaskSettings, fewest_waypoints, plan_task};
-pub use timing::{Profile, TimedPath, path_duration, time_parameterise};
+pub use timing::{Profile, TimedPath, min_duration, path_duration, time_parameterise};
 
 /// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths
 /// that meet.
@@ -229,6 +229,17 @@ impl PlanError {
             | Self::IterationLimit { stats, .. }
             | Self::TimeLimit { stats, .. }
             | Self::Cancelled { stats, .. } => Some(stats),
+            _ => None,
+        }
+    }
+
+    /// The closest approach and statistics of a search that ran and stopped, to amend.
+    pub fn searched_mut(&mut self) -> Option<(&mut Closest, &mut PlanStats)> {
+        match self {
+            Self::BeamExhausted { closest, stats, .. }
+            | Self::IterationLimit { closest, stats }
+            | Self::TimeLimit { closest, stats }
+            | Self::Cancelled { closest, stats } => Some((closest, stats)),
             _ => None,
         }
     }

@@ -138,6 +138,32 @@ pub fn path_duration(robot: &RobotModel, waypoints: &[Joints], speed: f64) -> f6
         .sum()
 }
 
+/// A lower bound on the duration of any path of [`time_parameterise`]'s kind from `a` to `b`
+/// (s), however many waypoints it has: the slowest joint's own rest-to-rest time for its
+/// distance `|b_j − a_j|`, at its own limits scaled by `speed` as [`path_duration`] scales them.
+///
+/// Why it bounds every path: each segment takes at least each joint's own time for the
+/// distance that joint covers in it, and a joint's own time `T(d)` (`2√(d/a)`, or `d/v + v/a`
+/// once the peak speed is reached) is concave with `T(0) = 0`, so the segments' times add up to
+/// at least `T` of the whole distance, which is at least `|b_j − a_j|`. A synchronised straight
+/// move can be slower than this bound: its joints share one speed profile.
+pub fn min_duration(robot: &RobotModel, a: &Joints, b: &Joints, speed: f64) -> f64 {
+    let scale = speed.clamp(1e-3, 1.0);
+    let (vmax, amax) = (robot.vmax() * scale, robot.amax() * scale * scale);
+    (0..a.len())
+        .map(|j| {
+            let (d, v, acc) = ((b[j] - a[j]).abs(), vmax[j], amax[j]);
+            if d <= 0.0 {
+                0.0
+            } else if v * v / acc >= d {
+                2.0 * (d / acc).sqrt()
+            } else {
+                d / v + v / acc
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
 /// Times `waypoints` under the robot's limits, sampled every `dt` seconds (plus each waypoint).
 /// `speed` scales the velocity limits and `speed²` the acceleration limits (1 = full).
 pub fn time_parameterise(

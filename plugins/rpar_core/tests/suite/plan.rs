@@ -10,8 +10,8 @@ use rpar_core::cfv::{Cfv, ContainSettings, Sphere};
 use rpar_core::job::JobControl;
 use rpar_core::plan::{
     BeamSearch, GravityEffort, JointDistance, Neighbourhood, PathCost, PlanError, PlanLimits,
-    PlanProblem, Planner, RrtConnect, path_duration, plan_sequence, refine, shortcut, smooth,
-    time_parameterise,
+    PlanProblem, Planner, RrtConnect, min_duration, path_duration, plan_sequence, refine, shortcut,
+    smooth, time_parameterise,
 };
 use rpar_core::scenario::{arc_tube, reference_task};
 use rpar_core::validity::{CheckSettings, Validator};
@@ -500,6 +500,57 @@ fn the_guide_follows_the_painted_way_round_a_bend() {
     );
 }
 
+/// The lower bound on a leg's duration: equal to the timed path's duration for a move of one
+/// joint (its own trapezoid, computed there by the synchronised profile), and under the timed
+/// duration of every path tried between the same ends: the straight move and 2,000 random paths
+/// of one to four waypoints, at full and half speed. Some of them come within 5 % of it, so
+/// it is not loose either.
+#[test]
+fn no_path_between_two_configurations_is_faster_than_their_lower_bound() {
+    let robot = RobotModel::load("kr6r900").expect("kr6");
+    let mut rng = rpar_core::rng::SplitMix64::new(46);
+    let random = |rng: &mut rpar_core::rng::SplitMix64| {
+        let (lo, hi) = robot.limits();
+        Joints::from_fn(6, |j| rng.range(lo[j].max(-2.0), hi[j].min(2.0)))
+    };
+    for speed in [1.0, 0.5] {
+        for j in 0..6 {
+            for d in [0.01, 0.3, 2.5] {
+                let a = Joints::zeros(6);
+                let mut b = a;
+                b[j] = d;
+                let t = path_duration(&robot, &[a, b], speed);
+                let lb = min_duration(&robot, &a, &b, speed);
+                assert!(
+                    (t - lb).abs() < 1e-12 * t.max(1.0),
+                    "joint {j} by {d}: {t} vs {lb}"
+                );
+            }
+        }
+        let mut close = 0;
+        for _ in 0..2_000 {
+            let (a, b) = (random(&mut rng), random(&mut rng));
+            let lb = min_duration(&robot, &a, &b, speed);
+            let straight = path_duration(&robot, &[a, b], speed);
+            assert!(straight >= lb - 1e-12, "straight {straight} < {lb}");
+            let n = 1 + rng.index(4);
+            let mut path = vec![a];
+            for k in 1..=n {
+                // Near the straight line or anywhere, so both tight and loose paths are tried.
+                let on = a + (b - a) * (k as f64 / (n + 1) as f64);
+                let off = random(&mut rng);
+                let w = if rng.unit() < 0.5 { 0.0 } else { rng.unit() };
+                path.push(on + (off - on) * w);
+            }
+            path.push(b);
+            let t = path_duration(&robot, &path, speed);
+            assert!(t >= lb - 1e-12, "{t} < {lb} along {path:?}");
+            close += usize::from(straight <= 1.05 * lb);
+        }
+        assert!(close > 0, "no straight move within 5 % of its bound");
+    }
+}
+
 #[test]
 fn time_parameterisation_respects_every_limit() {
     let robot = RobotModel::load("kr6r900").expect("kr6");
@@ -861,5 +912,39 @@ fn with_no_path_the_frontier_runs_dry_after_every_reachable_point() {
             );
         }
         other => panic!("expected the frontier to run dry, got {other:?}"),
+    }
+}
+
+/// A leg that runs out of iterations says how many it ran, whichever stage spent them: with a
+/// limit too small for the reference task, the coarse-to-fine search (alone, and from both
+/// ends) reports exactly the limit's iterations, and the closest approach it reports is nearer
+/// the goal than the start is.
+#[test]
+fn a_leg_out_of_iterations_reports_the_iterations_it_ran() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    for limit in [3, 30] {
+        let p = PlanProblem {
+            limits: PlanLimits {
+                max_iterations: limit,
+                ..PlanLimits::default()
+            },
+            ..problem(&v, a, b, &GravityEffort)
+        };
+        let beam = BeamSearch::default();
+        let e = beam
+            .plan(&p, &JobControl::none())
+            .expect_err("too few iterations");
+        assert!(matches!(e, PlanError::IterationLimit { .. }), "{e}");
+        let stats = e.stats().expect("stats");
+        assert_eq!(stats.iterations, limit, "{stats:?}");
+        assert!(stats.validity_checks > 0, "{stats:?}");
+        let PlanError::IterationLimit { closest, .. } = &e else {
+            unreachable!("matched above")
+        };
+        assert!(
+            closest.distance < rpar_core::plan::dist_to_goal(&a, &b),
+            "{closest:?}"
+        );
     }
 }

@@ -211,20 +211,23 @@ fn a_placement_search_needs_one_robot_and_offers_its_best_cell() {
         grid: GridReport {
             x0: -0.2,
             y0: 0.0,
-            x1: 0.0,
+            x1: 0.2,
             y1: 0.0,
             step: 0.2,
             yaw_step_deg: 90.0,
         },
         z: 0.0,
-        placements_tried: 8,
+        placements_tried: 12,
         placements_planned: 4,
+        placements_pruned: 4,
         cells: vec![
             PlacementCell {
                 x: -0.2,
                 y: 0.0,
                 yaw_deg: None,
                 why: Some("out of reach".into()),
+                cycle_at_least_s: None,
+                yaws_pruned: 0,
                 run: None,
             },
             PlacementCell {
@@ -232,7 +235,18 @@ fn a_placement_search_needs_one_robot_and_offers_its_best_cell() {
                 y: 0.0,
                 yaw_deg: Some(90.0),
                 why: None,
+                cycle_at_least_s: None,
+                yaws_pruned: 0,
                 run: Some(measures(2.2)),
+            },
+            PlacementCell {
+                x: 0.2,
+                y: 0.0,
+                yaw_deg: None,
+                why: Some("pruned".into()),
+                cycle_at_least_s: Some(2.9),
+                yaws_pruned: 4,
+                run: None,
             },
         ],
         best_cell: Some(1),
@@ -245,7 +259,10 @@ fn a_placement_search_needs_one_robot_and_offers_its_best_cell() {
         best_scene: Some("best.ron".into()),
     });
     h.run();
-    h.get_by_label_contains("1 of 2 cells do every task; best at (0.00, 0.00) m, yaw 90°, 2.20 s");
+    h.get_by_label_contains(
+        "1 of 3 cells do every task (1 more not planned: they cannot beat the best, grey); best \
+         at (0.00, 0.00) m, yaw 90°, 2.20 s",
+    );
     h.get_by_label("Move the robot there").click();
     h.run();
     assert_eq!(h.state().sent, vec![CompareCommand::UseBestPlacement]);
