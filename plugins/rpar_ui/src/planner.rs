@@ -100,7 +100,7 @@ pub fn planner_controls(ui: &mut egui::Ui, v: &PlannerView) -> Vec<PlannerAction
 }
 
 /// The beam search's settings: the paper's switch, k, ε, the neighbourhood, coarse to fine,
-/// threads and what to do when the beam dies (nothing for RRT-Connect).
+/// the CFV's guide, threads and what to do when the beam dies (nothing for RRT-Connect).
 fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
     if let PlannerChoice::Beam {
         k,
@@ -110,7 +110,7 @@ fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
         threads,
         backtrack,
         search,
-        ..
+        guide,
     } = planner
     {
         let mut paper = *search == Search::Paper;
@@ -156,6 +156,9 @@ fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
             ui.end_row();
             ui.add_enabled_ui(!paper, |ui| ui.label("coarse to fine"));
             ui.add_enabled_ui(!paper, |ui| coarse_setting(ui, coarse));
+            ui.end_row();
+            ui.add_enabled_ui(!paper, |ui| ui.label("guided by the CFV"));
+            ui.add_enabled_ui(!paper, |ui| guide_setting(ui, guide));
             ui.end_row();
             ui.label("threads");
             ui.add(egui::DragValue::new(threads).range(0..=rpar_core::plan::MAX_THREADS))
@@ -204,7 +207,48 @@ fn planner_limits(ui: &mut egui::Ui, s: &mut rpar_core::plan::TaskSettings) {
     });
 }
 
-/// The planner: settings, run, progress, cancel, statistics.
+/// The CFV's guide: rpar's choice (unset), off (0) or a weight in radians for each reach of
+/// the robot along the end-effector's way to the goal.
+fn guide_setting(ui: &mut egui::Ui, guide: &mut Option<f64>) {
+    ui.horizontal(|ui| {
+        let label = match *guide {
+            None => "auto".to_string(),
+            Some(0.0) => "off".to_string(),
+            Some(w) => format!("{w} rad a reach"),
+        };
+        egui::ComboBox::from_id_salt("guide")
+            .selected_text(label)
+            .show_ui(ui, |ui| {
+                ui.selectable_value(guide, None, "auto")
+                    .on_hover_text(format!(
+                        "{} rad a reach when the factor is left to rpar and the search goes on \
+                     from the frontier (then it also searches from the goal); off otherwise",
+                        rpar_core::plan::GUIDE_WEIGHT
+                    ));
+                ui.selectable_value(guide, Some(0.0), "off");
+                let weighted = guide.is_some_and(|w| w > 0.0);
+                if ui.selectable_label(weighted, "weight").clicked() && !weighted {
+                    *guide = Some(rpar_core::plan::GUIDE_WEIGHT);
+                }
+            })
+            .response
+            .on_hover_text(
+                "rank candidates by their joint distance to the goal plus this many radians for \
+                 each reach of the robot along the end-effector's way to the goal through the \
+                 painted spheres; \
+                 it ranks only, the validity check decides",
+            );
+        if let Some(w) = guide.as_mut().filter(|w| **w > 0.0) {
+            ui.add(
+                egui::DragValue::new(w)
+                    .range(0.5..=256.0)
+                    .speed(0.5)
+                    .suffix(" rad a reach"),
+            );
+        }
+    });
+}
+
 /// The coarse factor: automatic (0), off (1) or a factor of 2 to 16.
 fn coarse_setting(ui: &mut egui::Ui, coarse: &mut u32) {
     ui.horizontal(|ui| {

@@ -718,7 +718,7 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
         ui.end_row();
         for (i, l) in plan.legs.iter().enumerate() {
             ui.label(format!("{}", i + 1));
-            ui.label(match l.stats.search {
+            let search = match l.stats.search {
                 "coarse_to_fine" if l.stats.also_tried > 0 => format!(
                     "{}ε, then ε (kept over {}ε)",
                     l.stats.coarse, l.stats.also_tried
@@ -727,6 +727,11 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
                 "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
                 "" => "—".to_string(),
                 other => other.to_string(),
+            };
+            ui.label(if l.stats.from_goal {
+                format!("{search}, from the goal")
+            } else {
+                search
             });
             ui.label(format!("{}", l.stats.iterations));
             ui.label(format!("{}", l.stats.validity_checks));

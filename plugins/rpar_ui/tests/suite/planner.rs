@@ -1,10 +1,12 @@
 //! The planner's controls: Plan is refused with the reason while there is no CFV or no goal,
 //! and then asks for a plan; while a job runs the settings are locked, Cancel stops it and its
-//! progress shows; a failed leg is named; a changed setting is sent as the whole settings.
+//! progress shows; a failed leg is named; a changed setting is sent as the whole settings; the
+//! CFV's guide is left to rpar, turned off or weighted.
 
+use bevy_egui::egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
-use rpar_core::plan::TaskSettings;
+use rpar_core::plan::{PlannerChoice, TaskSettings};
 use rpar_schedule::JobProgress;
 use rpar_ui::planner::{PlannerAction, PlannerView, planner_controls};
 
@@ -81,4 +83,61 @@ fn a_running_plan_can_be_cancelled_and_a_failed_leg_is_named() {
     h.state_mut().failed = Some((1, "beam exhausted".into()));
     h.run();
     h.get_by_label("leg 2: beam exhausted");
+}
+
+/// The guide's combo box: the fourth (planner, neighbourhood, coarse factor, guide).
+fn open_guide(h: &mut Harness<'static, Panel>) {
+    h.get_all_by_role(Role::ComboBox)
+        .nth(3)
+        .expect("four combo boxes: planner, neighbourhood, coarse factor, guide")
+        .click();
+    h.run_steps(3);
+}
+
+/// The guide in the settings sent: the beam's.
+fn sent_guide(h: &Harness<'static, Panel>) -> Option<Option<f64>> {
+    match h.state().sent.last()? {
+        PlannerAction::Settings(TaskSettings {
+            planner: PlannerChoice::Beam { guide, .. },
+            ..
+        }) => Some(*guide),
+        _ => None,
+    }
+}
+
+#[test]
+fn the_guide_is_left_to_rpar_turned_off_or_weighted() {
+    let mut h = harness(Ok(()));
+    h.run();
+    h.get_by_label("guided by the CFV");
+    open_guide(&mut h);
+    h.get_by_label("off").click();
+    h.run_steps(3);
+    assert_eq!(sent_guide(&h), Some(Some(0.0)), "{:?}", h.state().sent);
+    // The panel shows what it was given: take the settings sent, as the app does.
+    let apply = |h: &mut Harness<'static, Panel>| {
+        if let Some(PlannerAction::Settings(s)) = h.state().sent.last().cloned() {
+            h.state_mut().settings = s;
+        }
+        h.run_steps(3);
+    };
+    apply(&mut h);
+    open_guide(&mut h);
+    h.get_by_label("weight").click();
+    h.run_steps(3);
+    assert_eq!(
+        sent_guide(&h),
+        Some(Some(rpar_core::plan::GUIDE_WEIGHT)),
+        "{:?}",
+        h.state().sent
+    );
+    apply(&mut h);
+    assert!(
+        h.query_all_by_value("32 rad a reach").count() > 0,
+        "the combo box and the weight show 32 rad a reach"
+    );
+    open_guide(&mut h);
+    h.get_by_label("auto").click();
+    h.run_steps(3);
+    assert_eq!(sent_guide(&h), Some(None), "{:?}", h.state().sent);
 }
