@@ -2,15 +2,17 @@
 //! move through a tube of 40 spheres (radius 0.12 m) arcing between two end-effector positions.
 //! Path quality and validity checks are printed once per planner before timing. `beam` is the
 //! plain §3.3 search at ε on one thread (`coarse: 1`), `beam_2_threads` the same search with its
-//! candidates checked on two, `beam_coarse4` coarse to fine at 4ε, `beam_default` the default
-//! search (coarse to fine at the factor it picks).
+//! candidates checked on two, `beam_coarse4` coarse to fine at 4ε, `beam_default` coarse to fine
+//! at the factor it picks, unguided, and `rpar_default` the search as rpar runs it by default
+//! (`PlannerChoice::default()`: that, guided by the CFV, and from the goal when it runs long).
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rpar_core::job::JobControl;
 use rpar_core::plan::{
-    BeamSearch, GravityEffort, PlanLimits, PlanProblem, Planner, RrtConnect, path_length, shortcut,
+    BeamSearch, GravityEffort, PlanLimits, PlanProblem, Planner, PlannerChoice, RrtConnect,
+    path_length, shortcut,
 };
 use rpar_core::scenario::reference_task;
 use rpar_core::validity::{CheckSettings, Validator};
@@ -44,12 +46,16 @@ fn bench(c: &mut Criterion) {
         ..BeamSearch::default()
     };
     let rrt = RrtConnect::default();
+    let rpar_default = PlannerChoice::default()
+        .planner()
+        .unwrap_or_else(|e| panic!("the default planner cannot be built: {e}"));
     for (label, planner) in [
         ("beam", &beam as &dyn Planner),
         ("beam_2_threads", &beam2),
         ("beam_coarse4", &coarse),
         ("beam_coarse4_2_threads", &coarse2),
         ("beam_default", &default),
+        ("rpar_default", rpar_default.as_ref()),
         ("rrt-connect", &rrt),
     ] {
         let problem = PlanProblem {
