@@ -136,9 +136,10 @@ fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
     }
 }
 
-/// The KR 6's Fig. 15 table leg, where the beam circles a pocket near the goal, is planned from
-/// the goal back: the path is the same on one thread and on two, and every timed sample of it
-/// is inside the CFV by the validator's own check.
+/// The KR 6's Fig. 15 table leg unguided, where the beam circles a pocket near the goal for
+/// thousands of iterations, is planned from the goal back: the path is the same on one thread
+/// and on two, and every timed sample of it is inside the CFV by the validator's own check.
+/// (Guided, the forward search plans it in 50.)
 #[test]
 fn a_leg_planned_from_the_goal_is_valid_and_the_same_on_any_thread_count() {
     let path = Path::new("scenes/pick_place_miniature.ron");
@@ -167,8 +168,12 @@ fn a_leg_planned_from_the_goal_is_valid_and_the_same_on_any_thread_count() {
     let mut paths = Vec::new();
     for threads in [1, 2] {
         let mut settings = task.settings.clone();
-        if let PlannerChoice::Beam { threads: t, .. } = &mut settings.planner {
+        if let PlannerChoice::Beam {
+            threads: t, guide, ..
+        } = &mut settings.planner
+        {
             *t = threads;
+            *guide = Some(0.0);
         }
         let v = Validator::new(&own.robot, &own.cfv, &[], CheckSettings::default());
         let plan = plan_task(&own.robot, &v, qs, &settings, &JobControl::none())

@@ -98,8 +98,7 @@ fn the_default_search_plans_wherever_rrt_connect_does_on_repainted_case_studies(
                         }
                         for leg in &plan.legs {
                             assert!(
-                                leg.stats.search.starts_with("coarse_to_fine")
-                                    || leg.stats.coarse == 1
+                                leg.stats.search.starts_with("coarse") || leg.stats.coarse == 1
                             );
                             times.push(format!(
                                 "{figure},{seed},{},{:.1},{}",

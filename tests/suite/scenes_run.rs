@@ -247,7 +247,7 @@ fn the_papers_search_on_fig_14_is_the_former_default_node_for_node() {
     assert_eq!((p.stats.coarse, f.stats.coarse), (1, 1));
     let d = &default.legs[0];
     assert!(
-        d.stats.search.starts_with("coarse_to_fine"),
+        matches!(d.stats.search, "coarse" | "coarse_to_fine_fell_back"),
         "{}",
         d.stats.search
     );
@@ -322,7 +322,14 @@ fn the_default_paths_are_as_good_as_the_plain_searchs() {
                     plan_task(&scene.robot, &v, ends, s, &JobControl::none()).expect("a path")
                 };
                 let (d, p) = (plan(settings), plan(&plain));
-                assert!(d.legs[0].stats.search.starts_with("coarse_to_fine"));
+                assert!(
+                    matches!(
+                        d.legs[0].stats.search,
+                        "coarse" | "coarse_to_fine_fell_back"
+                    ),
+                    "{}",
+                    d.legs[0].stats.search
+                );
                 as_good_as_plain(&format!("{file} task {i} leg {leg}"), &d, &p);
             }
         }

@@ -99,7 +99,7 @@ pub fn planner_controls(ui: &mut egui::Ui, v: &PlannerView) -> Vec<PlannerAction
     out
 }
 
-/// The beam search's settings: the paper's switch, k, ε, the neighbourhood, coarse to fine,
+/// The beam search's settings: the paper's switch, k, ε, the neighbourhood, the coarse factor,
 /// the CFV's guide, threads and what to do when the beam dies (nothing for RRT-Connect).
 fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
     if let PlannerChoice::Beam {
@@ -117,7 +117,7 @@ fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
         ui.checkbox(&mut paper, "paper's search (§3.3)")
             .on_hover_text(
                 "the paper's beam search exactly: steps of ε only, and it stops with \"beam \
-             exhausted\" when every path dies (slower; the default plans coarse to fine)",
+             exhausted\" when every path dies (slower; the default searches at a coarse factor first)",
             );
         *search = if paper {
             Search::Paper
@@ -154,7 +154,7 @@ fn beam_settings(ui: &mut egui::Ui, planner: &mut PlannerChoice) {
                     ui.selectable_value(neighbourhood, Neighbourhood::Full, "{−ε,0,ε}⁶ (728)");
                 });
             ui.end_row();
-            ui.add_enabled_ui(!paper, |ui| ui.label("coarse to fine"));
+            ui.add_enabled_ui(!paper, |ui| ui.label("coarse factor"));
             ui.add_enabled_ui(!paper, |ui| coarse_setting(ui, coarse));
             ui.end_row();
             ui.add_enabled_ui(!paper, |ui| ui.label("guided by the CFV"));
@@ -268,7 +268,10 @@ fn coarse_setting(ui: &mut egui::Ui, coarse: &mut u32) {
                 }
             })
             .response
-            .on_hover_text("search at a multiple of ε first, then refine at ε");
+            .on_hover_text(
+                "search at a multiple of ε first: auto keeps the coarse path for the \
+                 post-processing, a factor set refines it at ε",
+            );
         if *coarse > 1 {
             ui.add(egui::DragValue::new(coarse).range(2..=16).prefix("× "));
         }

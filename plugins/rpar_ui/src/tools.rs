@@ -705,8 +705,8 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
     egui::Grid::new("legs").striped(true).show(ui, |ui| {
         ui.label("leg");
         ui.label("search").on_hover_text(
-            "coarse to fine at C·ε (C picked per leg unless set), the plain search at ε, or \
-             the paper's search",
+            "at C·ε (C picked per leg unless set; the coarse path kept for the post-processing \
+             then, refined at ε when C is set), the plain search at ε, or the paper's search",
         );
         ui.label("iterations");
         ui.label("checks");
@@ -724,6 +724,10 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
                     l.stats.coarse, l.stats.also_tried
                 ),
                 "coarse_to_fine" => format!("{}ε, then ε", l.stats.coarse),
+                "coarse" if l.stats.also_tried > 0 => {
+                    format!("{}ε (kept over {}ε)", l.stats.coarse, l.stats.also_tried)
+                }
+                "coarse" => format!("{}ε", l.stats.coarse),
                 "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
                 "" => "—".to_string(),
                 other => other.to_string(),

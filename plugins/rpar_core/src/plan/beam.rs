@@ -68,10 +68,21 @@ pub struct BeamSearch {
     pub eps: Joints,
     /// The neighbourhood.
     pub neighbourhood: Neighbourhood,
-    /// Coarse to fine: search at `coarse·ε` first, then refine at `ε`; 0 (the default): the
-    /// factor [`auto_coarse`] picks for the task; 1: the plain search at `ε` alone.
+    /// Coarse to fine: search at `coarse·ε` first, then refine at `ε` (see [`Self::fine`]); 0
+    /// (the default): the factor [`auto_coarse`] picks for the task; 1: the plain search at `ε`
+    /// alone.
     #[serde(default)]
     pub coarse: u32,
+    /// With a coarse factor: whether the coarse path is refined at `ε`, a fine search from each
+    /// coarse waypoint to the next (true, the default), or kept as the coarse search found it
+    /// (false; every segment checked like any other, and every waypoint on the fine lattice
+    /// still, the coarse lattice being part of it). The refinement is three quarters of a
+    /// case-study leg's iterations (Fig. 14: 56 of 74), and a caller that shortcuts the path
+    /// afterwards ([`super::plan_task`]) throws its detail away: the case studies' paths after
+    /// post-processing are the same without it (BENCHMARKS.md). rpar's full default search
+    /// ([`super::PlannerChoice`] with the factor left to rpar) keeps the coarse path.
+    #[serde(default = "yes")]
+    pub fine: bool,
     /// Threads that check an iteration's candidates (0, the default: `RPAR_THREADS`'s count, or
     /// one per core; at most [`MAX_THREADS`]). The path, iterations and expansions are the same
     /// for every thread count; only the wall time and the number of checks differ (threads
@@ -112,6 +123,7 @@ impl Default for BeamSearch {
             eps: Joints::repeat(6, 0.05),
             neighbourhood: Neighbourhood::Axis,
             coarse: 0,
+            fine: true,
             threads: 0,
             backtrack: true,
             guide: 0.0,
@@ -153,17 +165,20 @@ impl BeamSearch {
             eps,
             neighbourhood: Neighbourhood::Axis,
             coarse: 1,
+            fine: true,
             threads: 0,
             backtrack: false,
             guide: 0.0,
         }
     }
 
-    /// Which search this is, as reports name it: `paper`, `plain` (at `ε` with backtracking) or
-    /// `coarse_to_fine`.
+    /// Which search this is, as reports name it: `paper`, `plain` (at `ε` with backtracking),
+    /// `coarse_to_fine`, or `coarse` (the coarse path kept, [`Self::fine`] off).
     pub fn search_name(&self, coarse: u32) -> &'static str {
-        if coarse > 1 {
+        if coarse > 1 && self.fine {
             "coarse_to_fine"
+        } else if coarse > 1 {
+            "coarse"
         } else if self.backtrack {
             "plain"
         } else {
@@ -386,6 +401,12 @@ impl BeamSearch {
             }
         };
         add_counts(&mut stats, &rough.stats);
+        if !self.fine {
+            return Ok(named(
+                outcome(problem, rough.waypoints, stats),
+                self.search_name(factor),
+            ));
+        }
         let path = fine.refine_coarse(
             problem,
             &rough.waypoints,
@@ -393,7 +414,10 @@ impl BeamSearch {
             control,
             checker,
         )?;
-        Ok(named(outcome(problem, path, stats), "coarse_to_fine"))
+        Ok(named(
+            outcome(problem, path, stats),
+            self.search_name(factor),
+        ))
     }
 }
 

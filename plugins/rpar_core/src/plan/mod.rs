@@ -94,8 +94,9 @@ pub struct PlanStats {
     /// The planner's name.
     pub planner: &'static str,
     /// Beam search: which search ran, `paper` (§3.3 exactly), `plain` (at `ε`, going on from the
-    /// frontier when the beam dies), `coarse_to_fine`, or `coarse_to_fine_fell_back` (the coarse
-    /// stage found nothing and the plain search ran); empty for other planners.
+    /// frontier when the beam dies), `coarse_to_fine`, `coarse` (the coarse path kept, as rpar's
+    /// full default does: `BeamSearch::fine`), or `coarse_to_fine_fell_back` (the coarse stage
+    /// found nothing and the plain search ran); empty for other planners.
     pub search: &'static str,
     /// Beam search: the coarse factor `C` the search ran at (1: none).
     pub coarse: u32,

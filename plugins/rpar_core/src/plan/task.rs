@@ -79,66 +79,79 @@ impl Default for PlannerChoice {
 impl PlannerChoice {
     /// The planner.
     pub fn planner(&self) -> Result<Box<dyn Planner + Send + Sync>, PlanError> {
-        Ok(match self {
-            Self::Beam {
-                k,
-                eps_deg,
-                neighbourhood,
-                coarse,
-                threads,
-                backtrack,
-                search,
-                guide,
-            } => {
-                if *k == 0 {
-                    return Err(PlanError::Settings {
-                        message: "the beam width k must be at least 1".into(),
-                    });
-                }
-                if guide.is_some_and(|w| !(w.is_finite() && w >= 0.0)) {
-                    return Err(PlanError::Settings {
-                        message: "the guide's weight must be a finite number, at least 0".into(),
-                    });
-                }
-                let eps: Vec<f64> = eps_deg.iter().map(|d| d.to_radians()).collect();
-                let eps = super::eps_from(&eps)?;
-                Box::new(match search {
-                    Search::Paper => BeamSearch {
-                        neighbourhood: *neighbourhood,
-                        threads: *threads,
-                        ..BeamSearch::paper(*k, eps)
-                    },
-                    Search::Default => {
-                        // The full default (the factor left to rpar, going on from the
-                        // frontier) is guided by the CFV and also searches from the goal when
-                        // the forward search runs long; a fixed factor or no backtracking is the
-                        // one search asked for.
-                        let full = *coarse == 0 && *backtrack;
-                        let beam = BeamSearch {
-                            k: *k,
-                            eps,
-                            neighbourhood: *neighbourhood,
-                            coarse: *coarse,
-                            threads: *threads,
-                            backtrack: *backtrack,
-                            guide: guide.unwrap_or(if full { GUIDE_WEIGHT } else { 0.0 }),
-                        };
-                        if full {
-                            let reverse = BeamSearch {
-                                threads: 1,
-                                ..beam.clone()
-                            };
-                            return Ok(Box::new(super::both_ends::BothEnds {
-                                forward: beam,
-                                reverse,
-                            }));
-                        }
-                        beam
-                    }
+        Ok(match self.beam()? {
+            Some((beam, true)) => {
+                // The full default (the factor left to rpar, going on from the frontier) is
+                // guided by the CFV, keeps the coarse path for the post-processing, and also
+                // searches from the goal when the forward search runs long; a fixed factor or no
+                // backtracking is the one search asked for.
+                let reverse = BeamSearch {
+                    threads: 1,
+                    ..beam.clone()
+                };
+                Box::new(super::both_ends::BothEnds {
+                    forward: beam,
+                    reverse,
                 })
             }
-            Self::RrtConnect => Box::new(RrtConnect::default()),
+            Some((beam, false)) => Box::new(beam),
+            None => Box::new(RrtConnect::default()),
         })
+    }
+
+    /// The beam search this choice runs and whether it is the full default (the factor left to
+    /// rpar, going on from the frontier: guided unless the guide is set, the coarse path kept,
+    /// [`BeamSearch::fine`]); `None` for RRT-Connect.
+    fn beam(&self) -> Result<Option<(BeamSearch, bool)>, PlanError> {
+        let Self::Beam {
+            k,
+            eps_deg,
+            neighbourhood,
+            coarse,
+            threads,
+            backtrack,
+            search,
+            guide,
+        } = self
+        else {
+            return Ok(None);
+        };
+        if *k == 0 {
+            return Err(PlanError::Settings {
+                message: "the beam width k must be at least 1".into(),
+            });
+        }
+        if guide.is_some_and(|w| !(w.is_finite() && w >= 0.0)) {
+            return Err(PlanError::Settings {
+                message: "the guide's weight must be a finite number, at least 0".into(),
+            });
+        }
+        let eps: Vec<f64> = eps_deg.iter().map(|d| d.to_radians()).collect();
+        let eps = super::eps_from(&eps)?;
+        Ok(Some(match search {
+            Search::Paper => (
+                BeamSearch {
+                    neighbourhood: *neighbourhood,
+                    threads: *threads,
+                    ..BeamSearch::paper(*k, eps)
+                },
+                false,
+            ),
+            Search::Default => {
+                let full = *coarse == 0 && *backtrack;
+                let beam = BeamSearch {
+                    k: *k,
+                    eps,
+                    neighbourhood: *neighbourhood,
+                    coarse: *coarse,
+                    fine: !full,
+                    threads: *threads,
+                    backtrack: *backtrack,
+                    guide: guide.unwrap_or(if full { GUIDE_WEIGHT } else { 0.0 }),
+                };
+                (beam, full)
+            }
+        }))
     }
 }
 
@@ -285,24 +298,27 @@ pub fn fewest_waypoints(
 
 /// With the coarse factor left to rpar and the largest factor picked, the search one factor
 /// lower (still coarse, so still fast): the lattices differ, and so do the paths left after
-/// post-processing. `None` when the user set the factor, for the paper's search and for other
-/// planners.
-fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<PlannerChoice> {
+/// post-processing. Unguided unless the guide is set (it is there for another route; guided,
+/// it lost Fig. 15's table leg a waypoint and 19 % of its cycle time), and keeping its coarse
+/// path as the first search does. `None` when the user set the factor, for the paper's search
+/// and for other planners.
+fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<BeamSearch> {
     let lower = leg.stats.coarse.checked_sub(1).filter(|&c| c >= 3)?;
-    match choice {
-        PlannerChoice::Beam {
-            coarse: 0,
-            search: Search::Default,
-            ..
-        } => {
-            let mut other = choice.clone();
-            if let PlannerChoice::Beam { coarse, .. } = &mut other {
-                *coarse = lower;
-            }
-            Some(other)
-        }
-        _ => None,
-    }
+    let PlannerChoice::Beam {
+        coarse: 0,
+        search: Search::Default,
+        guide,
+        ..
+    } = choice
+    else {
+        return None;
+    };
+    let (first, _) = choice.beam().ok()??;
+    Some(BeamSearch {
+        coarse: lower,
+        guide: guide.unwrap_or(0.0),
+        ..first
+    })
 }
 
 /// The leg planned at the factor below the one picked, post-processed, when that exists and
@@ -319,7 +335,7 @@ fn second_search(
     settings: &TaskSettings,
     control: &JobControl,
 ) -> Option<(PlanOutcome, Vec<Joints>)> {
-    let planner = lower_factor(choice, leg)?.planner().ok()?;
+    let planner = lower_factor(choice, leg)?;
     if leg.stats.iterations > SECOND_SEARCH_MAX_ITERATIONS {
         return None;
     }

@@ -262,6 +262,7 @@ fn where_two_branches_meet_the_cheaper_is_kept() {
         eps: Joints::repeat(6, eps),
         neighbourhood: Neighbourhood::Axis,
         coarse: 1,
+        fine: true,
         threads: 1,
         backtrack: true,
         guide: 0.0,
@@ -315,6 +316,7 @@ fn the_full_neighbourhood_also_plans_and_the_search_repeats_exactly() {
         eps: Joints::repeat(6, 0.08),
         neighbourhood: Neighbourhood::Full,
         coarse: 1,
+        fine: true,
         threads: 1,
         backtrack: true,
         guide: 0.0,
@@ -695,6 +697,60 @@ fn coarse_to_fine_keeps_to_the_fine_lattice_and_falls_back_to_the_plain_search()
         .expect("path");
     assert_eq!(fallback.waypoints, reference.waypoints);
     assert!(fallback.stats.iterations > reference.stats.iterations);
+}
+
+/// The coarse path kept (`fine: false`, rpar's full default) is the refined path's skeleton:
+/// every waypoint but the goal on the coarse lattice a + C·ε·ℤⁿ, each one in the refined path in
+/// order (a fine piece runs from one coarse waypoint to the next), every segment inside by the
+/// dense oracle, in fewer iterations.
+#[test]
+fn the_coarse_path_kept_is_the_refined_paths_skeleton() {
+    let (robot, a, b, cfv) = reference_task().expect("task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let refined = BeamSearch {
+        coarse: 4,
+        ..BeamSearch::default()
+    };
+    let kept = BeamSearch {
+        fine: false,
+        ..refined.clone()
+    };
+    let eps = refined.eps[0];
+    let r = refined
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("refined");
+    let c = kept
+        .plan(&problem(&v, a, b, &GravityEffort), &JobControl::none())
+        .expect("kept");
+    assert_eq!(
+        (r.stats.search, c.stats.search),
+        ("coarse_to_fine", "coarse")
+    );
+    assert_eq!((c.waypoints[0], *c.waypoints.last().expect("goal")), (a, b));
+    for q in &c.waypoints[..c.waypoints.len() - 1] {
+        for j in 0..6 {
+            let k = (q[j] - a[j]) / (4.0 * eps);
+            assert!(
+                (k - k.round()).abs() < 1e-9,
+                "joint {j} off the coarse lattice: {k}"
+            );
+        }
+    }
+    let mut at = 0;
+    for q in &c.waypoints {
+        at += r.waypoints[at..]
+            .iter()
+            .position(|p| p == q)
+            .unwrap_or_else(|| panic!("coarse waypoint {q:?} not in the refined path after {at}"));
+    }
+    assert!(c.waypoints.len() < r.waypoints.len());
+    assert!(
+        c.stats.iterations < r.stats.iterations,
+        "{} against {}",
+        c.stats.iterations,
+        r.stats.iterations
+    );
+    assert_path_inside(&robot, &cfv, &c.waypoints);
 }
 
 /// Searches that run at once share the cores (a helper thread is benched while others run):
