@@ -310,7 +310,7 @@ fn the_threads_variable_sets_what_threads_0_means() {
 
 /// A beam of one dies in the tube, as the paper's search does with `--no-backtrack` (exit 3,
 /// "beam exhausted", no path file); by default it goes on from the frontier and finds a path,
-/// and the report says how often it drew from there.
+/// and the report says how often it drew from there, and whether the CFV's guide ranked.
 #[test]
 fn a_narrow_beam_goes_on_from_the_frontier_unless_told_not_to() {
     let (_, a, b, cfv) = reference_task().expect("task");
@@ -327,5 +327,15 @@ fn a_narrow_beam_goes_on_from_the_frontier_unless_told_not_to() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(rep["status"], "found");
     assert!(rep["refills"].as_u64().expect("refills") > 0, "{rep}");
+    assert_eq!(rep["legs"][0]["guided"], false, "{rep}");
     assert!(out.exists());
+    // Guided, as by default: the report says so.
+    let out = tmp("path-guided.csv");
+    let (code, rep, err) = plan(&cfv_path, &a, &b, &["--beam", "1"], &out);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(rep["legs"][0]["guided"], true, "{rep}");
+    assert!(
+        rep["legs"][0]["searches"].as_u64().expect("searches") >= 1,
+        "{rep}"
+    );
 }

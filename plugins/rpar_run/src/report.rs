@@ -132,8 +132,13 @@ pub struct LegReport {
     pub search: String,
     /// The coarse factor it ran at.
     pub coarse: u32,
-    /// The other factor also planned (0: none).
+    /// Another factor also planned (0: none).
     pub also_tried_coarse: u32,
+    /// Searches planned and post-processed for the leg, the path kept the best (see
+    /// `PlanStats::searches`).
+    pub searches: u32,
+    /// The kept path's search ranked by the CFV's guide.
+    pub guided: bool,
     /// Planning time (ms).
     pub planning_ms: f64,
     /// Iterations.

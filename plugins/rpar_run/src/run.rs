@@ -326,6 +326,8 @@ fn found_task(
                 search: l.stats.search.to_string(),
                 coarse: l.stats.coarse,
                 also_tried_coarse: l.stats.also_tried,
+                searches: l.stats.searches,
+                guided: l.stats.guided,
                 planning_ms: l.stats.planning_ms,
                 iterations: l.stats.iterations,
                 raw_waypoints: l.waypoints.len(),

@@ -706,7 +706,9 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
         ui.label("leg");
         ui.label("search").on_hover_text(
             "at C·ε (C picked per leg unless set; the coarse path kept for the post-processing \
-             then, refined at ε when C is set), the plain search at ε, or the paper's search",
+             then, refined at ε when C is set), the plain search at ε, or the paper's search; \
+             whether it ranked by the CFV's guide and came from the goal; with C left to rpar, \
+             the best of the paths also planned one factor lower and unguided",
         );
         ui.label("iterations");
         ui.label("checks");
@@ -719,24 +721,37 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
         for (i, l) in plan.legs.iter().enumerate() {
             ui.label(format!("{}", i + 1));
             let search = match l.stats.search {
-                "coarse_to_fine" if l.stats.also_tried > 0 => format!(
-                    "{}ε, then ε (kept over {}ε)",
-                    l.stats.coarse, l.stats.also_tried
-                ),
                 "coarse_to_fine" => format!("{}ε, then ε", l.stats.coarse),
-                "coarse" if l.stats.also_tried > 0 => {
-                    format!("{}ε (kept over {}ε)", l.stats.coarse, l.stats.also_tried)
-                }
                 "coarse" => format!("{}ε", l.stats.coarse),
                 "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
                 "" => "—".to_string(),
                 other => other.to_string(),
             };
-            ui.label(if l.stats.from_goal {
-                format!("{search}, from the goal")
+            let mut label = search;
+            if l.stats.from_goal {
+                label += ", from the goal";
+            }
+            if l.stats.searches > 1 {
+                label += &format!(" (best of {})", l.stats.searches);
+            }
+            let coarse = l.stats.search.starts_with("coarse");
+            let ranked = if l.stats.guided {
+                "ranked by the joint distance plus the end-effector's way through the CFV (guided)"
             } else {
-                search
-            });
+                "ranked by the joint distance alone (unguided)"
+            };
+            let response = ui.label(label);
+            if coarse {
+                response.on_hover_text(if l.stats.searches > 1 {
+                    format!(
+                        "{ranked}; the best by effort and cycle time of {} searches' paths \
+                         (the other at {}ε)",
+                        l.stats.searches, l.stats.also_tried
+                    )
+                } else {
+                    ranked.to_string()
+                });
+            }
             ui.label(format!("{}", l.stats.iterations));
             ui.label(format!("{}", l.stats.validity_checks));
             ui.label(format!("{:.0}", l.stats.planning_ms));

@@ -330,6 +330,7 @@ impl BeamSearch {
         let named = |mut o: PlanOutcome, search: &'static str| {
             o.stats.search = search;
             o.stats.coarse = factor;
+            o.stats.guided = self.guide > 0.0;
             o.stats.validity_checks = v.checks() - checks0;
             o.stats.planning_ms = started.elapsed().as_secs_f64() * 1e3;
             o

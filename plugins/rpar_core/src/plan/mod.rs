@@ -103,10 +103,14 @@ pub struct PlanStats {
     /// The threads that checked candidates (beam search: its thread count, see
     /// `BeamSearch::threads`; RRT-Connect: 1).
     pub threads: usize,
-    /// Beam search with the factor left to rpar: the other factor whose path was also planned
-    /// and post-processed, and lost on effort and cycle time (0: none was tried). `planning_ms`
-    /// then counts both searches.
+    /// Beam search with the factor left to rpar: another factor whose path was also planned
+    /// and post-processed for the leg (0: none). `planning_ms` then counts every search.
     pub also_tried: u32,
+    /// [`plan_task`]: how many searches' paths were planned and post-processed for the leg, the
+    /// one kept the lowest in effort and cycle time (1: this one alone; 0 outside `plan_task`).
+    pub searches: u32,
+    /// Beam search: whether this path's search ranked by the CFV's guide ([`Guide`]).
+    pub guided: bool,
     /// Iterations run.
     pub iterations: usize,
     /// Nodes expanded (beam: nodes whose neighbourhood was built; RRT: extensions tried).

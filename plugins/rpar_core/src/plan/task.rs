@@ -273,8 +273,8 @@ impl TaskPlan {
     }
 }
 
-/// The most iterations a first search may have taken for the second, one factor lower, to be
-/// tried ([`second_search`]).
+/// The most iterations a first search may have taken for the search one factor lower to be
+/// tried ([`lower_factor`]).
 pub const SECOND_SEARCH_MAX_ITERATIONS: usize = 1500;
 
 /// Segment checks that [`refine`] may spend on one leg.
@@ -296,13 +296,27 @@ pub fn fewest_waypoints(
     refine(validator, &shortcut(validator, &cut), speed, REFINE_MOVES)
 }
 
+/// The coarse stage alone of `beam` at `factor`, ranked with `guide`: no fallback to the plain
+/// search when its beam dies and no refinement, since for another route a coarse path is what is
+/// wanted, and a fallback's wander at ε is what the budget is there to cut short (on the KR 6's
+/// Fig. 15 legs it took 120–270 ms for nothing).
+fn coarse_stage(beam: &BeamSearch, factor: u32, guide: f64) -> (BeamSearch, u32) {
+    let stage = BeamSearch {
+        eps: beam.eps * f64::from(factor),
+        coarse: 1,
+        backtrack: false,
+        guide,
+        ..beam.clone()
+    };
+    (stage, factor)
+}
+
 /// With the coarse factor left to rpar and the largest factor picked, the search one factor
 /// lower (still coarse, so still fast): the lattices differ, and so do the paths left after
 /// post-processing. Unguided unless the guide is set (it is there for another route; guided,
-/// it lost Fig. 15's table leg a waypoint and 19 % of its cycle time), and keeping its coarse
-/// path as the first search does. `None` when the user set the factor, for the paper's search
-/// and for other planners.
-fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<BeamSearch> {
+/// it lost Fig. 15's table leg a waypoint and 19 % of its cycle time). `None` when the user set
+/// the factor, for the paper's search and for other planners.
+fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<(BeamSearch, u32)> {
     let lower = leg.stats.coarse.checked_sub(1).filter(|&c| c >= 3)?;
     let PlannerChoice::Beam {
         coarse: 0,
@@ -314,36 +328,31 @@ fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<BeamSearch>
         return None;
     };
     let (first, _) = choice.beam().ok()??;
-    Some(BeamSearch {
-        coarse: lower,
-        guide: guide.unwrap_or(0.0),
-        ..first
-    })
+    Some(coarse_stage(&first, lower, guide.unwrap_or(0.0)))
 }
 
-/// The leg planned at the factor below the one picked, post-processed, when that exists and
-/// plans within its budget: as many iterations as the first search took, at least 200 (a lower
-/// factor that wanders, or falls back to the plain search, is not waited for; iterations, not
-/// time, so the path kept is the same on any machine). Not tried when the first search needed
-/// more than [`SECOND_SEARCH_MAX_ITERATIONS`]: a leg that hard has a narrow passage, where a
-/// finer coarse lattice is no cheaper and the wait would double. `None` otherwise (a failure
+/// The other searches for a leg the default planned: one factor lower ([`lower_factor`]), not
+/// after a first search of more than [`SECOND_SEARCH_MAX_ITERATIONS`] (a leg that hard has a
+/// narrow passage, where a finer coarse lattice is no cheaper and the wait would double).
+fn alternatives(choice: &PlannerChoice, first: &PlanOutcome) -> Vec<(BeamSearch, u32)> {
+    lower_factor(choice, first)
+        .filter(|_| first.stats.iterations <= SECOND_SEARCH_MAX_ITERATIONS)
+        .into_iter()
+        .collect()
+}
+
+/// The leg planned by `search` (a coarse stage at `factor`) within a budget of as many
+/// iterations as the first search took, at least 200 (iterations, not time, so the path kept is
+/// the same on any machine), and post-processed; with the time it took either way (a failure
 /// there is no failure of the task).
-fn second_search(
-    choice: &PlannerChoice,
-    leg: &PlanOutcome,
+fn other_search(
+    (search, factor): &(BeamSearch, u32),
+    first_iterations: usize,
     problem: &PlanProblem,
     settings: &TaskSettings,
     control: &JobControl,
-) -> Option<(PlanOutcome, Vec<Joints>)> {
-    let planner = lower_factor(choice, leg)?;
-    if leg.stats.iterations > SECOND_SEARCH_MAX_ITERATIONS {
-        return None;
-    }
-    let budget = leg
-        .stats
-        .iterations
-        .max(200)
-        .min(problem.limits.max_iterations);
+) -> (f64, Option<(PlanOutcome, Vec<Joints>)>) {
+    let budget = first_iterations.max(200).min(problem.limits.max_iterations);
     let capped = PlanProblem {
         validator: problem.validator,
         start: problem.start,
@@ -354,14 +363,20 @@ fn second_search(
         },
         cost: problem.cost,
     };
-    let other = planner.plan(&capped, control).ok()?;
-    let post = fewest_waypoints(
-        problem.validator,
-        &other.waypoints,
-        settings.smooth,
-        settings.speed,
-    );
-    Some((other, post))
+    match search.plan(&capped, control) {
+        Ok(mut other) => {
+            other.stats.search = "coarse";
+            other.stats.coarse = *factor;
+            let post = fewest_waypoints(
+                problem.validator,
+                &other.waypoints,
+                settings.smooth,
+                settings.speed,
+            );
+            (other.stats.planning_ms, Some((other, post)))
+        }
+        Err(e) => (e.stats().map_or(0.0, |s| s.planning_ms), None),
+    }
 }
 
 /// Plans `configurations` (start, intermediates, goal) leg by leg in `validator`'s CFV.
@@ -398,26 +413,34 @@ pub fn plan_task(
             limits,
             cost: &GravityEffort,
         };
-        if let Some((other, other_post)) =
-            second_search(&settings.planner, o, &problem, settings, control)
-        {
-            // Kept: the lower effort and cycle time, each relative to the first path's.
+        // The other searches' paths, post-processed; kept: the lower effort and cycle time,
+        // each relative to the path kept so far.
+        let first_iterations = o.stats.iterations;
+        let mut factors = vec![o.stats.coarse];
+        let mut ms = o.stats.planning_ms;
+        let mut searches = 1;
+        for search in alternatives(&settings.planner, o) {
+            let (spent, other) =
+                other_search(&search, first_iterations, &problem, settings, control);
+            ms += spent;
+            let Some((other, other_post)) = other else {
+                continue;
+            };
+            searches += 1;
+            factors.push(other.stats.coarse);
             let e0 = path_effort(robot, &post).effort.max(1e-9);
             let t0 = path_duration(robot, &post, settings.speed).max(1e-9);
-            let better = refine_cost(robot, &other_post, settings.speed, e0, t0) < 2.0 - 1e-9;
-            let both_ms = o.stats.planning_ms + other.stats.planning_ms;
-            let first_coarse = o.stats.coarse;
-            if better {
+            if refine_cost(robot, &other_post, settings.speed, e0, t0) < 2.0 - 1e-9 {
                 *o = other;
                 post = other_post;
             }
-            o.stats.planning_ms = both_ms;
-            o.stats.also_tried = if better {
-                first_coarse
-            } else {
-                o.stats.coarse - 1
-            };
         }
+        o.stats.planning_ms = ms;
+        o.stats.searches = searches;
+        o.stats.also_tried = factors
+            .into_iter()
+            .find(|&c| c != o.stats.coarse)
+            .unwrap_or(0);
         let skip = usize::from(!waypoints.is_empty());
         waypoints.extend(post.iter().skip(skip).copied());
         leg_waypoints.push(post);
