@@ -274,7 +274,7 @@ impl TaskPlan {
 }
 
 /// The most iterations a first search may have taken for the search one factor lower to be
-/// tried ([`lower_factor`]).
+/// tried ([`lower_factor`], in [`plan_task`]).
 pub const SECOND_SEARCH_MAX_ITERATIONS: usize = 1500;
 
 /// Segment checks that [`refine`] may spend on one leg.
@@ -329,16 +329,6 @@ fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<(BeamSearch
     };
     let (first, _) = choice.beam().ok()??;
     Some(coarse_stage(&first, lower, guide.unwrap_or(0.0)))
-}
-
-/// The other searches for a leg the default planned: one factor lower ([`lower_factor`]), not
-/// after a first search of more than [`SECOND_SEARCH_MAX_ITERATIONS`] (a leg that hard has a
-/// narrow passage, where a finer coarse lattice is no cheaper and the wait would double).
-fn alternatives(choice: &PlannerChoice, first: &PlanOutcome) -> Vec<(BeamSearch, u32)> {
-    lower_factor(choice, first)
-        .filter(|_| first.stats.iterations <= SECOND_SEARCH_MAX_ITERATIONS)
-        .into_iter()
-        .collect()
 }
 
 /// The leg planned by `search` (a coarse stage at `factor`) within a budget of as many
@@ -413,34 +403,32 @@ pub fn plan_task(
             limits,
             cost: &GravityEffort,
         };
-        // The other searches' paths, post-processed; kept: the lower effort and cycle time,
-        // each relative to the path kept so far.
-        let first_iterations = o.stats.iterations;
-        let mut factors = vec![o.stats.coarse];
-        let mut ms = o.stats.planning_ms;
-        let mut searches = 1;
-        for search in alternatives(&settings.planner, o) {
+        // One factor lower, post-processed; kept: the lower effort and cycle time, each
+        // relative to the first path's. Not after a first search of more than
+        // SECOND_SEARCH_MAX_ITERATIONS: a leg that hard has a narrow passage, where a finer
+        // coarse lattice is no cheaper and the wait would double. `planning_ms` counts both,
+        // a second search that fails too.
+        o.stats.searches = 1;
+        if let Some(lower) = lower_factor(&settings.planner, o)
+            .filter(|_| o.stats.iterations <= SECOND_SEARCH_MAX_ITERATIONS)
+        {
             let (spent, other) =
-                other_search(&search, first_iterations, &problem, settings, control);
-            ms += spent;
-            let Some((other, other_post)) = other else {
-                continue;
-            };
-            searches += 1;
-            factors.push(other.stats.coarse);
-            let e0 = path_effort(robot, &post).effort.max(1e-9);
-            let t0 = path_duration(robot, &post, settings.speed).max(1e-9);
-            if refine_cost(robot, &other_post, settings.speed, e0, t0) < 2.0 - 1e-9 {
-                *o = other;
-                post = other_post;
+                other_search(&lower, o.stats.iterations, &problem, settings, control);
+            let ms = o.stats.planning_ms + spent;
+            if let Some((other, other_post)) = other {
+                let first_coarse = o.stats.coarse;
+                let e0 = path_effort(robot, &post).effort.max(1e-9);
+                let t0 = path_duration(robot, &post, settings.speed).max(1e-9);
+                let better = refine_cost(robot, &other_post, settings.speed, e0, t0) < 2.0 - 1e-9;
+                if better {
+                    *o = other;
+                    post = other_post;
+                }
+                o.stats.searches = 2;
+                o.stats.also_tried = if better { first_coarse } else { lower.1 };
             }
+            o.stats.planning_ms = ms;
         }
-        o.stats.planning_ms = ms;
-        o.stats.searches = searches;
-        o.stats.also_tried = factors
-            .into_iter()
-            .find(|&c| c != o.stats.coarse)
-            .unwrap_or(0);
         let skip = usize::from(!waypoints.is_empty());
         waypoints.extend(post.iter().skip(skip).copied());
         leg_waypoints.push(post);
