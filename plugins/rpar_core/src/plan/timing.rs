@@ -127,11 +127,16 @@ fn s_at(p: &Profile, t: f64) -> f64 {
     }
 }
 
+/// The robot's velocity and acceleration limits at the speed scale `speed`: `speed` scales
+/// the velocity limits and `speed²` the acceleration limits (1 = full).
+fn scaled_limits(robot: &RobotModel, speed: f64) -> (Joints, Joints) {
+    let scale = speed.clamp(1e-3, 1.0);
+    (robot.vmax() * scale, robot.amax() * scale * scale)
+}
+
 /// The duration of [`time_parameterise`]'s path without sampling it (s).
 pub fn path_duration(robot: &RobotModel, waypoints: &[Joints], speed: f64) -> f64 {
-    let scale = speed.clamp(1e-3, 1.0);
-    let vmax = robot.vmax() * scale;
-    let amax = robot.amax() * scale * scale;
+    let (vmax, amax) = scaled_limits(robot, speed);
     waypoints
         .windows(2)
         .map(|w| profile(&(w[1] - w[0]), &vmax, &amax).total)
@@ -148,18 +153,13 @@ pub fn path_duration(robot: &RobotModel, waypoints: &[Joints], speed: f64) -> f6
 /// at least `T` of the whole distance, which is at least `|b_j − a_j|`. A synchronised straight
 /// move can be slower than this bound: its joints share one speed profile.
 pub fn min_duration(robot: &RobotModel, a: &Joints, b: &Joints, speed: f64) -> f64 {
-    let scale = speed.clamp(1e-3, 1.0);
-    let (vmax, amax) = (robot.vmax() * scale, robot.amax() * scale * scale);
+    let (vmax, amax) = scaled_limits(robot, speed);
     (0..a.len())
         .map(|j| {
-            let (d, v, acc) = ((b[j] - a[j]).abs(), vmax[j], amax[j]);
-            if d <= 0.0 {
-                0.0
-            } else if v * v / acc >= d {
-                2.0 * (d / acc).sqrt()
-            } else {
-                d / v + v / acc
-            }
+            // Joint j's own move: the others still, so the profile is its own limits'.
+            let mut own = Joints::zeros(a.len());
+            own[j] = b[j] - a[j];
+            profile(&own, &vmax, &amax).total
         })
         .fold(0.0, f64::max)
 }
@@ -172,9 +172,7 @@ pub fn time_parameterise(
     dt: f64,
     speed: f64,
 ) -> TimedPath {
-    let scale = speed.clamp(1e-3, 1.0);
-    let vmax = robot.vmax() * scale;
-    let amax = robot.amax() * scale * scale;
+    let (vmax, amax) = scaled_limits(robot, speed);
     let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.01 };
     let mut out = TimedPath {
         t: Vec::new(),
