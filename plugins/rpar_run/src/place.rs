@@ -3,8 +3,9 @@
 //! an IK solution inside the CFV); only those that pass are run, as a comparison runs a
 //! candidate (its tasks planned, its curves followed; the curves learned once for all), and
 //! measured ([`Measures`]). The score is the cycle time; the best placement is written as a
-//! scene that `rpar run` runs to the same cycle. Within a cell, a yaw whose cycle cannot beat
-//! the cell's best so far (by a lower bound) is not planned, which changes no cell's result.
+//! scene that `rpar run` runs to the same cycle. A yaw whose cycle cannot beat (by a lower
+//! bound) the cell's best so far, or the best of a first round over the grid, is not planned,
+//! which leaves the grid's best placement as planning every yaw would ([`CellSearch`]).
 
 use std::path::Path;
 

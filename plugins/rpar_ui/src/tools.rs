@@ -708,7 +708,7 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
             "at C·ε (C picked per leg unless set; the coarse path kept for the post-processing \
              then, refined at ε when C is set), the plain search at ε, or the paper's search; \
              whether it ranked by the CFV's guide and came from the goal; with C left to rpar, \
-             the best of the paths also planned one factor lower and unguided",
+             the better of it and the path also planned one factor lower",
         );
         ui.label("iterations");
         ui.label("checks");
