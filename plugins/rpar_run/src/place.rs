@@ -5,7 +5,7 @@
 //! measured ([`Measures`]). The score is the cycle time; the best placement is written as a
 //! scene that `rpar run` runs to the same cycle. A yaw whose cycle cannot beat (by a lower
 //! bound) the cell's best so far, or the best of a first round over the grid, is not planned,
-//! which leaves the grid's best placement as planning every yaw would ([`CellSearch`]).
+//! which leaves the grid's best placement as planning every yaw would (`CellSearch`).
 
 use std::path::Path;
 
