@@ -9,7 +9,9 @@ use rpar_core::dynamics::Effort;
 use rpar_core::io::write_atomic;
 use rpar_core::job::JobControl;
 use rpar_core::plan::PlanError;
-use rpar_core::plan::{Neighbourhood, PlanOutcome, Search, TaskSettings, path_length, plan_task};
+use rpar_core::plan::{
+    Neighbourhood, PlanOutcome, Search, SearchTried, TaskSettings, path_length, plan_task,
+};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_core::{Joints, RobotModel};
 use serde::Serialize;
@@ -134,8 +136,7 @@ struct PlanLeg {
     search: &'static str,
     coarse: u32,
     threads: usize,
-    also_tried_coarse: u32,
-    searches: u32,
+    tried: Vec<SearchTried>,
     guided: bool,
     from_goal: bool,
     iterations: usize,
@@ -156,8 +157,7 @@ impl PlanLeg {
             search: o.stats.search,
             coarse: o.stats.coarse,
             threads: o.stats.threads,
-            also_tried_coarse: o.stats.also_tried,
-            searches: o.stats.searches,
+            tried: o.stats.tried.clone(),
             guided: o.stats.guided,
             from_goal: o.stats.from_goal,
             iterations: o.stats.iterations,

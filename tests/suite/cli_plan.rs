@@ -334,8 +334,12 @@ fn a_narrow_beam_goes_on_from_the_frontier_unless_told_not_to() {
     let (code, rep, err) = plan(&cfv_path, &a, &b, &["--beam", "1"], &out);
     assert_eq!(code, 0, "{err}");
     assert_eq!(rep["legs"][0]["guided"], true, "{rep}");
-    assert!(
-        rep["legs"][0]["searches"].as_u64().expect("searches") >= 1,
-        "{rep}"
-    );
+    // Each search compared for the leg is listed, the first being the guided one, and exactly
+    // one is kept, whose ranking is the leg's.
+    let tried = rep["legs"][0]["tried"].as_array().expect("tried");
+    assert!(tried.len() >= 2, "{rep}");
+    assert_eq!(tried[0]["guided"], true, "{rep}");
+    let kept: Vec<_> = tried.iter().filter(|t| t["kept"] == true).collect();
+    assert_eq!(kept.len(), 1, "{rep}");
+    assert_eq!(kept[0]["guided"], rep["legs"][0]["guided"], "{rep}");
 }

@@ -10,7 +10,7 @@
 use std::path::Path;
 
 use rpar_core::job::JobControl;
-use rpar_core::plan::{PlannerChoice, TaskSettings, plan_task};
+use rpar_core::plan::{OTHER_SEARCH_MIN_ITERATIONS, PlannerChoice, TaskSettings, plan_task};
 use rpar_core::validity::{CheckSettings, Validator};
 use rpar_scene::{Scene, SceneFile};
 use serde_json::Value;
@@ -28,6 +28,7 @@ fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
     let mut report = vec!["scene,painting,robot,task,leg,planning_ms,iterations".to_string()];
     let (mut planned, mut unreachable) = (0, 0);
     let mut slowest: (u64, String) = (0, String::new());
+    let mut gates = Gates::default();
     for path in [
         "scenes/pick_place_full.ron",
         "scenes/pick_place_miniature.ron",
@@ -83,7 +84,8 @@ fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
                         Some(legs) => {
                             planned += 1;
                             for (l, leg) in legs.iter().enumerate() {
-                                let it = leg["iterations"].as_u64().unwrap_or(u64::MAX);
+                                let it =
+                                    waited_for(&format!("{name} {task} leg {l}"), leg, &mut gates);
                                 if it > slowest.0 {
                                     slowest = (it, format!("{name} {task} leg {l}"));
                                 }
@@ -123,8 +125,15 @@ fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
         planned >= 12,
         "{planned} tasks planned, {unreachable} arms unreachable"
     );
-    // The worst case, counted in iterations (the same on any machine): before the CFV's guide
-    // the KR 6's Fig. 15 conveyor leg took 10,486; guided, none takes more than 500.
+    // Each way the other searches go is met at least once: the unguided route kept, the one
+    // factor lower kept, and a failed unguided search not followed by another.
+    assert!(
+        gates.unguided_kept > 0 && gates.lower_kept > 0 && gates.stopped > 0,
+        "{gates:?}"
+    );
+    // The worst case, counted in iterations of every search a leg waited for (the same on any
+    // machine): before the CFV's guide the KR 6's Fig. 15 conveyor leg took 10,486; guided,
+    // with the other searches, none takes more than 500.
     assert!(
         slowest.0 <= MAX_ITERATIONS,
         "{} took {} iterations",
@@ -134,6 +143,69 @@ fn every_arm_plans_every_case_study_wherever_rrt_connect_does() {
     if let Ok(out) = std::env::var("RPAR_GRID_REPORT") {
         std::fs::write(out, report.join("\n") + "\n").expect("report");
     }
+}
+
+/// How the other searches of the legs went (`PlanStats::tried`).
+#[derive(Debug, Default)]
+struct Gates {
+    /// Legs that kept the unguided search at the first's factor.
+    unguided_kept: usize,
+    /// Legs that kept the search one factor lower.
+    lower_kept: usize,
+    /// Legs whose unguided search at the first's factor failed, and so tried nothing more.
+    stopped: usize,
+}
+
+/// The iterations of every search `leg` (a report's leg) waited for, after checking its list of
+/// searches: the first the guided one at the picked factor, then the same factor unguided and,
+/// only when that found a path, one factor lower; each other search within its budget; one kept,
+/// whose search is the leg's.
+fn waited_for(name: &str, leg: &Value, gates: &mut Gates) -> u64 {
+    let iterations = |t: &Value| t["iterations"].as_u64().unwrap_or(u64::MAX);
+    let Some(tried) = leg["tried"].as_array().filter(|t| !t.is_empty()) else {
+        return iterations(leg);
+    };
+    let kinds: Vec<(u64, bool)> = tried
+        .iter()
+        .map(|t| (t["coarse"].as_u64().unwrap_or(0), t["guided"] == true))
+        .collect();
+    let found: Vec<bool> = tried.iter().map(|t| !t["path"].is_null()).collect();
+    let f = kinds[0].0;
+    match kinds.as_slice() {
+        [(_, true), (c, false)] if *c == f => {
+            assert!(!found[1], "{name}: {leg}");
+            gates.stopped += 1;
+        }
+        [(_, true), (c, false), (l, false)] if *c == f && *l + 1 == f => {
+            assert!(
+                found[1],
+                "{name}: a search after a failed unguided one: {leg}"
+            );
+        }
+        _ => panic!("{name}: searches {kinds:?}"),
+    }
+    let budget = iterations(&tried[0]).max(OTHER_SEARCH_MIN_ITERATIONS as u64);
+    for t in &tried[1..] {
+        assert!(iterations(t) <= budget, "{name}: over its budget: {leg}");
+    }
+    let kept: Vec<usize> = (0..tried.len())
+        .filter(|&i| tried[i]["kept"] == true)
+        .collect();
+    assert_eq!(kept.len(), 1, "{name}: {leg}");
+    let k = kept[0];
+    assert!(found[k], "{name}: {leg}");
+    assert_eq!(
+        (leg["coarse"].as_u64().unwrap_or(0), leg["guided"] == true),
+        kinds[k],
+        "{name}: {leg}"
+    );
+    assert_eq!(leg["iterations"], tried[k]["iterations"], "{name}: {leg}");
+    match k {
+        1 => gates.unguided_kept += 1,
+        2 => gates.lower_kept += 1,
+        _ => {}
+    }
+    tried.iter().map(iterations).sum()
 }
 
 /// The KR 6's Fig. 15 table leg unguided, where the beam circles a pocket near the goal for

@@ -261,11 +261,100 @@ fn the_papers_search_on_fig_14_is_the_former_default_node_for_node() {
     as_good_as_plain("Fig. 14", &default, &former);
 }
 
+/// With the factor left to rpar, a leg is planned by up to three searches and keeps the best
+/// path by effort and cycle time: the first (guided, at the factor picked), the same factor
+/// unguided, and, when that one found a path, one factor lower unguided. Every search is listed
+/// and counted in `planning_ms`, the kept entry is the leg's path as recomputed from its
+/// waypoints, and no other entry scores lower. Fig. 15's conveyor leg keeps the unguided route
+/// at the same factor (the path of the default before the guide, 16.77 J); on Fig. 14 the guided
+/// path stays the best (12.61 J against 18.11 and 15.81 J); with the guide set, the
+/// search one factor lower is guided too and the unguided one is not tried. (The grid test
+/// checks that a failed unguided search is not followed by another.)
+#[test]
+fn a_leg_keeps_the_best_of_the_searches_it_compares() {
+    use rpar_core::dynamics::path_effort;
+    use rpar_core::job::JobControl;
+    use rpar_core::plan::{PlannerChoice, SearchTried, TaskPlan, path_duration, plan_task};
+    let plan = |file: &str, task: &str, guide: Option<f64>| {
+        let scene = Scene::load(Path::new(file)).expect(file);
+        let (spec, qs) = scene
+            .tasks
+            .iter()
+            .find(|(t, _)| t.name == task)
+            .expect("the task");
+        let mut settings = spec.settings.clone();
+        if let PlannerChoice::Beam { guide: g, .. } = &mut settings.planner {
+            *g = guide;
+        }
+        let v = Validator::new(&scene.robot, &scene.cfv, &[], CheckSettings::default());
+        let plan = plan_task(&scene.robot, &v, qs, &settings, &JobControl::none())
+            .unwrap_or_else(|(leg, e)| panic!("{file} {task} leg {leg}: {e}"));
+        (scene, settings.speed, plan)
+    };
+    let kinds = |t: &[SearchTried]| t.iter().map(|s| (s.coarse, s.guided)).collect::<Vec<_>>();
+    // The kept entry is the leg's path, and no entry with a path scores lower.
+    let check = |what: &str, scene: &Scene, speed: f64, plan: &TaskPlan| {
+        let (leg, post) = (&plan.legs[0], &plan.leg_waypoints[0]);
+        let tried = &leg.stats.tried;
+        let kept: Vec<_> = tried.iter().filter(|t| t.kept).collect();
+        assert_eq!(kept.len(), 1, "{what}: {tried:?}");
+        let path = kept[0].path.expect("the kept search found a path");
+        let effort = path_effort(&scene.robot, post).effort;
+        let duration = path_duration(&scene.robot, post, speed);
+        assert!((path.effort - effort).abs() < 1e-9, "{what}: {tried:?}");
+        assert!(
+            (path.duration_s - duration).abs() < 1e-9,
+            "{what}: {tried:?}"
+        );
+        assert_eq!(path.waypoints, post.len(), "{what}");
+        assert_eq!(
+            (leg.stats.coarse, leg.stats.guided),
+            (kept[0].coarse, kept[0].guided)
+        );
+        let first = tried[0].path.expect("the first search found a path");
+        let score = |p: rpar_core::plan::TriedPath| {
+            p.effort / first.effort + p.duration_s / first.duration_s
+        };
+        for t in tried {
+            if let Some(p) = t.path {
+                assert!(score(p) >= score(path) - 1e-9, "{what}: {tried:?}");
+            }
+        }
+        let sum: f64 = tried.iter().map(|t| t.planning_ms).sum();
+        assert!(leg.stats.planning_ms >= sum - 1e-6, "{what}: {tried:?}");
+    };
+    let (scene, speed, conveyor) = plan("scenes/pick_place_miniature.ron", "to_conveyor", None);
+    let tried = &conveyor.legs[0].stats.tried;
+    assert_eq!(
+        kinds(tried),
+        [(4, true), (4, false), (3, false)],
+        "{tried:?}"
+    );
+    assert!(tried[1].kept, "{tried:?}");
+    check("Fig. 15, to the conveyor", &scene, speed, &conveyor);
+    let (scene, speed, fig14) = plan("scenes/pick_place_full.ron", "transfer", None);
+    let tried = &fig14.legs[0].stats.tried;
+    assert_eq!(
+        kinds(tried),
+        [(4, true), (4, false), (3, false)],
+        "{tried:?}"
+    );
+    assert!(tried[0].kept, "{tried:?}");
+    check("Fig. 14", &scene, speed, &fig14);
+    let (scene, speed, set) = plan("scenes/pick_place_miniature.ron", "to_conveyor", Some(32.0));
+    let tried = &set.legs[0].stats.tried;
+    assert_eq!(kinds(tried), [(4, true), (3, true)], "{tried:?}");
+    check(
+        "Fig. 15, to the conveyor, the guide set",
+        &scene,
+        speed,
+        &set,
+    );
+}
+
 /// The default's path after post-processing against the plain search's: its waypoints (the
-/// program's lines and the robot's stops), cycle time and gravity effort each within 5 % of it,
-/// or better (#46's three measures; the joint path length is reported, not held: guided by the
-/// CFV, Fig. 15's conveyor leg on the IRB 120 takes a route 8.5 % longer in joint space than the
-/// plain search's, as fast and within 2 % of its effort).
+/// program's lines and the robot's stops), cycle time, gravity effort and joint path length each
+/// within 5 % of it, or better.
 fn as_good_as_plain(
     what: &str,
     default: &rpar_core::plan::TaskPlan,
@@ -279,6 +368,11 @@ fn as_good_as_plain(
         ),
         ("cycle time", default.timed.duration, plain.timed.duration),
         ("gravity effort", default.effort.effort, plain.effort.effort),
+        (
+            "joint path length",
+            default.joint_path_length,
+            plain.joint_path_length,
+        ),
     ] {
         assert!(
             d <= 1.05 * p,

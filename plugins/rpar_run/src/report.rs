@@ -11,7 +11,7 @@ use rpar_core::cfv::CfvQuality;
 use rpar_core::curve::LearnReport;
 use rpar_core::dynamics::Effort;
 use rpar_core::follow::FollowFailure;
-use rpar_core::plan::PlanError;
+use rpar_core::plan::{PlanError, SearchTried};
 use rpar_scene::{Expectation, PoseSpec};
 use serde::Serialize;
 
@@ -132,11 +132,9 @@ pub struct LegReport {
     pub search: String,
     /// The coarse factor it ran at.
     pub coarse: u32,
-    /// Another factor also planned (0: none).
-    pub also_tried_coarse: u32,
-    /// Searches planned and post-processed for the leg, the path kept the best (see
-    /// `PlanStats::searches`).
-    pub searches: u32,
+    /// Every search planned and post-processed for the leg, the one kept marked (empty: the
+    /// first search alone; see `PlanStats::tried`).
+    pub tried: Vec<SearchTried>,
     /// The kept path's search ranked by the CFV's guide.
     pub guided: bool,
     /// Planning time (ms).

@@ -325,8 +325,7 @@ fn found_task(
             .map(|(l, post)| LegReport {
                 search: l.stats.search.to_string(),
                 coarse: l.stats.coarse,
-                also_tried_coarse: l.stats.also_tried,
-                searches: l.stats.searches,
+                tried: l.stats.tried.clone(),
                 guided: l.stats.guided,
                 planning_ms: l.stats.planning_ms,
                 iterations: l.stats.iterations,

@@ -698,6 +698,27 @@ fn compare_tool(ui: &mut egui::Ui, t: &mut Tools, state: &mut UiState) {
     }
 }
 
+/// A line for each search compared for a leg: its factor, ranking and path, or that it found
+/// none.
+fn tried_lines(tried: &[rpar_core::plan::SearchTried]) -> String {
+    let lines: Vec<String> = tried
+        .iter()
+        .map(|t| {
+            let ranked = if t.guided { "guided" } else { "unguided" };
+            let path = match t.path {
+                Some(p) => format!(
+                    "{:.2} J, {:.3} s, {} waypoints",
+                    p.effort, p.duration_s, p.waypoints
+                ),
+                None => format!("no path in {} iterations", t.iterations),
+            };
+            let kept = if t.kept { " (kept)" } else { "" };
+            format!("{}ε {ranked}: {path}{kept}", t.coarse)
+        })
+        .collect();
+    lines.join("\n")
+}
+
 /// Each leg's search, iterations, checks, time and (when any) refills.
 fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
     // Iterations that went on from the frontier after the beam died, when there were any.
@@ -708,7 +729,7 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
             "at C·ε (C picked per leg unless set; the coarse path kept for the post-processing \
              then, refined at ε when C is set), the plain search at ε, or the paper's search; \
              whether it ranked by the CFV's guide and came from the goal; with C left to rpar, \
-             the better of it and the path also planned one factor lower",
+             the best of it and the paths also planned one factor lower and unguided",
         );
         ui.label("iterations");
         ui.label("checks");
@@ -731,8 +752,9 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
             if l.stats.from_goal {
                 label += ", from the goal";
             }
-            if l.stats.searches > 1 {
-                label += &format!(" (best of {})", l.stats.searches);
+            let tried = &l.stats.tried;
+            if tried.len() > 1 {
+                label += &format!(" (best of {})", tried.len());
             }
             let coarse = l.stats.search.starts_with("coarse");
             let ranked = if l.stats.guided {
@@ -742,11 +764,10 @@ fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
             };
             let response = ui.label(label);
             if coarse {
-                response.on_hover_text(if l.stats.searches > 1 {
+                response.on_hover_text(if tried.len() > 1 {
                     format!(
-                        "{ranked}; the best by effort and cycle time of {} searches' paths \
-                         (the other at {}ε)",
-                        l.stats.searches, l.stats.also_tried
+                        "{ranked}; the best by effort and cycle time of these searches' paths:\n{}",
+                        tried_lines(tried)
                     )
                 } else {
                     ranked.to_string()

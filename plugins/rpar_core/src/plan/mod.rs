@@ -25,7 +25,10 @@ pub use checker::{MAX_THREADS, THREADS_VAR, ThreadsVarError, default_threads, th
 pub use guide::{GUIDE_WEIGHT, Guide};
 pub use post::{refine, shortcut, smooth};
 pub use rrt::RrtConnect;
-pub use task::{PlannerChoice, Search, TaskPlan, TaskSettings, fewest_waypoints, plan_task};
+pub use task::{
+    OTHER_SEARCH_MIN_ITERATIONS, OTHER_SEARCHES_MAX_FIRST_ITERATIONS, PlannerChoice, Search,
+    SearchTried, TaskPlan, TaskSettings, TriedPath, fewest_waypoints, plan_task,
+};
 pub use timing::{Profile, TimedPath, min_duration, path_duration, time_parameterise};
 
 /// The cost of a straight joint-space segment; the beam search keeps the cheaper of two paths
@@ -103,12 +106,10 @@ pub struct PlanStats {
     /// The threads that checked candidates (beam search: its thread count, see
     /// `BeamSearch::threads`; RRT-Connect: 1).
     pub threads: usize,
-    /// Beam search with the factor left to rpar: another factor whose path was also planned
-    /// and post-processed for the leg (0: none). `planning_ms` then counts every search.
-    pub also_tried: u32,
-    /// [`plan_task`]: how many searches' paths were planned and post-processed for the leg, the
-    /// one kept the lowest in effort and cycle time (1: this one alone; 0 outside `plan_task`).
-    pub searches: u32,
+    /// [`plan_task`] with the coarse factor left to rpar: every search whose path was planned
+    /// and post-processed for the leg, in the order they ran, the one kept marked (empty: this
+    /// search alone, or outside `plan_task`). `planning_ms` then counts them all.
+    pub tried: Vec<SearchTried>,
     /// Beam search: whether this path's search ranked by the CFV's guide ([`Guide`]).
     pub guided: bool,
     /// Iterations run.

@@ -273,9 +273,15 @@ impl TaskPlan {
     }
 }
 
-/// The most iterations a first search may have taken for the search one factor lower to be
-/// tried ([`lower_factor`], in [`plan_task`]).
-pub const SECOND_SEARCH_MAX_ITERATIONS: usize = 1500;
+/// The most iterations a first search may have taken for other searches to be tried
+/// ([`lower_factor`] and [`same_factor_unguided`], in [`plan_task`]).
+pub const OTHER_SEARCHES_MAX_FIRST_ITERATIONS: usize = 1500;
+
+/// The fewest iterations another search compared for a leg is given (it gets as many as the
+/// first search took when that is more). The unguided search at 4ε needs 193 on Fig. 15's
+/// conveyor leg and 213 on Fig. 14's leg with the PUMA bolted at (0.05, −0.15), 0°, the best
+/// placement of the 10 × 10 × 4 search (1.972 s; the guided path there takes 2.259 s).
+pub const OTHER_SEARCH_MIN_ITERATIONS: usize = 250;
 
 /// Segment checks that [`refine`] may spend on one leg.
 const REFINE_MOVES: usize = 400;
@@ -318,6 +324,25 @@ fn coarse_stage(beam: &BeamSearch, factor: u32, guide: f64) -> (BeamSearch, u32)
 /// the factor, for the paper's search and for other planners.
 fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<(BeamSearch, u32)> {
     let lower = leg.stats.coarse.checked_sub(1).filter(|&c| c >= 3)?;
+    let (first, guide) = full_default(choice)?;
+    Some(coarse_stage(&first, lower, guide.unwrap_or(0.0)))
+}
+
+/// Where the search one factor lower is tried and the first search was guided by rpar's choice
+/// (the guide left unset), the same factor unguided, tried before the search one factor lower:
+/// the paper's ranking alone, which takes another route than the guide's where the CFV lets it
+/// (Fig. 15's conveyor leg: 16.77 J after post-processing, against the guided route's 20.36 J
+/// and the lower factor's 17.97 J). Where it fails, the unguided ranking is circling the CFV's
+/// walls, and `plan_task` does not try the search one factor lower, unguided too: on the grid of
+/// arms and paintings that one then failed as well, every time (the KR 6's repainted conveyor
+/// leg: 114 and 155 ms for nothing).
+fn same_factor_unguided(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<(BeamSearch, u32)> {
+    let (first, guide) = full_default(choice)?;
+    (guide.is_none() && leg.stats.guided).then(|| coarse_stage(&first, leg.stats.coarse, 0.0))
+}
+
+/// rpar's full default beam search (the factor left to rpar), and the guide's weight as set.
+fn full_default(choice: &PlannerChoice) -> Option<(BeamSearch, Option<f64>)> {
     let PlannerChoice::Beam {
         coarse: 0,
         search: Search::Default,
@@ -328,44 +353,164 @@ fn lower_factor(choice: &PlannerChoice, leg: &PlanOutcome) -> Option<(BeamSearch
         return None;
     };
     let (first, _) = choice.beam().ok()??;
-    Some(coarse_stage(&first, lower, guide.unwrap_or(0.0)))
+    Some((first, *guide))
 }
 
-/// The leg planned by `search` (a coarse stage at `factor`) within a budget of as many
-/// iterations as the first search took, at least 200 (iterations, not time, so the path kept is
-/// the same on any machine), and post-processed; with the time it took either way (a failure
-/// there is no failure of the task).
-fn other_search(
-    (search, factor): &(BeamSearch, u32),
+/// A search [`plan_task`] planned for a leg beside others (`PlanStats::tried`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SearchTried {
+    /// Its coarse factor.
+    pub coarse: u32,
+    /// Whether it ranked by the CFV's guide.
+    pub guided: bool,
+    /// Its iterations: to its path, or all it ran when it found none.
+    pub iterations: usize,
+    /// Its wall time (ms).
+    pub planning_ms: f64,
+    /// Its path after post-processing; `None`: it found none within its budget.
+    pub path: Option<TriedPath>,
+    /// Whether its path is the leg's.
+    pub kept: bool,
+}
+
+/// A path [`plan_task`] compared, after post-processing.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TriedPath {
+    /// Its waypoints.
+    pub waypoints: usize,
+    /// Its gravity effort (J).
+    pub effort: f64,
+    /// Its cycle time at the task's speed (s).
+    pub duration_s: f64,
+}
+
+/// The searches compared for one leg: the first's path and what was tried beside it.
+struct Comparison<'p, 'a> {
+    robot: &'p RobotModel,
+    problem: &'p PlanProblem<'a>,
+    settings: &'p TaskSettings,
+    /// The first search's iterations (each other search's budget, at least
+    /// [`OTHER_SEARCH_MIN_ITERATIONS`]).
     first_iterations: usize,
-    problem: &PlanProblem,
-    settings: &TaskSettings,
-    control: &JobControl,
-) -> (f64, Option<(PlanOutcome, Vec<Joints>)>) {
-    let budget = first_iterations.max(200).min(problem.limits.max_iterations);
-    let capped = PlanProblem {
-        validator: problem.validator,
-        start: problem.start,
-        goal: problem.goal,
-        limits: PlanLimits {
-            max_iterations: budget,
-            ..problem.limits
-        },
-        cost: problem.cost,
-    };
-    match search.plan(&capped, control) {
-        Ok(mut other) => {
-            other.stats.search = "coarse";
-            other.stats.coarse = *factor;
-            let post = fewest_waypoints(
-                problem.validator,
-                &other.waypoints,
-                settings.smooth,
-                settings.speed,
-            );
-            (other.stats.planning_ms, Some((other, post)))
+    /// The first path's effort and cycle time, against which every path is scored.
+    e0: f64,
+    t0: f64,
+    tried: Vec<SearchTried>,
+    /// The best other path so far, its score and its entry in `tried`.
+    best: Option<(f64, usize, PlanOutcome, Vec<Joints>)>,
+    spent_ms: f64,
+}
+
+impl<'p, 'a> Comparison<'p, 'a> {
+    fn new(
+        robot: &'p RobotModel,
+        problem: &'p PlanProblem<'a>,
+        settings: &'p TaskSettings,
+        first: &PlanOutcome,
+        post: &[Joints],
+    ) -> Self {
+        let path = tried_path(robot, post, settings.speed);
+        Self {
+            robot,
+            problem,
+            settings,
+            first_iterations: first.stats.iterations,
+            e0: path.effort.max(1e-9),
+            t0: path.duration_s.max(1e-9),
+            tried: vec![SearchTried {
+                coarse: first.stats.coarse,
+                guided: first.stats.guided,
+                iterations: first.stats.iterations,
+                planning_ms: first.stats.planning_ms,
+                path: Some(path),
+                kept: true,
+            }],
+            best: None,
+            spent_ms: 0.0,
         }
-        Err(e) => (e.stats().map_or(0.0, |s| s.planning_ms), None),
+    }
+
+    /// Plans the leg with `search` (a coarse stage at `factor`) within a budget of as many
+    /// iterations as the first search took, at least [`OTHER_SEARCH_MIN_ITERATIONS`] (iterations,
+    /// not time, so the path kept
+    /// is the same on any machine), and post-processes its path; whether it found one (a
+    /// failure there is no failure of the task). Its path is scored by its effort and cycle
+    /// time, each relative to the first path's ([`refine_cost`]; the first scores 2).
+    fn try_search(&mut self, (search, factor): &(BeamSearch, u32), control: &JobControl) -> bool {
+        let problem = self.problem;
+        let budget = self
+            .first_iterations
+            .max(OTHER_SEARCH_MIN_ITERATIONS)
+            .min(problem.limits.max_iterations);
+        let capped = PlanProblem {
+            limits: PlanLimits {
+                max_iterations: budget,
+                ..problem.limits
+            },
+            ..*problem
+        };
+        let mut entry = SearchTried {
+            coarse: *factor,
+            guided: search.guide > 0.0,
+            iterations: 0,
+            planning_ms: 0.0,
+            path: None,
+            kept: false,
+        };
+        let found = match search.plan(&capped, control) {
+            Ok(mut other) => {
+                other.stats.search = "coarse";
+                other.stats.coarse = *factor;
+                let speed = self.settings.speed;
+                let post = fewest_waypoints(
+                    problem.validator,
+                    &other.waypoints,
+                    self.settings.smooth,
+                    speed,
+                );
+                entry.iterations = other.stats.iterations;
+                entry.planning_ms = other.stats.planning_ms;
+                entry.path = Some(tried_path(self.robot, &post, speed));
+                let score = refine_cost(self.robot, &post, speed, self.e0, self.t0);
+                let best = self.best.as_ref().map_or(2.0, |b| b.0);
+                if score < best - 1e-9 {
+                    self.best = Some((score, self.tried.len(), other, post));
+                }
+                true
+            }
+            Err(e) => {
+                if let Some(s) = e.stats() {
+                    entry.iterations = s.iterations;
+                    entry.planning_ms = s.planning_ms;
+                }
+                false
+            }
+        };
+        self.spent_ms += entry.planning_ms;
+        self.tried.push(entry);
+        found
+    }
+
+    /// The leg as kept: the first search's outcome and path, or the best other one's, with
+    /// every search listed and counted.
+    fn finish(mut self, first: &mut PlanOutcome, post: &mut Vec<Joints>) {
+        let ms = first.stats.planning_ms + self.spent_ms;
+        if let Some((_, at, other, other_post)) = self.best.take() {
+            *first = other;
+            *post = other_post;
+            self.tried[0].kept = false;
+            self.tried[at].kept = true;
+        }
+        first.stats.planning_ms = ms;
+        first.stats.tried = self.tried;
+    }
+}
+
+fn tried_path(robot: &RobotModel, post: &[Joints], speed: f64) -> TriedPath {
+    TriedPath {
+        waypoints: post.len(),
+        effort: path_effort(robot, post).effort,
+        duration_s: path_duration(robot, post, speed),
     }
 }
 
@@ -403,31 +548,24 @@ pub fn plan_task(
             limits,
             cost: &GravityEffort,
         };
-        // One factor lower, post-processed; kept: the lower effort and cycle time, each
-        // relative to the first path's. Not after a first search of more than
-        // SECOND_SEARCH_MAX_ITERATIONS: a leg that hard has a narrow passage, where a finer
-        // coarse lattice is no cheaper and the wait would double. `planning_ms` counts both,
-        // a second search that fails too.
-        o.stats.searches = 1;
+        // Other searches, post-processed; kept: the lowest in effort and cycle time, each
+        // relative to the first path's. The same factor unguided first (when the guide is
+        // rpar's), and one factor lower only if that found a path. None after a first search of
+        // more than OTHER_SEARCHES_MAX_FIRST_ITERATIONS: a leg that hard has a narrow passage, where a
+        // finer coarse lattice is no cheaper and the wait would double. `planning_ms` counts
+        // every search, one that fails too.
         if let Some(lower) = lower_factor(&settings.planner, o)
-            .filter(|_| o.stats.iterations <= SECOND_SEARCH_MAX_ITERATIONS)
+            .filter(|_| o.stats.iterations <= OTHER_SEARCHES_MAX_FIRST_ITERATIONS)
         {
-            let (spent, other) =
-                other_search(&lower, o.stats.iterations, &problem, settings, control);
-            let ms = o.stats.planning_ms + spent;
-            if let Some((other, other_post)) = other {
-                let first_coarse = o.stats.coarse;
-                let e0 = path_effort(robot, &post).effort.max(1e-9);
-                let t0 = path_duration(robot, &post, settings.speed).max(1e-9);
-                let better = refine_cost(robot, &other_post, settings.speed, e0, t0) < 2.0 - 1e-9;
-                if better {
-                    *o = other;
-                    post = other_post;
-                }
-                o.stats.searches = 2;
-                o.stats.also_tried = if better { first_coarse } else { lower.1 };
+            let mut comparison = Comparison::new(robot, &problem, settings, o, &post);
+            let go_on = match same_factor_unguided(&settings.planner, o) {
+                Some(same) => comparison.try_search(&same, control),
+                None => true,
+            };
+            if go_on {
+                comparison.try_search(&lower, control);
             }
-            o.stats.planning_ms = ms;
+            comparison.finish(o, &mut post);
         }
         let skip = usize::from(!waypoints.is_empty());
         waypoints.extend(post.iter().skip(skip).copied());
