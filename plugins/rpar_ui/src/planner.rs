@@ -1,6 +1,7 @@
 //! The planner's controls in the plan step, drawn from plain state so that a test can click
 //! them: the search and its settings, Plan (disabled, with the reason, until a CFV and a goal
-//! exist), Cancel while a job runs, its progress and a failed leg.
+//! exist), Cancel while a job runs, its progress and a failed leg; and the planned legs' table,
+//! with the searches compared for each leg on hover.
 
 use bevy_egui::egui;
 use rpar_core::plan::{Neighbourhood, PlannerChoice, Search};
@@ -274,6 +275,92 @@ fn coarse_setting(ui: &mut egui::Ui, coarse: &mut u32) {
             );
         if *coarse > 1 {
             ui.add(egui::DragValue::new(coarse).range(2..=16).prefix("× "));
+        }
+    });
+}
+
+/// A line for each search compared for a leg: its factor, ranking and path, or that it found
+/// none.
+fn tried_lines(tried: &[rpar_core::plan::SearchTried]) -> String {
+    let lines: Vec<String> = tried
+        .iter()
+        .map(|t| {
+            let ranked = if t.guided { "guided" } else { "unguided" };
+            let path = match t.path {
+                Some(p) => format!(
+                    "{:.2} J, {:.3} s, {} waypoints",
+                    p.effort, p.duration_s, p.waypoints
+                ),
+                None => format!("no path in {} iterations", t.iterations),
+            };
+            let kept = if t.kept { " (kept)" } else { "" };
+            format!("{}ε {ranked}: {path}{kept}", t.coarse)
+        })
+        .collect();
+    lines.join("\n")
+}
+
+/// Each leg's search, iterations, checks, time and (when any) refills.
+pub fn leg_table(ui: &mut egui::Ui, plan: &rpar_core::plan::TaskPlan) {
+    // Iterations that went on from the frontier after the beam died, when there were any.
+    let refilled = plan.legs.iter().any(|l| l.stats.refills > 0);
+    egui::Grid::new("legs").striped(true).show(ui, |ui| {
+        ui.label("leg");
+        ui.label("search").on_hover_text(
+            "at C·ε (C picked per leg unless set; the coarse path kept for the post-processing \
+             then, refined at ε when C is set), the plain search at ε, or the paper's search; \
+             whether it ranked by the CFV's guide and came from the goal; with C left to rpar, \
+             the best of it and the paths also planned one factor lower and unguided",
+        );
+        ui.label("iterations");
+        ui.label("checks");
+        ui.label("ms");
+        if refilled {
+            ui.label("refills")
+                .on_hover_text("iterations that went on from the frontier after every path died");
+        }
+        ui.end_row();
+        for (i, l) in plan.legs.iter().enumerate() {
+            ui.label(format!("{}", i + 1));
+            let search = match l.stats.search {
+                "coarse_to_fine" => format!("{}ε, then ε", l.stats.coarse),
+                "coarse" => format!("{}ε", l.stats.coarse),
+                "coarse_to_fine_fell_back" => format!("{}ε failed, ε", l.stats.coarse),
+                "" => "—".to_string(),
+                other => other.to_string(),
+            };
+            let mut label = search;
+            if l.stats.from_goal {
+                label += ", from the goal";
+            }
+            let tried = &l.stats.tried;
+            if tried.len() > 1 {
+                label += &format!(" (best of {})", tried.len());
+            }
+            let coarse = l.stats.search.starts_with("coarse");
+            let ranked = if l.stats.guided {
+                "ranked by the joint distance plus the end-effector's way through the CFV (guided)"
+            } else {
+                "ranked by the joint distance alone (unguided)"
+            };
+            let response = ui.label(label);
+            if coarse {
+                response.on_hover_text(if tried.len() > 1 {
+                    format!(
+                        "{ranked}; the best by effort and cycle time of these searches' paths:\n{}",
+                        tried_lines(tried)
+                    )
+                } else {
+                    ranked.to_string()
+                });
+            }
+            ui.label(format!("{}", l.stats.iterations));
+            ui.label(format!("{}", l.stats.validity_checks));
+            ui.label(format!("{:.0}", l.stats.planning_ms));
+            if refilled {
+                ui.label(format!("{}", l.stats.refills));
+            }
+            ui.end_row();
         }
     });
 }

@@ -1,7 +1,7 @@
 //! The planner's controls: Plan is refused with the reason while there is no CFV or no goal,
 //! and then asks for a plan; while a job runs the settings are locked, Cancel stops it and its
 //! progress shows; a failed leg is named; a changed setting is sent as the whole settings; the
-//! CFV's guide is left to rpar, turned off or weighted.
+//! CFV's guide is left to rpar, turned off or weighted; the leg table lists each leg's searches.
 
 use bevy_egui::egui::accesskit::Role;
 use egui_kittest::Harness;
@@ -140,4 +140,52 @@ fn the_guide_is_left_to_rpar_turned_off_or_weighted() {
     h.get_by_label("auto").click();
     h.run_steps(3);
     assert_eq!(sent_guide(&h), Some(None), "{:?}", h.state().sent);
+}
+
+/// The leg table of a planned task says of how many searches the leg's path is the best, and on
+/// hover lists each of them as the plan reports it (factor, ranking, the path's effort, cycle
+/// time and waypoints, or that it found none), the kept one marked.
+#[test]
+fn the_leg_table_lists_the_searches_compared_on_hover() {
+    use rpar_core::job::JobControl;
+    use rpar_core::plan::plan_task;
+    use rpar_core::validity::{CheckSettings, Validator};
+    let (robot, a, b, cfv) = rpar_core::scenario::reference_task().expect("the reference task");
+    let v = Validator::new(&robot, &cfv, &[], CheckSettings::default());
+    let plan = plan_task(
+        &robot,
+        &v,
+        &[a, b],
+        &TaskSettings::default(),
+        &JobControl::none(),
+    )
+    .expect("a path");
+    let tried = plan.legs[0].stats.tried.clone();
+    assert!(tried.len() >= 2, "{tried:?}");
+    let mut h = Harness::new_ui_state(
+        |ui, plan: &mut rpar_core::plan::TaskPlan| rpar_ui::planner::leg_table(ui, plan),
+        plan,
+    );
+    h.run();
+    let label = format!("(best of {})", tried.len());
+    h.get_by_label_contains(&label).hover();
+    h.run();
+    for t in &tried {
+        let ranked = if t.guided { "guided" } else { "unguided" };
+        let line = match t.path {
+            Some(p) => format!(
+                "{}ε {ranked}: {:.2} J, {:.3} s, {} waypoints{}",
+                t.coarse,
+                p.effort,
+                p.duration_s,
+                p.waypoints,
+                if t.kept { " (kept)" } else { "" }
+            ),
+            None => format!(
+                "{}ε {ranked}: no path in {} iterations",
+                t.coarse, t.iterations
+            ),
+        };
+        h.get_by_label_contains(&line);
+    }
 }
