@@ -274,7 +274,7 @@ impl TaskPlan {
 }
 
 /// The most iterations a first search may have taken for other searches to be tried
-/// ([`lower_factor`] and [`same_factor_unguided`], in [`plan_task`]).
+/// (the same factor unguided and one factor lower, in [`plan_task`]).
 pub const OTHER_SEARCHES_MAX_FIRST_ITERATIONS: usize = 1500;
 
 /// The fewest iterations another search compared for a leg is given (it gets as many as the
@@ -431,11 +431,11 @@ impl<'p, 'a> Comparison<'p, 'a> {
     }
 
     /// Plans the leg with `search` (a coarse stage at `factor`) within a budget of as many
-    /// iterations as the first search took, at least [`OTHER_SEARCH_MIN_ITERATIONS`] (iterations,
-    /// not time, so the path kept
-    /// is the same on any machine), and post-processes its path; whether it found one (a
-    /// failure there is no failure of the task). Its path is scored by its effort and cycle
-    /// time, each relative to the first path's ([`refine_cost`]; the first scores 2).
+    /// iterations as the first search took, at least [`OTHER_SEARCH_MIN_ITERATIONS`]
+    /// (iterations, not time, so the path kept is the same on any machine), and post-processes
+    /// its path; whether it found one (a failure there is no failure of the task). Its path is
+    /// scored by its effort and cycle time, each relative to the first path's ([`refine_cost`];
+    /// the first scores 2).
     fn try_search(&mut self, (search, factor): &(BeamSearch, u32), control: &JobControl) -> bool {
         let problem = self.problem;
         let budget = self
@@ -550,10 +550,10 @@ pub fn plan_task(
         };
         // Other searches, post-processed; kept: the lowest in effort and cycle time, each
         // relative to the first path's. The same factor unguided first (when the guide is
-        // rpar's), and one factor lower only if that found a path. None after a first search of
-        // more than OTHER_SEARCHES_MAX_FIRST_ITERATIONS: a leg that hard has a narrow passage, where a
-        // finer coarse lattice is no cheaper and the wait would double. `planning_ms` counts
-        // every search, one that fails too.
+        // rpar's), and one factor lower only if that found a path. None after a first search
+        // of more than OTHER_SEARCHES_MAX_FIRST_ITERATIONS: a leg that hard has a narrow
+        // passage, where a finer coarse lattice is no cheaper and the wait would double.
+        // `planning_ms` counts every search, one that fails too.
         if let Some(lower) = lower_factor(&settings.planner, o)
             .filter(|_| o.stats.iterations <= OTHER_SEARCHES_MAX_FIRST_ITERATIONS)
         {
