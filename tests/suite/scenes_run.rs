@@ -352,6 +352,48 @@ fn a_leg_keeps_the_best_of_the_searches_it_compares() {
     );
 }
 
+/// Cancel stops a task while the other searches of a leg run, as it does during the first: the
+/// task ends cancelled, not with the first search's path. Fig. 15's conveyor leg plans its first
+/// search in 20 iterations (no search from the goal starts), so the first report whose
+/// iteration goes back is the second search's first.
+#[test]
+fn a_cancel_during_the_other_searches_cancels_the_task() {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+    use rpar_core::job::{JobControl, Progress};
+    use rpar_core::plan::{PlanError, plan_task};
+    let scene = Scene::load(Path::new("scenes/pick_place_miniature.ron")).expect("Fig. 15");
+    let (spec, qs) = scene
+        .tasks
+        .iter()
+        .find(|(t, _)| t.name == "to_conveyor")
+        .expect("the conveyor task");
+    let v = Validator::new(&scene.robot, &scene.cfv, &[], CheckSettings::default());
+    let cancel = AtomicBool::new(false);
+    let (last, at) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let progress = |p: &Progress| {
+        if p.iteration < last.swap(p.iteration, Ordering::SeqCst) && !cancel.load(Ordering::SeqCst)
+        {
+            at.store(p.iteration, Ordering::SeqCst);
+            cancel.store(true, Ordering::SeqCst);
+        }
+    };
+    let control = JobControl {
+        cancel: Some(&cancel),
+        progress: Some(&progress),
+    };
+    match plan_task(&scene.robot, &v, qs, &spec.settings, &control) {
+        Err((0, e)) => assert!(matches!(*e, PlanError::Cancelled { .. }), "{e}"),
+        Err((leg, e)) => panic!("leg {leg}: {e}"),
+        Ok(plan) => panic!("planned after Cancel: {:?}", plan.legs[0].stats.tried),
+    }
+    assert_eq!(
+        at.load(Ordering::SeqCst),
+        1,
+        "cancelled as the second search began"
+    );
+}
+
 /// The default's path after post-processing against the plain search's: its waypoints (the
 /// program's lines and the robot's stops), cycle time, gravity effort and joint path length each
 /// within 5 % of it, or better.

@@ -433,10 +433,14 @@ impl<'p, 'a> Comparison<'p, 'a> {
     /// Plans the leg with `search` (a coarse stage at `factor`) within a budget of as many
     /// iterations as the first search took, at least [`OTHER_SEARCH_MIN_ITERATIONS`]
     /// (iterations, not time, so the path kept is the same on any machine), and post-processes
-    /// its path; whether it found one (a failure there is no failure of the task). Its path is
-    /// scored by its effort and cycle time, each relative to the first path's ([`refine_cost`];
-    /// the first scores 2).
-    fn try_search(&mut self, (search, factor): &(BeamSearch, u32), control: &JobControl) -> bool {
+    /// its path; whether it found one (a failure there is no failure of the task, but a
+    /// cancellation is the task's). Its path is scored by its effort and cycle time, each
+    /// relative to the first path's ([`refine_cost`]; the first scores 2).
+    fn try_search(
+        &mut self,
+        (search, factor): &(BeamSearch, u32),
+        control: &JobControl,
+    ) -> Result<bool, PlanError> {
         let problem = self.problem;
         let budget = self
             .first_iterations
@@ -478,6 +482,7 @@ impl<'p, 'a> Comparison<'p, 'a> {
                 }
                 true
             }
+            Err(e @ PlanError::Cancelled { .. }) => return Err(e),
             Err(e) => {
                 if let Some(s) = e.stats() {
                     entry.iterations = s.iterations;
@@ -488,7 +493,7 @@ impl<'p, 'a> Comparison<'p, 'a> {
         };
         self.spent_ms += entry.planning_ms;
         self.tried.push(entry);
-        found
+        Ok(found)
     }
 
     /// The leg as kept: the first search's outcome and path, or the best other one's, with
@@ -539,7 +544,7 @@ pub fn plan_task(
     let mut legs = legs;
     let mut waypoints: Vec<Joints> = Vec::new();
     let mut leg_waypoints = Vec::new();
-    for (o, ends) in legs.iter_mut().zip(configurations.windows(2)) {
+    for (i, (o, ends)) in legs.iter_mut().zip(configurations.windows(2)).enumerate() {
         let mut post = fewest_waypoints(validator, &o.waypoints, settings.smooth, settings.speed);
         let problem = PlanProblem {
             validator,
@@ -557,13 +562,14 @@ pub fn plan_task(
         if let Some(lower) = lower_factor(&settings.planner, o)
             .filter(|_| o.stats.iterations <= OTHER_SEARCHES_MAX_FIRST_ITERATIONS)
         {
+            let cancelled = |e| (i, Box::new(e));
             let mut comparison = Comparison::new(robot, &problem, settings, o, &post);
             let go_on = match same_factor_unguided(&settings.planner, o) {
-                Some(same) => comparison.try_search(&same, control),
+                Some(same) => comparison.try_search(&same, control).map_err(cancelled)?,
                 None => true,
             };
             if go_on {
-                comparison.try_search(&lower, control);
+                comparison.try_search(&lower, control).map_err(cancelled)?;
             }
             comparison.finish(o, &mut post);
         }
