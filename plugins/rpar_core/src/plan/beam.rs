@@ -402,19 +402,17 @@ impl BeamSearch {
             }
         };
         add_counts(&mut stats, &rough.stats);
-        if !self.fine {
-            return Ok(named(
-                outcome(problem, rough.waypoints, stats),
-                self.search_name(factor),
-            ));
-        }
-        let path = fine.refine_coarse(
-            problem,
-            &rough.waypoints,
-            (&mut stats, started),
-            control,
-            checker,
-        )?;
+        let path = if self.fine {
+            fine.refine_coarse(
+                problem,
+                &rough.waypoints,
+                (&mut stats, started),
+                control,
+                checker,
+            )?
+        } else {
+            rough.waypoints
+        };
         Ok(named(
             outcome(problem, path, stats),
             self.search_name(factor),

@@ -9,9 +9,10 @@
 //! overlap, from those that hold the goal's centre. At a point it is the least `|p − c| + G(c)`
 //! over the spheres that hold it. The chain runs through the spheres' centres, the middle of
 //! what was painted, where the end-effector fits; a shortest way through the volume itself
-//! hugs the walls, where it does not (measured on twelve paintings of the grid: a cell grid's way
-//! left 11 legs of 176 over 300 ms, the chain none). It ranks candidates only: a configuration is kept or refused by the validity
-//! check alone, so the guide cannot make a path invalid, only find one sooner or later.
+//! hugs the walls, where it does not (measured on twelve paintings of the grid: a cell grid's
+//! way left 11 legs of 176 over 300 ms, the chain none). It ranks candidates only: a
+//! configuration is kept or refused by the validity check alone, so the guide cannot make a path
+//! invalid, only find one sooner or later.
 
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};

@@ -398,7 +398,6 @@ struct Comparison<'p, 'a> {
     tried: Vec<SearchTried>,
     /// The best other path so far, its score and its entry in `tried`.
     best: Option<(f64, usize, PlanOutcome, Vec<Joints>)>,
-    spent_ms: f64,
 }
 
 impl<'p, 'a> Comparison<'p, 'a> {
@@ -426,7 +425,6 @@ impl<'p, 'a> Comparison<'p, 'a> {
                 kept: true,
             }],
             best: None,
-            spent_ms: 0.0,
         }
     }
 
@@ -491,7 +489,6 @@ impl<'p, 'a> Comparison<'p, 'a> {
                 false
             }
         };
-        self.spent_ms += entry.planning_ms;
         self.tried.push(entry);
         Ok(found)
     }
@@ -499,7 +496,8 @@ impl<'p, 'a> Comparison<'p, 'a> {
     /// The leg as kept: the first search's outcome and path, or the best other one's, with
     /// every search listed and counted.
     fn finish(mut self, first: &mut PlanOutcome, post: &mut Vec<Joints>) {
-        let ms = first.stats.planning_ms + self.spent_ms;
+        let others: f64 = self.tried[1..].iter().map(|t| t.planning_ms).sum();
+        let ms = first.stats.planning_ms + others;
         if let Some((_, at, other, other_post)) = self.best.take() {
             *first = other;
             *post = other_post;
